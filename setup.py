@@ -1,0 +1,31 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'dtwin_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*')),
+        ('share/' + package_name + '/bags', glob('bags/*')),
+    ],
+    package_data={package_name: ['py.typed']},
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='dtwin_ros developers',
+    maintainer_email='dtwin@example.invalid',
+    description='Digital twin of the Roam Air electric motorcycle powertrain as a ROS 2 node graph.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    python_requires='>=3.11',
+    entry_points={
+        'console_scripts': [
+            'dtwin = dtwin_ros.cli.main:main',
+        ],
+    },
+)

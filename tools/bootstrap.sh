@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Create (once) the project's virtual environment in .venv and install the pinned requirements.
+# Re-running is cheap: nothing is reinstalled unless requirements.txt or setup.py changed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+VENV=.venv
+if [ ! -x "$VENV/bin/python" ]; then
+  "$PY" -m venv "$VENV"
+fi
+stamp="$VENV/.dtwin-installed"
+want=$(cat requirements.txt setup.py setup.cfg | sha256sum | cut -d' ' -f1)
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  echo "bootstrap: installing pinned requirements into $VENV (log: $VENV/install.log)" >&2
+  pip_install() {
+    "$VENV/bin/python" -m pip install --disable-pip-version-check "$@" >>"$VENV/install.log" 2>&1 || {
+      grep -v "is ignored: it is neither" "$VENV/install.log" | tail -n 30 >&2
+      echo "bootstrap: pip install failed, see $VENV/install.log" >&2
+      exit 1
+    }
+  }
+  pip_install -r requirements.txt
+  pip_install --no-deps --no-build-isolation -e .
+  # setup.cfg puts console scripts in lib/dtwin_ros (where `ros2 run` looks); expose them on PATH too.
+  ln -sf ../lib/dtwin_ros/dtwin "$VENV/bin/dtwin"
+  echo "$want" > "$stamp"
+fi
