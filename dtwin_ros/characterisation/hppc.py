@@ -1,0 +1,270 @@
+"""HPPC pulse fitting: OCV-SoC map and Thevenin ECM parameters (paper Section 4.1).
+
+Input: one CSV per test, `hppc_socNNN[_tag].csv[.gz]` (NNN = SoC in %), columns
+`time_s,current_a,voltage_v`, uniformly sampled (1 kHz), current positive = discharge.
+Several files for one SoC (e.g. `hppc_soc050_r2.csv.gz`) and several pulses per file are
+repeats: their fits are averaged after outlier removal (median/MAD).
+
+Method (paper Section 4.1):
+- OCV = mean terminal voltage from the file start to just before the first pulse.
+- Each pulse (|I| above a threshold, contiguous, >= 2 s) is fitted separately. The voltage is
+  smoothed with a 37-sample moving average; the model (eq. 1 with eq. 47) is smoothed with the
+  same kernel, so the step at the pulse start is fitted, not cut away. V_oc is the rest voltage
+  just before the pulse and V_p = 0 at the pulse start (rest before it); R_s, R_p and tau_p come
+  from one scipy.optimize.least_squares fit.
+"""
+
+from __future__ import annotations
+
+import gzip
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.signal import lfilter
+
+from dtwin_ros.errors import DtwinError
+
+COLUMNS = ('time_s', 'current_a', 'voltage_v')
+FILE_PATTERN = re.compile(r'^hppc_soc(\d{3})(?:_[A-Za-z0-9-]+)?\.csv(?:\.gz)?$')
+DIRECTIONS = ('discharge', 'charge')
+FILTER_KERNEL_SAMPLES = 37  # paper Section 4.1
+MIN_PULSE_S = 2.0
+PRE_PULSE_REST_S = 1.0  # rest window before a pulse that gives its V_oc
+MAD_OUTLIER_K = 3.0  # reject repeats further than K robust sigmas from the median
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """One current pulse: samples [start, stop) of its file."""
+
+    start: int
+    stop: int
+    direction: str  # 'discharge' (I > 0) or 'charge' (I < 0)
+    current_a: float  # mean current during the pulse, paper sign
+
+
+@dataclass
+class PulseFit:
+    """The fit of one pulse; t/v arrays are the (filtered) window, for plots and residuals."""
+
+    source: str
+    soc: float
+    direction: str
+    current_a: float
+    r_s_ohm: float
+    r_p_ohm: float
+    tau_p_s: float
+    rmse_v: float
+    time_s: np.ndarray = field(repr=False)
+    v_filtered_v: np.ndarray = field(repr=False)
+    v_model_v: np.ndarray = field(repr=False)
+    outlier: bool = False
+
+
+@dataclass
+class EcmArrays:
+    r_s_ohm: np.ndarray
+    r_p_ohm: np.ndarray
+    tau_p_s: np.ndarray
+
+
+@dataclass
+class HppcResult:
+    soc: np.ndarray  # fraction 0-1, ascending
+    ocv_v: np.ndarray
+    ecm: dict[str, EcmArrays]  # keyed by 'discharge' / 'charge'
+    pulses: list[PulseFit]
+
+    def __getitem__(self, direction: str) -> EcmArrays:
+        return self.ecm[direction]
+
+
+def read_hppc_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return (time_s, current_a, voltage_v); DtwinError names the file on any defect."""
+    opener = gzip.open if path.suffix == '.gz' else open
+    try:
+        with opener(path, 'rt') as fh:
+            header = tuple(c.strip() for c in fh.readline().split(','))
+            if header != COLUMNS:
+                raise DtwinError(f'{path}: expected columns {",".join(COLUMNS)}, '
+                                 f'got {",".join(header)}')
+            data = np.loadtxt(fh, delimiter=',', ndmin=2)
+    except (OSError, ValueError, EOFError) as exc:
+        raise DtwinError(f'{path}: unreadable HPPC CSV ({exc})'.splitlines()[0]) from exc
+    if data.shape[0] < 2 or data.shape[1] != 3:
+        raise DtwinError(f'{path}: need >= 2 rows of 3 columns, got shape {data.shape}')
+    if not np.all(np.isfinite(data)):
+        row = int(np.flatnonzero(~np.all(np.isfinite(data), axis=1))[0]) + 2
+        raise DtwinError(f'{path}: NaN or infinite value in line {row}')
+    time_s, current_a, voltage_v = data.T
+    dt = np.diff(time_s)
+    if np.any(dt <= 0) or np.ptp(dt) > 0.01 * np.median(dt):
+        raise DtwinError(f'{path}: time_s must be strictly increasing and uniformly sampled')
+    return time_s, current_a, voltage_v
+
+
+def detect_pulses(current_a: np.ndarray, source: str, dt_s: float) -> list[Pulse]:
+    """Contiguous runs of |I| above max(0.5 A, 10 % of the peak |I|), in time order."""
+    peak_a = float(np.max(np.abs(current_a)))
+    threshold_a = max(0.5, 0.1 * peak_a)
+    on = np.abs(current_a) > threshold_a
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], on.astype(np.int8), [0]))))
+    pulses = []
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        duration_s = (stop - start) * dt_s
+        if duration_s < MIN_PULSE_S:
+            raise DtwinError(f'{source}: pulse at sample {start} lasts {duration_s:.3f} s '
+                             f'(< {MIN_PULSE_S} s)')
+        mean_a = float(np.mean(current_a[start:stop]))
+        pulses.append(Pulse(int(start), int(stop), 'discharge' if mean_a > 0 else 'charge',
+                            mean_a))
+    if not pulses:
+        raise DtwinError(f'{source}: no current pulse found (peak |I| {peak_a:.3g} A)')
+    if pulses[0].start * dt_s < PRE_PULSE_REST_S:
+        raise DtwinError(f'{source}: less than {PRE_PULSE_REST_S} s of rest before the first '
+                         'pulse, no OCV')
+    return pulses
+
+
+def moving_average(x: np.ndarray, kernel: int = FILTER_KERNEL_SAMPLES) -> np.ndarray:
+    """'valid' moving average: output i averages x[i:i+kernel] (len(x) - kernel + 1 values)."""
+    c = np.cumsum(np.concatenate(([0.0], x)))
+    return (c[kernel:] - c[:-kernel]) / kernel
+
+
+def thevenin_voltage(v_oc_v: float, current_a: np.ndarray, r_s_ohm: float, r_p_ohm: float,
+                     tau_p_s: float, dt_s: float) -> np.ndarray:
+    """Terminal voltage, eq. 1: V_t = V_oc - I R_s - V_p, with V_p from eq. 47 and V_p[0] = 0."""
+    a = np.exp(-dt_s / tau_p_s)
+    # eq. 47: V_p[i] = a V_p[i-1] + (1 - a) R_p I[i-1]  (a one-pole filter of I, delayed a sample)
+    v_p = lfilter([0.0, (1.0 - a) * r_p_ohm], [1.0, -a], current_a)
+    return v_oc_v - current_a * r_s_ohm - v_p
+
+
+def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, pulse: Pulse,
+              source: str, soc: float) -> PulseFit:
+    """Least-squares fit of R_s, R_p, tau_p to one pulse (eq. 1, eq. 47)."""
+    dt_s = float(np.median(np.diff(time_s)))
+    k = FILTER_KERNEL_SAMPLES
+    rest_n = int(round(PRE_PULSE_REST_S / dt_s))
+    v_oc_v = float(np.mean(voltage_v[pulse.start - rest_n:pulse.start]))
+    lo = pulse.start - (k - 1)  # window = (k-1) rest samples + the pulse
+    i_w = current_a[lo:pulse.stop]
+    v_f = moving_average(voltage_v[lo:pulse.stop])
+    i_mean = pulse.current_a
+
+    # initial guess: instantaneous step for R_s, end of pulse for R_s + R_p
+    r_s0 = max((v_oc_v - float(np.mean(voltage_v[pulse.start + 1:pulse.start + 21]))) / i_mean,
+               1e-4)
+    r_tot0 = (v_oc_v - float(np.mean(voltage_v[pulse.stop - 100:pulse.stop]))) / i_mean
+    r_p0 = max(r_tot0 - r_s0, 1e-4)
+    duration_s = (pulse.stop - pulse.start) * dt_s
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        model = thevenin_voltage(v_oc_v, i_w, x[0], x[1], x[2], dt_s)
+        return moving_average(model) - v_f
+
+    best = None
+    for tau0_s in (duration_s / 10.0, duration_s / 3.0, duration_s):
+        sol = least_squares(residual, [r_s0, r_p0, tau0_s],
+                            bounds=([0.0, 0.0, 2.0 * dt_s], [10.0, 10.0, 1e4]),
+                            x_scale=[r_s0, r_p0, tau0_s], method='trf')
+        if best is None or sol.cost < best.cost:
+            best = sol
+    assert best is not None
+    r_s_ohm, r_p_ohm, tau_p_s = (float(v) for v in best.x)
+    model_f = moving_average(thevenin_voltage(v_oc_v, i_w, r_s_ohm, r_p_ohm, tau_p_s, dt_s))
+    return PulseFit(source, soc, pulse.direction, i_mean, r_s_ohm, r_p_ohm, tau_p_s,
+                    float(np.sqrt(np.mean(best.fun ** 2))),
+                    time_s[lo + k // 2:pulse.stop - k // 2], v_f, model_f)
+
+
+def fit_file(path: Path, soc: float) -> tuple[float, list[PulseFit]]:
+    """OCV (mean voltage before the first pulse) and the fits of every pulse in one file."""
+    time_s, current_a, voltage_v = read_hppc_csv(path)
+    dt_s = float(np.median(np.diff(time_s)))
+    pulses = detect_pulses(current_a, str(path), dt_s)
+    ocv_v = float(np.mean(voltage_v[:pulses[0].start]))
+    return ocv_v, [fit_pulse(time_s, current_a, voltage_v, p, str(path), soc) for p in pulses]
+
+
+def reject_outliers(fits: Sequence[PulseFit]) -> list[PulseFit]:
+    """Mark repeats with any parameter beyond MAD_OUTLIER_K robust sigmas; return the kept ones."""
+    if len(fits) < 3:
+        return list(fits)
+    params = np.array([[f.r_s_ohm, f.r_p_ohm, f.tau_p_s] for f in fits])
+    median = np.median(params, axis=0)
+    sigma = 1.4826 * np.median(np.abs(params - median), axis=0)
+    sigma = np.maximum(sigma, 1e-3 * np.abs(median))  # identical repeats: no division by 0
+    bad = np.any(np.abs(params - median) > MAD_OUTLIER_K * sigma, axis=1)
+    for f, b in zip(fits, bad, strict=True):
+        f.outlier = bool(b)
+    return [f for f, b in zip(fits, bad, strict=True) if not b]
+
+
+def hppc_files(directory: Path) -> dict[int, list[Path]]:
+    """HPPC files in a directory, grouped by SoC in percent."""
+    if not directory.is_dir():
+        raise DtwinError(f'{directory}: not a directory')
+    groups: dict[int, list[Path]] = {}
+    for path in sorted(directory.iterdir()):
+        m = FILE_PATTERN.match(path.name)
+        if m:
+            groups.setdefault(int(m.group(1)), []).append(path)
+    if not groups:
+        raise DtwinError(f'{directory}: no hppc_socNNN.csv or .csv.gz files')
+    return groups
+
+
+def fit_directory(directory: Path | str) -> HppcResult:
+    """Fit every HPPC file of a directory; one row per SoC, both current directions."""
+    directory = Path(directory)
+    socs, ocvs, pulses = [], [], []
+    table: dict[str, list[list[float]]] = {d: [] for d in DIRECTIONS}
+    for soc_pct, paths in sorted(hppc_files(directory).items()):
+        soc = soc_pct / 100.0
+        file_ocvs, soc_fits = [], []
+        for path in paths:
+            ocv_v, fits = fit_file(path, soc)
+            file_ocvs.append(ocv_v)
+            soc_fits.extend(fits)
+        pulses.extend(soc_fits)
+        for direction in DIRECTIONS:
+            kept = reject_outliers([f for f in soc_fits if f.direction == direction])
+            if not kept:
+                raise DtwinError(f'{paths[0]}: no {direction} pulse at SoC {soc_pct} %')
+            table[direction].append([float(np.mean([f.r_s_ohm for f in kept])),
+                                     float(np.mean([f.r_p_ohm for f in kept])),
+                                     float(np.mean([f.tau_p_s for f in kept]))])
+        socs.append(soc)
+        ocvs.append(float(np.mean(file_ocvs)))
+    ecm = {d: EcmArrays(*np.array(rows).T) for d, rows in table.items()}
+    return HppcResult(np.array(socs), np.array(ocvs), ecm, pulses)
+
+
+def write_config_csvs(result: HppcResult, out_dir: Path | str,
+                      provenance: str) -> tuple[Path, Path]:
+    """Write battery_ocv.csv and battery_ecm.csv, each headed by `# provenance: ...`."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ocv_path, ecm_path = out_dir / 'battery_ocv.csv', out_dir / 'battery_ecm.csv'
+    head = f'# provenance: {provenance}\n'
+    with open(ocv_path, 'w') as fh:
+        fh.write(head + 'soc,ocv_v\n')
+        for soc, ocv_v in zip(result.soc, result.ocv_v, strict=True):
+            fh.write(f'{soc:.2f},{ocv_v:.4f}\n')
+    cols = ['soc'] + [f'{p}_{d}_{u}' for d in DIRECTIONS
+                      for p, u in (('r_s', 'ohm'), ('r_p', 'ohm'), ('tau_p', 's'))]
+    with open(ecm_path, 'w') as fh:
+        fh.write(head + ','.join(cols) + '\n')
+        for i, soc in enumerate(result.soc):
+            vals = [f'{soc:.2f}']
+            for d in DIRECTIONS:
+                e = result.ecm[d]
+                vals += [f'{e.r_s_ohm[i]:.6f}', f'{e.r_p_ohm[i]:.6f}', f'{e.tau_p_s[i]:.4f}']
+            fh.write(','.join(vals) + '\n')
+    return ocv_path, ecm_path

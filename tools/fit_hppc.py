@@ -1,0 +1,41 @@
+"""Fit the HPPC data in ../shared/data/hppc and write config/battery_ocv.csv, battery_ecm.csv.
+
+Usage: .venv/bin/python tools/fit_hppc.py [HPPC_DIR] [OUT_DIR]
+Defaults: HPPC_DIR = $DTWIN_SHARED_DIR/data/hppc or <repo>/../shared/data/hppc, OUT_DIR = config.
+All fitting lives in dtwin_ros.characterisation.hppc (one implementation, also behind
+`dtwin characterise hppc`).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from dtwin_ros.characterisation.hppc import fit_directory, write_config_csvs  # noqa: E402
+
+PROVENANCE = ('tools/fit_hppc.py on ../shared/data/hppc (simulated PyBaMM Chen2020 20S9P pack, '
+              'see ../shared/data/README.md); paper Section 4.1 method: OCV = mean rest voltage '
+              'before the first pulse; 37-sample moving average; Thevenin eq. 1 + eq. 47 fitted '
+              'per pulse with scipy least_squares; repeats averaged after MAD outlier removal')
+
+
+def default_hppc_dir() -> Path:
+    shared = os.environ.get('DTWIN_SHARED_DIR')
+    return (Path(shared) if shared else REPO.parent / 'shared') / 'data' / 'hppc'
+
+
+def main(argv: list[str]) -> int:
+    hppc_dir = Path(argv[0]) if argv else default_hppc_dir()
+    out_dir = Path(argv[1]) if len(argv) > 1 else REPO / 'config'
+    result = fit_directory(hppc_dir)
+    for path in write_config_csvs(result, out_dir, PROVENANCE):
+        print(f'wrote {path}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main(sys.argv[1:]))
