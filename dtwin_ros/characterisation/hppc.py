@@ -11,7 +11,10 @@ Method (paper Section 4.1):
   smoothed with a 37-sample moving average; the model (eq. 1 with eq. 47) is smoothed with the
   same kernel, so the step at the pulse start is fitted, not cut away. V_oc is the rest voltage
   just before the pulse and V_p = 0 at the pulse start (rest before it); R_s, R_p and tau_p come
-  from one scipy.optimize.least_squares fit.
+  from one scipy.optimize.least_squares fit. A rest shorter than ~3 tau_p before a pulse leaves
+  some V_p and biases that pulse's R_p / tau_p (the 60 s rests of the protocol are enough).
+- Pulses of different magnitudes in one direction are averaged alike: put only the pulses meant
+  for the map (the paper used 40 A, 20 A where 40 A distorted) in the directory.
 """
 
 from __future__ import annotations
@@ -124,9 +127,15 @@ def detect_pulses(current_a: np.ndarray, source: str, dt_s: float) -> list[Pulse
                             mean_a))
     if not pulses:
         raise DtwinError(f'{source}: no current pulse found (peak |I| {peak_a:.3g} A)')
-    if pulses[0].start * dt_s < PRE_PULSE_REST_S:
-        raise DtwinError(f'{source}: less than {PRE_PULSE_REST_S} s of rest before the first '
-                         'pulse, no OCV')
+    # each pulse needs a rest before it: V_oc (PRE_PULSE_REST_S) and the filter's lead-in
+    rest_n = max(int(round(PRE_PULSE_REST_S / dt_s)), FILTER_KERNEL_SAMPLES)
+    for prev_stop, p in zip([0] + [q.stop for q in pulses[:-1]], pulses, strict=True):
+        if p.start - prev_stop < rest_n:
+            what = 'the first pulse, no OCV' if prev_stop == 0 else f'the pulse at sample {p.start}'
+            raise DtwinError(f'{source}: less than {rest_n * dt_s:g} s of rest before {what}')
+        if p.stop - p.start < 3 * FILTER_KERNEL_SAMPLES:
+            raise DtwinError(f'{source}: pulse at sample {p.start} has only {p.stop - p.start} '
+                             f'samples (< 3 x the {FILTER_KERNEL_SAMPLES}-sample filter)')
     return pulses
 
 
@@ -158,9 +167,10 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
     i_mean = pulse.current_a
 
     # initial guess: instantaneous step for R_s, end of pulse for R_s + R_p
-    r_s0 = max((v_oc_v - float(np.mean(voltage_v[pulse.start + 1:pulse.start + 21]))) / i_mean,
-               1e-4)
-    r_tot0 = (v_oc_v - float(np.mean(voltage_v[pulse.stop - 100:pulse.stop]))) / i_mean
+    edge_n = max(1, (pulse.stop - pulse.start) // 50)  # 2 % of the pulse at each end
+    r_s0 = max((v_oc_v - float(np.mean(voltage_v[pulse.start + 1:pulse.start + 1 + edge_n])))
+               / i_mean, 1e-4)
+    r_tot0 = (v_oc_v - float(np.mean(voltage_v[pulse.stop - edge_n:pulse.stop]))) / i_mean
     r_p0 = max(r_tot0 - r_s0, 1e-4)
     duration_s = (pulse.stop - pulse.start) * dt_s
 

@@ -1,0 +1,140 @@
+"""Fused engine: one compiled loop stepping the four models in the dataflow order of DESIGN.md §2.
+
+Per fast step k (sim time t_k = k dt; k = 0 is the initial state):
+  1. at rider steps ((k-1) % steps_per_rider == 0): Algorithm 1 from the rider sample, the motor
+     speed and SoC of step k-1; the vehicle's load torque from the same speed, grade and wind;
+  2. controller from the battery state and motor feedback of step k-1 -> phase voltages, I_bus[k];
+  3. motor with v_abc[k] and the held load torque -> currents, speed, angle of step k;
+  4. battery with I_bus[k] -> V_t[k], SoC[k].
+Values that cross a float32 message field in the node graph (sensor_msgs/BatteryState voltage,
+current and percentage) are rounded to float32 here too, so every engine agrees to the bit.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from dtwin_ros.engines.drive import CHANNELS, DriveInputs, RunResult
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.battery import battery_step, terminal_voltage
+from dtwin_ros.models.controller import INITIAL_STATE, controller_step, torque_reference
+from dtwin_ros.models.jit import njit
+from dtwin_ros.models.motor import copper_loss_w, motor_step, phase_currents
+from dtwin_ros.models.vehicle import road_load
+from dtwin_ros.params import TwinModels
+
+ENERGY_KEYS = ('battery', 'dc_bus', 'ac', 'copper', 'friction', 'road', 'slope', 'kinetic')
+
+
+@njit
+def _f32(x: float) -> float:
+    return float(np.float32(x))
+
+
+@njit
+def _record(out, r, t_s, v_t, i_bus, soc, omega, tau_e, i_d, i_q, theta, vp, tau_ref, tau_cmd,
+            tau_l):
+    out[0, r] = t_s
+    out[1, r] = v_t
+    out[2, r] = i_bus
+    out[3, r] = v_t * i_bus
+    out[4, r] = soc
+    out[5, r] = omega
+    out[6, r] = tau_e
+    out[7, r] = i_d
+    out[8, r] = i_q
+    out[9, r] = vp.wheel_radius_m / vp.sprocket_ratio * omega
+    out[10, r] = vp.wheel_radius_m / vp.sprocket_ratio * theta
+    out[11, r] = tau_ref
+    out[12, r] = tau_cmd
+    out[13, r] = tau_l
+
+
+@njit
+def _fused_loop(bp, cp, mp, vp, throttle, brake, grade, wind, soc0, v_p0, omega0, n_steps,
+                dt_s, steps_per_rider, record_every, out, energy):
+    soc = soc0
+    v_p = v_p0
+    v_t = terminal_voltage(bp, soc, v_p, 0.0)
+    v_msg = _f32(v_t)
+    soc_msg = _f32(soc)
+    i_msg = 0.0
+    i_d = 0.0
+    i_q = 0.0
+    omega = omega0
+    theta = 0.0
+    tau_e = 0.0
+    i_a = 0.0
+    i_b = 0.0
+    i_c = 0.0
+    cstate = INITIAL_STATE
+    tau_ref = 0.0
+    tau_cmd = 0.0
+    tau_l = 0.0
+    f_slope = 0.0
+    _record(out, 0, 0.0, v_t, 0.0, soc, omega, tau_e, i_d, i_q, theta, vp, tau_ref, tau_cmd, tau_l)
+    r = 1
+    for k in range(1, n_steps + 1):
+        if (k - 1) % steps_per_rider == 0:
+            j = (k - 1) // steps_per_rider
+            tau_ref = torque_reference(cp, throttle[j], brake[j], omega, soc_msg)
+            tau_l, _, _, f_slope = road_load(vp, omega, grade[j], wind[j])
+        cstate, co = controller_step(cp, cstate, tau_ref, v_msg, i_msg, soc_msg, i_a, i_b, i_c,
+                                     theta, omega, dt_s)
+        tau_cmd = co.torque_cmd_nm
+        i_bus = _f32(co.bus_current_a)
+        omega_prev = omega
+        i_d, i_q, omega, theta, tau_e = motor_step(mp, i_d, i_q, omega, theta, co.v_a_v, co.v_b_v,
+                                                   co.v_c_v, tau_l, dt_s)
+        i_a, i_b, i_c = phase_currents(mp, i_d, i_q, theta)
+        v_t, soc, v_p = battery_step(bp, soc, v_p, i_bus, dt_s)
+        v_msg = _f32(v_t)
+        soc_msg = _f32(soc)
+        i_msg = i_bus
+        # Energy bookkeeping (J), speeds averaged over the step as the semi-implicit update implies.
+        omega_avg = 0.5 * (omega_prev + omega)
+        energy[0] += v_t * i_bus * dt_s
+        energy[1] += co.dc_power_w * dt_s
+        energy[2] += co.ac_power_w * dt_s
+        energy[3] += copper_loss_w(mp, co.i_d_a, co.i_q_a) * dt_s
+        if omega_prev != 0.0 or omega != 0.0:
+            energy[4] += (mp.coulomb_friction_nm * abs(omega_avg)
+                          + mp.viscous_friction_nms * omega_avg * omega_avg) * dt_s
+        energy[5] += tau_l * omega_avg * dt_s
+        if tau_l != 0.0:
+            energy[6] += f_slope * vp.wheel_radius_m / vp.sprocket_ratio * omega_avg * dt_s
+        if k % record_every == 0:
+            _record(out, r, k * dt_s, v_t, i_bus, soc, omega, tau_e, i_d, i_q, theta, vp, tau_ref,
+                    tau_cmd, tau_l)
+            r += 1
+    energy[7] = 0.5 * mp.inertia_kgm2 * (omega * omega - omega0 * omega0)
+    return r
+
+
+def run_fused(models: TwinModels, drive: DriveInputs, dt_s: float, steps_per_rider: int,
+              duration_s: float | None = None, record_every: int = 1) -> RunResult:
+    """Run the whole ride in one compiled loop; returns the recorded channels and energy totals.
+
+    Memory is the output arrays only: (len(CHANNELS) x steps / record_every) float64.
+    """
+    available_s = drive.rider_steps * steps_per_rider * dt_s
+    duration_s = available_s if duration_s is None else float(duration_s)
+    if duration_s <= 0 or duration_s > available_s + 1e-9:
+        raise DtwinError(f'{drive.name}: duration {duration_s:g} s outside the ride\'s '
+                         f'{available_s:g} s')
+    n_steps = int(round(duration_s / dt_s))
+    if record_every < 1:
+        raise DtwinError('record_every must be >= 1')
+    out = np.empty((len(CHANNELS), n_steps // record_every + 1))
+    energy = np.zeros(len(ENERGY_KEYS))
+    omega0 = drive.initial_speed_mps * models.vehicle.sprocket_ratio / models.vehicle.wheel_radius_m
+    start = time.perf_counter()
+    r = _fused_loop(models.battery, models.controller, models.motor, models.vehicle,
+                    drive.throttle, drive.brake, drive.grade_rad, drive.headwind_mps,
+                    float(drive.initial_soc), float(drive.initial_v_p_v), float(omega0), n_steps,
+                    float(dt_s), int(steps_per_rider), int(record_every), out, energy)
+    wall_s = time.perf_counter() - start
+    return RunResult(out[:, :r], dict(zip(ENERGY_KEYS, energy.tolist())), n_steps, wall_s,
+                     'fused')

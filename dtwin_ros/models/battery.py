@@ -1,0 +1,101 @@
+"""Thevenin equivalent-circuit battery (paper eq. 1, 3, 26-30, 47).
+
+Discretisation: the RC branch uses the exact zero-order-hold solution of eq. 47 with the bus
+current I[n] held over the step (t[n-1], t[n]], rather than the backward-Euler form of eq. 2.
+Reason: eq. 47 is the form the HPPC fit uses (Section 4.1), so a fitted tau_p means the same thing
+in the fit and in the twin; at dt = 1 ms and tau_p = 10-27 s both forms differ by < 1e-7 relative.
+Parameter lookups (eq. 26-29) use the SoC at the start of the step and the sign of I[n].
+Current sign: paper convention, I > 0 while discharging.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from dtwin_ros.models.jit import njit
+
+
+class BatteryParams(NamedTuple):
+    """Pack-level parameters; maps are tabulated over `soc_axis` (fraction 0-1, ascending)."""
+
+    capacity_ah: float  # aged capacity C_aged (eq. 30), A h
+    soc_axis: np.ndarray  # SoC breakpoints, fraction 0-1
+    ocv_v: np.ndarray  # V_oc(SoC), V (eq. 26)
+    r_s_discharge_ohm: np.ndarray  # R_s(SoC, discharge), ohm (eq. 27)
+    r_p_discharge_ohm: np.ndarray  # R_p(SoC, discharge), ohm (eq. 28)
+    tau_p_discharge_s: np.ndarray  # tau_p(SoC, discharge), s (eq. 29)
+    r_s_charge_ohm: np.ndarray
+    r_p_charge_ohm: np.ndarray
+    tau_p_charge_s: np.ndarray
+
+
+@njit
+def open_circuit_voltage(p: BatteryParams, soc: float) -> float:
+    """V_oc(SoC) by linear interpolation, clamped at the table ends (eq. 26)."""
+    return np.interp(soc, p.soc_axis, p.ocv_v)
+
+
+@njit
+def ecm_parameters(p: BatteryParams, soc: float, current_a: float) -> tuple[float, float, float]:
+    """(R_s, R_p, tau_p) for this SoC and current direction (eq. 27-29)."""
+    if current_a >= 0.0:
+        return (
+            np.interp(soc, p.soc_axis, p.r_s_discharge_ohm),
+            np.interp(soc, p.soc_axis, p.r_p_discharge_ohm),
+            np.interp(soc, p.soc_axis, p.tau_p_discharge_s),
+        )
+    return (
+        np.interp(soc, p.soc_axis, p.r_s_charge_ohm),
+        np.interp(soc, p.soc_axis, p.r_p_charge_ohm),
+        np.interp(soc, p.soc_axis, p.tau_p_charge_s),
+    )
+
+
+@njit
+def battery_step(
+    p: BatteryParams, soc: float, v_p_v: float, current_a: float, dt_s: float
+) -> tuple[float, float, float]:
+    """Advance one step with bus current I[n]; returns (V_t[n], SoC[n], V_p[n])."""
+    r_s_ohm, r_p_ohm, tau_p_s = ecm_parameters(p, soc, current_a)
+    decay = math.exp(-dt_s / tau_p_s)
+    v_p_new = decay * v_p_v + (1.0 - decay) * r_p_ohm * current_a  # eq. 47
+    soc_new = soc - current_a * dt_s / (p.capacity_ah * 3600.0)  # eq. 30
+    v_t = open_circuit_voltage(p, soc_new) - current_a * r_s_ohm - v_p_new  # eq. 1
+    return v_t, soc_new, v_p_new
+
+
+@njit
+def terminal_voltage(p: BatteryParams, soc: float, v_p_v: float, current_a: float) -> float:
+    """V_t for a given state and current without advancing time (eq. 1)."""
+    r_s_ohm, _, _ = ecm_parameters(p, soc, current_a)
+    return open_circuit_voltage(p, soc) - current_a * r_s_ohm - v_p_v
+
+
+def soc_from_rest_voltage(p: BatteryParams, voltage_v: float) -> float:
+    """Invert V_oc(SoC) for a rested pack (V_p = 0, I = 0); clamps to the table's range."""
+    ocv = np.asarray(p.ocv_v)
+    if np.any(np.diff(ocv) <= 0):
+        raise ValueError('OCV map must increase with SoC to be inverted')
+    return float(np.interp(voltage_v, ocv, p.soc_axis))
+
+
+class Battery:
+    """Thevenin pack with explicit state (SoC, V_p), stepped at the fast rate."""
+
+    def __init__(self, params: BatteryParams, soc: float, v_p_v: float = 0.0) -> None:
+        self.params = params
+        self.soc = float(soc)
+        self.v_p_v = float(v_p_v)
+        self.current_a = 0.0
+        self.v_t_v = float(terminal_voltage(params, self.soc, self.v_p_v, 0.0))
+
+    def step(self, current_a: float, dt_s: float) -> float:
+        """Draw `current_a` (positive = discharge) for `dt_s`; returns the terminal voltage."""
+        self.current_a = float(current_a)
+        self.v_t_v, self.soc, self.v_p_v = battery_step(
+            self.params, self.soc, self.v_p_v, self.current_a, dt_s
+        )
+        return self.v_t_v

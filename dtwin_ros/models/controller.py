@@ -1,0 +1,289 @@
+"""Motor controller: torque reference, FOC with MTPA and flux weakening, PI current loops, battery
+current/voltage limiting and the DC-bus power balance (paper Section 3.2, eq. 6-24, 31-33,
+Algorithms 1-4).
+
+Current loop: the model-based PI of eq. 23-24 (closed loop = first-order lag of eq. 18 with time
+constant T_i * K_i). Eq. 15-17 write the same gains with a 2*pi factor, i.e. a bandwidth of 1/T_i Hz;
+`pi_gains_eq15_17` gives them for reference, while the loop uses the eq. 23-24 form that Table 4's
+"desired lag T_i = 0.5 s" describes.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from dtwin_ros.models.jit import njit
+from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
+
+SQRT3 = math.sqrt(3.0)
+
+
+class ControllerParams(NamedTuple):
+    # Motor parameters as the controller knows them (Table 8, DESIGN.md §4).
+    r_s_ohm: float
+    l_d_h: float
+    l_q_h: float
+    lambda_pm_wb: float
+    pole_pairs: float
+    # Current loop (Table 4) and inverter.
+    current_lag_s: float  # T_i
+    current_feedback_gain: float  # K_i of eq. 18-24 (not the integral gain of eq. 17)
+    inverter_gain: float  # K_r of eq. 20-24
+    stator_current_max_a: float  # i_s,max, peak
+    base_speed_e_rad_s: float  # omega_base, electrical (Algorithm 2)
+    # Torque reference (Algorithm 1, Section 4.3).
+    soc_threshold: float  # SoC_th, fraction
+    regen_min_speed_rad_s: float  # omega_th at the motor shaft
+    prop_speed_axis_rad_s: np.ndarray
+    prop_torque_nm: np.ndarray  # tau_prop(omega) >= 0
+    brake_speed_axis_rad_s: np.ndarray
+    brake_torque_nm: np.ndarray  # tau_brake(omega) <= 0
+    # Battery limits (Algorithms 3-4) and their PI gains (estimates).
+    bus_current_upper_a: float
+    bus_current_lower_a: float
+    bus_voltage_upper_v: float
+    current_limit_kp_nm_per_a: float
+    current_limit_ki_nm_per_as: float
+    voltage_limit_kp_nm_per_v: float
+    voltage_limit_ki_nm_per_vs: float
+    # MTPA lookup tables indexed by |tau*| (eq. 31-32), ascending torque.
+    mtpa_torque_nm: np.ndarray
+    mtpa_i_d_a: np.ndarray
+    mtpa_i_q_a: np.ndarray
+    # Inverter efficiency map (Figure 6 grid): eff[i_torque, j_speed].
+    eff_torque_axis_nm: np.ndarray
+    eff_speed_axis_rpm: np.ndarray
+    eff_map: np.ndarray
+
+
+class ControllerState(NamedTuple):
+    integ_d_as: float  # integral of (i_d* - K_i i_d), A s (eq. 23)
+    integ_q_as: float  # integral of (i_q* - K_i i_q), A s (eq. 24)
+    integ_ilim_nm: float  # current-limit PI integrator, N m (<= 0)
+    integ_vlim_nm: float  # voltage-limit PI integrator, N m (<= 0)
+
+
+class ControllerOutput(NamedTuple):
+    v_a_v: float
+    v_b_v: float
+    v_c_v: float
+    bus_current_a: float  # I_bus drawn from the battery, paper sign (+ = discharge)
+    torque_cmd_nm: float  # tau* after limiting
+    i_d_ref_a: float
+    i_q_ref_a: float
+    i_d_a: float  # feedback currents (eq. 13-14)
+    i_q_a: float
+    v_d_v: float
+    v_q_v: float
+    ac_power_w: float  # 3/2 (v_d i_d + v_q i_q), into the motor
+    dc_power_w: float  # drawn from the DC bus
+
+
+INITIAL_STATE = ControllerState(0.0, 0.0, 0.0, 0.0)
+
+
+def pi_gains_eq15_17(
+    r_s_ohm: float, l_d_h: float, l_q_h: float, lag_s: float
+) -> tuple[float, float, float]:
+    """(K_p,d, K_p,q, K_i) of eq. 15-17."""
+    w = 2.0 * math.pi / lag_s
+    return l_d_h * w, l_q_h * w, r_s_ohm * w
+
+
+def mtpa_tables(
+    lambda_pm_wb: float, l_d_h: float, l_q_h: float, pole_pairs: float, i_s_max_a: float,
+    points: int = 201,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Torque-indexed MTPA tables (torque, i_d, i_q) for |i_s| from 0 to i_s,max.
+
+    Eq. 31-32 evaluated for each current magnitude, with (L_q - L_d) in the denominators: as
+    printed, (L_d - L_q) with Table 8's L_d < L_q selects the other root (i_d ~ -33 kA). The
+    torque follows from eq. 37; for a saliency-free motor (L_d = L_q) MTPA is i_d = 0.
+    """
+    i_s = np.linspace(0.0, i_s_max_a, points)
+    saliency_h = l_q_h - l_d_h
+    if saliency_h == 0.0:
+        i_d = np.zeros_like(i_s)
+    else:
+        a = lambda_pm_wb / (4.0 * saliency_h)
+        i_d = a - np.sign(a) * np.sqrt(a * a + i_s**2 / 2.0)  # eq. 31
+    i_q = np.sqrt(np.maximum(i_s**2 - i_d**2, 0.0))  # eq. 32
+    torque = 1.5 * pole_pairs * (lambda_pm_wb * i_q + (l_d_h - l_q_h) * i_d * i_q)  # eq. 37
+    if np.any(np.diff(torque) <= 0):
+        raise ValueError('MTPA torque must rise with stator current')
+    return torque, i_d, i_q
+
+
+@njit
+def torque_reference(
+    p: ControllerParams, throttle: float, brake: float, omega_m_rad_s: float, soc: float
+) -> float:
+    """Algorithm 1, evaluated at the rider rate (1 Hz). brake > 0.5 means the electrical brake."""
+    if brake > 0.5 and soc < p.soc_threshold and omega_m_rad_s >= p.regen_min_speed_rad_s:
+        return np.interp(omega_m_rad_s, p.brake_speed_axis_rad_s, p.brake_torque_nm)
+    if throttle > 0.0:
+        return np.interp(omega_m_rad_s, p.prop_speed_axis_rad_s, p.prop_torque_nm) * throttle
+    return 0.0
+
+
+@njit
+def inverter_efficiency(p: ControllerParams, torque_nm: float, speed_rpm: float) -> float:
+    """Bilinear lookup of the efficiency map at (|tau|, |n|), clamped to the grid."""
+    tq = p.eff_torque_axis_nm
+    sp = p.eff_speed_axis_rpm
+    x = min(max(abs(torque_nm), tq[0]), tq[-1])
+    y = min(max(abs(speed_rpm), sp[0]), sp[-1])
+    i = min(max(np.searchsorted(tq, x) - 1, 0), tq.size - 2)
+    j = min(max(np.searchsorted(sp, y) - 1, 0), sp.size - 2)
+    fx = (x - tq[i]) / (tq[i + 1] - tq[i])
+    fy = (y - sp[j]) / (sp[j + 1] - sp[j])
+    e = p.eff_map
+    low = e[i, j] * (1.0 - fy) + e[i, j + 1] * fy
+    high = e[i + 1, j] * (1.0 - fy) + e[i + 1, j + 1] * fy
+    return low * (1.0 - fx) + high * fx
+
+
+@njit
+def limit_torque(
+    p: ControllerParams, torque_ref_nm: float, bus_current_a: float, bus_voltage_v: float,
+    soc: float, integ_ilim_nm: float, integ_vlim_nm: float, dt_s: float,
+) -> tuple[float, float, float]:
+    """Battery current (Algorithm 3) and voltage (Algorithm 4) limiting PI loops.
+
+    Each loop's integrator is clamped to <= 0 and its output to a torque *reduction* >= 0, so the
+    loops only ever reduce |tau*|. Returns (tau_cmd, integ_ilim, integ_vlim).
+    """
+    if bus_current_a > 0.0:
+        e_i = p.bus_current_upper_a - bus_current_a
+    elif bus_current_a < 0.0:
+        e_i = p.bus_current_lower_a - abs(bus_current_a)
+    else:
+        e_i = 0.0
+    if bus_current_a < 0.0 and soc < p.soc_threshold:
+        e_v = p.bus_voltage_upper_v - bus_voltage_v
+    else:
+        e_v = 0.0
+    integ_ilim_nm = min(0.0, integ_ilim_nm + p.current_limit_ki_nm_per_as * e_i * dt_s)
+    integ_vlim_nm = min(0.0, integ_vlim_nm + p.voltage_limit_ki_nm_per_vs * e_v * dt_s)
+    reduction = max(0.0, -(p.current_limit_kp_nm_per_a * e_i + integ_ilim_nm)) + max(
+        0.0, -(p.voltage_limit_kp_nm_per_v * e_v + integ_vlim_nm)
+    )
+    magnitude = max(0.0, abs(torque_ref_nm) - reduction)
+    return math.copysign(magnitude, torque_ref_nm), integ_ilim_nm, integ_vlim_nm
+
+
+@njit
+def current_references(
+    p: ControllerParams, torque_nm: float, omega_e_rad_s: float, v_s_max_v: float
+) -> tuple[float, float]:
+    """(i_d*, i_q*) by Algorithm 2: MTPA tables below base speed, eq. 33 above."""
+    t_abs = abs(torque_nm)
+    if abs(omega_e_rad_s) <= p.base_speed_e_rad_s:
+        i_d = np.interp(t_abs, p.mtpa_torque_nm, p.mtpa_i_d_a)
+        i_q = np.interp(t_abs, p.mtpa_torque_nm, p.mtpa_i_q_a)
+        return i_d, math.copysign(i_q, torque_nm)
+    i_s_max = p.stator_current_max_a
+    ld, lq, lam = p.l_d_h, p.l_q_h, p.lambda_pm_wb
+    k = lam * lam + lq * lq * i_s_max * i_s_max - (v_s_max_v / omega_e_rad_s) ** 2
+    den = ld * ld - lq * lq
+    if den == 0.0:
+        i_d_fw = -k / (2.0 * lam * ld)  # limit of eq. 33 as L_d -> L_q
+    else:
+        disc = (lam * ld) ** 2 - den * k
+        i_d_fw = (-lam * ld + math.sqrt(disc)) / den if disc >= 0.0 else -i_s_max  # eq. 33
+    i_d_fw = max(min(i_d_fw, 0.0), -i_s_max)
+    i_q_fw = math.sqrt(i_s_max * i_s_max - i_d_fw * i_d_fw)
+    tau_fw = 1.5 * p.pole_pairs * (lam * i_q_fw + (ld - lq) * i_d_fw * i_q_fw)
+    if abs(tau_fw) < t_abs:
+        return i_d_fw, math.copysign(i_q_fw, torque_nm)
+    return i_d_fw, torque_nm / (1.5 * p.pole_pairs * (lam + (ld - lq) * i_d_fw))
+
+
+@njit
+def controller_step(
+    p: ControllerParams,
+    s: ControllerState,
+    torque_ref_nm: float,
+    bus_voltage_v: float,
+    bus_current_a: float,
+    soc: float,
+    i_a_a: float,
+    i_b_a: float,
+    i_c_a: float,
+    theta_m_rad: float,
+    omega_m_rad_s: float,
+    dt_s: float,
+) -> tuple[ControllerState, ControllerOutput]:
+    """One fast-loop step from the previous step's battery and motor feedback."""
+    omega_e = p.pole_pairs * omega_m_rad_s  # eq. 36
+    theta_e = p.pole_pairs * theta_m_rad
+    i_d, i_q = abc_to_dq(i_a_a, i_b_a, i_c_a, theta_e)  # eq. 11-14
+    torque_cmd, integ_ilim, integ_vlim = limit_torque(
+        p, torque_ref_nm, bus_current_a, bus_voltage_v, soc, s.integ_ilim_nm, s.integ_vlim_nm,
+        dt_s,
+    )
+    v_s_max = bus_voltage_v / SQRT3  # space-vector modulation limit
+    i_d_ref, i_q_ref = current_references(p, torque_cmd, omega_e, v_s_max)
+    # Model-based PI current controllers (eq. 23-24).
+    ti_ki = p.current_lag_s * p.current_feedback_gain
+    e_d = i_d_ref - p.current_feedback_gain * i_d
+    e_q = i_q_ref - p.current_feedback_gain * i_q
+    integ_d = s.integ_d_as + e_d * dt_s
+    integ_q = s.integ_q_as + e_q * dt_s
+    v_d = (p.r_s_ohm / ti_ki * integ_d + p.l_d_h / ti_ki * e_d - omega_e * p.l_q_h * i_q)
+    v_q = (p.r_s_ohm / ti_ki * integ_q + p.l_q_h / ti_ki * e_q
+           + omega_e * (p.lambda_pm_wb + p.l_d_h * i_d))
+    v_d /= p.inverter_gain
+    v_q /= p.inverter_gain
+    v_mag = math.sqrt(v_d * v_d + v_q * v_q)
+    if v_mag > v_s_max:  # saturate the voltage vector; hold the integrators (anti-windup)
+        scale = v_s_max / v_mag
+        v_d *= scale
+        v_q *= scale
+        integ_d = s.integ_d_as
+        integ_q = s.integ_q_as
+    v_a, v_b, v_c = dq_to_abc(v_d, v_q, theta_e)  # eq. 6-10
+    # DC bus from the power balance with the inverter efficiency map (Figure 6).
+    ac_power = 1.5 * (v_d * i_d + v_q * i_q)
+    torque_est = 1.5 * p.pole_pairs * (p.lambda_pm_wb * i_q + (p.l_d_h - p.l_q_h) * i_d * i_q)
+    eff = inverter_efficiency(p, torque_est, omega_m_rad_s * 30.0 / math.pi)
+    dc_power = ac_power / eff if ac_power >= 0.0 else ac_power * eff
+    i_bus = dc_power / bus_voltage_v
+    state = ControllerState(integ_d, integ_q, integ_ilim, integ_vlim)
+    out = ControllerOutput(
+        v_a, v_b, v_c, i_bus, torque_cmd, i_d_ref, i_q_ref, i_d, i_q, v_d, v_q, ac_power, dc_power
+    )
+    return state, out
+
+
+class Controller:
+    """FOC controller with explicit state; the torque reference is refreshed at the rider rate."""
+
+    def __init__(self, params: ControllerParams) -> None:
+        self.params = params
+        self.state = INITIAL_STATE
+        self.torque_ref_nm = 0.0
+        self.output: ControllerOutput | None = None
+
+    def update_reference(
+        self, throttle: float, brake: float, omega_m_rad_s: float, soc: float
+    ) -> float:
+        self.torque_ref_nm = float(torque_reference(
+            self.params, float(throttle), float(brake), float(omega_m_rad_s), float(soc)
+        ))
+        return self.torque_ref_nm
+
+    def step(
+        self, bus_voltage_v: float, bus_current_a: float, soc: float,
+        i_abc_a: tuple[float, float, float], theta_m_rad: float, omega_m_rad_s: float,
+        dt_s: float,
+    ) -> ControllerOutput:
+        self.state, self.output = controller_step(
+            self.params, self.state, self.torque_ref_nm, float(bus_voltage_v),
+            float(bus_current_a), float(soc), float(i_abc_a[0]), float(i_abc_a[1]),
+            float(i_abc_a[2]), float(theta_m_rad), float(omega_m_rad_s), dt_s,
+        )
+        return self.output

@@ -1,0 +1,51 @@
+"""Optional numba compilation for the physics kernels.
+
+Kernels are compiled without fast-math, so IEEE semantics hold and the fused engine (one compiled
+loop) and the nodes (which call the same compiled kernels one step at a time) agree to the bit.
+Set DTWIN_NO_JIT=1 to run the kernels as plain Python (slow; for debugging).
+
+numba's on-disk cache is keyed by each file's own timestamp, so an edit to a kernel that another
+file inlines would leave stale machine code behind. The cache therefore lives in a directory named
+after a hash of every kernel source file: any edit starts a fresh cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import TypeVar
+
+F = TypeVar('F', bound=Callable)
+PACKAGE = Path(__file__).resolve().parents[1]
+KERNEL_SOURCES = (*sorted((PACKAGE / 'models').glob('*.py')), PACKAGE / 'engines' / 'fused.py')
+
+try:
+    if os.environ.get('DTWIN_NO_JIT'):
+        raise ImportError('disabled by DTWIN_NO_JIT')
+    import numba
+    from numba import njit as _numba_njit
+except ImportError:  # pragma: no cover - exercised only without numba
+    _numba_njit = None
+
+JIT_ENABLED = _numba_njit is not None
+
+
+def _cache_dir() -> Path:
+    digest = hashlib.sha256(numba.__version__.encode())
+    for path in KERNEL_SOURCES:
+        digest.update(path.read_bytes())
+    base = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache'))
+    return base / 'dtwin_ros' / f'numba-{digest.hexdigest()[:16]}'
+
+
+if JIT_ENABLED and not os.environ.get('NUMBA_CACHE_DIR'):
+    numba.config.CACHE_DIR = str(_cache_dir())
+
+
+def njit(fn: F) -> F:
+    """Compile `fn` with numba (cached on disk) when numba is available."""
+    if _numba_njit is None:
+        return fn
+    return _numba_njit(cache=True)(fn)

@@ -1,0 +1,334 @@
+"""Load and validate the twin's parameter file (ROS 2 form) and its CSV lookup maps.
+
+`load_config(path)` returns a `TwinConfig`: the flat per-node parameter dicts (with the shared
+`/**` block merged into every node) after checking every key against `SCHEMA`. `build_models()`
+turns it into the models' parameter tuples. Every problem raises `DtwinError` naming the file and
+the key or column.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import yaml
+
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.battery import BatteryParams
+from dtwin_ros.models.controller import ControllerParams, mtpa_tables
+from dtwin_ros.models.motor import MotorParams
+from dtwin_ros.models.vehicle import VehicleParams, motor_inertia_kgm2
+
+DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'roam_air.yaml'
+NODES = ('battery', 'controller', 'motor', 'vehicle')
+
+
+class Spec(NamedTuple):
+    kind: type
+    check: str  # 'positive' | 'nonneg' | 'fraction' | 'file' | 'any'
+    doc: str
+
+
+def _p(doc: str) -> Spec:
+    return Spec(float, 'positive', doc)
+
+
+SHARED = {
+    'fast_rate_hz': _p('fast loop rate (battery, controller, motor), Hz'),
+    'rider_rate_hz': _p('rider input, grade, wind and vehicle rate, Hz'),
+    'wheel_radius_m': _p('rear wheel radius r_wheel, m'),
+    'sprocket_ratio': _p('sprocket ratio N_sprocket'),
+    'gross_mass_kg': _p('gross vehicle mass m, kg'),
+}
+MOTOR_ELECTRICAL = {
+    'r_s_ohm': _p('stator resistance per phase, ohm'),
+    'l_d_h': _p('d-axis inductance, H'),
+    'l_q_h': _p('q-axis inductance, H'),
+    'lambda_pm_wb': _p('permanent-magnet flux linkage, Wb'),
+    'pole_pairs': _p('pole pairs P'),
+}
+SCHEMA: dict[str, dict[str, Spec]] = {
+    'battery': {
+        'capacity_ah': _p('aged capacity C_aged, A h'),
+        'ocv_map_file': Spec(str, 'file', 'CSV soc,ocv_v'),
+        'ecm_map_file': Spec(str, 'file', 'CSV soc + R_s, R_p, tau_p per direction'),
+        'initial_soc': Spec(float, 'fraction', 'initial state of charge, 0-1'),
+    },
+    'controller': {
+        **MOTOR_ELECTRICAL,
+        'current_lag_s': _p('PI current-loop lag T_i, s'),
+        'current_feedback_gain': _p('feedback current gain K_i'),
+        'inverter_gain': _p('inverter gain K_r'),
+        'stator_current_max_a': _p('maximum stator current i_s,max (peak), A'),
+        'base_speed_rpm': _p('motor base speed, rpm'),
+        'soc_threshold': Spec(float, 'fraction', 'SoC above which regeneration is disabled'),
+        'regen_min_speed_kmh': Spec(float, 'nonneg', 'minimum speed of regeneration, km/h'),
+        'propulsion_envelope_file': Spec(str, 'file', 'CSV speed_rpm,torque_nm (>= 0)'),
+        'regen_envelope_file': Spec(str, 'file', 'CSV speed_rpm,torque_nm (<= 0)'),
+        'inverter_efficiency_file': Spec(str, 'file', 'CSV grid torque_nm x speed_rpm'),
+        'bus_current_upper_a': _p('battery discharge current limit, A'),
+        'bus_current_lower_a': _p('battery charge current limit (magnitude), A'),
+        'bus_voltage_upper_v': _p('battery upper voltage limit, V'),
+        'current_limit_kp_nm_per_a': Spec(float, 'nonneg', 'current-limit PI K_p, N m/A'),
+        'current_limit_ki_nm_per_as': Spec(float, 'nonneg', 'current-limit PI K_i, N m/(A s)'),
+        'voltage_limit_kp_nm_per_v': Spec(float, 'nonneg', 'voltage-limit PI K_p, N m/V'),
+        'voltage_limit_ki_nm_per_vs': Spec(float, 'nonneg', 'voltage-limit PI K_i, N m/(V s)'),
+    },
+    'motor': {
+        **MOTOR_ELECTRICAL,
+        'coulomb_friction_nm': Spec(float, 'nonneg', 'Coulomb friction torque tau_f, N m'),
+        'viscous_friction_nms': Spec(float, 'nonneg', 'viscous friction B, N m s'),
+        'drivetrain_inertia_kgm2': Spec(float, 'nonneg', 'rotating parts at the motor, kg m^2'),
+        'initial_speed_rpm': Spec(float, 'nonneg', 'initial motor speed, rpm'),
+    },
+    'vehicle': {
+        'gravity_mps2': _p('gravitational acceleration g, m/s^2'),
+        'rolling_resistance_coefficient': Spec(float, 'nonneg', 'C_rr'),
+        'drag_coefficient': Spec(float, 'nonneg', 'C_d'),
+        'frontal_area_m2': _p('frontal area A, m^2'),
+        'air_density_kgpm3': _p('air density rho_air, kg/m^3'),
+    },
+}
+
+
+def check_value(where: str, spec: Spec, value: Any) -> Any:
+    """Return `value` coerced to the spec's type, or raise DtwinError naming `where`."""
+    if spec.kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise DtwinError(f'{where}: expected a number, got {value!r}')
+        value = float(value)
+        if not math.isfinite(value):
+            raise DtwinError(f'{where}: must be finite, got {value}')
+        if spec.check == 'positive' and value <= 0.0:
+            raise DtwinError(f'{where}: must be > 0, got {value:g}')
+        if spec.check == 'nonneg' and value < 0.0:
+            raise DtwinError(f'{where}: must be >= 0, got {value:g}')
+        if spec.check == 'fraction' and not 0.0 <= value <= 1.0:
+            raise DtwinError(f'{where}: must be within 0-1, got {value:g}')
+        return value
+    if not isinstance(value, str) or not value:
+        raise DtwinError(f'{where}: expected a file name, got {value!r}')
+    return value
+
+
+@dataclass
+class TwinConfig:
+    """Validated per-node parameters; `path` is where relative map files are resolved."""
+
+    path: Path
+    nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def node(self, name: str) -> dict[str, Any]:
+        return self.nodes[name]
+
+    def with_overrides(self, overrides: dict[str, dict[str, Any]]) -> TwinConfig:
+        """A copy with `{node: {key: value}}` applied (key '*' node = every node that has it)."""
+        nodes = {n: dict(v) for n, v in self.nodes.items()}
+        for node_name, values in overrides.items():
+            targets = NODES if node_name == '*' else (node_name,)
+            for key, value in values.items():
+                hit = False
+                for target in targets:
+                    specs = {**SHARED, **SCHEMA[target]}
+                    if key in specs:
+                        nodes[target][key] = check_value(
+                            f'override {target}.{key}', specs[key], value)
+                        hit = True
+                if not hit:
+                    raise DtwinError(f'override {node_name}.{key}: unknown parameter')
+        return TwinConfig(self.path, nodes)
+
+    def map_path(self, node: str, key: str) -> Path:
+        return (self.path.parent / self.nodes[node][key]).resolve()
+
+
+def load_config(path: str | Path = DEFAULT_CONFIG) -> TwinConfig:
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise DtwinError(f'{path}: parameter file not found') from None
+    except yaml.YAMLError as exc:
+        raise DtwinError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
+    if not isinstance(raw, dict):
+        raise DtwinError(f'{path}: expected node blocks with ros__parameters')
+
+    def block(name: str) -> dict[str, Any]:
+        entry = raw.get(name)
+        if entry is None:
+            return {}
+        if not isinstance(entry, dict) or not isinstance(entry.get('ros__parameters'), dict):
+            raise DtwinError(f'{path}: {name}: expected a ros__parameters mapping')
+        return entry['ros__parameters']
+
+    for name in raw:
+        if name not in (*NODES, '/**'):
+            raise DtwinError(f'{path}: unknown node block {name!r} (expected /**, '
+                             + ', '.join(NODES) + ')')
+    shared = block('/**')
+    nodes: dict[str, dict[str, Any]] = {}
+    for node in NODES:
+        values = {**shared, **block(node)}
+        specs = {**SHARED, **SCHEMA[node]}
+        unknown = sorted(set(block(node)) - set(specs))
+        if unknown:
+            raise DtwinError(f'{path}: {node}.{unknown[0]}: unknown parameter')
+        missing = [k for k in specs if k not in values]
+        if missing:
+            raise DtwinError(f'{path}: {node}.{missing[0]}: missing parameter')
+        nodes[node] = {k: check_value(f'{path}: {node}.{k}', specs[k], values[k]) for k in specs}
+    unknown_shared = sorted(set(shared) - set(SHARED))
+    if unknown_shared:
+        raise DtwinError(f'{path}: /**.{unknown_shared[0]}: unknown parameter')
+    config = TwinConfig(path, nodes)
+    build_models(config)  # validates the maps too
+    return config
+
+
+def read_csv_map(path: Path, columns: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    """Read a numeric CSV with a header row ('#' lines are comments); check for NaN and columns."""
+    try:
+        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and ln[0] != '#']
+    except FileNotFoundError:
+        raise DtwinError(f'{path}: map file not found') from None
+    if len(lines) < 3:
+        raise DtwinError(f'{path}: needs a header and at least two rows')
+    header = [h.strip() for h in lines[0].split(',')]
+    try:
+        data = np.array([[float(x) for x in ln.split(',')] for ln in lines[1:]])
+    except ValueError as exc:
+        raise DtwinError(f'{path}: non-numeric value ({exc})') from None
+    if data.ndim != 2 or data.shape[1] != len(header):
+        raise DtwinError(f'{path}: every row must have {len(header)} values')
+    table = {h: data[:, i].copy() for i, h in enumerate(header)}
+    for name, col in table.items():
+        if not np.all(np.isfinite(col)):
+            raise DtwinError(f'{path}: column {name}: NaN or infinite value')
+    for name in columns or ():
+        if name not in table:
+            raise DtwinError(f'{path}: missing column {name}')
+    return table
+
+
+def _axis(path: Path, name: str, values: np.ndarray) -> np.ndarray:
+    if np.any(np.diff(values) <= 0):
+        raise DtwinError(f'{path}: column {name}: axis must be strictly increasing')
+    return values
+
+
+def _positive(path: Path, name: str, values: np.ndarray) -> np.ndarray:
+    if np.any(values <= 0):
+        raise DtwinError(f'{path}: column {name}: values must be > 0')
+    return values
+
+
+ECM_COLUMNS = ('r_s_discharge_ohm', 'r_p_discharge_ohm', 'tau_p_discharge_s',
+               'r_s_charge_ohm', 'r_p_charge_ohm', 'tau_p_charge_s')
+
+
+def battery_params(config: TwinConfig) -> BatteryParams:
+    b = config.node('battery')
+    ocv_path = config.map_path('battery', 'ocv_map_file')
+    ecm_path = config.map_path('battery', 'ecm_map_file')
+    ocv = read_csv_map(ocv_path, ('soc', 'ocv_v'))
+    ecm = read_csv_map(ecm_path, ('soc', *ECM_COLUMNS))
+    soc = _axis(ocv_path, 'soc', ocv['soc'])
+    if not np.array_equal(soc, ecm['soc']):
+        raise DtwinError(f'{ecm_path}: column soc must match {ocv_path.name}')
+    _axis(ocv_path, 'ocv_v', ocv['ocv_v'])
+    maps = [_positive(ecm_path, c, ecm[c]) for c in ECM_COLUMNS]
+    return BatteryParams(b['capacity_ah'], soc, _positive(ocv_path, 'ocv_v', ocv['ocv_v']), *maps)
+
+
+def _envelope(path: Path, sign: float) -> tuple[np.ndarray, np.ndarray]:
+    table = read_csv_map(path, ('speed_rpm', 'torque_nm'))
+    speed = _axis(path, 'speed_rpm', table['speed_rpm']) * math.pi / 30.0
+    torque = table['torque_nm']
+    if np.any(sign * torque < 0):
+        word = '>= 0' if sign > 0 else '<= 0'
+        raise DtwinError(f'{path}: column torque_nm: values must be {word}')
+    return speed, torque
+
+
+def _efficiency_map(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    table = read_csv_map(path, ('torque_nm',))
+    torque = _axis(path, 'torque_nm', table.pop('torque_nm'))
+    try:
+        speed = np.array([float(k) for k in table])
+    except ValueError:
+        raise DtwinError(f'{path}: header must be torque_nm followed by speeds in rpm') from None
+    _axis(path, 'speed header', speed)
+    eff = np.column_stack(list(table.values()))
+    if np.any(eff <= 0) or np.any(eff > 1):
+        raise DtwinError(f'{path}: efficiencies must be within (0, 1]')
+    return torque, speed, eff
+
+
+def controller_params(config: TwinConfig) -> ControllerParams:
+    c = config.node('controller')
+    prop_speed, prop_torque = _envelope(config.map_path('controller', 'propulsion_envelope_file'),
+                                        1.0)
+    brake_speed, brake_torque = _envelope(config.map_path('controller', 'regen_envelope_file'),
+                                          -1.0)
+    eff_torque, eff_speed, eff = _efficiency_map(
+        config.map_path('controller', 'inverter_efficiency_file'))
+    mtpa = mtpa_tables(c['lambda_pm_wb'], c['l_d_h'], c['l_q_h'], c['pole_pairs'],
+                       c['stator_current_max_a'])
+    shaft_per_mps = c['sprocket_ratio'] / c['wheel_radius_m']
+    return ControllerParams(
+        c['r_s_ohm'], c['l_d_h'], c['l_q_h'], c['lambda_pm_wb'], c['pole_pairs'],
+        c['current_lag_s'], c['current_feedback_gain'], c['inverter_gain'],
+        c['stator_current_max_a'], c['base_speed_rpm'] * math.pi / 30.0 * c['pole_pairs'],
+        c['soc_threshold'], c['regen_min_speed_kmh'] / 3.6 * shaft_per_mps,
+        prop_speed, prop_torque, brake_speed, brake_torque,
+        c['bus_current_upper_a'], c['bus_current_lower_a'], c['bus_voltage_upper_v'],
+        c['current_limit_kp_nm_per_a'], c['current_limit_ki_nm_per_as'],
+        c['voltage_limit_kp_nm_per_v'], c['voltage_limit_ki_nm_per_vs'],
+        *mtpa, eff_torque, eff_speed, eff,
+    )
+
+
+def vehicle_params(config: TwinConfig) -> VehicleParams:
+    v = config.node('vehicle')
+    return VehicleParams(
+        v['gross_mass_kg'], v['gravity_mps2'], v['rolling_resistance_coefficient'],
+        v['drag_coefficient'], v['frontal_area_m2'], v['air_density_kgpm3'],
+        v['wheel_radius_m'], v['sprocket_ratio'],
+    )
+
+
+def motor_params(config: TwinConfig) -> MotorParams:
+    m = config.node('motor')
+    geometry = VehicleParams(m['gross_mass_kg'], 0.0, 0.0, 0.0, 0.0, 0.0,
+                             m['wheel_radius_m'], m['sprocket_ratio'])
+    return MotorParams(
+        m['r_s_ohm'], m['l_d_h'], m['l_q_h'], m['lambda_pm_wb'], m['pole_pairs'],
+        motor_inertia_kgm2(geometry, m['drivetrain_inertia_kgm2']),
+        m['coulomb_friction_nm'], m['viscous_friction_nms'],
+    )
+
+
+class TwinModels(NamedTuple):
+    battery: BatteryParams
+    controller: ControllerParams
+    motor: MotorParams
+    vehicle: VehicleParams
+
+
+def build_models(config: TwinConfig) -> TwinModels:
+    return TwinModels(battery_params(config), controller_params(config), motor_params(config),
+                      vehicle_params(config))
+
+
+def rates(config: TwinConfig) -> tuple[float, int]:
+    """(fast step dt_s, fast steps per rider step); the rider period must be whole fast steps."""
+    shared = config.node('battery')
+    dt_s = 1.0 / shared['fast_rate_hz']
+    ratio = shared['fast_rate_hz'] / shared['rider_rate_hz']
+    if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+        raise DtwinError(f'{config.path}: /**.fast_rate_hz must be a whole multiple of '
+                         'rider_rate_hz')
+    return dt_s, int(round(ratio))

@@ -1,0 +1,398 @@
+"""Trip bags: read and write the TRIP BAG FORMAT of docs/ARCHITECTURE.md (rosbag2, MCAP storage).
+
+A bag is a rosbag2 directory (metadata.yaml + one .mcap) or a single .mcap file; both are read
+with rosbags' AnyReader and both are written with rosbags' rosbag2 Writer (version 9, MCAP,
+zstd-compressed chunks), so `ros2 bag`, rosbags and Foxglove open them.
+
+Inside a `TripRecord` times are seconds since the earliest stamp of the data topics (header
+stamps; log times for a topic whose header stamps are all zero) and `start_time_ns` keeps that
+absolute stamp, so write -> read preserves stamps to the nanosecond. Battery current uses the
+paper's sign (I > 0 discharging, Section 3.1); the bag uses the ROS sign (BatteryState.current < 0
+discharging); the conversion happens here, at the bag boundary, and nowhere else.
+
+Every problem with a bag (unreadable, truncated, missing topic, NaN, out-of-range value) raises
+`DtwinError` with one line naming the file and the topic/field.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import tempfile
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
+from rosbags.interfaces import QosTime as _QosTime
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.trips import checks
+
+TOPIC_METADATA = '/trip/metadata'
+TOPIC_GPS = '/gps/fix'
+TOPIC_RIDER = '/telemetry/rider'
+TOPIC_BATTERY = '/telemetry/battery'
+TOPIC_MOTOR = '/telemetry/motor'
+TOPIC_WIND = '/environment/wind_report'
+
+MSGTYPES: dict[str, str] = {
+    TOPIC_METADATA: 'std_msgs/msg/String',
+    TOPIC_GPS: 'sensor_msgs/msg/NavSatFix',
+    TOPIC_RIDER: 'sensor_msgs/msg/Joy',
+    TOPIC_BATTERY: 'sensor_msgs/msg/BatteryState',
+    TOPIC_MOTOR: 'sensor_msgs/msg/JointState',
+    TOPIC_WIND: 'geometry_msgs/msg/Vector3Stamped',
+}
+REQUIRED_TOPICS = (TOPIC_METADATA, TOPIC_GPS, TOPIC_RIDER, TOPIC_BATTERY, TOPIC_MOTOR)
+
+TYPESTORE = get_typestore(Stores.ROS2_KILTED)
+_NAVSAT_STATUS_NO_FIX = -1
+
+
+def _f64(values: Any) -> np.ndarray:
+    return np.asarray(values, dtype=np.float64).reshape(-1)
+
+
+@dataclass
+class GpsTrack:
+    """`/gps/fix`: WGS84 fixes."""
+
+    t_s: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    alt_m: np.ndarray
+
+
+@dataclass
+class RiderLog:
+    """`/telemetry/rider`: throttle fraction 0-1 and electrical brake (True = pressed)."""
+
+    t_s: np.ndarray
+    throttle: np.ndarray
+    brake: np.ndarray
+
+
+@dataclass
+class BatteryLog:
+    """`/telemetry/battery`: terminal voltage, current (PAPER sign: > 0 discharging), SoC 0-1."""
+
+    t_s: np.ndarray
+    voltage_v: np.ndarray
+    current_a: np.ndarray
+    soc: np.ndarray  # NaN where the logger gave none
+
+
+@dataclass
+class MotorLog:
+    """`/telemetry/motor`: mechanical motor speed."""
+
+    t_s: np.ndarray
+    speed_rad_s: np.ndarray
+
+
+@dataclass
+class WindReports:
+    """`/environment/wind_report`: sparse weather-app reports (speed, direction blown FROM)."""
+
+    t_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    speed_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    from_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+_Log = GpsTrack | RiderLog | BatteryLog | MotorLog | WindReports
+
+
+def _normalise(log: _Log) -> None:
+    for name in log.__dataclass_fields__:
+        value = getattr(log, name)
+        setattr(log, name, np.asarray(value, dtype=bool).reshape(-1) if name == 'brake'
+                else _f64(value))
+    sizes = {name: getattr(log, name).size for name in log.__dataclass_fields__}
+    if len(set(sizes.values())) > 1:
+        raise ValueError(f'{type(log).__name__}: arrays differ in length {sizes}')
+
+
+@dataclass
+class TripRecord:
+    """One trip: a log per topic, the metadata JSON object and the absolute stamp of t_s = 0."""
+
+    gps: GpsTrack
+    rider: RiderLog
+    battery: BatteryLog
+    motor: MotorLog
+    wind: WindReports = field(default_factory=WindReports)
+    metadata: dict[str, Any] = field(default_factory=dict)
+    start_time_ns: int = 0
+
+    def __post_init__(self) -> None:
+        for log in (self.gps, self.rider, self.battery, self.motor, self.wind):
+            _normalise(log)
+        self.start_time_ns = int(self.start_time_ns)
+
+    def stamps_ns(self, t_s: np.ndarray) -> np.ndarray:
+        """Absolute stamps (int64 ns) of trip times t_s."""
+        return self.start_time_ns + np.round(_f64(t_s) * 1e9).astype(np.int64)
+
+
+def validate_trip(trip: TripRecord, source: str) -> None:
+    """Raise DtwinError naming `source` and the topic/field of the first bad value."""
+    checks.check_metadata(trip.metadata, f'{source}: {TOPIC_METADATA}')
+    logs = ((TOPIC_GPS, trip.gps), (TOPIC_RIDER, trip.rider), (TOPIC_BATTERY, trip.battery),
+            (TOPIC_MOTOR, trip.motor), (TOPIC_WIND, trip.wind))
+    for topic, log in logs:
+        if topic != TOPIC_WIND and log.t_s.size == 0:
+            raise DtwinError(f'{source}: {topic}: no messages')
+        for name in log.__dataclass_fields__:
+            if name != 'brake':
+                checks.check_values(f'{source}: {topic}', name, getattr(log, name), log.t_s)
+        if np.any(np.diff(log.t_s) < 0):
+            raise DtwinError(f'{source}: {topic}: t_s is not in increasing order')
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _stamp(typestore: Any, ns: int) -> Any:
+    header = typestore.types['std_msgs/msg/Header']
+    time = typestore.types['builtin_interfaces/msg/Time']
+    return lambda frame_id: header(stamp=time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
+                                   frame_id=frame_id)
+
+
+def _messages(trip: TripRecord) -> Iterator[tuple[int, str, Any]]:
+    """(stamp ns, topic, message) for every sample, in stamp order (metadata first)."""
+    T = TYPESTORE.types
+    empty32 = np.zeros(0, dtype=np.float32)
+    builders = {
+        TOPIC_GPS: lambda i, h: T['sensor_msgs/msg/NavSatFix'](
+            header=h('gps'), status=T['sensor_msgs/msg/NavSatStatus'](status=0, service=1),
+            latitude=float(trip.gps.lat_deg[i]), longitude=float(trip.gps.lon_deg[i]),
+            altitude=float(trip.gps.alt_m[i]), position_covariance=np.zeros(9),
+            position_covariance_type=0),
+        TOPIC_RIDER: lambda i, h: T['sensor_msgs/msg/Joy'](
+            header=h('handlebar'), axes=np.array([trip.rider.throttle[i]], dtype=np.float32),
+            buttons=np.array([int(trip.rider.brake[i])], dtype=np.int32)),
+        TOPIC_BATTERY: lambda i, h: T['sensor_msgs/msg/BatteryState'](
+            header=h('battery'), voltage=float(trip.battery.voltage_v[i]), temperature=math.nan,
+            current=-float(trip.battery.current_a[i]),  # paper sign -> ROS sign
+            charge=math.nan, capacity=math.nan, design_capacity=math.nan,
+            percentage=float(trip.battery.soc[i]),
+            power_supply_status=2 if trip.battery.current_a[i] > 0 else 1,
+            power_supply_health=0, power_supply_technology=2, present=True,
+            cell_voltage=empty32, cell_temperature=empty32, location='', serial_number=''),
+        TOPIC_MOTOR: lambda i, h: T['sensor_msgs/msg/JointState'](
+            header=h('motor'), name=['motor'], position=np.zeros(0),
+            velocity=np.array([trip.motor.speed_rad_s[i]]), effort=np.zeros(0)),
+        TOPIC_WIND: lambda i, h: T['geometry_msgs/msg/Vector3Stamped'](
+            header=h('map'), vector=T['geometry_msgs/msg/Vector3'](
+                x=float(trip.wind.speed_mps[i]), y=float(trip.wind.from_deg[i]), z=0.0)),
+    }
+    logs = {TOPIC_GPS: trip.gps, TOPIC_RIDER: trip.rider, TOPIC_BATTERY: trip.battery,
+            TOPIC_MOTOR: trip.motor, TOPIC_WIND: trip.wind}
+    topics = list(logs)
+    stamps = [trip.stamps_ns(logs[t].t_s) for t in topics]
+    all_ns = np.concatenate(stamps)
+    topic_index = np.concatenate([np.full(s.size, k) for k, s in enumerate(stamps)])
+    sample_index = np.concatenate([np.arange(s.size) for s in stamps])
+    first_ns = int(all_ns.min())
+    yield first_ns, TOPIC_METADATA, T['std_msgs/msg/String'](data=json.dumps(trip.metadata))
+    for k in np.lexsort((topic_index, all_ns)):
+        ns = int(all_ns[k])
+        topic = topics[topic_index[k]]
+        yield ns, topic, builders[topic](int(sample_index[k]), _stamp(TYPESTORE, ns))
+
+
+_LATCHED = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
+               _QosTime(0, 0), _QosTime(0, 0), QosLiveliness.AUTOMATIC, _QosTime(0, 0), False)
+
+
+def _write_directory_bag(directory: Path, trip: TripRecord, compress: bool) -> None:
+    writer = Writer(directory, version=9, storage_plugin=StoragePlugin.MCAP)
+    if compress:
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    writer.set_custom_data('dtwin_trip_format', '1')
+    with writer:
+        connections = {
+            topic: writer.add_connection(
+                topic, msgtype, typestore=TYPESTORE,
+                offered_qos_profiles=[_LATCHED] if topic == TOPIC_METADATA else ())
+            for topic, msgtype in MSGTYPES.items()
+        }
+        for ns, topic, message in _messages(trip):
+            writer.write(connections[topic], ns, TYPESTORE.serialize_cdr(message, MSGTYPES[topic]))
+
+
+def write_trip_bag(
+    path: str | Path, trip: TripRecord, compress: bool = True, overwrite: bool = False
+) -> Path:
+    """Write `trip` as a rosbag2 bag (a directory), or as a single MCAP file if `path` ends in
+    .mcap. The trip is validated first: a bad trip never becomes a bag. Returns the path."""
+    path = Path(path)
+    validate_trip(trip, str(path))
+    if path.exists():
+        if not overwrite:
+            raise DtwinError(f'{path}: exists already (pass overwrite to replace it)')
+        if path.is_dir() and (path / 'metadata.yaml').exists():
+            shutil.rmtree(path)
+        elif path.is_file() and path.suffix == '.mcap':
+            path.unlink()
+        else:
+            raise DtwinError(f'{path}: exists and is not a bag; not replacing it')
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix != '.mcap':
+        _write_directory_bag(path, trip, compress)
+        return path
+    with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+        directory = Path(tmp) / path.stem
+        _write_directory_bag(directory, trip, compress)
+        shutil.move(directory / f'{path.stem}.mcap', path)
+    return path
+
+
+# --------------------------------------------------------------------------- reading
+
+
+class BagMessage(NamedTuple):
+    """One deserialized message: topic, ROS type, bag log time (ns), message object."""
+
+    topic: str
+    msgtype: str
+    log_time_ns: int
+    message: Any
+
+
+def _one_line(exc: BaseException) -> str:
+    return ' '.join(str(exc).split()) or type(exc).__name__
+
+
+def _storage_path(path: Path) -> Path:
+    if not path.exists():
+        raise DtwinError(f'{path}: no such bag (expected a rosbag2 directory or a .mcap file)')
+    if path.is_dir() and not (path / 'metadata.yaml').exists():
+        mcaps = sorted(path.glob('*.mcap'))
+        if len(mcaps) != 1:
+            raise DtwinError(f'{path}: not a bag (no metadata.yaml and not exactly one .mcap)')
+        return mcaps[0]
+    if path.is_file() and path.suffix != '.mcap':
+        raise DtwinError(f'{path}: not a bag (expected a rosbag2 directory or a .mcap file)')
+    return path
+
+
+def iter_messages(path: str | Path, topics: Sequence[str] | None = None) -> Iterator[BagMessage]:
+    """Yield the deserialized messages of a bag (all topics, or `topics`) in log-time order."""
+    path = Path(path)
+    storage = _storage_path(path)
+    try:
+        with AnyReader([storage], default_typestore=TYPESTORE) as reader:
+            wanted = [c for c in reader.connections if topics is None or c.topic in topics]
+            for connection, log_time_ns, raw in reader.messages(connections=wanted):
+                yield BagMessage(connection.topic, connection.msgtype, log_time_ns,
+                                 reader.deserialize(raw, connection.msgtype))
+    except DtwinError:
+        raise
+    except Exception as exc:  # rosbags, zstd, struct, OS errors: one line, no traceback
+        raise DtwinError(f'{path}: cannot read bag (corrupt or truncated?): {_one_line(exc)}'
+                         ) from None
+
+
+def bag_topics(path: str | Path) -> dict[str, str]:
+    """{topic: message type} of a bag."""
+    path = Path(path)
+    storage = _storage_path(path)
+    try:
+        with AnyReader([storage], default_typestore=TYPESTORE) as reader:
+            return {c.topic: c.msgtype for c in reader.connections}
+    except Exception as exc:
+        raise DtwinError(f'{path}: cannot read bag (corrupt or truncated?): {_one_line(exc)}'
+                         ) from None
+
+
+def _row(topic: str, msg: Any, where: str) -> tuple[float, ...] | None:
+    """The numbers of one message, or None to skip it (a NavSatFix without a fix)."""
+    if topic == TOPIC_GPS:
+        if msg.status.status == _NAVSAT_STATUS_NO_FIX:
+            return None
+        return msg.latitude, msg.longitude, msg.altitude
+    if topic == TOPIC_RIDER:
+        if len(msg.axes) < 1 or len(msg.buttons) < 1:
+            raise DtwinError(f'{where}: needs axes[0] (throttle) and buttons[0] (brake)')
+        if msg.buttons[0] not in (0, 1):
+            raise DtwinError(f'{where}: buttons[0] (brake) = {msg.buttons[0]}, expected 0 or 1')
+        return float(msg.axes[0]), float(msg.buttons[0])
+    if topic == TOPIC_BATTERY:
+        return msg.voltage, -msg.current, msg.percentage  # ROS sign -> paper sign
+    if topic == TOPIC_MOTOR:
+        names = list(msg.name)
+        index = names.index('motor') if 'motor' in names else 0
+        if len(msg.velocity) <= index:
+            raise DtwinError(f'{where}: no velocity for joint {"motor" if names else 0}')
+        return (float(msg.velocity[index]),)
+    return msg.vector.x, msg.vector.y
+
+
+_ROW_WIDTH = {TOPIC_GPS: 3, TOPIC_RIDER: 2, TOPIC_BATTERY: 3, TOPIC_MOTOR: 1, TOPIC_WIND: 2}
+
+
+def read_trip_bag(path: str | Path) -> TripRecord:
+    """Read and validate a trip bag (rosbag2 directory or .mcap file) -> TripRecord."""
+    path = Path(path)
+    types = bag_topics(path)
+    for topic in (*REQUIRED_TOPICS, TOPIC_WIND):
+        if topic in types and types[topic] != MSGTYPES[topic]:
+            raise DtwinError(f'{path}: {topic} has type {types[topic]}, expected {MSGTYPES[topic]}')
+        if topic not in types and topic != TOPIC_WIND:
+            raise DtwinError(f'{path}: missing required topic {topic} ({MSGTYPES[topic]})')
+    rows: dict[str, list[tuple[float, ...]]] = {t: [] for t in MSGTYPES if t != TOPIC_METADATA}
+    header_ns: dict[str, list[int]] = {t: [] for t in rows}
+    log_ns: dict[str, list[int]] = {t: [] for t in rows}
+    metadata_text: str | None = None
+    for topic, _, log_time_ns, msg in iter_messages(path, list(MSGTYPES)):
+        if topic == TOPIC_METADATA:
+            metadata_text = msg.data if metadata_text is None else metadata_text
+            continue
+        row = _row(topic, msg, f'{path}: {topic}')
+        if row is not None:
+            rows[topic].append(row)
+            header_ns[topic].append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            log_ns[topic].append(log_time_ns)
+    if metadata_text is None:
+        raise DtwinError(f'{path}: {TOPIC_METADATA}: no message')
+    try:
+        metadata = json.loads(metadata_text)
+    except json.JSONDecodeError as exc:
+        raise DtwinError(f'{path}: {TOPIC_METADATA}: not valid JSON ({exc.msg})') from None
+    for topic in REQUIRED_TOPICS[1:]:
+        if not rows[topic]:
+            raise DtwinError(f'{path}: {topic}: no messages' +
+                             (' with a GPS fix' if topic == TOPIC_GPS else ''))
+    stamps: dict[str, np.ndarray] = {}
+    for topic in rows:
+        ns = np.array(header_ns[topic], dtype=np.int64)
+        stamps[topic] = ns if np.any(ns != 0) else np.array(log_ns[topic], dtype=np.int64)
+    start_ns = int(min(s.min() for s in stamps.values() if s.size))
+    columns: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for topic, ns in stamps.items():
+        order = np.argsort(ns, kind='stable')
+        values = np.array(rows[topic], dtype=np.float64).reshape(ns.size, _ROW_WIDTH[topic])
+        values = values[order]
+        columns[topic] = ((ns[order] - start_ns) / 1e9, values)
+    (gt, g), (rt, r), (bt, b), (mt, m), (wt, w) = (columns[t] for t in (
+        TOPIC_GPS, TOPIC_RIDER, TOPIC_BATTERY, TOPIC_MOTOR, TOPIC_WIND))
+    trip = TripRecord(
+        gps=GpsTrack(gt, g[:, 0], g[:, 1], g[:, 2]),
+        rider=RiderLog(rt, r[:, 0], r[:, 1] > 0.5),
+        battery=BatteryLog(bt, b[:, 0], b[:, 1], b[:, 2]),
+        motor=MotorLog(mt, m[:, 0]),
+        wind=WindReports(wt, w[:, 0], w[:, 1]),
+        metadata=metadata,
+        start_time_ns=start_ns,
+    )
+    validate_trip(trip, str(path))
+    return trip
