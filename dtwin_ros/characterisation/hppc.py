@@ -178,11 +178,24 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
         model = thevenin_voltage(v_oc_v, i_w, x[0], x[1], x[2], dt_s)
         return moving_average(model) - v_f
 
+    ma_i = moving_average(i_w)
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        """Exact derivatives of the filtered eq. 1 + eq. 47 model (the filter is linear)."""
+        a = np.exp(-dt_s / x[2])
+        g = lfilter([0.0, 1.0 - a], [1.0, -a], i_w)  # V_p per ohm of R_p
+        # d V_p[i] / da = a dV_p[i-1]/da + V_p[i-1] - R_p I[i-1]
+        dv_p_da = lfilter([0.0, 1.0], [1.0, -a], x[1] * (g - i_w))
+        da_dtau = a * dt_s / x[2] ** 2
+        return np.column_stack([-ma_i, -moving_average(g),
+                                -moving_average(dv_p_da) * da_dtau])
+
     best = None
     for tau0_s in (duration_s / 10.0, duration_s / 3.0, duration_s):
         sol = least_squares(residual, [r_s0, r_p0, tau0_s],
                             bounds=([0.0, 0.0, 2.0 * dt_s], [10.0, 10.0, 1e4]),
-                            x_scale=[r_s0, r_p0, tau0_s], method='trf')
+                            x_scale=[r_s0, r_p0, tau0_s], method='trf', jac=jacobian,
+                            ftol=1e-12, xtol=1e-12, gtol=1e-12)
         if best is None or sol.cost < best.cost:
             best = sol
     assert best is not None
