@@ -87,11 +87,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def yaml_fragment(node: str, params: dict, provenance: str) -> str:
-    """`node: ros__parameters: key: value` with flat keys (lists as flow sequences)."""
+    """`node: ros__parameters: key: value` with flat keys (numbers or plain strings)."""
     lines = [f'# provenance: {provenance}', f'{node}:', '  ros__parameters:']
     for key, value in params.items():
-        text = (f'[{", ".join(f"{float(v):.7g}" for v in value)}]' if isinstance(value, list)
-                else f'{float(value):.7g}')
+        text = value if isinstance(value, str) else f'{float(value):.7g}'
         lines.append(f'    {key}: {text}')
     return '\n'.join(lines) + '\n'
 
@@ -114,11 +113,8 @@ def _hppc(args: argparse.Namespace) -> Outcome:
                        f'{f.direction:9s} {f.current_a:6.1f} {f.r_s_ohm * 1e3:8.2f} '
                        f'{f.r_p_ohm * 1e3:8.2f} {f.tau_p_s:7.2f} {f.rmse_v * 1e3:7.2f}'
                        + ('  outlier' if f.outlier else ''))
-    params = {'soc': res.soc.tolist(), 'ocv_v': res.ocv_v.tolist()}
-    for d in hppc.DIRECTIONS:
-        params[f'r_s_{d}_ohm'] = ecm[d]['r_s_ohm']
-        params[f'r_p_{d}_ohm'] = ecm[d]['r_p_ohm']
-        params[f'tau_p_{d}_s'] = ecm[d]['tau_p_s']
+    # as in config/roam_air.yaml: map files relative to the YAML file (both written to --out)
+    params = {'ocv_map_file': 'battery_ocv.csv', 'ecm_map_file': 'battery_ecm.csv'}
     if args.out:
         for path in hppc.write_config_csvs(
                 res, args.out, f'dtwin characterise hppc {args.dir} (paper Section 4.1 method, '
@@ -188,7 +184,8 @@ def _coastdown(args: argparse.Namespace) -> Outcome:
         fig.savefig(png, dpi=80)
         plt.close(fig)
 
-    return results, summary, 'vehicle', params, plot
+    # node names as in config/roam_air.yaml: tau_f belongs to the motor, C_d and C_rr to vehicle
+    return results, summary, 'motor' if res.unloaded else 'vehicle', params, plot
 
 
 def _motor(args: argparse.Namespace) -> Outcome:

@@ -25,6 +25,8 @@ CHANNELS = (
     'torque_ref_nm',  # Algorithm 1 output
     'torque_cmd_nm',  # after battery limiting (Algorithms 3-4)
     'load_torque_nm',
+    'throttle',  # rider input in force (0-1)
+    'brake',  # 1 = electrical brake pressed
 )
 CH = {name: i for i, name in enumerate(CHANNELS)}
 
@@ -44,6 +46,9 @@ class DriveInputs:
     initial_speed_mps: float = 0.0
     initial_v_p_v: float = 0.0
     name: str = 'ride'
+    # When given, a rider model follows this speed (m/s, per rider step) and produces throttle
+    # and brake in the loop; `throttle` and `brake` are then ignored (pass zeros).
+    target_speed_mps: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.throttle = np.asarray(self.throttle, dtype=np.float32).astype(np.float64)
@@ -61,6 +66,11 @@ class DriveInputs:
             raise DtwinError(f'{self.name}: input throttle must be within 0-1')
         if np.any(np.abs(self.grade_rad) > 0.5):
             raise DtwinError(f'{self.name}: input grade_rad beyond +-0.5 rad (28 deg)')
+        if self.target_speed_mps is not None:
+            self.target_speed_mps = np.asarray(self.target_speed_mps, dtype=np.float64)
+            if self.target_speed_mps.shape != (n,) or not np.all(
+                    np.isfinite(self.target_speed_mps) & (self.target_speed_mps >= 0)):
+                raise DtwinError(f'{self.name}: target_speed_mps must be {n} finite values >= 0')
         if not 0.0 <= self.initial_soc <= 1.0:
             raise DtwinError(f'{self.name}: initial_soc must be within 0-1')
         if self.initial_speed_mps < 0.0:
@@ -73,7 +83,11 @@ class DriveInputs:
 
 @dataclass
 class RunResult:
-    """Recorded channels (one row per recorded step, the initial state first) and totals."""
+    """Recorded channels (one row per recorded step, the initial state first) and totals.
+
+    Battery voltage, current and SoC are the float32 values that sensor_msgs/BatteryState carries,
+    in every engine, so that engines compare bit for bit.
+    """
 
     channels: np.ndarray  # shape (len(CHANNELS), n_records)
     energy_j: dict[str, float]

@@ -7,7 +7,9 @@ Per fast step k (sim time t_k = k dt; k = 0 is the initial state):
   3. motor with v_abc[k] and the held load torque -> currents, speed, angle of step k;
   4. battery with I_bus[k] -> V_t[k], SoC[k].
 Values that cross a float32 message field in the node graph (sensor_msgs/BatteryState voltage,
-current and percentage) are rounded to float32 here too, so every engine agrees to the bit.
+current and percentage; sensor_msgs/Joy throttle) are rounded to float32 here too, and recorded as
+such, so every engine agrees to the bit. With a target speed, the rider model (models/rider.py)
+sets throttle and brake at each rider step from the bike speed of step k-1.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from dtwin_ros.models.battery import battery_step, terminal_voltage
 from dtwin_ros.models.controller import INITIAL_STATE, controller_step, torque_reference
 from dtwin_ros.models.jit import njit
 from dtwin_ros.models.motor import copper_loss_w, motor_step, phase_currents
-from dtwin_ros.models.vehicle import road_load
+from dtwin_ros.models.rider import DEFAULT_RIDER, RiderParams, rider_step
+from dtwin_ros.models.vehicle import bike_speed_mps, road_load
 from dtwin_ros.params import TwinModels
 
 ENERGY_KEYS = ('battery', 'dc_bus', 'ac', 'copper', 'friction', 'road', 'slope', 'kinetic')
@@ -35,7 +38,7 @@ def _f32(x: float) -> float:
 
 @njit
 def _record(out, r, t_s, v_t, i_bus, soc, omega, tau_e, i_d, i_q, theta, vp, tau_ref, tau_cmd,
-            tau_l):
+            tau_l, throttle, brake):
     out[0, r] = t_s
     out[1, r] = v_t
     out[2, r] = i_bus
@@ -50,11 +53,13 @@ def _record(out, r, t_s, v_t, i_bus, soc, omega, tau_e, i_d, i_q, theta, vp, tau
     out[11, r] = tau_ref
     out[12, r] = tau_cmd
     out[13, r] = tau_l
+    out[14, r] = throttle
+    out[15, r] = brake
 
 
 @njit
-def _fused_loop(bp, cp, mp, vp, throttle, brake, grade, wind, soc0, v_p0, omega0, n_steps,
-                dt_s, steps_per_rider, record_every, out, energy):
+def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, use_rider, soc0,
+                v_p0, omega0, n_steps, dt_s, steps_per_rider, record_every, out, energy):
     soc = soc0
     v_p = v_p0
     v_t = terminal_voltage(bp, soc, v_p, 0.0)
@@ -74,12 +79,24 @@ def _fused_loop(bp, cp, mp, vp, throttle, brake, grade, wind, soc0, v_p0, omega0
     tau_cmd = 0.0
     tau_l = 0.0
     f_slope = 0.0
-    _record(out, 0, 0.0, v_t, 0.0, soc, omega, tau_e, i_d, i_q, theta, vp, tau_ref, tau_cmd, tau_l)
+    throttle = 0.0
+    brake = 0.0
+    rider_integral_m = 0.0
+    rider_dt_s = steps_per_rider * dt_s
+    _record(out, 0, 0.0, v_msg, 0.0, soc_msg, omega, tau_e, i_d, i_q, theta, vp, tau_ref, tau_cmd,
+            tau_l, throttle, brake)
     r = 1
     for k in range(1, n_steps + 1):
         if (k - 1) % steps_per_rider == 0:
             j = (k - 1) // steps_per_rider
-            tau_ref = torque_reference(cp, throttle[j], brake[j], omega, soc_msg)
+            if use_rider:
+                throttle, brake, rider_integral_m = rider_step(
+                    rp, rider_integral_m, target[j], bike_speed_mps(vp, omega), rider_dt_s)
+                throttle = _f32(throttle)
+            else:
+                throttle = throttle_in[j]
+                brake = brake_in[j]
+            tau_ref = torque_reference(cp, throttle, brake, omega, soc_msg)
             tau_l, _, _, f_slope = road_load(vp, omega, grade[j], wind[j])
         cstate, co = controller_step(cp, cstate, tau_ref, v_msg, i_msg, soc_msg, i_a, i_b, i_c,
                                      theta, omega, dt_s)
@@ -106,15 +123,16 @@ def _fused_loop(bp, cp, mp, vp, throttle, brake, grade, wind, soc0, v_p0, omega0
         if tau_l != 0.0:
             energy[6] += f_slope * vp.wheel_radius_m / vp.sprocket_ratio * omega_avg * dt_s
         if k % record_every == 0:
-            _record(out, r, k * dt_s, v_t, i_bus, soc, omega, tau_e, i_d, i_q, theta, vp, tau_ref,
-                    tau_cmd, tau_l)
+            _record(out, r, k * dt_s, v_msg, i_bus, soc_msg, omega, tau_e, i_d, i_q, theta, vp,
+                    tau_ref, tau_cmd, tau_l, throttle, brake)
             r += 1
     energy[7] = 0.5 * mp.inertia_kgm2 * (omega * omega - omega0 * omega0)
     return r
 
 
 def run_fused(models: TwinModels, drive: DriveInputs, dt_s: float, steps_per_rider: int,
-              duration_s: float | None = None, record_every: int = 1) -> RunResult:
+              duration_s: float | None = None, record_every: int = 1,
+              rider: RiderParams = DEFAULT_RIDER) -> RunResult:
     """Run the whole ride in one compiled loop; returns the recorded channels and energy totals.
 
     Memory is the output arrays only: (len(CHANNELS) x steps / record_every) float64.
@@ -131,9 +149,11 @@ def run_fused(models: TwinModels, drive: DriveInputs, dt_s: float, steps_per_rid
     energy = np.zeros(len(ENERGY_KEYS))
     omega0 = drive.initial_speed_mps * models.vehicle.sprocket_ratio / models.vehicle.wheel_radius_m
     start = time.perf_counter()
-    r = _fused_loop(models.battery, models.controller, models.motor, models.vehicle,
-                    drive.throttle, drive.brake, drive.grade_rad, drive.headwind_mps,
-                    float(drive.initial_soc), float(drive.initial_v_p_v), float(omega0), n_steps,
+    use_rider = drive.target_speed_mps is not None
+    target = drive.target_speed_mps if use_rider else np.zeros(0)
+    r = _fused_loop(models.battery, models.controller, models.motor, models.vehicle, rider,
+                    drive.throttle, drive.brake, drive.grade_rad, drive.headwind_mps, target,
+                    use_rider, float(drive.initial_soc), float(drive.initial_v_p_v), float(omega0), n_steps,
                     float(dt_s), int(steps_per_rider), int(record_every), out, energy)
     wall_s = time.perf_counter() - start
     return RunResult(out[:, :r], dict(zip(ENERGY_KEYS, energy.tolist())), n_steps, wall_s,

@@ -42,8 +42,13 @@ METADATA_NUMBERS: dict[str, tuple[float, float]] = {
 METADATA_STRINGS = ('name', 'description')
 
 
-def problems(name: str, values: np.ndarray, t_s: np.ndarray) -> list[str]:
-    """Human descriptions of the NaN and out-of-range values of one field (count, first time)."""
+def problems(
+    name: str, values: np.ndarray, t_s: np.ndarray, limits: tuple[float, float] | None = None
+) -> list[str]:
+    """Human descriptions of the NaN and out-of-range values of one field (count, first time).
+
+    `limits` overrides LIMITS[name] (the importer checks columns in their own units).
+    """
     values = np.asarray(values, dtype=np.float64)
     t_s = np.asarray(t_s, dtype=np.float64)
     found: list[str] = []
@@ -52,8 +57,8 @@ def problems(name: str, values: np.ndarray, t_s: np.ndarray) -> list[str]:
         nan &= ~np.isnan(values)  # NaN means "not logged"; ±inf is still bad
     if np.any(nan):
         first = int(np.flatnonzero(nan)[0])
-        found.append(f'{int(nan.sum())} NaN/inf value(s) (first at t={t_s[first]:.3f} s)')
-    low, high = LIMITS.get(name, (-math.inf, math.inf))
+        found.append(f'{int(nan.sum())} NaN/missing value(s) (first at t={t_s[first]:.3f} s)')
+    low, high = limits if limits is not None else LIMITS.get(name, (-math.inf, math.inf))
     with np.errstate(invalid='ignore'):
         out = np.isfinite(values) & ((values < low) | (values > high))
     if np.any(out):
