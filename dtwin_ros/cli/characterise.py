@@ -12,6 +12,7 @@ import json
 import math
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
@@ -19,8 +20,17 @@ import numpy as np
 
 from dtwin_ros.characterisation import coastdown, hppc, motor_tests
 
-# (JSON results, summary lines, YAML node name, YAML parameters, plot(png_path))
-Outcome = tuple[dict, list[str], str, dict, Callable[[Path], None]]
+
+@dataclass
+class Outcome:
+    results: dict  # the --json output
+    summary: list[str]  # residual summary lines
+    node: str  # YAML top key, as in config/roam_air.yaml
+    params: dict[str, float | str]  # its ros__parameters
+    provenance: str
+    plot: Callable[[Path], None]  # draws fit vs data into a PNG
+    yaml_name: str = ''  # default: <node>.yaml
+
 OVERRIDE_FLAGS = {  # CLI flag -> coastdown.VEHICLE_DEFAULTS key
     'mass_kg': 'mass_kg', 'frontal_area_m2': 'frontal_area_m2',
     'air_density': 'air_density_kgpm3', 'wheel_radius_m': 'wheel_radius_m',
@@ -67,22 +77,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    results, summary, node, params, plot = {
-        'hppc': _hppc, 'coastdown': _coastdown, 'motor': _motor}[args.what](args)
+    out = {'hppc': _hppc, 'coastdown': _coastdown, 'motor': _motor}[args.what](args)
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
-        path = args.out / f'{node}.yaml'
-        inputs = ' '.join(str(p) for p in getattr(args, 'files', None)
-                          or [getattr(args, 'dir', None) or args.file])
-        path.write_text(yaml_fragment(node, params, f'dtwin characterise {args.what} {inputs}'))
-        summary.append(f'wrote {path}')
+        path = args.out / (out.yaml_name or f'{out.node}.yaml')
+        path.write_text(yaml_fragment(out.node, out.params, out.provenance))
+        out.summary.append(f'wrote {path}')
     png = args.plot or (args.out / f'{args.what}_fit.png' if args.out else None)
     if png:
-        plot(png)
-        summary.append(f'wrote {png}')
+        out.plot(png)
+        out.summary.append(f'wrote {png}')
     if args.json:
-        print(json.dumps(results, indent=2))
-    print('\n'.join(summary), file=sys.stderr if args.json else sys.stdout)
+        print(json.dumps(out.results, indent=2))
+    print('\n'.join(out.summary), file=sys.stderr if args.json else sys.stdout)
     return 0
 
 
@@ -138,7 +145,8 @@ def _hppc(args: argparse.Namespace) -> Outcome:
         fig.savefig(png, dpi=80)
         plt.close(fig)
 
-    return results, summary, 'battery', params, plot
+    return Outcome(results, summary, 'battery', params,
+                   f'dtwin characterise hppc {args.dir} (paper Section 4.1)', plot)
 
 
 def _coastdown(args: argparse.Namespace) -> Outcome:
@@ -185,7 +193,12 @@ def _coastdown(args: argparse.Namespace) -> Outcome:
         plt.close(fig)
 
     # node names as in config/roam_air.yaml: tau_f belongs to the motor, C_d and C_rr to vehicle
-    return results, summary, 'motor' if res.unloaded else 'vehicle', params, plot
+    provenance = (f'dtwin characterise coastdown{" --unloaded" if res.unloaded else ""} '
+                  f'{" ".join(map(str, args.files))} (eq. {"51" if res.unloaded else "52-54"}, '
+                  f'parameters {res.params})')
+    if res.unloaded:
+        return Outcome(results, summary, 'motor', params, provenance, plot, 'motor_friction.yaml')
+    return Outcome(results, summary, 'vehicle', params, provenance, plot)
 
 
 def _motor(args: argparse.Namespace) -> Outcome:
@@ -218,4 +231,5 @@ def _motor(args: argparse.Namespace) -> Outcome:
         fig.savefig(png, dpi=80)
         plt.close(fig)
 
-    return results, summary, 'motor', dict(results), plot
+    return Outcome(results, summary, 'motor', dict(results),
+                   f'dtwin characterise motor {args.file} (eq. 48-50)', plot)

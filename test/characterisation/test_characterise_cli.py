@@ -34,7 +34,9 @@ def test_hppc_json_and_outputs(tmp_path: Path, capsys: pytest.CaptureFixture[str
         assert set(res[direction]) == {'r_s_ohm', 'r_p_ohm', 'tau_p_s'}
     assert res['soc'] == [0.5]
     params = yaml.safe_load((out / 'battery.yaml').read_text())['battery']['ros__parameters']
-    assert params['r_s_discharge_ohm'] == pytest.approx(res['discharge']['r_s_ohm'], rel=1e-6)
+    assert params == {'ocv_map_file': 'battery_ocv.csv', 'ecm_map_file': 'battery_ecm.csv'}
+    ecm = np.loadtxt(out / 'battery_ecm.csv', delimiter=',', skiprows=2)
+    assert ecm[1] == pytest.approx(res['discharge']['r_s_ohm'][0], rel=1e-4)
     for name in ('battery_ocv.csv', 'battery_ecm.csv', 'hppc_fit.png'):
         assert (out / name).stat().st_size > 0
 
@@ -51,9 +53,12 @@ def test_coastdown_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
 
 def test_coastdown_unloaded_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     paths = [str(p) for p in write_runs(tmp_path, True, 3)]
-    res = run_json(capsys, ['coastdown', '--unloaded', *paths])
+    res = run_json(capsys, ['coastdown', '--unloaded', *paths, '--out', str(tmp_path)])
     assert res['cd'] is None and res['tau_f_nm'] == pytest.approx(2.17, rel=0.05)
     assert res['tau_f_nm_std'] > 0
+    fragment = yaml.safe_load((tmp_path / 'motor_friction.yaml').read_text())
+    params = fragment['motor']['ros__parameters']
+    assert params['coulomb_friction_nm'] == pytest.approx(res['tau_f_nm'], rel=1e-6)
 
 
 def test_motor_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
