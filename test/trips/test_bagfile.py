@@ -122,7 +122,7 @@ def test_existing_path_needs_overwrite(tmp_path):
 def test_writer_rejects_bad_trip_and_writes_nothing(tmp_path):
     trip = make_trip()
     trip.battery.voltage_v[10] = np.nan
-    with pytest.raises(DtwinError, match=r'bad_bag: /telemetry/battery voltage_v: 1 NaN'):
+    with pytest.raises(DtwinError, match=r'bad_bag: /telemetry/battery voltage_v: 1 NaN/missing'):
         bagfile.write_trip_bag(tmp_path / 'bad_bag', trip)
     assert not (tmp_path / 'bad_bag').exists()
 
