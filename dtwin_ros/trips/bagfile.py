@@ -144,6 +144,10 @@ class TripRecord:
 def validate_trip(trip: TripRecord, source: str) -> None:
     """Raise DtwinError naming `source` and the topic/field of the first bad value."""
     checks.check_metadata(trip.metadata, f'{source}: {TOPIC_METADATA}')
+    try:
+        json.dumps(trip.metadata, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise DtwinError(f'{source}: {TOPIC_METADATA}: not JSON-serialisable ({exc})') from None
     logs = ((TOPIC_GPS, trip.gps), (TOPIC_RIDER, trip.rider), (TOPIC_BATTERY, trip.battery),
             (TOPIC_MOTOR, trip.motor), (TOPIC_WIND, trip.wind))
     for topic, log in logs:
@@ -292,6 +296,8 @@ def iter_messages(path: str | Path, topics: Sequence[str] | None = None) -> Iter
     try:
         with AnyReader([storage], default_typestore=TYPESTORE) as reader:
             wanted = [c for c in reader.connections if topics is None or c.topic in topics]
+            if not wanted:  # rosbags reads every connection when given none
+                return
             for connection, log_time_ns, raw in reader.messages(connections=wanted):
                 yield BagMessage(connection.topic, connection.msgtype, log_time_ns,
                                  reader.deserialize(raw, connection.msgtype))

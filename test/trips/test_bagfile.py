@@ -282,3 +282,11 @@ def test_iter_messages_and_topics(good_bag):
     assert topics == bagfile.MSGTYPES
     stamps = [m.log_time_ns for m in bagfile.iter_messages(good_bag, ['/gps/fix'])]
     assert len(stamps) == 2000 and stamps[0] == START_NS and stamps == sorted(stamps)
+    assert list(bagfile.iter_messages(good_bag, ['/not/there'])) == []
+
+
+def test_metadata_must_be_json(tmp_path):
+    trip = make_trip()
+    trip.metadata['gross_mass_kg'] = np.float32(229.2)  # not a JSON number
+    with pytest.raises(DtwinError, match='/trip/metadata'):
+        bagfile.write_trip_bag(tmp_path / 'meta_bag', trip)
