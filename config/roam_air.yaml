@@ -37,8 +37,8 @@ controller:
     bus_current_upper_a: 80.0     # Section 3.2 / Table 6: maximum discharge current
     bus_current_lower_a: 50.0     # Table 6: maximum charge current
     bus_voltage_upper_v: 84.0     # Table 6: upper operating voltage
-    current_limit_kp_nm_per_a: 0.5   # estimate: cancels the 0.5 s current lag, ~0.2 s loop at top speed
-    current_limit_ki_nm_per_as: 1.0  # estimate: kp / T_i
+    current_limit_kp_nm_per_a: 1.0   # estimate: tuned on a full-throttle launch (4 % overshoot, settles < 2 s)
+    current_limit_ki_nm_per_as: 10.0 # estimate: same tuning
     voltage_limit_kp_nm_per_v: 5.0   # estimate: dV/dtau ~ R_pack dI/dtau ~ 0.4 V per N m
     voltage_limit_ki_nm_per_vs: 10.0 # estimate: kp / T_i
 

@@ -52,7 +52,8 @@ def main() -> None:
         '# rows: torque_nm; columns: speed_rpm; values: inverter efficiency (0-1)',
         'torque_nm,' + ','.join(f'{n:g}' for n in speed_axis),
     ]
-    lines += [f'{t:g},' + ','.join(f'{e:.4f}' for e in row) for t, row in zip(torque_axis, eff)]
+    lines += [f'{t:g},' + ','.join(f'{e:.4f}' for e in row)
+              for t, row in zip(torque_axis, eff, strict=True)]
     (CONFIG / 'inverter_efficiency.csv').write_text('\n'.join(lines) + '\n')
 
     speed_rpm = np.arange(0.0, 6000.0 + 1e-9, 100.0)
@@ -62,7 +63,7 @@ def main() -> None:
     rows = [
         '# provenance: min(54 N m (Table 7), 8600 W (Table 3) / omega); DESIGN.md §4',
         'speed_rpm,torque_nm',
-    ] + [f'{n:g},{t:.4f}' for n, t in zip(speed_rpm, torque)]
+    ] + [f'{n:g},{t:.4f}' for n, t in zip(speed_rpm, torque, strict=True)]
     (CONFIG / 'torque_envelope_propulsion.csv').write_text('\n'.join(rows) + '\n')
 
     rows = [

@@ -153,8 +153,9 @@ def run_fused(models: TwinModels, drive: DriveInputs, dt_s: float, steps_per_rid
     target = drive.target_speed_mps if use_rider else np.zeros(0)
     r = _fused_loop(models.battery, models.controller, models.motor, models.vehicle, rider,
                     drive.throttle, drive.brake, drive.grade_rad, drive.headwind_mps, target,
-                    use_rider, float(drive.initial_soc), float(drive.initial_v_p_v), float(omega0), n_steps,
-                    float(dt_s), int(steps_per_rider), int(record_every), out, energy)
+                    use_rider, float(drive.initial_soc), float(drive.initial_v_p_v),
+                    float(omega0), n_steps, float(dt_s), int(steps_per_rider), int(record_every),
+                    out, energy)
     wall_s = time.perf_counter() - start
-    return RunResult(out[:, :r], dict(zip(ENERGY_KEYS, energy.tolist())), n_steps, wall_s,
-                     'fused')
+    totals = dict(zip(ENERGY_KEYS, energy.tolist(), strict=True))
+    return RunResult(out[:, :r], totals, n_steps, wall_s, 'fused')

@@ -3,9 +3,9 @@ current/voltage limiting and the DC-bus power balance (paper Section 3.2, eq. 6-
 Algorithms 1-4).
 
 Current loop: the model-based PI of eq. 23-24 (closed loop = first-order lag of eq. 18 with time
-constant T_i * K_i). Eq. 15-17 write the same gains with a 2*pi factor, i.e. a bandwidth of 1/T_i Hz;
-`pi_gains_eq15_17` gives them for reference, while the loop uses the eq. 23-24 form that Table 4's
-"desired lag T_i = 0.5 s" describes.
+constant T_i * K_i). Eq. 15-17 write the same gains with a 2*pi factor, i.e. a bandwidth of
+1/T_i Hz; `pi_gains_eq15_17` gives them for reference, while the loop uses the eq. 23-24 form that
+Table 4's "desired lag T_i = 0.5 s" describes.
 """
 
 from __future__ import annotations

@@ -1,0 +1,57 @@
+"""Thevenin battery (eq. 1, 30, 47) against its analytic step response."""
+
+import math
+
+import numpy as np
+import pytest
+
+from dtwin_ros.models.battery import Battery, battery_step, soc_from_rest_voltage
+
+
+def ocv(soc: float) -> float:
+    return 63.0 + 21.0 * soc  # the flat_battery fixture's linear OCV
+
+
+@pytest.mark.parametrize('current_a', [40.0, -30.0])
+def test_constant_current_step_matches_analytic_thevenin(flat_battery, current_a):
+    dt_s = 1e-3
+    pack = Battery(flat_battery, soc=0.6)
+    r_s, r_p, tau = (0.06, 0.03, 15.0) if current_a > 0 else (0.05, 0.02, 10.0)
+    for k in range(1, 20001):
+        v_t = pack.step(current_a, dt_s)
+        if k % 5000 == 0:
+            t_s = k * dt_s
+            soc = 0.6 - current_a * t_s / (45.0 * 3600.0)  # eq. 30
+            expected = ocv(soc) - current_a * r_s - current_a * r_p * (1 - math.exp(-t_s / tau))
+            assert v_t == pytest.approx(expected, abs=1e-9)
+            assert pack.soc == pytest.approx(soc, abs=1e-12)
+
+
+def test_soc_falls_by_charge_over_capacity(flat_battery):
+    soc, v_p = 0.9, 0.0
+    for _ in range(3600):
+        _, soc, v_p = battery_step(flat_battery, soc, v_p, 45.0, 1.0)  # 45 A for 1 h
+    assert soc == pytest.approx(0.9 - 1.0, abs=1e-9)  # one full capacity
+
+
+def test_rest_recovers_relaxation_with_tau_p(flat_battery):
+    pack = Battery(flat_battery, soc=0.5)
+    for _ in range(30000):
+        pack.step(40.0, 1e-3)
+    v_p0 = pack.v_p_v
+    for _ in range(15000):  # one tau_p at rest (I = 0 uses the discharge-side maps)
+        pack.step(0.0, 1e-3)
+    assert pack.v_p_v == pytest.approx(v_p0 * math.exp(-1.0), rel=1e-9)
+
+
+def test_ocv_inversion_round_trip(roam_air):
+    for soc in (0.15, 0.42, 0.77, 0.95):
+        v = float(np.interp(soc, roam_air.battery.soc_axis, roam_air.battery.ocv_v))
+        assert soc_from_rest_voltage(roam_air.battery, v) == pytest.approx(soc, abs=1e-9)
+
+
+def test_fitted_maps_span_the_pack_operating_range(roam_air):
+    b = roam_air.battery
+    assert 63.0 <= b.ocv_v[0] < 70.0 and b.ocv_v[-1] == pytest.approx(84.0, abs=0.5)  # Table 6
+    for r in (b.r_s_discharge_ohm, b.r_s_charge_ohm):
+        assert np.all((r > 0.03) & (r < 0.12))

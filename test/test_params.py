@@ -1,0 +1,101 @@
+"""Parameter file and map validation: every problem is one error naming the file and key."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.params import DEFAULT_CONFIG, build_models, load_config, rates
+
+
+@pytest.fixture
+def config_dir(tmp_path: Path) -> Path:
+    for f in DEFAULT_CONFIG.parent.iterdir():
+        if f.suffix in ('.yaml', '.csv'):
+            shutil.copy(f, tmp_path / f.name)
+    return tmp_path
+
+
+def edit_yaml(path: Path, node: str, key: str, value) -> None:
+    doc = yaml.safe_load(path.read_text())
+    if value is None:
+        del doc[node]['ros__parameters'][key]
+    else:
+        doc[node]['ros__parameters'][key] = value
+    path.write_text(yaml.safe_dump(doc))
+
+
+def test_default_config_loads_with_provenance_on_every_value():
+    config = load_config()
+    assert rates(config) == (0.001, 1000)
+    models = build_models(config)
+    assert models.motor.inertia_kgm2 == pytest.approx(229.2 * (0.2953 / 4) ** 2 + 0.03)
+    for line in DEFAULT_CONFIG.read_text().splitlines():
+        if ':' in line and not line.strip().startswith('#') and 'ros__parameters' not in line \
+                and not line.rstrip().endswith(':'):
+            assert '#' in line, f'no provenance comment: {line}'
+
+
+@pytest.mark.parametrize('node,key,value,message', [
+    ('motor', 'r_s_ohm', -0.1, 'motor.r_s_ohm: must be > 0'),
+    ('battery', 'initial_soc', 1.5, 'battery.initial_soc: must be within 0-1'),
+    ('vehicle', 'drag_coefficient', 'high', 'vehicle.drag_coefficient: expected a number'),
+    ('controller', 'bogus_gain', 1.0, 'controller.bogus_gain: unknown parameter'),
+    ('motor', 'pole_pairs', None, 'motor.pole_pairs: missing parameter'),
+    ('motor', 'l_d_h', float('nan'), 'motor.l_d_h: must be finite'),
+])
+def test_bad_parameters_are_named(config_dir, node, key, value, message):
+    path = config_dir / 'roam_air.yaml'
+    edit_yaml(path, node, key, value)
+    with pytest.raises(DtwinError, match=message) as info:
+        load_config(path)
+    assert str(path) in str(info.value) and '\n' not in str(info.value)
+
+
+def test_non_monotonic_axis_in_a_map_is_named(config_dir):
+    path = config_dir / 'battery_ocv.csv'
+    lines = path.read_text().splitlines()
+    i = next(n for n, ln in enumerate(lines) if ln.startswith('0.30'))
+    lines[i], lines[i + 1] = lines[i + 1], lines[i]
+    path.write_text('\n'.join(lines) + '\n')
+    with pytest.raises(DtwinError, match=r'battery_ocv.csv: column soc: axis must be strictly'):
+        load_config(config_dir / 'roam_air.yaml')
+
+
+def set_cell(path: Path, row_prefix: str, column: int, value: str) -> None:
+    lines = path.read_text().splitlines()
+    i = next(n for n, ln in enumerate(lines) if ln.startswith(row_prefix))
+    cells = lines[i].split(',')
+    cells[column] = value
+    lines[i] = ','.join(cells)
+    path.write_text('\n'.join(lines) + '\n')
+
+
+def test_nan_and_negative_resistance_in_ecm_map_are_named(config_dir):
+    path = config_dir / 'battery_ecm.csv'
+    set_cell(path, '0.50', 1, 'nan')
+    with pytest.raises(DtwinError, match=r'battery_ecm.csv: column r_s_discharge_ohm: NaN'):
+        load_config(config_dir / 'roam_air.yaml')
+    set_cell(path, '0.50', 1, '-0.05')
+    with pytest.raises(DtwinError, match=r'r_s_discharge_ohm: values must be > 0'):
+        load_config(config_dir / 'roam_air.yaml')
+
+
+def test_missing_map_file_and_bad_yaml(config_dir):
+    (config_dir / 'inverter_efficiency.csv').unlink()
+    with pytest.raises(DtwinError, match='inverter_efficiency.csv: map file not found'):
+        load_config(config_dir / 'roam_air.yaml')
+    (config_dir / 'roam_air.yaml').write_text('battery: [unclosed')
+    with pytest.raises(DtwinError, match='not valid YAML'):
+        load_config(config_dir / 'roam_air.yaml')
+
+
+def test_overrides_are_validated_too():
+    config = load_config()
+    heavier = config.with_overrides({'*': {'gross_mass_kg': 313.2}})
+    assert build_models(heavier).vehicle.mass_kg == 313.2
+    assert build_models(heavier).motor.inertia_kgm2 > build_models(config).motor.inertia_kgm2
+    with pytest.raises(DtwinError, match='vehicle.frontal_area_m2: must be > 0'):
+        config.with_overrides({'vehicle': {'frontal_area_m2': 0.0}})
