@@ -1,0 +1,60 @@
+"""Benchmark the fused engine: a 10-minute synthetic ride at 1 kHz.
+
+Prints steps/s, real-time factor and peak memory. Memory is measured with tracemalloc around the
+run (numpy output arrays included), for 10- and 20-minute rides with decimated output, to show that
+it does not grow with ride length beyond the output arrays.
+
+Run: .venv/bin/python benchmarks/bench_fused.py [--minutes 10] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+import tracemalloc
+
+from dtwin_ros.engines.fused import run_fused
+from dtwin_ros.params import build_models, load_config, rates
+from dtwin_ros.trips.synthetic import synthetic_ride
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--minutes', type=float, default=10.0)
+    parser.add_argument('--repeat', type=int, default=3)
+    args = parser.parse_args()
+    config = load_config()
+    models = build_models(config)
+    dt_s, spr = rates(config)
+
+    start = time.perf_counter()
+    run_fused(models, synthetic_ride(2.0), dt_s, spr)  # compile or load the numba cache
+    print(f'warm-up (compile / cache load): {time.perf_counter() - start:.2f} s')
+
+    duration_s = args.minutes * 60.0
+    drive = synthetic_ride(duration_s)
+    best = None
+    for _ in range(args.repeat):
+        result = run_fused(models, drive, dt_s, spr)
+        best = result if best is None or result.wall_s < best.wall_s else best
+    print(f'fused, {args.minutes:g}-minute ride at 1 kHz, every step recorded:')
+    print(f'  steps          {best.steps}')
+    print(f'  wall time      {best.wall_s:.3f} s (best of {args.repeat})')
+    print(f'  steps/s        {best.steps / best.wall_s:,.0f}')
+    print(f'  real-time x    {best.realtime_factor:,.0f}')
+    print(f'  output arrays  {best.channels.nbytes / 1e6:.1f} MB')
+
+    for minutes in (args.minutes, 2 * args.minutes):
+        ride = synthetic_ride(minutes * 60.0)
+        tracemalloc.start()
+        result = run_fused(models, ride, dt_s, spr, record_every=1000)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        print(f'  {minutes:g}-minute ride, 1 Hz output: peak traced memory {peak / 1e3:.1f} kB '
+              f'(outputs {result.channels.nbytes / 1e3:.1f} kB)')
+    print(f'  process max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3:.0f} MB')
+
+
+if __name__ == '__main__':
+    main()
