@@ -1,0 +1,199 @@
+"""Score a replay against the trip's measurements: the report of paper Section 5 (Tables 11-14).
+
+Choices (all on the MEASURED time base: the predicted records are interpolated at the measured
+stamps inside the span both cover, `metrics.align`):
+- terminal_voltage (Table 11): the battery model alone, fed the measured current and initialised
+  with the measured voltage at the first stamp (Section 5.2), `battery_only_voltage`. The full
+  twin's voltage is scored too, under `terminal_voltage_twin`.
+- battery_power (Table 13): V_t * I, paper sign. motor_speed (Table 14): rpm.
+- energy (Table 12): trapezoidal Wh of the measured power over the measured stamps and of the
+  predicted power over the predicted records, both within the compared span. Wh/km: the measured
+  energy over the GPS path length (the smoothed 1 Hz path of Section 3, Table 2), the predicted
+  energy over the twin's own distance channel. The motor speed integrated x r/N is reported as
+  a cross-check (`distance.measured_motor_m`).
+- soc (Table 11): predicted change = the battery model's (as in Table 11); the full twin's change
+  is `soc.twin_change_pct`. Measured change = the logged SoC if the bag has one, else Coulomb
+  counting of the measured current with the configured capacity (`soc.measured_source`).
+NaN (e.g. NRMSE of a constant series) is kept as NaN here and written as null in report.json.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from dtwin_ros.engines.drive import RunResult
+from dtwin_ros.models import metrics
+from dtwin_ros.models.battery import battery_step, terminal_voltage
+from dtwin_ros.models.jit import njit
+from dtwin_ros.params import TwinConfig, battery_params
+from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip, soc_matching_voltage
+from dtwin_ros.trips.running import RunningScore
+
+__all__ = ['BatteryOnly', 'RunningScore', 'battery_only_voltage', 'empty_report',
+           'measured_soc_change', 'score_run']
+
+SCORE_KEYS = ('mae', 'rmse', 'range', 'nrmse', 'r')
+SIGNALS = ('battery_power', 'motor_speed', 'terminal_voltage')
+ENERGY_KEYS = ('predicted_wh', 'measured_wh', 'predicted_wh_per_km', 'measured_wh_per_km',
+               'error_wh_per_km', 'error_pct')
+COMPLETE_TOLERANCE_S = 0.05
+
+
+class BatteryOnly(NamedTuple):
+    """The battery model fed the measured current, on the measured battery stamps."""
+
+    time_s: np.ndarray
+    voltage_v: np.ndarray
+    soc: np.ndarray
+
+
+@njit
+def _battery_loop(bp, time_s, current_a, soc0, out_v, out_soc):
+    soc = soc0
+    v_p = 0.0
+    out_v[0] = terminal_voltage(bp, soc, v_p, current_a[0])
+    out_soc[0] = soc
+    for n in range(1, time_s.size):
+        # I[n] held over (t[n-1], t[n]]; the RC step of eq. 47 is exact for any step length.
+        v_t, soc, v_p = battery_step(bp, soc, v_p, current_a[n], time_s[n] - time_s[n - 1])
+        out_v[n] = v_t
+        out_soc[n] = soc
+
+
+def battery_only_voltage(prepared: PreparedTrip, config: TwinConfig | None = None) -> BatteryOnly:
+    """Section 5.2: the battery model initialised with the measured terminal voltage at the first
+    stamp and driven by the measured battery current."""
+    params = battery_params(config or prepared.config)
+    m = prepared.measured
+    time_s = np.ascontiguousarray(m.battery_time_s, dtype=np.float64)
+    current_a = np.ascontiguousarray(m.battery_current_a, dtype=np.float64)
+    soc0 = soc_matching_voltage(params, float(m.terminal_voltage_v[0]), float(current_a[0]))
+    out_v = np.empty(time_s.size)
+    out_soc = np.empty(time_s.size)
+    _battery_loop(params, time_s, current_a, soc0, out_v, out_soc)
+    return BatteryOnly(time_s, out_v, out_soc)
+
+
+def _score(pred_t: np.ndarray, pred: np.ndarray, meas_t: np.ndarray,
+           meas: np.ndarray) -> dict[str, float]:
+    _, p, m = metrics.align(pred_t, pred, meas_t, meas)
+    return metrics.score(p, m)
+
+
+def _window(t_s: np.ndarray, start_s: float, stop_s: float) -> np.ndarray:
+    return (t_s >= start_s - 1e-9) & (t_s <= stop_s + 1e-9)
+
+
+def _trapz_wh(power_w: np.ndarray, time_s: np.ndarray) -> float:
+    if power_w.size < 2:
+        return 0.0
+    return metrics.energy_wh(power_w, time_s)
+
+
+def measured_soc_change(prepared: PreparedTrip, stop_s: float) -> tuple[float, str]:
+    """(measured SoC change in %, 'logged' | 'coulomb') over sim time [0, stop_s]."""
+    m = prepared.measured
+    keep = _window(m.battery_time_s, 0.0, stop_s)
+    logged = keep & np.isfinite(m.soc)
+    if np.count_nonzero(logged) >= 2:
+        soc = m.soc[logged]
+        return 100.0 * float(soc[-1] - soc[0]), 'logged'
+    capacity_ah = prepared.config.node('battery')['capacity_ah']
+    charge_ah = _trapz_wh(m.battery_current_a[keep], m.battery_time_s[keep])  # A h
+    return -100.0 * charge_ah / capacity_ah, 'coulomb'
+
+
+def _wh_per_km(energy_wh: float, distance_m: float) -> float:
+    return metrics.wh_per_km(energy_wh, distance_m) if distance_m > 0 else math.nan
+
+
+def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None = None,
+              battery_only: BatteryOnly | None = None) -> dict[str, Any]:
+    """The report.json structure for one replay (keys documented in docs/ and REPORT_KEYS)."""
+    m = prepared.measured
+    pred_t = result['time_s']
+    stop_s = float(min(pred_t[-1], prepared.duration_s))
+    if complete is None:
+        complete = pred_t[-1] >= prepared.duration_s - COMPLETE_TOLERANCE_S
+    if battery_only is None:
+        battery_only = battery_only_voltage(prepared)
+    keep_b = _window(m.battery_time_s, 0.0, stop_s)
+    report: dict[str, Any] = {
+        'trip': prepared.name,
+        'engine': result.engine,
+        'sim': {'steps': int(result.steps), 'wall_s': float(result.wall_s),
+                'realtime_factor': float(result.realtime_factor)},
+        'battery_power': _score(pred_t, result['battery_power_w'], m.battery_time_s,
+                                m.battery_power_w),
+        'motor_speed': _score(pred_t, result['motor_speed_rad_s'] * RPM_PER_RAD_S,
+                              m.motor_time_s, m.motor_speed_rpm),
+        'terminal_voltage': metrics.score(battery_only.voltage_v[keep_b],
+                                          m.terminal_voltage_v[keep_b]),
+        'terminal_voltage_twin': _score(pred_t, result['battery_voltage_v'], m.battery_time_s,
+                                        m.terminal_voltage_v),
+    }
+    predicted_wh = _trapz_wh(result['battery_power_w'], pred_t)
+    measured_wh = _trapz_wh(m.battery_power_w[keep_b], m.battery_time_s[keep_b])
+    predicted_m = float(result['distance_m'][-1] - result['distance_m'][0])
+    road = prepared.road
+    gps_m = float(np.diff(np.interp(prepared.sim_start_s + np.array([0.0, stop_s]),
+                                    road.time_s, road.distance_m))[0])
+    vehicle = prepared.config.node('vehicle')
+    keep_m = _window(m.motor_time_s, 0.0, stop_s)
+    motor_m = _trapz_wh(m.motor_speed_rpm[keep_m] / RPM_PER_RAD_S, m.motor_time_s[keep_m]) \
+        * 3600.0 * vehicle['wheel_radius_m'] / vehicle['sprocket_ratio']
+    predicted_per_km = _wh_per_km(predicted_wh, predicted_m)
+    measured_per_km = _wh_per_km(measured_wh, gps_m)
+    error = predicted_per_km - measured_per_km
+    report['energy'] = {
+        'predicted_wh': predicted_wh, 'measured_wh': measured_wh,
+        'predicted_wh_per_km': predicted_per_km, 'measured_wh_per_km': measured_per_km,
+        'error_wh_per_km': error,
+        'error_pct': 100.0 * error / measured_per_km if measured_per_km else math.nan,
+    }
+    report['distance'] = {'predicted_m': predicted_m, 'measured_m': gps_m,
+                          'measured_source': 'gps', 'measured_motor_m': motor_m}
+    measured_change, source = measured_soc_change(prepared, stop_s)
+    soc_b = battery_only.soc[keep_b]
+    report['soc'] = {
+        'predicted_change_pct': 100.0 * float(soc_b[-1] - soc_b[0]),
+        'measured_change_pct': measured_change,
+        'measured_source': source,
+        'twin_change_pct': 100.0 * float(result['soc'][-1] - result['soc'][0]),
+        'initial_soc': float(prepared.drive.initial_soc),
+        'initial_soc_source': prepared.initial_soc_source,
+    }
+    report['source'] = prepared.source
+    report['duration_s'] = float(prepared.duration_s)
+    report['compared_s'] = stop_s
+    report['complete'] = bool(complete)
+    return report
+
+
+def empty_report(prepared: PreparedTrip, engine: str) -> dict[str, Any]:
+    """The report.json structure with every value null: a run interrupted before any output."""
+    nothing: dict[str, Any] = {
+        'trip': prepared.name, 'engine': engine,
+        'sim': {'steps': 0, 'wall_s': None, 'realtime_factor': None},
+        **{key: dict.fromkeys(SCORE_KEYS) for key in (*SIGNALS, 'terminal_voltage_twin')},
+        'energy': dict.fromkeys(ENERGY_KEYS),
+        'distance': {'predicted_m': None, 'measured_m': None, 'measured_source': 'gps',
+                     'measured_motor_m': None},
+        'soc': {'predicted_change_pct': None, 'measured_change_pct': None,
+                'measured_source': None, 'twin_change_pct': None,
+                'initial_soc': float(prepared.drive.initial_soc),
+                'initial_soc_source': prepared.initial_soc_source},
+        'source': prepared.source, 'duration_s': float(prepared.duration_s), 'compared_s': 0.0,
+        'complete': False,
+    }
+    return nothing
+
+
+REPORT_KEYS: dict[str, tuple[str, ...] | None] = {
+    'trip': None, 'engine': None, 'sim': ('steps', 'wall_s', 'realtime_factor'),
+    **{key: SCORE_KEYS for key in SIGNALS}, 'energy': ENERGY_KEYS,
+    'soc': ('predicted_change_pct', 'measured_change_pct'), 'complete': None,
+}
