@@ -1,0 +1,191 @@
+"""Write a replay's report: report.json, report.md (paper Tables 11-14 layout), a Figure 17-style
+PNG, and the score tables as text for the terminal. outputs.mcap: `dtwin_ros.trips.outputs`.
+
+report.json is `validation.score_run`'s dict with NaN/inf written as null (strict JSON).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dtwin_ros.engines.drive import RunResult
+from dtwin_ros.trips.outputs import OutputsWriter
+from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip
+from dtwin_ros.trips.validation import BatteryOnly
+
+__all__ = ['FIGURE_NAME', 'OutputsWriter', 'jsonable', 'plot_trip', 'report_markdown',
+           'summary_table', 'tables', 'write_report']
+
+FIGURE_NAME = 'predicted_vs_measured.png'
+Row = list[str]
+
+
+def jsonable(value: Any) -> Any:
+    """A copy with NaN/inf floats as None and numpy scalars as Python numbers."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _fmt(digits: int) -> Callable[[Any], str]:
+    def fmt(value: Any) -> str:
+        if value is None or (isinstance(value, float) and not math.isfinite(value)):
+            return '-'
+        return f'{value:,.{digits}f}'
+    return fmt
+
+
+def _get(report: dict[str, Any], path: str) -> Any:
+    value: Any = report
+    for key in path.split('.'):
+        value = value.get(key) if isinstance(value, dict) else None
+    return value
+
+
+# (title, [(column header, report key path, digits)])
+TABLES: tuple[tuple[str, tuple[tuple[str, str, int], ...]], ...] = (
+    ('Battery model results (Table 11: battery model fed the measured current)', (
+        ('MAE (V)', 'terminal_voltage.mae', 3), ('RMSE (V)', 'terminal_voltage.rmse', 3),
+        ('Measured range (V)', 'terminal_voltage.range', 2),
+        ('NRMSE', 'terminal_voltage.nrmse', 3), ('r', 'terminal_voltage.r', 4),
+        ('Predicted change in SoC (%)', 'soc.predicted_change_pct', 1),
+        ('Measured change in SoC (%)', 'soc.measured_change_pct', 1))),
+    ('Energy consumption results (Table 12)', (
+        ('Wh/km predicted', 'energy.predicted_wh_per_km', 2),
+        ('Wh/km measured', 'energy.measured_wh_per_km', 2),
+        ('Wh/km error', 'energy.error_wh_per_km', 2), ('Wh/km error (%)', 'energy.error_pct', 2),
+        ('Total energy predicted (Wh)', 'energy.predicted_wh', 0),
+        ('Total energy measured (Wh)', 'energy.measured_wh', 0))),
+    ('Battery power results (Table 13)', (
+        ('MAE (W)', 'battery_power.mae', 0), ('RMSE (W)', 'battery_power.rmse', 0),
+        ('Measured range (W)', 'battery_power.range', 0), ('NRMSE', 'battery_power.nrmse', 3),
+        ('r', 'battery_power.r', 4))),
+    ('Motor speed results (Table 14)', (
+        ('MAE (rpm)', 'motor_speed.mae', 0), ('RMSE (rpm)', 'motor_speed.rmse', 0),
+        ('Measured range (rpm)', 'motor_speed.range', 0), ('NRMSE', 'motor_speed.nrmse', 4),
+        ('r', 'motor_speed.r', 4))),
+    ('Terminal voltage of the full twin (not in the paper)', (
+        ('MAE (V)', 'terminal_voltage_twin.mae', 3), ('RMSE (V)', 'terminal_voltage_twin.rmse', 3),
+        ('Measured range (V)', 'terminal_voltage_twin.range', 2),
+        ('NRMSE', 'terminal_voltage_twin.nrmse', 3), ('r', 'terminal_voltage_twin.r', 4),
+        ('Twin change in SoC (%)', 'soc.twin_change_pct', 1))),
+)
+SUMMARY_COLUMNS = (*TABLES[1][1], ('r power', 'battery_power.r', 4),
+                   ('r speed', 'motor_speed.r', 4))
+
+
+def _render(headers: Sequence[str], rows: Sequence[Row], markdown: bool) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
+
+    def line(cells: Sequence[str]) -> str:
+        padded = [c.ljust(w) if i == 0 else c.rjust(w)
+                  for i, (c, w) in enumerate(zip(cells, widths, strict=True))]
+        return '| ' + ' | '.join(padded) + ' |' if markdown else '  '.join(padded)
+
+    rule = ('|' + '|'.join(('-' * (w + 1) + ':') if i else ('-' * (w + 2))
+                           for i, w in enumerate(widths)) + '|') if markdown else \
+        '  '.join('-' * w for w in widths)
+    return '\n'.join([line(headers), rule, *(line(r) for r in rows)])
+
+
+def _rows(reports: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str, int]]) -> list[Row]:
+    rows = []
+    for report in reports:
+        mark = '' if report.get('complete') else ' (incomplete)'
+        rows.append([str(report.get('trip')) + mark,
+                     *(_fmt(d)(_get(report, key)) for _, key, d in columns)])
+    return rows
+
+
+def tables(reports: Sequence[dict[str, Any]], markdown: bool = False) -> str:
+    """The five score tables, one row per trip (Tables 11-14 layout, plus the twin's voltage)."""
+    parts = []
+    for title, columns in TABLES:
+        body = _render(['Trip', *(h for h, _, _ in columns)], _rows(reports, columns), markdown)
+        parts.append(f'### {title}\n\n{body}' if markdown else f'{title}\n{body}')
+    return '\n\n'.join(parts) + '\n'
+
+
+def summary_table(reports: Sequence[dict[str, Any]], markdown: bool = False) -> str:
+    """Table 12's columns plus Pearson's r for battery power and motor speed, one row per trip."""
+    return _render(['Trip', *(h for h, _, _ in SUMMARY_COLUMNS)],
+                   _rows(reports, SUMMARY_COLUMNS), markdown) + '\n'
+
+
+def report_markdown(report: dict[str, Any]) -> str:
+    sim, dist = report.get('sim', {}), report.get('distance', {})
+    soc = report.get('soc', {})
+    status = 'complete' if report.get('complete') else 'INCOMPLETE (interrupted or cut short)'
+    lines = [
+        f"# Replay of {report.get('trip')}", '',
+        f"- source: `{report.get('source')}`; engine: {report.get('engine')}; {status}",
+        f"- compared {_fmt(1)(report.get('compared_s'))} s of {_fmt(1)(report.get('duration_s'))}"
+        f" s; {sim.get('steps')} steps in {_fmt(2)(sim.get('wall_s'))} s wall "
+        f"({_fmt(0)(sim.get('realtime_factor'))}x real time)",
+        f"- distance: predicted {_fmt(0)(dist.get('predicted_m'))} m, measured "
+        f"{_fmt(0)(dist.get('measured_m'))} m (GPS path; motor speed x r/N gives "
+        f"{_fmt(0)(dist.get('measured_motor_m'))} m)",
+        f"- initial SoC {_fmt(3)(soc.get('initial_soc'))} from {soc.get('initial_soc_source')};"
+        f" measured SoC change from {soc.get('measured_source')}",
+        '', tables([report], markdown=True), f'![predicted vs measured]({FIGURE_NAME})', '',
+    ]
+    return '\n'.join(lines)
+
+
+def plot_trip(path: str | Path, prepared: PreparedTrip, result: RunResult,
+              battery_only: BatteryOnly | None = None) -> Path:
+    """Figure 17 style: terminal voltage, battery power and motor speed, predicted vs measured."""
+    from matplotlib.figure import Figure  # Agg canvas, no pyplot state
+
+    m = prepared.measured
+    t = result['time_s']
+    fig = Figure(figsize=(10, 8), layout='constrained')
+    ax_v, ax_p, ax_n = fig.subplots(3, 1, sharex=True)
+    ax_v.plot(m.battery_time_s, m.terminal_voltage_v, color='k', lw=1.0, label='measured')
+    if battery_only is not None:
+        ax_v.plot(battery_only.time_s, battery_only.voltage_v, color='tab:blue', lw=1.0,
+                  label='battery model (measured current)')
+    ax_v.plot(t, result['battery_voltage_v'], color='tab:orange', lw=0.8, ls='--',
+              label='full twin')
+    ax_v.set_ylabel('terminal voltage (V)')
+    ax_p.plot(m.battery_time_s, m.battery_power_w / 1e3, color='k', lw=1.0, label='measured')
+    ax_p.plot(t, result['battery_power_w'] / 1e3, color='tab:blue', lw=1.0, label='predicted')
+    ax_p.set_ylabel('battery power (kW)')
+    ax_n.plot(m.motor_time_s, m.motor_speed_rpm, color='k', lw=1.0, label='measured')
+    ax_n.plot(t, result['motor_speed_rad_s'] * RPM_PER_RAD_S, color='tab:blue', lw=1.0,
+              label='predicted')
+    ax_n.set_ylabel('motor speed (rpm)')
+    ax_n.set_xlabel('time (s)')
+    for ax in (ax_v, ax_p, ax_n):
+        ax.grid(alpha=0.3)
+        ax.legend(loc='best', fontsize=8)
+    fig.suptitle(f'{prepared.name}: predicted vs measured ({result.engine} engine)')
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def write_report(out_dir: str | Path, report: dict[str, Any], prepared: PreparedTrip | None = None,
+                 result: RunResult | None = None, battery_only: BatteryOnly | None = None
+                 ) -> dict[str, Path]:
+    """Write report.json, report.md and (with a result) the PNG into `out_dir`; returns paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {'json': out / 'report.json', 'md': out / 'report.md'}
+    paths['json'].write_text(json.dumps(jsonable(report), indent=2, allow_nan=False) + '\n')
+    paths['md'].write_text(report_markdown(report))
+    if prepared is not None and result is not None and result.channels.shape[1] > 1:
+        paths['png'] = plot_trip(out / FIGURE_NAME, prepared, result, battery_only)
+    return paths
