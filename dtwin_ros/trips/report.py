@@ -82,6 +82,14 @@ TABLES: tuple[tuple[str, tuple[tuple[str, str, int], ...]], ...] = (
         ('NRMSE', 'terminal_voltage_twin.nrmse', 3), ('r', 'terminal_voltage_twin.r', 4),
         ('Twin change in SoC (%)', 'soc.twin_change_pct', 1))),
 )
+SHORT_HEADERS = {  # terminal tables: narrower columns
+    'Measured range (V)': 'Range (V)', 'Measured range (W)': 'Range (W)',
+    'Measured range (rpm)': 'Range (rpm)', 'Predicted change in SoC (%)': 'dSoC pred %',
+    'Measured change in SoC (%)': 'dSoC meas %', 'Twin change in SoC (%)': 'dSoC twin %',
+    'Wh/km predicted': 'Wh/km pred', 'Wh/km measured': 'Wh/km meas', 'Wh/km error': 'Err Wh/km',
+    'Wh/km error (%)': 'Err %', 'Total energy predicted (Wh)': 'Wh pred',
+    'Total energy measured (Wh)': 'Wh meas',
+}
 SUMMARY_COLUMNS = (*TABLES[1][1], ('r power', 'battery_power.r', 4),
                    ('r speed', 'motor_speed.r', 4))
 
@@ -100,6 +108,10 @@ def _render(headers: Sequence[str], rows: Sequence[Row], markdown: bool) -> str:
     return '\n'.join([line(headers), rule, *(line(r) for r in rows)])
 
 
+def _headers(columns: Sequence[tuple[str, str, int]], markdown: bool) -> list[str]:
+    return ['Trip', *(h if markdown else SHORT_HEADERS.get(h, h) for h, _, _ in columns)]
+
+
 def _rows(reports: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str, int]]) -> list[Row]:
     rows = []
     for report in reports:
@@ -113,15 +125,15 @@ def tables(reports: Sequence[dict[str, Any]], markdown: bool = False) -> str:
     """The five score tables, one row per trip (Tables 11-14 layout, plus the twin's voltage)."""
     parts = []
     for title, columns in TABLES:
-        body = _render(['Trip', *(h for h, _, _ in columns)], _rows(reports, columns), markdown)
+        body = _render(_headers(columns, markdown), _rows(reports, columns), markdown)
         parts.append(f'### {title}\n\n{body}' if markdown else f'{title}\n{body}')
     return '\n\n'.join(parts) + '\n'
 
 
 def summary_table(reports: Sequence[dict[str, Any]], markdown: bool = False) -> str:
     """Table 12's columns plus Pearson's r for battery power and motor speed, one row per trip."""
-    return _render(['Trip', *(h for h, _, _ in SUMMARY_COLUMNS)],
-                   _rows(reports, SUMMARY_COLUMNS), markdown) + '\n'
+    return _render(_headers(SUMMARY_COLUMNS, markdown), _rows(reports, SUMMARY_COLUMNS),
+                   markdown) + '\n'
 
 
 def report_markdown(report: dict[str, Any]) -> str:

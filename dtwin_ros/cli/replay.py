@@ -1,0 +1,163 @@
+"""`dtwin replay [BAG]`: replay a trip bag through an engine, score it and write the report.
+
+With BAG: prepare the trip (`trips/replay.py`), run the engine, score against the measurements
+(`trips/validation.py`), write OUT/report.json, report.md, predicted_vs_measured.png and
+outputs.mcap, and print the score tables (paper Tables 11-14 layout).
+Without BAG: the first bundled trip (sorted *.mcap in the repository's bags/ or the installed
+share/dtwin_ros/bags); if none is bundled, the built-in synthetic ride runs through the engine
+and a short summary is printed (no measurements to score against).
+Ctrl-C: outputs.mcap is finished and report.json says complete: false (see trips/pipeline.py);
+the exit code is then 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from dtwin_ros.cli.progress import ProgressPrinter
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.models import metrics
+from dtwin_ros.params import TwinConfig, load_config, rates
+from dtwin_ros.trips.outputs import OutputsWriter
+from dtwin_ros.trips.pipeline import (
+    DEFAULT_ENGINE,
+    ENGINES,
+    RECORD_EVERY,
+    engine_function,
+    replay_prepared,
+    run_engine,
+)
+from dtwin_ros.trips.replay import RPM_PER_RAD_S, prepare_trip
+from dtwin_ros.trips.report import tables
+from dtwin_ros.trips.synthetic import synthetic_ride
+
+PACKAGE_ROOT = Path(__file__).resolve().parents[2]
+SYNTHETIC_DURATION_S = 600.0
+EXIT_INTERRUPTED = 130
+
+
+def bundled_bag_dirs() -> list[Path]:
+    dirs = [PACKAGE_ROOT / 'bags', Path(sys.prefix) / 'share' / 'dtwin_ros' / 'bags']
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        dirs.append(Path(get_package_share_directory('dtwin_ros')) / 'bags')
+    except Exception:  # noqa: BLE001 - no ament index here, or the package is not installed
+        pass
+    return dirs
+
+
+def default_bag() -> Path | None:
+    """The first sorted *.mcap of the first bags/ directory that has one, or None."""
+    for directory in bundled_bag_dirs():
+        found = sorted(directory.glob('*.mcap')) if directory.is_dir() else []
+        if found:
+            return found[0]
+    return None
+
+
+def add_common_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--engine', choices=tuple(ENGINES),
+                   help=f'engine to run (default: {DEFAULT_ENGINE}, or fused if {DEFAULT_ENGINE} '
+                        'is not installed)')
+    p.add_argument('--duration', type=float, metavar='S',
+                   help='replay only the first S seconds of each trip')
+    p.add_argument('--config', type=Path, metavar='YAML',
+                   help='parameter file (default: config/roam_air.yaml)')
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        'replay', help='replay a trip bag through the twin and score it against the bag',
+        description=__doc__.split('\n\n')[1] if __doc__ else None)
+    p.add_argument('bag', nargs='?', type=Path, metavar='BAG',
+                   help='trip bag (.mcap or rosbag2 directory); default: the first bundled trip')
+    add_common_arguments(p)
+    p.add_argument('--out', type=Path, metavar='DIR',
+                   help='output directory (default: dtwin_out/<trip>)')
+    p.set_defaults(func=run)
+
+
+def choose_engine(requested: str | None) -> str:
+    """The requested engine (DtwinError if unavailable); by default composed, else fused."""
+    if requested is not None:
+        engine_function(requested)
+        return requested
+    try:
+        engine_function(DEFAULT_ENGINE)
+        return DEFAULT_ENGINE
+    except DtwinError as exc:
+        print(f'dtwin: note: {exc}; using the fused engine', file=sys.stderr)
+        return 'fused'
+
+
+def load(path: Path | None) -> TwinConfig:
+    return load_config(path) if path is not None else load_config()
+
+
+def progress_printer(config: TwinConfig) -> ProgressPrinter:
+    dt_s, _ = rates(config)
+    return ProgressPrinter({'engine': dt_s, 'outputs': dt_s * RECORD_EVERY})
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load(args.config)
+    engine = choose_engine(args.engine)
+    bag = args.bag if args.bag is not None else default_bag()
+    if bag is None:
+        return run_synthetic(args, config, engine)
+    prepared = prepare_trip(bag, config)
+    out = args.out if args.out is not None else Path('dtwin_out') / Path(bag).stem
+    progress = progress_printer(config)
+    progress.message(f'replaying {prepared.name} ({prepared.duration_s:.0f} s) '
+                     f'through the {engine} engine')
+    outcome = replay_prepared(prepared, engine, out, args.duration, progress=progress)
+    progress.finish()
+    report = outcome.report
+    sim = report['sim']
+    print(f"{prepared.name}: {engine} engine, {sim['steps']:,} steps in "
+          f"{sim['wall_s'] or 0:.2f} s ({sim['realtime_factor'] or 0:,.0f}x real time)\n")
+    print(tables([report]))
+    print('wrote ' + ', '.join(str(p) for p in outcome.paths.values()))
+    if outcome.interrupted:
+        print('dtwin: interrupted; outputs.mcap is readable, report.json has complete: false',
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return 0
+
+
+def run_synthetic(args: argparse.Namespace, config: TwinConfig, engine: str) -> int:
+    """No bundled trip: the built-in synthetic ride through the engine, and a short summary."""
+    duration_s = args.duration or SYNTHETIC_DURATION_S
+    battery = config.node('battery')
+    drive = synthetic_ride(duration_s, battery['rider_rate_hz'], battery['initial_soc'])
+    out = args.out if args.out is not None else Path('dtwin_out') / 'synthetic'
+    print(f'dtwin: no bundled trip found in {bundled_bag_dirs()[0]}; running the built-in '
+          f'synthetic ride ({duration_s:g} s)', file=sys.stderr)
+    progress = progress_printer(config)
+    try:
+        with OutputsWriter(out / 'outputs.mcap', config) as writer:
+            result = run_engine(engine_function(engine), config, drive, duration_s,
+                                progress=progress)
+            writer.write_result(result, progress=progress)
+    except KeyboardInterrupt:
+        progress.finish()
+        print(f'dtwin: interrupted; {out / "outputs.mcap"} is readable', file=sys.stderr)
+        return EXIT_INTERRUPTED
+    progress.finish()
+    energy_wh = metrics.energy_wh(result['battery_power_w'], result['time_s'])
+    distance_m = float(result['distance_m'][-1])
+    per_km = f'{metrics.wh_per_km(energy_wh, distance_m):.1f}' if distance_m > 0 else '-'
+    soc_change_pct = 100.0 * float(result['soc'][-1] - result['soc'][0])
+    print(f'synthetic ride, {engine} engine: {result.steps:,} steps in {result.wall_s:.2f} s '
+          f'({result.realtime_factor:,.0f}x real time)')
+    print(f'  energy {energy_wh:.1f} Wh, {per_km} Wh/km over {distance_m / 1000:.2f} km; '
+          f'top speed {3.6 * float(np.max(result["vehicle_speed_mps"])):.1f} km/h '
+          f'({float(np.max(result["motor_speed_rad_s"])) * RPM_PER_RAD_S:.0f} rpm)')
+    print(f'  min voltage {float(np.min(result["battery_voltage_v"])):.2f} V; '
+          f'SoC change {soc_change_pct:+.2f} %')
+    print(f'wrote {out / "outputs.mcap"}')
+    return 0

@@ -1,0 +1,124 @@
+"""Replay one prepared trip through an engine and write its report: what `dtwin replay` and
+`dtwin validate` share.
+
+Engines: 'fused' (`engines.fused.run_fused`), 'composed' and 'distributed' (`engines.composed.
+run_composed`, `engines.distributed.run_distributed`, imported only when asked for). They share
+run_fused's signature; an engine that also takes `config=` gets the trip's TwinConfig and one
+that takes `progress=` gets a `progress(done_steps, total_steps)` callback.
+
+Ctrl-C: the engine call and the writing of outputs.mcap sit inside one KeyboardInterrupt guard.
+outputs.mcap is always finished (footer written) by the OutputsWriter context manager; whatever
+exists is scored and report.json says `complete: false` (`interrupted: true`). The fused engine
+is one compiled call, so a Ctrl-C during it leaves no predicted samples: outputs.mcap then holds
+the schemas only and every score is null. A Ctrl-C while outputs.mcap is written keeps the full
+scores; the MCAP holds the records written so far.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dtwin_ros.engines.drive import DriveInputs, RunResult
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.params import TwinConfig, build_models, rates
+from dtwin_ros.trips.outputs import OutputsWriter
+from dtwin_ros.trips.replay import PreparedTrip
+from dtwin_ros.trips.report import write_report
+from dtwin_ros.trips.validation import (
+    COMPLETE_TOLERANCE_S,
+    battery_only_voltage,
+    empty_report,
+    score_run,
+)
+
+ENGINES = {'fused': ('dtwin_ros.engines.fused', 'run_fused'),
+           'composed': ('dtwin_ros.engines.composed', 'run_composed'),
+           'distributed': ('dtwin_ros.engines.distributed', 'run_distributed')}
+DEFAULT_ENGINE = 'composed'
+RECORD_EVERY = 10  # record every 10th fast step: 100 Hz at the 1 kHz loop
+Progress = Callable[[str, int, int], None]  # (stage, done, total)
+EngineFn = Callable[..., RunResult]
+
+
+def engine_function(name: str) -> EngineFn:
+    """The run function of engine `name`; DtwinError if it is unknown or cannot be imported."""
+    if name not in ENGINES:
+        raise DtwinError(f'unknown engine {name!r} (expected one of: {", ".join(ENGINES)})')
+    module_name, function_name = ENGINES[name]
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise DtwinError(f'engine {name} is not available ({exc})') from None
+    function = getattr(module, function_name, None)
+    if function is None:
+        raise DtwinError(f'engine {name} is not available ({module_name}.{function_name} missing)')
+    return function
+
+
+@dataclass
+class ReplayOutcome:
+    prepared: PreparedTrip
+    report: dict[str, Any]
+    result: RunResult | None
+    paths: dict[str, Path] = field(default_factory=dict)
+    interrupted: bool = False
+
+
+def run_engine(run: EngineFn, config: TwinConfig, drive: DriveInputs, duration_s: float | None,
+               record_every: int = RECORD_EVERY, progress: Progress | None = None) -> RunResult:
+    """Call an engine's run function with the models and rates of `config`."""
+    dt_s, steps_per_rider = rates(config)
+    accepted = inspect.signature(run).parameters
+    extra: dict[str, Any] = {}
+    if 'config' in accepted:
+        extra['config'] = config
+    if 'progress' in accepted and progress is not None:
+        extra['progress'] = lambda done, total: progress('engine', done, total)
+    return run(build_models(config), drive, dt_s, steps_per_rider, duration_s=duration_s,
+               record_every=record_every, **extra)
+
+
+def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
+                    duration_s: float | None = None, record_every: int = RECORD_EVERY,
+                    progress: Progress | None = None, write_outputs: bool = True
+                    ) -> ReplayOutcome:
+    """Run `engine` on the trip, score it, write report.json/.md, the PNG and outputs.mcap."""
+    run = engine_function(engine)
+    duration_s = prepared.duration_s if duration_s is None else min(duration_s,
+                                                                    prepared.duration_s)
+    if duration_s <= 0:
+        raise DtwinError(f'--duration must be > 0 s, got {duration_s:g}')
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    result: RunResult | None = None
+    interrupted = False
+    paths: dict[str, Path] = {}
+    try:
+        if write_outputs:
+            paths['mcap'] = out / 'outputs.mcap'
+            with OutputsWriter(paths['mcap'], prepared.config) as writer:
+                result = run_engine(run, prepared.config, prepared.drive, duration_s, record_every,
+                                    progress)
+                writer.write_result(result, progress=None if progress is None else
+                                    lambda done, total: progress('outputs', done, total))
+        else:
+            result = run_engine(run, prepared.config, prepared.drive, duration_s, record_every,
+                                    progress)
+    except KeyboardInterrupt:
+        interrupted = True
+    battery_only = battery_only_voltage(prepared)
+    if result is None or result.channels.shape[1] < 2:
+        report = empty_report(prepared, engine)
+    else:
+        reached = result['time_s'][-1] >= duration_s - COMPLETE_TOLERANCE_S
+        report = score_run(prepared, result, complete=reached and not interrupted,
+                           battery_only=battery_only)
+    report['interrupted'] = interrupted
+    report['outputs'] = str(paths['mcap']) if 'mcap' in paths else None
+    paths.update(write_report(out, report, prepared, result, battery_only))
+    return ReplayOutcome(prepared, report, result, paths, interrupted)
