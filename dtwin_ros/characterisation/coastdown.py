@@ -23,17 +23,19 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, load_config
 
-# Paper Table 5 / Table 9; J_loaded = m (r_wheel / N)^2 + J_drivetrain (reflected to the motor).
-VEHICLE_DEFAULTS: dict[str, float] = {
-    'mass_kg': 229.2,  # gross mass, Table 5 (bike, lower end)
-    'frontal_area_m2': 0.85,  # Table 5 range 0.78-0.93 m^2, an estimate
-    'air_density_kgpm3': 1.186,  # Table 5 range 1.182-1.191
-    'wheel_radius_m': 0.2953,  # Table 5
-    'sprocket_ratio': 4.0,  # Table 5, N_sprocket
-    'drivetrain_inertia_kgm2': 0.03,  # rotary parts at the motor shaft (estimate)
-    'gravity_mps2': 9.81,  # Table 5
-    'coulomb_friction_nm': 2.17,  # Table 9
+# Coast-down parameter -> (node, key) of the twin's parameter file (config/roam_air.yaml; Table 5,
+# Table 9). J_loaded = m (r_wheel / N)^2 + J_drivetrain, reflected to the motor shaft.
+CONFIG_KEYS: dict[str, tuple[str, str]] = {
+    'mass_kg': ('vehicle', 'gross_mass_kg'),
+    'frontal_area_m2': ('vehicle', 'frontal_area_m2'),
+    'air_density_kgpm3': ('vehicle', 'air_density_kgpm3'),
+    'wheel_radius_m': ('vehicle', 'wheel_radius_m'),
+    'sprocket_ratio': ('vehicle', 'sprocket_ratio'),
+    'drivetrain_inertia_kgm2': ('motor', 'drivetrain_inertia_kgm2'),
+    'gravity_mps2': ('vehicle', 'gravity_mps2'),
+    'coulomb_friction_nm': ('motor', 'coulomb_friction_nm'),
 }
 TIME_COLUMN = 'time_s'
 SPEED_COLUMNS = ('speed_mps', 'motor_rpm')
@@ -41,6 +43,12 @@ LINEAR_REGION = (0.9, 0.2)  # unloaded: fit between 90 % and 20 % of the peak sp
 COAST_START_FRAC = 0.98  # loaded: the coast starts below 98 % of the peak speed
 MIN_LOADED_SPEED_MPS = 2.0  # loaded: drop the last metres (rider puts a foot down)
 SAVGOL_WINDOW_S = 1.5
+
+
+def params_from_config(config: TwinConfig | None = None) -> dict[str, float]:
+    """The fit's vehicle parameters from a parameter file (default: config/roam_air.yaml)."""
+    config = config if config is not None else load_config(DEFAULT_CONFIG)
+    return {key: float(config.node(node)[name]) for key, (node, name) in CONFIG_KEYS.items()}
 
 
 def loaded_inertia_kgm2(params: Mapping[str, float]) -> float:
@@ -183,9 +191,14 @@ def _mean_std(values: Sequence[float]) -> tuple[float, float]:
 
 
 def fit_runs(paths: Sequence[Path | str], unloaded: bool,
-             overrides: Mapping[str, float] | None = None) -> CoastdownResult:
-    """Fit every run and average (mean and sample standard deviation over runs, Table 9)."""
-    params = dict(VEHICLE_DEFAULTS)
+             overrides: Mapping[str, float] | None = None,
+             config: TwinConfig | None = None) -> CoastdownResult:
+    """Fit every run and average (mean and sample standard deviation over runs, Table 9).
+
+    Vehicle parameters come from `config` (default config/roam_air.yaml, see CONFIG_KEYS);
+    `overrides` replaces single values (the CLI flags).
+    """
+    params = params_from_config(config)
     for key, value in (overrides or {}).items():
         if key not in params:
             raise DtwinError(f'unknown coast-down parameter {key!r}; valid: {", ".join(params)}')

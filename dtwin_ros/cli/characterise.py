@@ -1,8 +1,9 @@
-"""`dtwin characterise {hppc,coastdown,motor}`: paper Section 4 fits from lab data.
+"""`dtwin characterise {hppc,coastdown,motor,regen}`: paper Section 4 fits from test data.
 
 Each sub-command prints a residual summary (or, with --json, the results as JSON on stdout
 and the summary on stderr); with --out DIR it writes a ROS 2 parameter-file YAML fragment,
-CSV tables and a PNG of fit vs data there (--plot FILE puts the PNG elsewhere).
+CSV tables and a PNG of fit vs data there (--plot FILE puts the PNG elsewhere). coastdown and
+regen take the vehicle parameters they need from --config (default config/roam_air.yaml).
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from types import ModuleType
 
 import numpy as np
 
-from dtwin_ros.characterisation import coastdown, hppc, motor_tests
+from dtwin_ros.characterisation import coastdown, hppc, motor_tests, regen
+from dtwin_ros.params import DEFAULT_CONFIG, load_config
 
 
 @dataclass
@@ -31,17 +33,24 @@ class Outcome:
     plot: Callable[[Path], None]  # draws fit vs data into a PNG
     yaml_name: str = ''  # default: <node>.yaml
 
-OVERRIDE_FLAGS = {  # CLI flag -> coastdown.VEHICLE_DEFAULTS key
-    'mass_kg': 'mass_kg', 'frontal_area_m2': 'frontal_area_m2',
-    'air_density': 'air_density_kgpm3', 'wheel_radius_m': 'wheel_radius_m',
-    'sprocket_ratio': 'sprocket_ratio', 'inertia_kgm2': 'drivetrain_inertia_kgm2',
-    'tau_f_nm': 'coulomb_friction_nm',
+OVERRIDE_FLAGS = {  # CLI flag -> (coastdown.CONFIG_KEYS key, what it is)
+    'mass_kg': ('mass_kg', 'gross mass, kg'),
+    'frontal_area_m2': ('frontal_area_m2', 'frontal area, m^2'),
+    'air_density': ('air_density_kgpm3', 'air density, kg/m^3'),
+    'wheel_radius_m': ('wheel_radius_m', 'rear wheel radius, m'),
+    'sprocket_ratio': ('sprocket_ratio', 'sprocket ratio N'),
+    'inertia_kgm2': ('drivetrain_inertia_kgm2', 'drivetrain inertia at the motor, kg m^2 '
+                     '(eq. 51; loaded J = m (r/N)^2 + this)'),
+    'tau_f_nm': ('coulomb_friction_nm', 'Coulomb friction for eq. 54, N m'),
 }
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser('characterise', help='fit battery, coast-down and motor '
-                                   'parameters from test data (paper Section 4)')
+    parser = subparsers.add_parser(
+        'characterise', help='fit battery, motor, coast-down and regenerative braking parameters '
+        'from test data (paper Section 4)',
+        description='Fit twin parameters from test data (paper Section 4); each TEST writes a '
+        'YAML fragment for config/roam_air.yaml with --out.')
     sub = parser.add_subparsers(dest='what', metavar='TEST')
     sub.required = True
 
@@ -51,33 +60,48 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p.add_argument('--json', action='store_true', help='print the results as JSON')
         p.set_defaults(func=run)
 
-    p = sub.add_parser('hppc', help='OCV map and Thevenin ECM from hppc_socNNN.csv[.gz] files')
+    def config_flag(p: argparse.ArgumentParser) -> None:
+        p.add_argument('--config', type=Path, default=DEFAULT_CONFIG,
+                       help='parameter file giving the vehicle parameters (default: '
+                       'config/roam_air.yaml)')
+
+    p = sub.add_parser('hppc', help='OCV map and Thevenin ECM from hppc_socNNN.csv[.gz] files '
+                       '(Section 4.1)')
     p.add_argument('dir', type=Path, help='directory of HPPC files')
     common(p)
-    d = coastdown.VEHICLE_DEFAULTS
-    p = sub.add_parser('coastdown', help='tau_f (--unloaded) or C_d and C_rr from coast-downs')
+    p = sub.add_parser('coastdown', help='tau_f (--unloaded) or C_d and C_rr from coast-downs '
+                       '(Section 4.4, eq. 51-54)',
+                       description='Coast-down fits (Section 4.4). Vehicle parameters come from '
+                       '--config; each flag below overrides one of them.')
     p.add_argument('files', type=Path, nargs='+', help='runs: time_s,speed_mps|motor_rpm CSVs')
     p.add_argument('--unloaded', action='store_true', help='rear wheel lifted: fit tau_f')
-    p.add_argument('--mass-kg', type=float, help=f'gross mass (default {d["mass_kg"]})')
-    p.add_argument('--frontal-area-m2', type=float,
-                   help=f'frontal area (default {d["frontal_area_m2"]})')
-    p.add_argument('--air-density', type=float,
-                   help=f'air density kg/m^3 (default {d["air_density_kgpm3"]})')
-    p.add_argument('--wheel-radius-m', type=float, help=f'default {d["wheel_radius_m"]}')
-    p.add_argument('--sprocket-ratio', type=float, help=f'default {d["sprocket_ratio"]}')
-    p.add_argument('--inertia-kgm2', type=float,
-                   help='drivetrain inertia at the motor (eq. 51; loaded J = m (r/N)^2 + this; '
-                   f'default {d["drivetrain_inertia_kgm2"]})')
-    p.add_argument('--tau-f-nm', type=float,
-                   help=f'Coulomb friction for eq. 54 (default {d["coulomb_friction_nm"]})')
+    config_flag(p)
+    for flag, (key, what) in OVERRIDE_FLAGS.items():
+        node, name = coastdown.CONFIG_KEYS[key]
+        p.add_argument(f'--{flag.replace("_", "-")}', dest=flag, type=float,
+                       help=f'{what} (default: {node}.{name} of --config)')
     common(p)
-    p = sub.add_parser('motor', help='R_s, L_d, L_q, lambda_pm from DC/locked-rotor/back-EMF CSV')
+    p = sub.add_parser('motor', help='R_s, L_d, L_q, lambda_pm from DC/locked-rotor/back-EMF CSV '
+                       '(Section 4.2)')
     p.add_argument('file', type=Path, help='motor test CSV (see characterisation/motor_tests)')
+    common(p)
+    p = sub.add_parser('regen', help='regenerative torque envelope, SoC thresholds and minimum '
+                       'speed from braking/coasting trip bags (Section 4.3, Figure 14)',
+                       description='Regenerative braking from telemetry trip bags (Section 4.3): '
+                       'torque by eq. 38 per braking event, binned by initial speed; SoC '
+                       'threshold, SoC of full regeneration, minimum speed; coasting check. '
+                       'Writes torque_envelope_regen.csv and controller_regen.yaml with --out.')
+    p.add_argument('bags', type=Path, nargs='+', metavar='BAG',
+                   help='trip bags (rosbag2 directory or .mcap) with braking and coasting runs')
+    config_flag(p)
+    p.add_argument('--mass-kg', type=float,
+                   help='gross mass (default: the bag metadata gross_mass_kg, else --config)')
     common(p)
 
 
 def run(args: argparse.Namespace) -> int:
-    out = {'hppc': _hppc, 'coastdown': _coastdown, 'motor': _motor}[args.what](args)
+    handlers = {'hppc': _hppc, 'coastdown': _coastdown, 'motor': _motor, 'regen': _regen}
+    out = handlers[args.what](args)
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         path = args.out / (out.yaml_name or f'{out.node}.yaml')
@@ -150,9 +174,9 @@ def _hppc(args: argparse.Namespace) -> Outcome:
 
 
 def _coastdown(args: argparse.Namespace) -> Outcome:
-    overrides = {key: getattr(args, flag) for flag, key in OVERRIDE_FLAGS.items()
+    overrides = {key: getattr(args, flag) for flag, (key, _) in OVERRIDE_FLAGS.items()
                  if getattr(args, flag) is not None}
-    res = coastdown.fit_runs(args.files, args.unloaded, overrides)
+    res = coastdown.fit_runs(args.files, args.unloaded, overrides, load_config(args.config))
     results = res.as_dict()
     if res.unloaded:
         params = {'coulomb_friction_nm': res.tau_f_nm}
@@ -195,7 +219,7 @@ def _coastdown(args: argparse.Namespace) -> Outcome:
     # node names as in config/roam_air.yaml: tau_f belongs to the motor, C_d and C_rr to vehicle
     provenance = (f'dtwin characterise coastdown{" --unloaded" if res.unloaded else ""} '
                   f'{" ".join(map(str, args.files))} (eq. {"51" if res.unloaded else "52-54"}, '
-                  f'parameters {res.params})')
+                  f'parameters {res.params} from {args.config} and flags)')
     if res.unloaded:
         return Outcome(results, summary, 'motor', params, provenance, plot, 'motor_friction.yaml')
     return Outcome(results, summary, 'vehicle', params, provenance, plot)
@@ -233,3 +257,73 @@ def _motor(args: argparse.Namespace) -> Outcome:
 
     return Outcome(results, summary, 'motor', dict(results),
                    f'dtwin characterise motor {args.file} (eq. 48-50)', plot)
+
+
+def _regen(args: argparse.Namespace) -> Outcome:
+    res = regen.characterise(args.bags, load_config(args.config), args.mass_kg)
+    results = res.as_dict()
+    summary = ['bag  kind  t_onset_s  onset_kmh  soc  window_kmh  torque_nm  charge_a  regen_pct  '
+               'cutoff_kmh  note']
+    for e in res.braking + res.coasting:
+        summary.append(f'{e.source}  {e.kind}  {e.t_onset_s:.1f}  {e.onset_kmh:.1f}  {e.soc:.3f}  '
+                       f'{e.start_kmh:.1f}-{e.end_kmh:.1f}  {e.torque_nm:.2f}  '
+                       f'{e.charge_current_a:.2f}  {e.regen_pct:.0f}  {e.cutoff_kmh:.1f}  {e.note}')
+    summary += [f'{v:4.0f} km/h: {t:7.2f} N m (n={n})' for v, t, n in
+                zip(res.speed_kmh, res.torque_nm, res.events_per_bin, strict=True)]
+
+    def show(x: float | list[float] | None, fmt: str) -> str:
+        if x is None:
+            return 'not observed'
+        return '-'.join(format(v, fmt) for v in x) if isinstance(x, list) else format(x, fmt)
+
+    summary.append(f'SoC threshold {show(results["soc_threshold_pct"], ".2f")} % (between '
+                   f'{show(results["soc_threshold_bracket_pct"], ".2f")}), full regeneration at '
+                   f'and below {show(results["full_regen_below_soc_pct"], ".2f")} %, minimum '
+                   f'speed {show(res.min_speed_kmh, ".2f")} km/h (between '
+                   f'{show(results["min_speed_bracket_kmh"], ".2f")})')
+    summary.append(f'coasting: {len(res.coasting)} events, '
+                   + ('REGENERATION seen' if res.coasting_regen else 'no regeneration')
+                   + f' (max charge {show(results["coasting_max_charge_current_a"], ".2f")} A)')
+    summary += [f'warning: {w}' for w in res.warnings]
+    provenance = (f'dtwin characterise regen {" ".join(map(str, args.bags))} (Section 4.3, '
+                  f'eq. 38, Figure 14; parameters from {args.config}: {res.params})')
+    params: dict[str, float | str] = {'regen_envelope_file': 'torque_envelope_regen.csv'}
+    if res.soc_threshold is not None:
+        params['soc_threshold'] = res.soc_threshold
+    if res.min_speed_kmh is not None:
+        params['regen_min_speed_kmh'] = res.min_speed_kmh
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        for path in (regen.write_envelope_csv(res, args.out / 'torque_envelope_regen.csv',
+                                              provenance),
+                     regen.write_events_csv(res, args.out / 'regen_events.csv')):
+            summary.append(f'wrote {path}')
+
+    def plot(png: Path) -> None:
+        plt = _agg_pyplot()
+        fig, (ax_v, ax_soc) = plt.subplots(1, 2, figsize=(11, 4.2))
+        measured = [e for e in res.braking if math.isfinite(e.torque_nm)]
+        ax_v.plot([e.start_kmh for e in measured], [e.torque_nm for e in measured], '.',
+                  color='0.5', label='braking events')
+        ax_v.plot(res.speed_kmh, res.torque_nm, 'ro-', label='bin mean (envelope)')
+        coasts = [e for e in res.coasting if math.isfinite(e.torque_nm)]
+        ax_v.plot([e.start_kmh for e in coasts], [e.torque_nm for e in coasts], 'x',
+                  color='tab:blue', label='coasting events')
+        ax_v.set_xlabel('initial speed km/h')
+        ax_v.set_ylabel('eq. 38 torque N m')
+        ax_v.legend(fontsize=8)
+        ax_v.set_title('(a) regenerative torque vs speed (Figure 14a)', fontsize=9)
+        ax_soc.plot([100 * e.soc for e in measured], [e.regen_pct for e in measured], 'o')
+        for value, style in ((results['soc_threshold_pct'], 'r--'),
+                             (results['full_regen_below_soc_pct'], 'g:')):
+            if value is not None:
+                ax_soc.axvline(value, color=style[0], ls=style[1:])
+        ax_soc.set_xlabel('SoC %')
+        ax_soc.set_ylabel('regen % of maximum at the same speed')
+        ax_soc.set_title('(b) regeneration vs SoC (Figure 14b)', fontsize=9)
+        fig.tight_layout()
+        fig.savefig(png, dpi=80)
+        plt.close(fig)
+
+    return Outcome(results, summary, 'controller', params, provenance, plot,
+                   'controller_regen.yaml')

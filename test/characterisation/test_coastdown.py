@@ -8,21 +8,22 @@ import numpy as np
 import pytest
 
 from dtwin_ros.characterisation.coastdown import (
-    VEHICLE_DEFAULTS,
     fit_runs,
     loaded_inertia_kgm2,
+    params_from_config,
 )
 from dtwin_ros.errors import DtwinError
 
 TRUE_CD = 0.65
 TRUE_CRR = 0.011
 TRUE_TAU_F_NM = 2.17
+PARAMS = params_from_config()  # config/roam_air.yaml
 
 
 def simulate(unloaded: bool, v0_mps: float, wind_mps: float, rng: np.random.Generator,
              sample_hz: float = 10.0, dt_s: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """Motor speed (rad/s) of one coast from v0, with 3 s of cruising first (Newton, eq. 38)."""
-    p = VEHICLE_DEFAULTS
+    p = PARAMS
     r_n = p['wheel_radius_m'] / p['sprocket_ratio']
     j = p['drivetrain_inertia_kgm2'] if unloaded else loaded_inertia_kgm2(p)
     omega, t, ts, ws = v0_mps / r_n, 0.0, [], []
@@ -53,7 +54,7 @@ def write_runs(tmp_path: Path, unloaded: bool, n_runs: int, seed: int = 1) -> li
         t, w = simulate(unloaded, 22.0 if not unloaded else 30.0, wind, rng)
         path = tmp_path / f'run{k}.csv'
         if k % 2:  # bike speed from a sensor, 0.05 m/s noise
-            r_n = VEHICLE_DEFAULTS['wheel_radius_m'] / VEHICLE_DEFAULTS['sprocket_ratio']
+            r_n = PARAMS['wheel_radius_m'] / PARAMS['sprocket_ratio']
             v = w * r_n + rng.normal(0, 0.05, w.size)
             np.savetxt(path, np.column_stack([t, v]), delimiter=',', header='time_s,speed_mps',
                        comments='')
