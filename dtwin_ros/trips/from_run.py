@@ -15,7 +15,9 @@ from typing import Any
 import numpy as np
 
 from dtwin_ros.engines.drive import DriveInputs, RunResult
+from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.models.road import EARTH_RADIUS_M
+from dtwin_ros.params import TwinConfig, build_models, load_config, rates
 from dtwin_ros.trips.bagfile import (
     BatteryLog,
     GpsTrack,
@@ -24,6 +26,7 @@ from dtwin_ros.trips.bagfile import (
     TripRecord,
     WindReports,
 )
+from dtwin_ros.trips.synthetic import synthetic_ride
 
 START_LAT_DEG = -33.9321  # Stellenbosch, where the paper's trips were ridden
 START_LON_DEG = 18.8602
@@ -74,3 +77,19 @@ def trip_record_from_run(result: RunResult, drive: DriveInputs, metadata: dict[s
         metadata=dict(metadata),
         start_time_ns=start_time_ns,
     )
+
+
+def synthetic_trip_record(duration_s: float = 60.0, initial_soc: float = 0.7, noise: float = 0.5,
+                          seed: int = 0, metadata: dict[str, Any] | None = None,
+                          config: TwinConfig | None = None) -> TripRecord:
+    """The fused twin on `synthetic_ride(duration_s)`, logged as a 50 Hz trip (metadata: name,
+    the config's mass, synthetic: true; no initial_soc, so a replay starts from the voltage)."""
+    config = config or load_config()
+    dt_s, steps_per_rider = rates(config)
+    vehicle = config.node('vehicle')
+    drive = synthetic_ride(duration_s, vehicle['rider_rate_hz'], initial_soc)
+    result = run_fused(build_models(config), drive, dt_s, steps_per_rider, record_every=10)
+    meta = {'name': 'synthetic twin trip', 'description': 'fused twin on the synthetic ride',
+            'gross_mass_kg': vehicle['gross_mass_kg'], 'synthetic': True, **(metadata or {})}
+    return trip_record_from_run(result, drive, meta, rider_period_s=1.0 / vehicle['rider_rate_hz'],
+                                noise=noise, seed=seed)

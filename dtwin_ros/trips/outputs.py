@@ -17,17 +17,21 @@ Topics (types in sensor_msgs / geometry_msgs / nav_msgs):
 Interruption: messages go out in compressed chunks of `chunk_size` bytes as they fill, and
 `close()` (also on any exception, KeyboardInterrupt included, through the context manager)
 writes the last chunk and the summary/footer, so an interrupted replay leaves a complete, indexed
-file. A hard kill loses at most the open chunk; the chunks before it stay readable in order.
+file. A hard kill loses at most the open chunk; the chunks before it stay readable in order, and
+`iter_outputs` reads such a file (no footer, a cut last record) up to where it ends.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, make_reader
+from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer
 
 from dtwin_ros.engines.drive import RunResult
@@ -158,3 +162,29 @@ class OutputsWriter:
         if progress is not None:
             progress(stop - start, stop - start)
         return stop
+
+
+def iter_outputs(path: str | Path, topics: list[str] | None = None
+                 ) -> Iterator[tuple[str, int, Any]]:
+    """(topic, log time ns, decoded message) of an outputs.mcap in file order; a file without
+    its footer (a killed run) is read record by record up to where it was cut."""
+    with open(path, 'rb') as stream:
+        try:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            indexed = reader.get_summary() is not None
+        except (McapError, ValueError, EOFError):
+            indexed = False
+        stream.seek(0)
+        if indexed:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            for _, channel, message, ros_msg in reader.iter_decoded_messages(
+                    topics=topics, log_time_order=False):
+                yield channel.topic, message.log_time, ros_msg
+            return
+        salvage = NonSeekingReader(stream, decoder_factories=[DecoderFactory()])
+        try:
+            for _, channel, message, ros_msg in salvage.iter_decoded_messages(
+                    topics=topics, log_time_order=False):
+                yield channel.topic, message.log_time, ros_msg
+        except (McapError, EOFError, ValueError):
+            return
