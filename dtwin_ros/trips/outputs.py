@@ -24,6 +24,7 @@ file. A hard kill loses at most the open chunk; the chunks before it stay readab
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -186,5 +187,5 @@ def iter_outputs(path: str | Path, topics: list[str] | None = None
             for _, channel, message, ros_msg in salvage.iter_decoded_messages(
                     topics=topics, log_time_order=False):
                 yield channel.topic, message.log_time, ros_msg
-        except (McapError, EOFError, ValueError):
+        except (McapError, EOFError, ValueError, struct.error):  # the cut end of the file
             return
