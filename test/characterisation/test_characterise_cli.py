@@ -1,8 +1,10 @@
-"""`dtwin characterise ... --json` prints the documented keys and writes YAML, CSV, PNG."""
+"""`dtwin characterise ... --json` prints the documented keys and writes YAML, CSV, PNG; --help
+works for every TEST; coastdown takes its vehicle parameters from --config, flags override."""
 
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -11,6 +13,7 @@ import pytest
 import yaml
 
 from dtwin_ros.cli.main import main
+from dtwin_ros.params import DEFAULT_CONFIG
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_coastdown import write_runs  # noqa: E402
@@ -73,3 +76,69 @@ def test_error_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert main(['characterise', 'hppc', str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith('dtwin: error: ') and str(tmp_path) in err and err.count('\n') == 1
+
+
+def test_regen_json_and_outputs(regen_bags: dict[float, Path], tmp_path: Path,
+                                capsys: pytest.CaptureFixture[str]) -> None:
+    bags = [str(regen_bags[soc]) for soc in (0.7, 0.94, 0.96)]
+    res = run_json(capsys, ['regen', *bags, '--out', str(tmp_path)])
+    assert {'speed_kmh', 'torque_nm', 'soc_threshold_pct', 'min_speed_kmh',
+            'full_regen_below_soc_pct', 'coasting_regen'} <= set(res)
+    assert len(res['speed_kmh']) == len(res['torque_nm']) >= 3
+    assert 94.0 < res['soc_threshold_pct'] < 96.0 and res['coasting_regen'] is False
+    fragment = yaml.safe_load((tmp_path / 'controller_regen.yaml').read_text())
+    params = fragment['controller']['ros__parameters']
+    assert params['soc_threshold'] == pytest.approx(res['soc_threshold_pct'] / 100, rel=1e-6)
+    assert params['regen_min_speed_kmh'] == pytest.approx(res['min_speed_kmh'], rel=1e-6)
+    assert params['regen_envelope_file'] == 'torque_envelope_regen.csv'
+    envelope = np.loadtxt(tmp_path / 'torque_envelope_regen.csv', delimiter=',', skiprows=2)
+    assert envelope[1:-1, 1] == pytest.approx(res['torque_nm'], abs=1e-3)
+    for name in ('regen_events.csv', 'regen_fit.png'):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_regen_bad_bag_is_one_line_exit_2(tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / 'empty').mkdir()
+    assert main(['characterise', 'regen', str(tmp_path / 'empty')]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('dtwin: error: ') and 'empty: not a bag' in err and err.count('\n') == 1
+
+
+def test_coastdown_reads_config_and_flags_override(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    paths = [str(p) for p in write_runs(tmp_path, False, 2)]
+    config_dir = tmp_path / 'config'
+    shutil.copytree(DEFAULT_CONFIG.parent, config_dir)
+    raw = yaml.safe_load((config_dir / 'roam_air.yaml').read_text())
+    raw['/**']['ros__parameters']['gross_mass_kg'] = 300.0
+    raw['motor']['ros__parameters']['coulomb_friction_nm'] = 3.0
+    (config_dir / 'roam_air.yaml').write_text(yaml.safe_dump(raw))
+    default = run_json(capsys, ['coastdown', *paths])
+    heavy = run_json(capsys, ['coastdown', *paths, '--config', str(config_dir / 'roam_air.yaml')])
+    assert default['tau_f_nm'] == 2.17 and heavy['tau_f_nm'] == 3.0
+    assert heavy['cd'] == pytest.approx(default['cd'] * loaded_j(300.0) / loaded_j(229.2),
+                                        rel=1e-6)  # eq. 53: C_d proportional to J
+    flagged = run_json(capsys, ['coastdown', *paths, '--config', str(config_dir / 'roam_air.yaml'),
+                                '--mass-kg', '229.2', '--tau-f-nm', '2.17'])
+    assert flagged['cd'] == pytest.approx(default['cd'], rel=1e-9)
+    assert flagged['crr'] == pytest.approx(default['crr'], rel=1e-9)
+
+
+def loaded_j(mass_kg: float) -> float:
+    return mass_kg * (0.2953 / 4.0) ** 2 + 0.03  # config/roam_air.yaml geometry
+
+
+@pytest.mark.parametrize('argv', [[], ['hppc'], ['coastdown'], ['motor'], ['regen']])
+def test_help(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(['characterise', *argv, '--help'])
+    assert info.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith('usage: dtwin characterise')
+    if not argv:
+        assert all(name in text for name in ('hppc', 'coastdown', 'motor', 'regen'))
+    if argv == ['coastdown']:
+        assert '--config' in text and 'vehicle.gross_mass_kg' in text
+    if argv == ['regen']:
+        assert 'BAG' in text and '--config' in text and '--mass-kg' in text
