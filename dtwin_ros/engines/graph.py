@@ -1,0 +1,102 @@
+"""What the node-graph engines (composed, distributed, component) share: turning
+(models or config, drive, dt, steps per rider) into the nodes' parameter values and run options,
+with the same duration rules and initial state as the fused engine."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from dtwin_ros.engines.drive import DriveInputs, RunResult
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.nodes.base import RunOptions
+from dtwin_ros.nodes.contract import NODE_ROLES, ROLES
+from dtwin_ros.nodes.runner import node_values
+from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, TwinModels, build_models, load_config
+
+
+@dataclass
+class GraphRunResult(RunResult):
+    """RunResult plus each node's counters (steps, duplicates, out_of_order, off_grid, overruns)."""
+
+    nodes: dict[str, dict[str, int]] = field(default_factory=dict)
+
+    def report(self) -> str:
+        lines = [f'{name}: ' + ' '.join(f'{k}={v}' for k, v in c.items())
+                 for name, c in self.nodes.items()]
+        return '\n'.join(lines)
+
+
+class RunAbortedError(DtwinError):
+    """The graph stopped before the end; `partial` holds what was recorded so far."""
+
+    def __init__(self, message: str, partial: RunResult | None = None) -> None:
+        super().__init__(message)
+        self.partial = partial
+
+
+@dataclass
+class GraphSpec:
+    config: TwinConfig  # gives the nodes' ROS parameters
+    models: TwinModels | None  # prebuilt model parameters (when the caller passed models)
+    values: dict[str, dict[str, Any]]  # role -> parameter values (absolute map paths)
+    options: RunOptions
+    initial_v_p_v: float
+    initial_speed_rad_s: float
+    record_every: int
+
+    def model(self, role: str) -> Any:
+        return None if self.models is None else getattr(self.models, role)
+
+    def built_models(self) -> TwinModels:
+        return self.models if self.models is not None else build_models(self.config)
+
+
+def n_steps_for(drive: DriveInputs, dt_s: float, steps_per_rider: int,
+                duration_s: float | None) -> int:
+    """Same rule as run_fused: the whole ride by default, never beyond it."""
+    available_s = drive.rider_steps * steps_per_rider * dt_s
+    duration_s = available_s if duration_s is None else float(duration_s)
+    if duration_s <= 0 or duration_s > available_s + 1e-9:
+        raise DtwinError(f'{drive.name}: duration {duration_s:g} s outside the ride\'s '
+                         f'{available_s:g} s')
+    return int(round(duration_s / dt_s))
+
+
+def prepare(models_or_config: TwinModels | TwinConfig | None, drive: DriveInputs, dt_s: float,
+            steps_per_rider: int, duration_s: float | None = None, record_every: int = 1, *,
+            realtime: bool = False, input_timeout_s: float = 5.0,
+            present: tuple[str, ...] = ROLES) -> GraphSpec:
+    if record_every < 1:
+        raise DtwinError('record_every must be >= 1')
+    if getattr(drive, 'target_speed_mps', None) is not None:
+        raise DtwinError(f'{drive.name}: target-speed rides (rider model in the loop) run in the '
+                         'fused engine only')
+    models = models_or_config if isinstance(models_or_config, TwinModels) else None
+    if isinstance(models_or_config, TwinConfig):
+        config = models_or_config
+    else:
+        config = load_config(DEFAULT_CONFIG)
+    fast_rate_hz = 1.0 / dt_s
+    if 1.0 / fast_rate_hz != dt_s:
+        raise DtwinError(f'time step {dt_s!r} s has no exact rate in Hz')
+    config = config.with_overrides({
+        '*': {'fast_rate_hz': fast_rate_hz, 'rider_rate_hz': fast_rate_hz / steps_per_rider},
+        'battery': {'initial_soc': float(drive.initial_soc)},
+    })
+    vp = models.vehicle if models is not None else build_models(config).vehicle
+    omega0 = drive.initial_speed_mps * vp.sprocket_ratio / vp.wheel_radius_m  # as run_fused
+    n_steps = n_steps_for(drive, dt_s, steps_per_rider, duration_s)
+    options = RunOptions(float(dt_s), int(steps_per_rider), n_steps, realtime, tuple(present),
+                         float(input_timeout_s))
+    values = {role: node_values(config, role) for role in NODE_ROLES}
+    return GraphSpec(config, models, values, options, float(drive.initial_v_p_v), float(omega0),
+                     int(record_every))
+
+
+def check_roles(names: tuple[str, ...], what: str) -> tuple[str, ...]:
+    for name in names:
+        if name not in NODE_ROLES:
+            raise DtwinError(f'{what}: unknown node {name!r} (expected one of '
+                             + ', '.join(NODE_ROLES) + ')')
+    return tuple(names)

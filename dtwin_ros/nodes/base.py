@@ -1,0 +1,356 @@
+"""What every twin node shares: ROS parameters from the schema, per-topic input buffers keyed by
+step, the lockstep start barrier, the missing-input watchdog, real-time ticking and the status
+report on /diagnostics.
+
+Lockstep: a node steps k only when every input it needs for k is buffered, then stamps its
+outputs k. Real time: a wall-clock timer makes step k due at t0 + k dt; the node steps with the
+latest inputs (zero-order hold) and counts a deadline overrun for every step it takes more than one
+period late.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from rclpy.task import Future
+
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.nodes.contract import (
+    LATCHED_QOS,
+    ROLES,
+    STREAM_QOS,
+    Topic,
+    raw_stamp_ns,
+    required_readers,
+    set_stamp,
+    stamp_ns,
+    status_text,
+    step_ns,
+)
+from dtwin_ros.params import SCHEMA, SHARED, Spec, check_value
+
+POLL_S = 0.02  # barrier / watchdog poll period, wall clock
+STEADY = Clock(clock_type=ClockType.STEADY_TIME)
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How a node takes part in a run (not physics: those are its ROS parameters)."""
+
+    dt_s: float
+    steps_per_rider: int
+    n_steps: int = 0  # last step to run; 0 = until stopped
+    realtime: bool = False
+    present: tuple[str, ...] = ROLES  # roles in the run, in this process or another
+    input_timeout_s: float = 5.0
+
+
+class Inbox:
+    """Messages of one input topic keyed by step; counts duplicates and out-of-order stamps."""
+
+    __slots__ = ('topic', 'msgs', 'newest', 'latest', 'fresh', 'duplicates', 'out_of_order',
+                 'off_grid', 'keep_every', 'required')
+
+    def __init__(self, topic: str, keep_every: int = 1, required: bool = True) -> None:
+        self.topic = topic
+        self.required = required  # real time: the node starts stepping once it has one
+        self.msgs: dict[int, Any] = {}
+        self.newest = -1  # newest step received
+        self.latest: Any = None  # newest message (real-time zero-order hold)
+        self.fresh = False  # a message arrived since the last take_latest()
+        self.duplicates = 0
+        self.out_of_order = 0
+        self.off_grid = 0
+        self.keep_every = keep_every  # keep only steps that are multiples (vehicle's 1 Hz needs)
+
+    def put(self, k: int, msg: Any) -> bool:
+        """Buffer `msg` as step k; False (and counted) when it is a duplicate or stale stamp."""
+        if k % self.keep_every:
+            return False
+        if k in self.msgs or k == self.newest:
+            self.duplicates += 1
+            return False
+        if k < self.newest:
+            self.out_of_order += 1  # counted; still buffered under its own step, so used right
+        else:
+            self.newest = k
+        self.msgs[k] = msg
+        self.latest = msg
+        self.fresh = True
+        return True
+
+    def take_latest(self) -> Any:
+        self.fresh = False
+        self.msgs.clear()
+        return self.latest
+
+
+class TwinNode(Node):
+    """Base of the four powertrain nodes. Subclasses set ROLE and implement build_model(),
+    missing(k) (the input topic step k still waits for, or None), step(k) and, for nodes with an
+    initial state, publish_initial()."""
+
+    ROLE = ''
+    RIDER_ONLY = False  # True for the vehicle: it steps at rider steps only
+
+    def __init__(self, values: dict[str, Any] | None, options: RunOptions, *,
+                 context: Context | None = None, model: Any = None,
+                 node_name: str | None = None) -> None:
+        super().__init__(node_name or self.ROLE, context=context)
+        self.options = options
+        self.dt_s = options.dt_s
+        self.dt_ns = step_ns(options.dt_s)
+        self.spr = options.steps_per_rider
+        self.specs: dict[str, Spec] = {**SHARED, **SCHEMA[self.ROLE]}
+        self.values = self._declare(values or {})
+        self.model = model if model is not None else self._build_checked(self.values)
+        self.input_timeout_s = float(self.declare_parameter(
+            'input_timeout_s', float(options.input_timeout_s),
+            ParameterDescriptor(description='wall-clock wait for a missing input, s')).value)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.inboxes: list[Inbox] = []
+        self._outputs: list[tuple[Publisher, int]] = []
+        self.connected = False
+        self.next_step = 1
+        self.steps = 0
+        self.overruns = 0
+        self.finished = False
+        self.error: str | None = None
+        self.failed_at_s = 0.0
+        self.done = Future()  # completes when the node finishes or fails
+        self._last_progress_s = time.monotonic()
+        self._status_pub = self.create_publisher(DiagnosticArray, Topic.STATUS, LATCHED_QOS)
+        self._status_msg = DiagnosticArray()
+        self._poll_timer = self.create_timer(POLL_S, self._poll, clock=STEADY)
+        self._tick_timer = None
+        self._t0_ns = 0
+
+    # ---- parameters -------------------------------------------------------------------------
+
+    def _declare(self, values: dict[str, Any]) -> dict[str, Any]:
+        declared = {}
+        for key, spec in self.specs.items():
+            if key not in values:
+                raise DtwinError(f'{self.get_name()}: parameter {key} has no value')
+            desc = ParameterDescriptor(description=spec.doc)
+            default = values[key]
+            value = self.declare_parameter(key, default, desc).value
+            declared[key] = check_value(f'{self.get_name()}.{key}', spec, value)
+        return declared
+
+    def _build_checked(self, values: dict[str, Any]) -> Any:
+        return self.build_model(values)
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        values = dict(self.values)
+        try:
+            for p in params:
+                if p.name == 'input_timeout_s':
+                    check_value(f'{self.get_name()}.input_timeout_s',
+                                Spec(float, 'positive', ''), p.value)
+                    continue
+                if p.name not in self.specs:
+                    continue  # rclpy's own (use_sim_time ...)
+                values[p.name] = check_value(f'{self.get_name()}.{p.name}', self.specs[p.name],
+                                             p.value)
+            model = self.build_model(values) if values != self.values else self.model
+        except DtwinError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        for p in params:
+            if p.name == 'input_timeout_s':
+                self.input_timeout_s = float(p.value)
+        self.values = values
+        self.model = model  # takes effect from the next step
+        return SetParametersResult(successful=True)
+
+    # ---- wiring -----------------------------------------------------------------------------
+
+    def add_input(self, topic: str, msg_type: type, keep_every: int = 1,
+                  required: bool = True, raw: bool = True) -> Inbox:
+        """Subscribe to `topic`; fast topics arrive as serialized bytes (nodes/wire.py)."""
+        inbox = Inbox(topic, 1 if self.options.realtime else keep_every, required)
+        self.inboxes.append(inbox)
+        dt_ns = self.dt_ns
+        stamp_of = raw_stamp_ns if raw else (lambda m: stamp_ns(m.header.stamp))
+        if self.options.realtime:  # any stamp will do: the latest message is used
+            def on_msg(msg: Any) -> None:
+                inbox.put(stamp_of(msg) // dt_ns, msg)
+        else:
+            def on_msg(msg: Any) -> None:
+                t_ns = stamp_of(msg)
+                if t_ns % dt_ns:
+                    inbox.off_grid += 1
+                elif inbox.put(t_ns // dt_ns, msg):
+                    self._advance()
+
+        self.create_subscription(msg_type, topic, on_msg, STREAM_QOS, raw=raw)
+        return inbox
+
+    def add_output(self, topic: str, msg_type: type) -> Publisher:
+        pub = self.create_publisher(msg_type, topic, STREAM_QOS)
+        self._outputs.append((pub, required_readers(topic, self.options.present)))
+        return pub
+
+    def stamp(self, msg: Any, k: int) -> Any:
+        set_stamp(msg.header.stamp, k * self.dt_ns)
+        return msg
+
+    def t_ns(self, k: int) -> int:
+        return k * self.dt_ns
+
+    # ---- stepping ---------------------------------------------------------------------------
+
+    def step_due(self, k: int) -> bool:
+        return not self.RIDER_ONLY or (k - 1) % self.spr == 0
+
+    def _advance(self) -> None:
+        if not self.connected or self.finished or self.error:
+            return
+        n = self.options.n_steps
+        while not self.finished:
+            k = self.next_step
+            if self.step_due(k):
+                if self.missing(k) is not None:
+                    return
+                self.step(k)
+                self.steps += 1
+            self.next_step = k + (self.spr if self.RIDER_ONLY else 1)
+            self._last_progress_s = time.monotonic()
+            if n and self.next_step > n:
+                self._finish()
+
+    def _tick(self) -> None:
+        """Real-time: step every due step with the latest inputs; count the late ones."""
+        if self.finished or self.error:
+            return
+        due = (STEADY.now().nanoseconds - self._t0_ns) // self.dt_ns
+        if due < self.next_step:
+            return
+        stride = self.spr if self.RIDER_ONLY else 1
+        if any(box.latest is None for box in self.inboxes if box.required):
+            self.next_step += stride * ((due - self.next_step) // stride + 1)  # not started yet
+            return
+        while self.next_step <= due and not self.finished:
+            if due - self.next_step >= stride:
+                self.overruns += 1
+            self.step(self.next_step)
+            self.steps += 1
+            self.next_step += stride
+            if self.options.n_steps and self.next_step > self.options.n_steps:
+                self._finish()
+        self._last_progress_s = time.monotonic()
+
+    def take(self, inbox: Inbox, k: int) -> Any:
+        """The input for step k: exactly stamped k (lockstep) or the latest (real time)."""
+        if self.options.realtime:
+            return inbox.take_latest()
+        return inbox.msgs.pop(k)
+
+    def _finish(self) -> None:
+        self.finished = True
+        self.publish_status()
+        self.done.set_result(True)
+
+    def fail(self, message: str) -> None:
+        if self.error is None:
+            self.error = message
+            self.failed_at_s = time.monotonic()
+            self.get_logger().error(message)
+            self.publish_status()
+            if not self.done.done():
+                self.done.set_result(False)
+
+    def _poll(self) -> None:
+        if self.finished or self.error:
+            return
+        now_s = time.monotonic()
+        if not self.connected:
+            short = [(pub.topic_name, pub.get_subscription_count(), need)
+                     for pub, need in self._outputs if pub.get_subscription_count() < need]
+            if short:
+                if now_s - self._last_progress_s > self.input_timeout_s:
+                    topic, have, need = short[0]
+                    self.fail(f'{self.get_name()}: {topic} has {have} of {need} subscribers '
+                              f'after {self.input_timeout_s:g} s')
+                return
+            self.connected = True
+            self._last_progress_s = now_s
+            self.publish_initial()
+            if self.options.realtime:
+                self._t0_ns = STEADY.now().nanoseconds
+                period = self.dt_s * (self.spr if self.RIDER_ONLY else 1)
+                self._tick_timer = self.create_timer(period, self._tick, clock=STEADY)
+            else:
+                self._advance()
+            return
+        if now_s - self._last_progress_s > self.input_timeout_s:
+            k = self.next_step
+            topic = self.missing(k) if not self.options.realtime else None
+            if topic is None and self.options.realtime:
+                topic = next((b.topic for b in self.inboxes if b.latest is None), 'timer')
+            self.fail(f'{self.get_name()}: no {topic} message for step {k} (t = '
+                      f'{k * self.dt_s:.3f} s) within {self.input_timeout_s:g} s')
+
+    def output_publishers(self) -> list[Publisher]:
+        return [pub for pub, _ in self._outputs]
+
+    def status_publisher(self) -> Publisher:
+        return self._status_pub
+
+    # ---- report -----------------------------------------------------------------------------
+
+    def counters(self) -> dict[str, int]:
+        return {
+            'steps': self.steps,
+            'duplicates': sum(b.duplicates for b in self.inboxes),
+            'out_of_order': sum(b.out_of_order for b in self.inboxes),
+            'off_grid': sum(b.off_grid for b in self.inboxes),
+            'overruns': self.overruns,
+        }
+
+    def publish_status(self) -> None:
+        status = DiagnosticStatus()
+        status.name = self.get_name()
+        status.hardware_id = 'dtwin_ros'
+        counts = self.counters()
+        if self.error:
+            status.level = DiagnosticStatus.ERROR
+            status.message = self.error
+        else:
+            bad = counts['duplicates'] + counts['out_of_order'] + counts['off_grid']
+            status.level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
+            status.message = 'finished' if self.finished else 'running'
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in counts.items()]
+        status.values.append(KeyValue(key='finished', value=str(self.finished)))
+        self._status_msg.status = [status]
+        set_stamp(self._status_msg.header.stamp, (self.next_step - 1) * self.dt_ns)
+        self._status_pub.publish(self._status_msg)
+        if counts['duplicates'] or counts['out_of_order'] or counts['off_grid']:
+            self.get_logger().warning(f'{self.get_name()}: {status_text(counts)}')
+
+    # ---- subclass interface -----------------------------------------------------------------
+
+    def build_model(self, values: dict[str, Any]) -> Any:
+        raise NotImplementedError
+
+    def missing(self, k: int) -> str | None:
+        raise NotImplementedError
+
+    def step(self, k: int) -> None:
+        raise NotImplementedError
+
+    def publish_initial(self) -> None:
+        """Publish the state of step 0 (nodes that have one)."""
+
+
+Factory = Callable[..., TwinNode]

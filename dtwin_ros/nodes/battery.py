@@ -1,0 +1,60 @@
+"""Battery node: Thevenin pack (dtwin_ros.models.battery) between the controller's DC-bus draw and
+the pack state it reports.
+
+Step k: /controller/dc_bus stamped k (I_bus[k]) -> battery_step -> /battery/state stamped k.
+Step 0 (published at start): V_t of the rested pack at the initial SoC and V_p, current 0.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+from sensor_msgs.msg import BatteryState
+
+from dtwin_ros.models.battery import BatteryParams, battery_step, terminal_voltage
+from dtwin_ros.nodes.base import RunOptions, TwinNode
+from dtwin_ros.nodes.contract import Topic, battery_state_bytes, parse_dc_bus
+from dtwin_ros.params import TwinConfig, battery_params
+
+
+class BatteryNode(TwinNode):
+    ROLE = 'battery'
+
+    def __init__(self, values: dict[str, Any] | None, options: RunOptions, *,
+                 initial_v_p_v: float = 0.0, **kwargs: Any) -> None:
+        super().__init__(values, options, **kwargs)
+        self.soc = float(self.values['initial_soc'])
+        self.v_p_v = float(initial_v_p_v)
+        self.dc_bus = self.add_input(Topic.DC_BUS, BatteryState)
+        self.state_pub = self.add_output(Topic.BATTERY, BatteryState)
+
+    def build_model(self, values: dict[str, Any]) -> BatteryParams:
+        return battery_params(TwinConfig(Path('/'), {'battery': values}))
+
+    def publish_initial(self) -> None:
+        v_t = terminal_voltage(self.model, self.soc, self.v_p_v, 0.0)
+        self._publish(0, v_t, 0.0)
+
+    def missing(self, k: int) -> str | None:
+        return None if k in self.dc_bus.msgs else Topic.DC_BUS
+
+    def step(self, k: int) -> None:
+        current_a = parse_dc_bus(self.take(self.dc_bus, k))
+        v_t, self.soc, self.v_p_v = battery_step(self.model, self.soc, self.v_p_v, current_a,
+                                                 self.dt_s)
+        self._publish(k, v_t, current_a)
+
+    def _publish(self, k: int, v_t: float, current_a: float) -> None:
+        self.state_pub.publish(battery_state_bytes(k * self.dt_ns, v_t, current_a, self.soc,
+                                                   self.model.capacity_ah))
+
+
+def main(argv: list[str] | None = None) -> int:
+    from dtwin_ros.nodes.runner import node_main
+    return node_main(BatteryNode, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,318 @@
+"""Live dashboard: a node that joins any running twin graph and serves its topics to Foxglove.
+
+    python -m dtwin_ros.nodes.dashboard [--port 8765] [--host 127.0.0.1] [--rate-hz 50]
+
+then open Foxglove, "Open connection" -> Foxglove WebSocket -> ws://127.0.0.1:8765, and import
+config/foxglove_layout.json. What is served, and in which time base: `dashboard_feed.py`.
+
+The WebSocket server is the Foxglove SDK's (protocol `foxglove.sdk.v1`, the renamed
+`foxglove.websocket.v1`; same messages). It binds 127.0.0.1 unless told otherwise.
+
+Never stalling the graph:
+- ROS side: the dashboard subscribes best-effort (a reliable writer never waits for it or
+  resends to it), takes messages serialized (`raw=True`) and decodes only the ones it keeps
+  (`rate_hz` per channel, 50 Hz by default, from the 1 kHz loop), and only while a client
+  subscribes to that channel.
+- WebSocket side: `channel.log` hands the message to the SDK, which queues it per client
+  (`MESSAGE_BACKLOG` messages) and drops the oldest for a client that does not keep up; a
+  client that vanishes is dropped. Nothing waits for a client (benchmarks/bench_dashboard.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import re
+import selectors
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import IO, Any
+
+import foxglove
+import rclpy
+from foxglove import Channel
+from foxglove.channels import LocationFixChannel
+from foxglove.messages import LocationFix, Timestamp
+from foxglove.websocket import Capability, WebSocketServer
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import NavSatFix, NavSatStatus
+
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.nodes.base import STEADY
+from dtwin_ros.nodes.contract import NS_PER_S
+from dtwin_ros.nodes.dashboard_feed import (
+    CLOCK_TOPIC,
+    DEFAULT_RATE_HZ,
+    FEEDS,
+    GPS_TOPIC,
+    Decimator,
+    Feed,
+    SimClock,
+    cdr_stamp_ns,
+)
+from dtwin_ros.rosenv import apply_ros_env_defaults
+
+DEFAULT_PORT = 8765
+DEFAULT_HOST = '127.0.0.1'
+MESSAGE_BACKLOG = 1024  # messages queued per client before the SDK drops the oldest
+CLOCK_PERIOD_S = 0.05  # broadcast the sim time at most 20 times a (wall-clock) second
+# An observer's QoS: best effort, so a reliable publisher never waits for the dashboard.
+DASHBOARD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                           reliability=ReliabilityPolicy.BEST_EFFORT,
+                           durability=DurabilityPolicy.VOLATILE)
+
+
+def open_server(port: int, host: str, context: foxglove.Context) -> WebSocketServer:
+    """The SDK's WebSocket server with the Time capability; DtwinError if the port is taken."""
+    try:
+        return foxglove.start_server(name='dtwin_ros dashboard', host=host, port=port,
+                                     capabilities=[Capability.Time], context=context,
+                                     message_backlog_size=MESSAGE_BACKLOG)
+    except RuntimeError as exc:
+        if 'in use' in str(exc) or 'os error 98' in str(exc):
+            raise DtwinError(f'dashboard: port {port} on {host} is already in use; '
+                             'choose another with --port') from None
+        raise DtwinError(f'dashboard: cannot serve on {host}:{port} ({exc})') from None
+
+
+def _msg_class(ros_type: tuple[str, str]) -> type:
+    return getattr(importlib.import_module(ros_type[0]), ros_type[1])
+
+
+class DashboardNode(Node):
+    """Subscribes to the graph's topics (FEEDS, /gps/fix, /clock) and serves them over the
+    Foxglove WebSocket protocol on host:port (port 0: any free port, see `.port`)."""
+
+    def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
+                 rate_hz: float = DEFAULT_RATE_HZ, *, context: Context | None = None,
+                 node_name: str = 'dashboard') -> None:
+        if rate_hz <= 0:
+            raise DtwinError(f'dashboard: --rate-hz must be > 0, got {rate_hz:g}')
+        fox = foxglove.Context()
+        server = open_server(port, host, fox)  # before the node exists: nothing to undo
+        super().__init__(node_name, context=context)
+        self.fox = fox
+        self.server = server
+        self.host = host
+        self.rate_hz = rate_hz
+        self.clock = SimClock()
+        self.decimators: dict[str, Decimator] = {}
+        self.restarts = 0
+        for feed in FEEDS:
+            channel = Channel(feed.topic, schema=feed.schema(), context=fox)
+            self._subscribe(feed.topic, _msg_class(feed.ros_type),
+                            self._json_handler(feed, channel, _msg_class(feed.ros_type)))
+        self.gps_channel = LocationFixChannel(GPS_TOPIC, context=fox)
+        self._subscribe(GPS_TOPIC, NavSatFix, self._gps_handler())
+        self.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock, DASHBOARD_QOS, raw=True)
+        self._clock_timer = self.create_timer(CLOCK_PERIOD_S, self.broadcast_clock, clock=STEADY)
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    @property
+    def url(self) -> str:
+        return f'ws://{self.host}:{self.port}'
+
+    # ---- ROS side ---------------------------------------------------------------------------
+
+    def _subscribe(self, topic: str, msg_type: type, handler: Any) -> None:
+        self.decimators[topic] = Decimator(self.rate_hz)
+        self.create_subscription(msg_type, topic, handler, DASHBOARD_QOS, raw=True)
+
+    def _admit(self, topic: str, t_ns: int, drives_clock: bool) -> bool:
+        """Clock, restart and decimation bookkeeping; True when the message is to be sent."""
+        decimator = self.decimators[topic]
+        if decimator.restarted(t_ns):
+            self.restart()
+        if drives_clock:
+            self.clock.observe(t_ns)
+        return decimator.keep(t_ns)
+
+    def _json_handler(self, feed: Feed, channel: Channel, msg_type: type) -> Any:
+        def on_raw(data: bytes) -> None:
+            t_ns = cdr_stamp_ns(data)
+            if self._admit(feed.topic, t_ns, feed.drives_clock) and channel.has_sinks():
+                channel.log(feed.message(t_ns, deserialize_message(data, msg_type)),
+                            log_time=t_ns)
+        return on_raw
+
+    def _gps_handler(self) -> Any:
+        def on_raw(data: bytes) -> None:
+            t_ns = cdr_stamp_ns(data)
+            if not (self._admit(GPS_TOPIC, t_ns, False) and self.gps_channel.has_sinks()):
+                return
+            msg = deserialize_message(data, NavSatFix)
+            if msg.status.status == NavSatStatus.STATUS_NO_FIX:
+                return
+            sec, nsec = divmod(t_ns, NS_PER_S)
+            self.gps_channel.log(LocationFix(timestamp=Timestamp(sec, nsec), frame_id='gps',
+                                             latitude=msg.latitude, longitude=msg.longitude,
+                                             altitude=msg.altitude), log_time=t_ns)
+        return on_raw
+
+    def _on_clock(self, data: bytes) -> None:
+        t_ns = cdr_stamp_ns(data)
+        if self.clock.from_clock and self.clock.now_ns is not None \
+                and t_ns < self.clock.now_ns - NS_PER_S:
+            self.restart()
+        self.clock.observe(t_ns, clock_topic=True)
+
+    # ---- Foxglove side ----------------------------------------------------------------------
+
+    def restart(self) -> None:
+        """A new run began (sim time went back): clients drop the old one's data."""
+        self.restarts += 1
+        for decimator in self.decimators.values():
+            decimator.reset()
+        self.clock.reset()
+        self.server.clear_session()
+
+    def broadcast_clock(self) -> None:
+        t_ns = self.clock.due()
+        if t_ns is not None:
+            self.server.broadcast_time(t_ns)
+
+    def counters(self) -> dict[str, int]:
+        return {'kept': sum(d.kept for d in self.decimators.values()),
+                'dropped': sum(d.dropped for d in self.decimators.values()),
+                'restarts': self.restarts}
+
+    def destroy_node(self) -> None:
+        self.server.stop()
+        super().destroy_node()
+
+
+class DashboardProcess:
+    """A dashboard node in a child process (`start_dashboard`); `stop()` ends it."""
+
+    def __init__(self, process: subprocess.Popen, url: str, log: IO[bytes]) -> None:
+        self.process = process
+        self.url = url
+        self.port = int(url.rsplit(':', 1)[1])
+        self._log = log
+
+    def stop(self, timeout_s: float = 10.0) -> int:
+        """SIGINT (a clean shutdown), then SIGKILL after timeout_s; returns the exit code."""
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout_s)
+        self._log.close()
+        if self.process.stdout is not None:
+            self.process.stdout.close()
+        return int(self.process.returncode)
+
+    def __enter__(self) -> DashboardProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def start_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *,
+                    rate_hz: float = DEFAULT_RATE_HZ, domain_id: int | None = None,
+                    ready_timeout_s: float = 30.0) -> DashboardProcess:
+    """Start the dashboard node in a child process (its own interpreter: the replay keeps its
+    core) and wait until it serves; DtwinError naming the port if it cannot (port in use).
+
+    The child joins the ROS domain `domain_id` (default: this process's ROS_DOMAIN_ID)."""
+    env = apply_ros_env_defaults(dict(os.environ))
+    cmd = [sys.executable, '-m', 'dtwin_ros.nodes.dashboard', '--port', str(port),
+           '--host', host, '--rate-hz', repr(float(rate_hz))]
+    if domain_id is not None:
+        cmd += ['--domain-id', str(domain_id)]
+    log = tempfile.TemporaryFile()
+    process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, stdin=subprocess.DEVNULL,
+                               env=env)
+    assert process.stdout is not None
+    line = b''
+    with selectors.DefaultSelector() as selector:
+        selector.register(process.stdout, selectors.EVENT_READ)
+        deadline_s = time.monotonic() + ready_timeout_s
+        while not line.endswith(b'\n') and time.monotonic() < deadline_s:
+            if selector.select(timeout=max(0.0, deadline_s - time.monotonic())):
+                chunk = os.read(process.stdout.fileno(), 4096)
+                if not chunk:  # the child exited before it served
+                    break
+                line += chunk
+    found = re.search(rb'(ws://\S+:\d+)', line)
+    if found is None:
+        if process.poll() is None:
+            process.kill()
+        process.wait()
+        process.stdout.close()
+        log.seek(0)
+        lines = log.read().decode(errors='replace').strip().splitlines()
+        log.close()
+        reason = lines[-1] if lines else f'no answer within {ready_timeout_s:g} s'
+        raise DtwinError(f'dashboard: {reason.removeprefix("dtwin: error: dashboard: ")}')
+    return DashboardProcess(process, found.group(1).decode(), log)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='python -m dtwin_ros.nodes.dashboard',
+                                description='Serve a running twin graph to Foxglove (WebSocket).')
+    add_arguments(p)
+    return p
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--port', type=int, default=DEFAULT_PORT,
+                   help=f'WebSocket port (default {DEFAULT_PORT}; 0 = any free port)')
+    p.add_argument('--host', default=DEFAULT_HOST,
+                   help=f'address to bind (default {DEFAULT_HOST}: this machine only)')
+    p.add_argument('--rate-hz', type=float, default=DEFAULT_RATE_HZ,
+                   help=f'most messages per channel per second of sim time '
+                        f'(default {DEFAULT_RATE_HZ:g})')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID of the graph (default: the environment\'s)')
+
+
+def serve(port: int, host: str, rate_hz: float, domain_id: int | None = None) -> int:
+    """Run the dashboard until Ctrl-C / SIGINT; prints one 'serving ws://...' line on stdout."""
+    apply_ros_env_defaults()
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    try:
+        node = DashboardNode(port, host, rate_hz, context=context)
+        executor = EventsExecutor(context=context)
+        executor.add_node(node)
+        print(f'dashboard: serving {node.url} (Foxglove WebSocket)', flush=True)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return serve(args.port, args.host, args.rate_hz, args.domain_id)
+    except DtwinError as exc:
+        print(f'dtwin: error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""Motor node: IPMSM dq model with the drivetrain (dtwin_ros.models.motor) between the
+controller's phase voltages and the vehicle's load.
+
+Step k needs /controller/phase_voltages stamped k and, at rider steps, /vehicle/load stamped k
+(tau_l, held until the next rider step). It publishes stamped k: /motor/joint_state (position
+theta_m rad unwrapped, velocity omega_m rad/s, effort tau_e N m), /motor/phase_currents
+(i_a, i_b, i_c A) and /motor/dq_currents (x = i_d, y = i_q A). Step 0 is published at start.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from sensor_msgs.msg import JointState
+
+from dtwin_ros.models.motor import MotorParams, motor_step, phase_currents
+from dtwin_ros.nodes.base import RunOptions, TwinNode
+from dtwin_ros.nodes.contract import Topic, joint_state_bytes, parse_vector, vector_bytes
+from dtwin_ros.params import TwinConfig, motor_params
+
+
+class MotorNode(TwinNode):
+    ROLE = 'motor'
+
+    def __init__(self, values: dict[str, Any] | None, options: RunOptions, *,
+                 initial_speed_rad_s: float | None = None, **kwargs: Any) -> None:
+        super().__init__(values, options, **kwargs)
+        if initial_speed_rad_s is None:
+            initial_speed_rad_s = self.values['initial_speed_rpm'] * math.pi / 30.0
+        self.i_d_a = 0.0
+        self.i_q_a = 0.0
+        self.omega_rad_s = float(initial_speed_rad_s)
+        self.theta_rad = 0.0
+        self.torque_e_nm = 0.0
+        self.load_torque_nm = 0.0
+        self.voltages = self.add_input(Topic.PHASE_VOLTAGES, Vector3Stamped)
+        self.load = self.add_input(Topic.LOAD, WrenchStamped, required=False, raw=False)
+        self.joint_pub = self.add_output(Topic.JOINT, JointState)
+        self.currents_pub = self.add_output(Topic.PHASE_CURRENTS, Vector3Stamped)
+        self.dq_pub = self.add_output(Topic.DQ, Vector3Stamped)
+
+    def build_model(self, values: dict[str, Any]) -> MotorParams:
+        return motor_params(TwinConfig(Path('/'), {'motor': values}))
+
+    def publish_initial(self) -> None:
+        self._publish(0, 0.0, 0.0, 0.0)
+
+    def missing(self, k: int) -> str | None:
+        if k not in self.voltages.msgs:
+            return Topic.PHASE_VOLTAGES
+        if (k - 1) % self.spr == 0 and k not in self.load.msgs:
+            return Topic.LOAD
+        return None
+
+    def step(self, k: int) -> None:
+        v_a, v_b, v_c = parse_vector(self.take(self.voltages, k))
+        if self.options.realtime:
+            if self.load.fresh:
+                self.load_torque_nm = self.load.take_latest().wrench.torque.z
+        elif (k - 1) % self.spr == 0:
+            self.load_torque_nm = self.take(self.load, k).wrench.torque.z
+        p = self.model
+        (self.i_d_a, self.i_q_a, self.omega_rad_s, self.theta_rad,
+         self.torque_e_nm) = motor_step(p, self.i_d_a, self.i_q_a, self.omega_rad_s,
+                                        self.theta_rad, v_a, v_b, v_c, self.load_torque_nm,
+                                        self.dt_s)
+        self._publish(k, *phase_currents(p, self.i_d_a, self.i_q_a, self.theta_rad))
+
+    def _publish(self, k: int, i_a: float, i_b: float, i_c: float) -> None:
+        t_ns = k * self.dt_ns
+        self.joint_pub.publish(joint_state_bytes(t_ns, self.theta_rad, self.omega_rad_s,
+                                                 self.torque_e_nm))
+        self.currents_pub.publish(vector_bytes(t_ns, i_a, i_b, i_c))
+        self.dq_pub.publish(vector_bytes(t_ns, self.i_d_a, self.i_q_a, 0.0))
+
+
+def main(argv: list[str] | None = None) -> int:
+    from dtwin_ros.nodes.runner import node_main
+    return node_main(MotorNode, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

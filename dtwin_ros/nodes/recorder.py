@@ -1,0 +1,301 @@
+"""Recorder: subscribes to the predicted topics and fills the engines' output channels
+(dtwin_ros.engines.drive.CHANNELS) and energy totals exactly as the fused engine computes them.
+
+Every `record_every`-th step is kept (the initial state first). Held quantities (tau_l, rider
+input) are filled from their latest stamp <= the recorded step at the end. Energy (J) is
+accumulated step by step in step order from the same values the fused engine uses.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import BatteryState, JointState, Joy
+
+from dtwin_ros.engines.drive import CH, CHANNELS
+from dtwin_ros.engines.fused import ENERGY_KEYS, _f32
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.jit import njit
+from dtwin_ros.models.motor import MotorParams
+from dtwin_ros.models.vehicle import VehicleParams, road_load
+from dtwin_ros.nodes.base import RunOptions
+from dtwin_ros.nodes.contract import (
+    STREAM_QOS,
+    Topic,
+    parse_battery_state,
+    parse_joint_state,
+    parse_joy,
+    parse_vector,
+    raw_stamp_ns,
+    stamp_ns,
+    step_ns,
+)
+
+
+@njit
+def wire_power_w(voltage_v: float, current_a: float) -> float:
+    """V_t * I of the float32 wire values, in the arithmetic the fused engine records it with."""
+    return _f32(voltage_v) * _f32(current_a)
+
+
+HELD = ('torque_ref_nm', 'torque_cmd_nm', 'load_torque_nm', 'throttle', 'brake')
+
+
+class Recorder(Node):
+    ROLE = 'recorder'
+
+    def __init__(self, motor: MotorParams, vehicle: VehicleParams, options: RunOptions, *,
+                 record_every: int = 1, context: Context | None = None,
+                 node_name: str = 'recorder') -> None:
+        super().__init__(node_name, context=context)
+        if options.n_steps < 1:
+            raise DtwinError('recorder: needs the number of steps of the run')
+        self.options = options
+        self.mp = motor
+        self.vp = vehicle
+        self.dt_ns = step_ns(options.dt_s)
+        self.dt_s = options.dt_s
+        self.spr = options.steps_per_rider
+        self.n = options.n_steps
+        self.every = int(record_every)
+        self.out = np.full((len(CHANNELS), self.n // self.every + 1), np.nan)
+        for name in HELD:
+            if name in CH:
+                self.out[CH[name]] = 0.0
+        self.loads: list[tuple[int, float, float]] = []  # (step, tau_l, F_slope)
+        self.riders: list[tuple[int, float, float]] = []  # (first step it applies, thr, brake)
+        self.grades: dict[int, float] = {}
+        self.energy = [0.0] * len(ENERGY_KEYS)
+        self._pending: dict[int, list[Any]] = {}
+        self._energy_step = 1
+        self._load_idx = 0
+        self._omega_prev = math.nan
+        self.omega0 = math.nan
+        self.last: dict[str, int] = {}
+        self.duplicates = 0
+        self.out_of_order = 0
+        self.done = Future()
+        self._t_first_s = math.nan
+        self._t_last_s = math.nan
+        self.complete = {Topic.BATTERY: False, Topic.JOINT: False, Topic.DQ: False,
+                         Topic.TORQUE: False, Topic.POWER: False}
+        sub = self.create_subscription
+        sub(BatteryState, Topic.BATTERY, self._on_battery, STREAM_QOS, raw=True)
+        sub(JointState, Topic.JOINT, self._on_joint, STREAM_QOS, raw=True)
+        sub(Vector3Stamped, Topic.DQ, self._on_dq, STREAM_QOS, raw=True)
+        sub(Vector3Stamped, Topic.TORQUE, self._on_torque, STREAM_QOS, raw=True)
+        sub(Vector3Stamped, Topic.POWER, self._on_power, STREAM_QOS, raw=True)
+        sub(WrenchStamped, Topic.LOAD, self._on_load, STREAM_QOS)
+        sub(Joy, Topic.RIDER, self._on_rider, STREAM_QOS)
+        sub(Vector3Stamped, Topic.GRADE, self._on_grade, STREAM_QOS)
+
+    @property
+    def finished(self) -> bool:
+        return all(self.complete.values()) and self._energy_step > self.n
+
+    def _step_of(self, topic: str, msg: Any) -> int:
+        """The message's step, or -1 for a duplicate / stale one (counted, not used)."""
+        t_ns = raw_stamp_ns(msg) if isinstance(msg, bytes) else stamp_ns(msg.header.stamp)
+        k = t_ns // self.dt_ns
+        last = self.last.get(topic, -1)
+        if k <= last:
+            if k == last:
+                self.duplicates += 1
+            else:
+                self.out_of_order += 1
+            return -1
+        self.last[topic] = k
+        if self._t_first_s != self._t_first_s:
+            self._t_first_s = time.perf_counter()
+        if k >= self.n and topic in self.complete:
+            self.complete[topic] = True
+            self._check_done()
+        return k if k <= self.n else -1
+
+    def _check_done(self) -> None:
+        if not self.done.done() and self.finished:
+            self._t_last_s = time.perf_counter()
+            self.done.set_result(True)
+
+    def progress(self) -> int:
+        """The last step every fast topic has reached."""
+        return min(self.last.get(topic, -1) for topic in self.complete)
+
+    def wall_s(self) -> float:
+        """Wall time from the first message to the last (or to now)."""
+        end = self._t_last_s if self._t_last_s == self._t_last_s else time.perf_counter()
+        return end - self._t_first_s if self._t_first_s == self._t_first_s else 0.0
+
+    def counters(self) -> dict[str, int]:
+        return {'steps': max(self.progress(), 0), 'duplicates': self.duplicates,
+                'out_of_order': self.out_of_order}
+
+    def _on_battery(self, msg: bytes) -> None:
+        k = self._step_of(Topic.BATTERY, msg)
+        if k < 0:
+            return
+        v, i, soc = parse_battery_state(msg)
+        if k % self.every == 0:
+            col = self.out[:, k // self.every]
+            col[0] = k * self.dt_s
+            col[1] = v
+            col[2] = i
+            col[3] = wire_power_w(v, i)
+            col[4] = soc
+        if k:
+            self._part(k, 0, v * i)
+
+    def _on_joint(self, msg: bytes) -> None:
+        k = self._step_of(Topic.JOINT, msg)
+        if k < 0:
+            return
+        theta, omega, tau_e = parse_joint_state(msg)
+        if k % self.every == 0:
+            col = self.out[:, k // self.every]
+            col[5] = omega
+            col[6] = tau_e
+            col[9] = self.vp.wheel_radius_m / self.vp.sprocket_ratio * omega
+            col[10] = self.vp.wheel_radius_m / self.vp.sprocket_ratio * theta
+        if k == 0:
+            self.omega0 = self._omega_prev = omega
+            self._drain()
+        else:
+            self._part(k, 2, omega)
+
+    def _on_dq(self, msg: bytes) -> None:
+        k = self._step_of(Topic.DQ, msg)
+        if k >= 0 and k % self.every == 0:
+            col = self.out[:, k // self.every]
+            col[7], col[8], _ = parse_vector(msg)
+
+    def _on_torque(self, msg: bytes) -> None:
+        k = self._step_of(Topic.TORQUE, msg)
+        if k >= 0 and k % self.every == 0:
+            col = self.out[:, k // self.every]
+            col[11], col[12], _ = parse_vector(msg)
+
+    def _on_power(self, msg: bytes) -> None:
+        k = self._step_of(Topic.POWER, msg)
+        if k > 0:
+            self._part(k, 1, parse_vector(msg))
+
+    def _on_load(self, msg: WrenchStamped) -> None:
+        k = self._step_of(Topic.LOAD, msg)
+        if k < 0:
+            return
+        grade = self.grades.pop(k - 1, None)
+        if grade is None:
+            raise DtwinError(f'recorder: {Topic.LOAD} for step {k} before {Topic.GRADE}')
+        f_slope = road_load(self.vp, 0.0, grade, 0.0)[3]  # as the vehicle computed it
+        self.loads.append((k, msg.wrench.torque.z, f_slope))
+        self._drain()
+
+    def _on_rider(self, msg: Joy) -> None:
+        k = self._step_of(Topic.RIDER, msg)
+        if k >= 0:
+            throttle, brake = parse_joy(msg)
+            self.riders.append((k + 1, throttle, brake))
+
+    def _on_grade(self, msg: Vector3Stamped) -> None:
+        k = self._step_of(Topic.GRADE, msg)
+        if k >= 0:
+            self.grades[k] = msg.vector.x
+
+    # ---- energy, in step order --------------------------------------------------------------
+
+    def _part(self, k: int, slot: int, value: Any) -> None:
+        entry = self._pending.get(k)
+        if entry is None:
+            entry = self._pending[k] = [None, None, None]
+        entry[slot] = value
+        if k == self._energy_step:
+            self._drain()
+
+    def _drain(self) -> None:
+        if self._omega_prev != self._omega_prev:  # NaN: step 0 not seen yet
+            return
+        dt = self.dt_s
+        mp = self.mp
+        r_over_n = self.vp.wheel_radius_m / self.vp.sprocket_ratio
+        e = self.energy
+        while True:
+            k = self._energy_step
+            entry = self._pending.get(k)
+            if entry is None or entry[0] is None or entry[1] is None or entry[2] is None:
+                return
+            if not self.loads or self.loads[-1][0] < k - (k - 1) % self.spr:
+                return  # this rider step's load has not arrived yet
+            tau_l, f_slope = self._load_at(k)
+            del self._pending[k]
+            vi, (dc_w, ac_w, copper_w), omega = entry
+            omega_prev = self._omega_prev
+            omega_avg = 0.5 * (omega_prev + omega)
+            e[0] += vi * dt
+            e[1] += dc_w * dt
+            e[2] += ac_w * dt
+            e[3] += copper_w * dt
+            if omega_prev != 0.0 or omega != 0.0:
+                e[4] += (mp.coulomb_friction_nm * abs(omega_avg)
+                         + mp.viscous_friction_nms * omega_avg * omega_avg) * dt
+            e[5] += tau_l * omega_avg * dt
+            if tau_l != 0.0:
+                e[6] += f_slope * r_over_n * omega_avg * dt
+            self._omega_prev = omega
+            self._energy_step = k + 1
+            if k == self.n:
+                self._check_done()
+
+    def _load_at(self, k: int) -> tuple[float, float]:
+        """(tau_l, F_slope) in force at step k (the last load stamped <= k)."""
+        loads = self.loads
+        i = self._load_idx
+        while i + 1 < len(loads) and loads[i + 1][0] <= k:
+            i += 1
+        self._load_idx = i
+        if loads[i][0] > k:
+            return 0.0, 0.0
+        return loads[i][1], loads[i][2]
+
+    # ---- result -----------------------------------------------------------------------------
+
+    def channels(self, partial: bool = False) -> np.ndarray:
+        """The recorded channels; raises DtwinError naming the first channel with a gap."""
+        out = self.out.copy()
+        steps = np.arange(out.shape[1]) * self.every
+        self._fill_held(out, steps, self.loads, 'load_torque_nm', 1)
+        if 'throttle' in CH:
+            self._fill_held(out, steps, self.riders, 'throttle', 1)
+            self._fill_held(out, steps, self.riders, 'brake', 2)
+        if partial:
+            filled = ~np.isnan(out).any(axis=0)
+            n = int(np.argmin(filled)) if not filled.all() else out.shape[1]
+            return out[:, :n]
+        gaps = np.isnan(out)
+        if gaps.any():
+            row, col = np.argwhere(gaps)[0]
+            raise DtwinError(f'recorder: no value of {CHANNELS[row]} for step '
+                             f'{col * self.every}')
+        return out
+
+    @staticmethod
+    def _fill_held(out: np.ndarray, steps: np.ndarray, history: list[tuple], name: str,
+                   field: int) -> None:
+        if name not in CH or not history:
+            return
+        first = np.array([h[0] for h in history])
+        values = np.array([h[field] for h in history])
+        idx = np.searchsorted(first, steps, side='right') - 1
+        out[CH[name]] = np.where(idx >= 0, values[np.maximum(idx, 0)], 0.0)
+
+    def energy_j(self) -> dict[str, float]:
+        e = list(self.energy)
+        e[7] = 0.5 * self.mp.inertia_kgm2 * (self._omega_prev * self._omega_prev
+                                             - self.omega0 * self.omega0)
+        return dict(zip(ENERGY_KEYS, e, strict=True))
