@@ -3,15 +3,16 @@
 
 Engines: 'fused' (`engines.fused.run_fused`), 'composed' and 'distributed' (`engines.composed.
 run_composed`, `engines.distributed.run_distributed`, imported only when asked for). They share
-run_fused's signature; an engine that also takes `config=` gets the trip's TwinConfig and one
-that takes `progress=` gets a `progress(done_steps, total_steps)` callback.
+run_fused's signature; an engine whose first parameter accepts a TwinConfig gets the trip's
+config (not just its models), and one that takes `progress=` gets `progress(done, total)` calls.
 
 Ctrl-C: the engine call and the writing of outputs.mcap sit inside one KeyboardInterrupt guard.
 outputs.mcap is always finished (footer written) by the OutputsWriter context manager; whatever
 exists is scored and report.json says `complete: false` (`interrupted: true`). The fused engine
 is one compiled call, so a Ctrl-C during it leaves no predicted samples: outputs.mcap then holds
-the schemas only and every score is null. A Ctrl-C while outputs.mcap is written keeps the full
-scores; the MCAP holds the records written so far.
+the schemas only and every score is null, unless the engine attaches what it recorded to the
+KeyboardInterrupt as `.partial` (a RunResult), which is then written and scored. A Ctrl-C while
+outputs.mcap is written keeps the full scores; the MCAP holds the records written so far.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from typing import Any
 
 from dtwin_ros.engines.drive import DriveInputs, RunResult
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.params import TwinConfig, build_models, rates
+from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.trips.outputs import OutputsWriter
 from dtwin_ros.trips.replay import PreparedTrip
 from dtwin_ros.trips.report import write_report
@@ -71,15 +72,17 @@ class ReplayOutcome:
 
 def run_engine(run: EngineFn, config: TwinConfig, drive: DriveInputs, duration_s: float | None,
                record_every: int = RECORD_EVERY, progress: Progress | None = None) -> RunResult:
-    """Call an engine's run function with the models and rates of `config`."""
+    """Call an engine's run function with the models (or, if its first parameter takes one,
+    the TwinConfig itself: the graph engines build their nodes from it) and rates of `config`."""
     dt_s, steps_per_rider = rates(config)
     accepted = inspect.signature(run).parameters
+    first = next(iter(accepted.values()))
+    models: TwinConfig | TwinModels = config if 'TwinConfig' in str(first.annotation) \
+        else build_models(config)
     extra: dict[str, Any] = {}
-    if 'config' in accepted:
-        extra['config'] = config
     if 'progress' in accepted and progress is not None:
         extra['progress'] = lambda done, total: progress('engine', done, total)
-    return run(build_models(config), drive, dt_s, steps_per_rider, duration_s=duration_s,
+    return run(models, drive, dt_s, steps_per_rider, duration_s=duration_s,
                record_every=record_every, **extra)
 
 
@@ -87,7 +90,10 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
                     duration_s: float | None = None, record_every: int = RECORD_EVERY,
                     progress: Progress | None = None, write_outputs: bool = True
                     ) -> ReplayOutcome:
-    """Run `engine` on the trip, score it, write report.json/.md, the PNG and outputs.mcap."""
+    """Run `engine` on the trip, score it, write report.json/.md, the PNG and outputs.mcap.
+
+    An engine error that carries a partial result (`exc.partial`, e.g. RunAbortedError) is scored
+    and written like an interruption, then raised again."""
     run = engine_function(engine)
     duration_s = prepared.duration_s if duration_s is None else min(duration_s,
                                                                     prepared.duration_s)
@@ -97,28 +103,39 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
     out.mkdir(parents=True, exist_ok=True)
     result: RunResult | None = None
     interrupted = False
+    aborted: DtwinError | None = None
     paths: dict[str, Path] = {}
+    writer = OutputsWriter(out / 'outputs.mcap', prepared.config) if write_outputs else None
     try:
-        if write_outputs:
-            paths['mcap'] = out / 'outputs.mcap'
-            with OutputsWriter(paths['mcap'], prepared.config) as writer:
-                result = run_engine(run, prepared.config, prepared.drive, duration_s, record_every,
-                                    progress)
-                writer.write_result(result, progress=None if progress is None else
-                                    lambda done, total: progress('outputs', done, total))
-        else:
+        try:
             result = run_engine(run, prepared.config, prepared.drive, duration_s, record_every,
-                                    progress)
+                                progress)
+        except KeyboardInterrupt as exc:
+            interrupted, result = True, getattr(exc, 'partial', None)
+        except DtwinError as exc:
+            if getattr(exc, 'partial', None) is None:
+                raise
+            aborted, result = exc, exc.partial  # type: ignore[attr-defined]
+        if writer is not None and result is not None:
+            writer.write_result(result, progress=None if progress is None else
+                                lambda done, total: progress('outputs', done, total))
     except KeyboardInterrupt:
         interrupted = True
+    finally:
+        if writer is not None:
+            writer.close()
+            paths['mcap'] = writer.path
     battery_only = battery_only_voltage(prepared)
     if result is None or result.channels.shape[1] < 2:
         report = empty_report(prepared, engine)
     else:
         reached = result['time_s'][-1] >= duration_s - COMPLETE_TOLERANCE_S
-        report = score_run(prepared, result, complete=reached and not interrupted,
+        report = score_run(prepared, result, complete=reached and not (interrupted or aborted),
                            battery_only=battery_only)
     report['interrupted'] = interrupted
+    report['aborted'] = str(aborted) if aborted is not None else None
     report['outputs'] = str(paths['mcap']) if 'mcap' in paths else None
     paths.update(write_report(out, report, prepared, result, battery_only))
+    if aborted is not None:
+        raise aborted
     return ReplayOutcome(prepared, report, result, paths, interrupted)

@@ -148,7 +148,9 @@ def report_markdown(report: dict[str, Any]) -> str:
         f"({_fmt(0)(sim.get('realtime_factor'))}x real time)",
         f"- distance: predicted {_fmt(0)(dist.get('predicted_m'))} m, measured "
         f"{_fmt(0)(dist.get('measured_m'))} m (GPS path; motor speed x r/N gives "
-        f"{_fmt(0)(dist.get('measured_motor_m'))} m)",
+        f"{_fmt(0)(dist.get('measured_motor_m'))} m); Wh/km uses the measured distance for "
+        f"both (Table 12); over its own distance the twin uses "
+        f"{_fmt(2)(_get(report, 'energy.predicted_wh_per_km_twin_distance'))} Wh/km",
         f"- initial SoC {_fmt(3)(soc.get('initial_soc'))} from {soc.get('initial_soc_source')};"
         f" measured SoC change from {soc.get('measured_source')}",
         '', tables([report], markdown=True), f'![predicted vs measured]({FIGURE_NAME})', '',

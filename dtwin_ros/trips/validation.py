@@ -7,10 +7,12 @@ stamps inside the span both cover, `metrics.align`):
   twin's voltage is scored too, under `terminal_voltage_twin`.
 - battery_power (Table 13): V_t * I, paper sign. motor_speed (Table 14): rpm.
 - energy (Table 12): trapezoidal Wh of the measured power over the measured stamps and of the
-  predicted power over the predicted records, both within the compared span. Wh/km: the measured
-  energy over the GPS path length (the smoothed 1 Hz path of Section 3, Table 2), the predicted
-  energy over the twin's own distance channel. The motor speed integrated x r/N is reported as
-  a cross-check (`distance.measured_motor_m`).
+  predicted power over the predicted records, both within the compared span. Wh/km: BOTH over the
+  measured distance, the GPS path length (the smoothed 1 Hz path of Section 3, Table 2), as the
+  paper's Table 12 does (its Wh / (Wh/km) gives Table 10's distance for predicted and measured
+  alike), so the Wh/km error is the energy error. The twin's own figure, predicted Wh over its
+  distance channel, is `energy.predicted_wh_per_km_twin_distance`; the measured motor speed
+  integrated x r/N is a distance cross-check (`distance.measured_motor_m`).
 - soc (Table 11): predicted change = the battery model's (as in Table 11); the full twin's change
   is `soc.twin_change_pct`. Measured change = the logged SoC if the bag has one, else Coulomb
   counting of the measured current with the configured capacity (`soc.measured_source`).
@@ -145,7 +147,7 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
     keep_m = _window(m.motor_time_s, 0.0, stop_s)
     motor_m = _trapz_wh(m.motor_speed_rpm[keep_m] / RPM_PER_RAD_S, m.motor_time_s[keep_m]) \
         * 3600.0 * vehicle['wheel_radius_m'] / vehicle['sprocket_ratio']
-    predicted_per_km = _wh_per_km(predicted_wh, predicted_m)
+    predicted_per_km = _wh_per_km(predicted_wh, gps_m)
     measured_per_km = _wh_per_km(measured_wh, gps_m)
     error = predicted_per_km - measured_per_km
     report['energy'] = {
@@ -153,6 +155,7 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
         'predicted_wh_per_km': predicted_per_km, 'measured_wh_per_km': measured_per_km,
         'error_wh_per_km': error,
         'error_pct': 100.0 * error / measured_per_km if measured_per_km else math.nan,
+        'predicted_wh_per_km_twin_distance': _wh_per_km(predicted_wh, predicted_m),
     }
     report['distance'] = {'predicted_m': predicted_m, 'measured_m': gps_m,
                           'measured_source': 'gps', 'measured_motor_m': motor_m}
@@ -179,7 +182,7 @@ def empty_report(prepared: PreparedTrip, engine: str) -> dict[str, Any]:
         'trip': prepared.name, 'engine': engine,
         'sim': {'steps': 0, 'wall_s': None, 'realtime_factor': None},
         **{key: dict.fromkeys(SCORE_KEYS) for key in (*SIGNALS, 'terminal_voltage_twin')},
-        'energy': dict.fromkeys(ENERGY_KEYS),
+        'energy': dict.fromkeys((*ENERGY_KEYS, 'predicted_wh_per_km_twin_distance')),
         'distance': {'predicted_m': None, 'measured_m': None, 'measured_source': 'gps',
                      'measured_motor_m': None},
         'soc': {'predicted_change_pct': None, 'measured_change_pct': None,

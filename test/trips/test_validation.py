@@ -80,6 +80,11 @@ def test_energy_and_wh_per_km_follow_the_measured_series(prepared, report):
         energy['predicted_wh_per_km'] - energy['measured_wh_per_km'])
     assert energy['error_pct'] == pytest.approx(
         100.0 * energy['error_wh_per_km'] / energy['measured_wh_per_km'])
+    # Table 12 divides both energies by the trip's (measured) distance: % error = energy % error
+    assert energy['error_pct'] == pytest.approx(
+        100.0 * (energy['predicted_wh'] - energy['measured_wh']) / energy['measured_wh'])
+    assert energy['predicted_wh_per_km_twin_distance'] == pytest.approx(
+        energy['predicted_wh'] / (report['distance']['predicted_m'] / 1000.0))
 
 
 def test_battery_only_voltage_starts_at_the_measured_voltage(prepared):
