@@ -142,7 +142,8 @@ def run_synthetic(args: argparse.Namespace, config: TwinConfig, engine: str) -> 
         with OutputsWriter(out / 'outputs.mcap', config) as writer:
             result = run_engine(engine_function(engine), config, drive, duration_s,
                                 progress=progress)
-            writer.write_result(result, progress=progress)
+            writer.write_result(result, progress=lambda done, total: progress('outputs', done,
+                                                                               total))
     except KeyboardInterrupt:
         progress.finish()
         print(f'dtwin: interrupted; {out / "outputs.mcap"} is readable', file=sys.stderr)
