@@ -191,8 +191,11 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
 
 
-def _window(tel: Telemetry, ev: Event, i0: int, stop: int) -> int | None:
-    """Fill the eq. 38 torque over [i0, i1] (5 km/h below v[i0]); return i1 or None."""
+def _window(tel: Telemetry, ev: Event, i0: int, stop: int, regen_peak_nm: float = 0.0
+            ) -> int | None:
+    """Fill the eq. 38 torque over [i0, i1] (5 km/h below v[i0]); return i1 or None.
+
+    With regen_peak_nm > 0 the regeneration must last the whole window (no cut-off inside)."""
     v0 = float(tel.v_kmh[i0])
     below = np.flatnonzero(tel.v_kmh[i0:stop] <= v0 - WINDOW_KMH)
     if not len(below) or below[0] + 1 < MIN_WINDOW_SAMPLES:
@@ -200,6 +203,9 @@ def _window(tel: Telemetry, ev: Event, i0: int, stop: int) -> int | None:
         return None
     i1 = i0 + int(below[0])
     w = slice(i0, i1 + 1)
+    if regen_peak_nm > 0 and np.min(tel.g_nm[w]) < CUTOFF_HALF * regen_peak_nm:
+        ev.note = f'regeneration ended within {WINDOW_KMH:g} km/h of the initial speed'
+        return None
     p = tel.params
     slope_radps2 = np.polyfit(tel.t_s[w] - tel.t_s[i0], tel.omega_radps[w], 1)[0]
     omega = tel.omega_radps[w]
@@ -246,7 +252,7 @@ def braking_events(tel: Telemetry) -> list[Event]:
         i0 = a
         if peak_nm >= REGEN_PEAK_MIN_NM:
             i0 = a + int(np.flatnonzero(tel.g_nm[search] >= SETTLE_FRAC * peak_nm)[0])
-        i1 = _window(tel, ev, i0, b)
+        i1 = _window(tel, ev, i0, b, peak_nm if peak_nm >= REGEN_PEAK_MIN_NM else 0.0)
         if i1 is not None and ev.regen:
             _cutoff(tel, ev, i0, i1, b)
         _peak_charge(tel, ev, a, b)

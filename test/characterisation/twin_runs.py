@@ -31,14 +31,14 @@ Segment = tuple[float, float, int]  # (throttle 0-1, brake 0/1, seconds)
 
 
 def drive(config: TwinConfig, segments: Sequence[Segment], initial_soc: float,
-          initial_speed_kmh: float, name: str = 'run') -> RunResult:
-    """Run the fused twin through rider-rate segments, recording at RECORD_HZ."""
+          initial_speed_kmh: float, name: str = 'run', headwind_mps: float = 0.0) -> RunResult:
+    """Run the fused twin through rider-rate segments on a flat road, recording at RECORD_HZ."""
     dt_s, steps_per_rider = rates(config)
     rider_hz = config.node('vehicle')['rider_rate_hz']
     throttle = np.concatenate([np.full(int(s * rider_hz), th) for th, _, s in segments])
     brake = np.concatenate([np.full(int(s * rider_hz), br) for _, br, s in segments])
     zeros = np.zeros_like(throttle)
-    inputs = DriveInputs(throttle, brake, zeros, zeros, initial_soc,
+    inputs = DriveInputs(throttle, brake, zeros, zeros + headwind_mps, initial_soc,
                          initial_speed_mps=initial_speed_kmh / 3.6, name=name)
     return run_fused(build_models(config), inputs, dt_s, steps_per_rider,
                      record_every=int(round(1.0 / (RECORD_HZ * dt_s))))
