@@ -17,14 +17,17 @@ are shaped after the paper's Table 10. They are NOT measured data. Each one is m
 3. **Road and wind.** The grade is a function of distance (smooth waves, mean and max |slope| per
    Table 10) and the wind a gusting AR(1) process; both reach the plant at the rider rate from the
    plant's own distance and heading (a fixed-point iteration over a few runs). Target speeds are
-   scaled in the same iteration so the trip covers Table 10's distance in Table 10's time.
+   scaled in the same iteration so the trip covers Table 10's distance in Table 10's time. The
+   road is flat where the bike stops (see `Road`). GPS lat/lon follow the distance travelled
+   along the route's headings; the altitude integrates the grade.
 4. **Sensors.** ~50 Hz logs with +-3 ms sampling jitter per topic; voltage noise then 0.1 V steps,
    current 0.1 A steps, motor speed in whole rpm, SoC in 1 % steps (BMS coulomb count from its
-   own, slightly wrong, start), GPS horizontal error ~1 m and altitude error ~1.5 m (AR(1),
-   time-correlated as GPS errors are), one or two GPS dropouts of a few samples; throttle and
-   brake are the rider's 1 Hz commands held at 50 Hz, with small throttle noise; wind as the rider
-   notes it from a weather app (one or two reports, whole km/h, 16 compass points, and off from
-   the true wind the plant felt).
+   own, slightly wrong, start), GPS fixes at 10 Hz held by the logger with horizontal error ~1 m
+   and altitude error ~1.5 m (AR(1), time-correlated as GPS errors are), one or two GPS dropouts
+   of a few samples; throttle and brake are the rider's 1 Hz commands held at 50 Hz (command j
+   holds over trip time [j, j+1) s), throttle with small noise through an 8-bit ADC; wind as the
+   rider notes it from a weather app (one or two reports, whole km/h, 16 compass points, and off
+   from the true wind the plant felt: 60-90 % of the reported speed, direction +- 15 deg).
 5. **Trips that start in motion** (Table 10's trips 1, 3, 4; paper Section 5.1) are cut from a
    longer ride: the plant accelerates from rest during a pre-roll that the logs leave out, so the
    battery's polarisation and the rider's state are those of a bike already under way.
@@ -68,6 +71,8 @@ VOLTAGE_STEP_V, VOLTAGE_NOISE_V = 0.1, 0.05
 CURRENT_STEP_A, CURRENT_NOISE_A = 0.1, 0.15
 SPEED_NOISE_RPM = 1.5
 THROTTLE_NOISE = 0.004
+THROTTLE_STEP = 1.0 / 255.0  # 8-bit throttle ADC
+GPS_FIX_RATE_HZ = 10.0  # receiver update rate; the logger holds the latest fix at ~50 Hz
 GPS_HORIZONTAL_SIGMA_M, GPS_HORIZONTAL_TAU_S = 1.0, 10.0
 GPS_ALTITUDE_SIGMA_M, GPS_ALTITUDE_TAU_S, GPS_WHITE_SIGMA_M = 1.5, 30.0, 0.3
 PREROLL_ACCEL_MPS2, PREROLL_HOLD_S = 0.9, 30.0
@@ -340,22 +345,26 @@ def _wind_reports(spec: TripSpec, rng: np.random.Generator) -> WindReports:
                        [spec.wind_from_deg % 360.0, second_from])
 
 
-def _gps(road: Road, rng: np.random.Generator, t_s: np.ndarray, s_m: np.ndarray
-         ) -> GpsTrack:
-    dt_s = 1.0 / LOG_RATE_HZ
-    north = road.at(s_m, 'north_m') + ar1(rng, t_s.size, GPS_HORIZONTAL_SIGMA_M,
-                                            GPS_HORIZONTAL_TAU_S, dt_s)
-    east = road.at(s_m, 'east_m') + ar1(rng, t_s.size, GPS_HORIZONTAL_SIGMA_M,
-                                          GPS_HORIZONTAL_TAU_S, dt_s)
-    alt = (road.at(s_m, 'alt_m')
-           + ar1(rng, t_s.size, GPS_ALTITUDE_SIGMA_M, GPS_ALTITUDE_TAU_S, dt_s)
-           + rng.normal(0.0, GPS_WHITE_SIGMA_M, t_s.size))
+def _gps(road: Road, rng: np.random.Generator, t_s: np.ndarray, fix_s_m: np.ndarray) -> GpsTrack:
+    """Fixes at GPS_FIX_RATE_HZ (fix_s_m: true distance at each fix epoch), each logged sample
+    holding the latest fix; AR(1) errors per fix; one or two dropouts of a few samples."""
+    dt_s = 1.0 / GPS_FIX_RATE_HZ
+    n = fix_s_m.size
+    north = road.at(fix_s_m, 'north_m') + ar1(rng, n, GPS_HORIZONTAL_SIGMA_M,
+                                               GPS_HORIZONTAL_TAU_S, dt_s)
+    east = road.at(fix_s_m, 'east_m') + ar1(rng, n, GPS_HORIZONTAL_SIGMA_M,
+                                             GPS_HORIZONTAL_TAU_S, dt_s)
+    alt = (road.at(fix_s_m, 'alt_m') + ar1(rng, n, GPS_ALTITUDE_SIGMA_M, GPS_ALTITUDE_TAU_S, dt_s)
+           + rng.normal(0.0, GPS_WHITE_SIGMA_M, n))
     lat, lon = road.lat_lon_deg(north, east)
+    epoch = np.minimum(np.floor(t_s * GPS_FIX_RATE_HZ).astype(np.int64), n - 1)
     keep = np.ones(t_s.size, dtype=bool)
     for _ in range(1 if t_s[-1] < 300 else 2):  # dropouts: a gap of a few samples
         start = int(rng.integers(int(0.1 * t_s.size), int(0.9 * t_s.size)))
         keep[start:start + int(rng.integers(5, 30))] = False
-    return GpsTrack(t_s[keep], lat[keep], lon[keep], np.round(alt[keep], 2))
+    epoch = epoch[keep]
+    return GpsTrack(t_s[keep], np.round(lat[epoch], 8), np.round(lon[epoch], 8),
+                    np.round(alt[epoch], 2))
 
 
 def _metadata(spec: TripSpec, initial_soc: float) -> dict[str, Any]:
@@ -414,12 +423,14 @@ def generate_trip(spec: TripSpec, config: TwinConfig | None = None) -> Generated
     motor = MotorLog(tm, rpm * math.pi / 30.0)
     tr = _sample_times(rng_sensor, duration_s)
     throttle = at(tr, 'throttle')
-    noisy = np.clip(throttle + rng_sensor.normal(0, THROTTLE_NOISE, tr.size), 0.0, 1.0)
+    noisy = np.clip(_quantise(throttle + rng_sensor.normal(0, THROTTLE_NOISE, tr.size),
+                              THROTTLE_STEP), 0.0, 1.0)
     rider = RiderLog(tr, np.where(throttle > 0.02, noisy, throttle).astype(np.float32),
                      at(tr, 'brake') > 0.5)
     tg = _sample_times(rng_sensor, duration_s)
     s0_m = plant['distance_m'][cut]
-    gps = _gps(road, rng_sensor, tg, at(tg, 'distance_m') - s0_m)
+    fix_t_s = np.arange(int(duration_s * GPS_FIX_RATE_HZ) + 1) / GPS_FIX_RATE_HZ
+    gps = _gps(road, rng_sensor, tg, at(fix_t_s, 'distance_m') - s0_m)
     record = TripRecord(gps, rider, battery, motor, _wind_reports(spec, rng_wind),
                         _metadata(spec, float(battery.soc[0])), spec.start_unix_s * 10**9)
     distance_m = float(plant['distance_m'][cut + int(duration_s / dt_s)] - s0_m)
