@@ -32,6 +32,7 @@ import numpy as np
 from dtwin_ros.characterisation.regen_events import (
     FULL_REGEN_PCT,
     MIN_ONSET_KMH,
+    REGEN_MIN_A,
     WINDOW_KMH,
     Event,
     RegenParams,
@@ -142,6 +143,8 @@ def characterise(paths: Sequence[Path | str], config: TwinConfig | None = None,
     """Events of every bag -> envelope, SoC thresholds, minimum speed, coasting check."""
     if not paths:
         raise DtwinError('characterise regen: no bags given')
+    if mass_kg is not None and not mass_kg > 0:
+        raise DtwinError(f'characterise regen: mass_kg must be > 0, got {mass_kg}')
     config = config if config is not None else load_config(DEFAULT_CONFIG)
     params = RegenParams.from_config(config)
     rider_period_s = 1.0 / config.node('controller')['rider_rate_hz']
@@ -161,8 +164,9 @@ def characterise(paths: Sequence[Path | str], config: TwinConfig | None = None,
                          'brake held')
     regen = [e for e in measured if e.regen]
     if not regen:
-        raise DtwinError(f'{where}: no braking event regenerates (charging current never '
-                         f'>= 1 A; SoC above the threshold?) in {len(measured)} events')
+        raise DtwinError(f'{where}: no braking event regenerates (mean charging current never '
+                         f'>= {REGEN_MIN_A:g} A in {len(measured)} events; SoC above the '
+                         'threshold?)')
     strongest: dict[float, float] = {}
     for e in regen:
         strongest[e.bin_kmh] = max(strongest.get(e.bin_kmh, 0.0), e.electrical_torque_nm)
