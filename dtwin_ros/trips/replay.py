@@ -6,8 +6,13 @@ have all begun, and runs for the whole rider periods until the first of those lo
 t = 0 is trip time `sim_start_s`; the measured series are kept on the sim time base.
 
 Inputs at the rider rate (index j covers sim time [j, j+1) periods):
-- throttle and brake: the rider sample in force at each whole period (latest sample with stamp
-  <= t, as the trip player samples exogenous inputs, DESIGN.md section 2); brake stays logical;
+- throttle and brake: over the samples inside each period [t_j, t_j + 1 s), the mean throttle and
+  the brake pressed if it is pressed in at least half of them (brake stays logical); a period
+  without samples takes the sample in force (latest stamp <= t_j). Not the single sample in
+  force at t_j: loggers stamp a 1 Hz command a few ms AFTER the second at which it changed (the
+  bundled trips: 1-23 ms), so the sample in force at t_j is still the previous command and the
+  whole ride would lag by one rider period. The mean is also the down-sample of a throttle that
+  moves within the second (Section 3's "down-sampling ... from approximately 50 Hz to 1 Hz");
 - grade: `road_profile_from_gps` (down-sample to 1 Hz, Table 2 smoothing, eq. 25, slope rules),
   the 1 Hz value in force at each period;
 - headwind: the wind report in force (zero-order hold) projected on the GPS heading (eq. 43).
@@ -96,6 +101,16 @@ def _in_force(sample_time_s: np.ndarray, values: np.ndarray, at_s: np.ndarray) -
     return values[index]
 
 
+def _period_mean(sample_time_s: np.ndarray, values: np.ndarray, start_s: np.ndarray,
+                 period_s: float) -> np.ndarray:
+    """Mean of the samples with start <= t < start + period; the sample in force if none."""
+    lo = np.searchsorted(sample_time_s, start_s - 1e-9, side='left')
+    hi = np.searchsorted(sample_time_s, start_s + period_s - 1e-9, side='left')
+    held = _in_force(sample_time_s, values, start_s)
+    return np.array([values[a:b].mean() if b > a else h for a, b, h in zip(lo, hi, held,
+                                                                           strict=True)])
+
+
 def _span(trip: TripRecord, period_s: float, source: str) -> tuple[float, int]:
     logs = {'/gps/fix': trip.gps.t_s, '/telemetry/rider': trip.rider.t_s,
             '/telemetry/battery': trip.battery.t_s, '/telemetry/motor': trip.motor.t_s}
@@ -182,8 +197,10 @@ def prepare_trip(path_or_record: str | Path | TripRecord,
     config = config.with_overrides({'battery': {'initial_soc': soc0},
                                     'motor': {'initial_speed_rpm': speed0_rad_s * RPM_PER_RAD_S}})
     drive = DriveInputs(
-        throttle=np.clip(_in_force(trip.rider.t_s, trip.rider.throttle, grid_s), 0.0, 1.0),
-        brake=_in_force(trip.rider.t_s, trip.rider.brake.astype(np.float64), grid_s),
+        throttle=np.clip(_period_mean(trip.rider.t_s, trip.rider.throttle, grid_s, period_s),
+                         0.0, 1.0),
+        brake=_period_mean(trip.rider.t_s, trip.rider.brake.astype(np.float64), grid_s,
+                           period_s) >= 0.5,
         grade_rad=_in_force(road.time_s, road.grade_rad, grid_s),
         headwind_mps=wind_mps,
         initial_soc=soc0,

@@ -88,15 +88,31 @@ def test_measured_series_are_on_the_sim_time_base(config, record):
     assert not m.soc_logged
 
 
-def test_rider_sample_in_force_at_each_whole_second_and_brake_is_logical(config):
+def test_rider_period_mean_and_brake_majority(config):
     prepared = prepare_trip(northbound(t0_s=0.013), config)
     assert prepared.sim_start_s == 1.0  # sim step j is trip time 1 + j
-    # the sample in force at t = 1 + j is the one at j + 0.993 s: throttle 0.75 (not the mean 0.5)
-    np.testing.assert_array_equal(prepared.drive.throttle, np.float32(0.75))
-    # the 20 ms press at 2.993 s is still in force at 3 s (latest sample <= t), released at 4 s
-    assert prepared.drive.brake[2] == 1.0 and prepared.drive.brake[3] == 0.0
-    assert prepared.drive.brake[7] == 1.0 and prepared.drive.brake.sum() == 4.0
-    assert set(np.unique(prepared.drive.brake)) <= {0.0, 1.0}
+    # throttle 0.25 / 0.75 in each half second: the period's mean, not the sample at 1 + j
+    np.testing.assert_allclose(prepared.drive.throttle, 0.5, atol=0.011)
+    # a 20 ms press within a second is not a brake period; the brake stays logical
+    assert prepared.drive.brake.sum() == 0.0
+
+
+def test_held_commands_stamped_just_after_the_second_are_not_delayed(config):
+    """A logger stamps each 1 Hz command a few ms after the second it changed at (with jitter):
+    the sample in force at the second is still the previous command; the period mean is not."""
+    rng = np.random.default_rng(5)
+    trip = northbound(n_s=20.0)
+    t = np.sort(trip.rider.t_s + rng.uniform(-0.003, 0.003, trip.rider.t_s.size))
+    t = t - t[0]
+    commands = np.round(rng.uniform(0.0, 1.0, 21), 2)
+    pressed = np.zeros(21, dtype=bool)
+    pressed[[4, 9]] = True
+    second = np.floor(t).astype(int)
+    trip.rider = RiderLog(t, commands[second], pressed[second])
+    prepared = prepare_trip(trip, config)
+    n = prepared.drive.rider_steps
+    np.testing.assert_array_equal(prepared.drive.throttle, np.float32(commands[:n]))
+    np.testing.assert_array_equal(np.flatnonzero(prepared.drive.brake), [4, 9])
 
 
 def test_headwind_from_heading_and_reports(config):
