@@ -19,7 +19,7 @@ setup(
     zip_safe=True,
     maintainer='dtwin_ros developers',
     maintainer_email='dtwin@example.invalid',
-    description='Digital twin of the Roam Air electric motorcycle powertrain as a ROS 2 node graph.',
+    description='Digital twin of the Roam Air e-motorcycle powertrain as a ROS 2 node graph.',
     license='Apache-2.0',
     tests_require=['pytest'],
     python_requires='>=3.11',
