@@ -114,7 +114,14 @@ def run(args: argparse.Namespace) -> int:
     progress = progress_printer(config)
     progress.message(f'replaying {prepared.name} ({prepared.duration_s:.0f} s) '
                      f'through the {engine} engine')
-    outcome = replay_prepared(prepared, engine, out, args.duration, progress=progress)
+    try:
+        outcome = replay_prepared(prepared, engine, out, args.duration, progress=progress)
+    except DtwinError as exc:
+        progress.finish()
+        if getattr(exc, 'partial', None) is not None:
+            print(f'dtwin: note: what the engine recorded is scored in {out / "report.json"} '
+                  '(complete: false)', file=sys.stderr)
+        raise
     progress.finish()
     report = outcome.report
     sim = report['sim']

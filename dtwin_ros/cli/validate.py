@@ -86,9 +86,11 @@ def run(args: argparse.Namespace) -> int:
     interrupted = False
     for prepared, folder in zip(prepared_trips, _folders(args.bags), strict=True):
         progress.message(f'[{len(reports) + 1}/{len(prepared_trips)}] {prepared.name}')
-        outcome = replay_prepared(prepared, engine, args.out / folder, args.duration,
-                                  progress=progress, write_outputs=not args.no_outputs)
-        progress.finish()
+        try:
+            outcome = replay_prepared(prepared, engine, args.out / folder, args.duration,
+                                      progress=progress, write_outputs=not args.no_outputs)
+        finally:
+            progress.finish()
         reports.append(outcome.report)
         if outcome.interrupted:
             interrupted = True

@@ -1,6 +1,8 @@
 """`dtwin replay` and `dtwin validate`: files, tables, engine choice, Ctrl-C, bad input."""
 
+import io
 import json
+import time
 
 import pytest
 from mcap.reader import make_reader
@@ -8,6 +10,8 @@ from mcap_ros2.writer import Writer as McapRos2Writer
 
 from dtwin_ros.cli import replay as replay_cli
 from dtwin_ros.cli.main import main
+from dtwin_ros.cli.progress import ProgressPrinter
+from dtwin_ros.errors import DtwinError
 from dtwin_ros.trips import pipeline
 from dtwin_ros.trips.bagfile import write_trip_bag
 from dtwin_ros.trips.from_run import synthetic_trip_record
@@ -144,3 +148,44 @@ def test_validate_summarises_several_trips(tmp_path, bag, capsys):
     assert summary['summary']['min_r_battery_power'] > 0.9
     assert (out / 'trip_a' / 'report.json').exists() and (out / 'trip_a_2' / 'report.md').exists()
     assert not (out / 'trip_a' / 'outputs.mcap').exists()
+
+
+def test_progress_only_on_a_terminal():
+    quiet = io.StringIO()  # not a TTY
+    printer = ProgressPrinter({'engine': 0.001}, stream=quiet)
+    printer('engine', 500, 1000)
+    printer.message('hello')
+    assert quiet.getvalue() == ''
+    loud = io.StringIO()
+    printer = ProgressPrinter({'engine': 0.001}, stream=loud, enabled=True)
+    printer('engine', 0, 1000)
+    time.sleep(0.3)
+    printer('engine', 500, 1000)
+    printer('engine', 1000, 1000)
+    printer.finish()
+    text = loud.getvalue()
+    assert '500/1,000 ( 50 %)' in text and 'sim 0.5 s' in text and 'real time' in text
+    assert 'ETA' in text and text.endswith('\n')
+
+
+def test_engine_failure_with_a_partial_result_is_scored_then_reported(tmp_path, bag, capsys,
+                                                                    monkeypatch):
+    real_run_engine = pipeline.run_engine
+
+    class AbortedError(DtwinError):
+        def __init__(self, message, partial):
+            super().__init__(message)
+            self.partial = partial
+
+    def aborting(run, config, drive, duration_s, record_every=10, progress=None):
+        partial = real_run_engine(run, config, drive, 12.0, record_every)
+        raise AbortedError('vehicle: no /motor/joint_state message for step 12001', partial)
+
+    monkeypatch.setattr(pipeline, 'run_engine', aborting)
+    assert main(['replay', str(bag), '--engine', 'fused', '--out', str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert 'error: vehicle: no /motor/joint_state' in err and 'report.json' in err
+    report = json.loads((tmp_path / 'report.json').read_text())
+    assert report['complete'] is False and report['aborted'].startswith('vehicle:')
+    assert report['compared_s'] == pytest.approx(12.0) and report['battery_power']['r'] > 0.9
+    assert message_counts(tmp_path / 'outputs.mcap')['/battery/state'] == 1201
