@@ -20,8 +20,11 @@ class RiderParams(NamedTuple):
     brake_margin_mps: float  # brake when faster than the target by more than this, m/s
 
 
-DEFAULT_RIDER = RiderParams(kp_per_mps=0.25, ki_per_m=0.04, integral_limit_m=20.0,
-                            brake_margin_mps=1.5)
+# Tuned on WMTC part 1 (`dtwin cycle`): kp 0.25 -> 0.4 and brake margin 1.5 -> 0.5 m/s take the
+# trace's RMS speed error from 2.9 to 1.8 km/h (most of the rest is the coast from 10 km/h, where
+# regeneration ends, to a stop: no mechanical brake in the twin, paper Section 5.1).
+DEFAULT_RIDER = RiderParams(kp_per_mps=0.4, ki_per_m=0.04, integral_limit_m=20.0,
+                            brake_margin_mps=0.5)
 
 
 @njit

@@ -17,15 +17,18 @@ stretch), the wind direction (south-east, Stellenbosch's summer wind), the route
 
 from __future__ import annotations
 
-from dtwin_ros.models.rider import DEFAULT_RIDER, RiderParams
+from dtwin_ros.models.rider import RiderParams
 from dtwin_ros.trips.generator import TripSpec
 
 ONE_RIDER_KG = 229.2  # Table 5
 WITH_PASSENGER_KG = 313.2  # Table 5
 SOUTH_EAST_DEG = 135.0
 # The paper's riders: "primarily full-throttle and hard electric braking events" (Section 5.3).
-TRIP_RIDER = DEFAULT_RIDER._replace(kp_per_mps=0.4, brake_margin_mps=0.5)
-SHARP_RIDER = DEFAULT_RIDER._replace(kp_per_mps=0.6, ki_per_m=0.1, brake_margin_mps=1.0)
+# Spelled out (not derived from DEFAULT_RIDER) so that retuning the twin's rider leaves the bags.
+TRIP_RIDER = RiderParams(kp_per_mps=0.4, ki_per_m=0.04, integral_limit_m=20.0,
+                         brake_margin_mps=0.5)
+SHARP_RIDER = RiderParams(kp_per_mps=0.6, ki_per_m=0.1, integral_limit_m=20.0,
+                          brake_margin_mps=1.0)
 
 TRIPS: tuple[TripSpec, ...] = (
     TripSpec(

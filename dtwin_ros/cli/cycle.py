@@ -1,0 +1,215 @@
+"""`dtwin cycle CSV`: ride a speed-time drive cycle (e.g. WMTC) with the twin and its rider model.
+
+The rider model (`models/rider.py`) follows the trace; the twin reports the energy drawn from the
+battery (Wh, Wh/km: the paper's Table 12 quantities), the range the pack gives at that consumption,
+and how closely the trace was followed. OUT/report.json holds the numbers.
+
+Trace timing: cycle speed v[i] is the speed due at time t[i]. During rider period [t_j, t_j+1) the
+rider aims at v[j+1], the speed due at the end of the period (a driver reads the trace ahead, as on
+a chassis dynamometer), and the bike's speed at t_j+1 is scored against v[j+1].
+
+Range: usable pack energy E_usable = C * integral of OCV(SoC) dSoC from SoC 0.1 to 1.0 (Table 6
+capacity, eq. 26 OCV map); the cycle's consumption on the same footing is C * integral of OCV dSoC
+over the SoC the cycle used (charge drawn valued at the OCV, which includes the pack's internal
+losses that terminal Wh leave out); range = distance * E_usable / that consumption.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dtwin_ros.engines.drive import DriveInputs, RunResult
+from dtwin_ros.engines.fused import run_fused
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.battery import BatteryParams
+from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, build_models, load_config, rates
+
+TIME_COLUMNS = ('cycSecs', 'time_s')
+SPEED_COLUMNS = {'cycMps': 1.0, 'speed_mps': 1.0, 'speed_kmh': 1.0 / 3.6}  # -> m/s
+GRADE_COLUMNS = ('cycGrade', 'grade')  # rise/run
+USABLE_SOC = (0.1, 1.0)
+TRACE_BAND_KMH = 2.0
+ENGINES = ('fused', 'composed', 'distributed')
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        'cycle', help='ride a speed-time drive cycle (WMTC, ...) and report Wh/km and range',
+        description='Ride a speed-time drive cycle with the twin and its rider model; report '
+        'energy (Wh, Wh/km), range and how closely the trace was followed.')
+    p.add_argument('csv', type=Path, metavar='CSV',
+                   help='cycle at ~1 Hz: cycSecs,cycMps[,cycGrade][,cycRoadType] (FASTSim) or '
+                   'time_s,speed_kmh|speed_mps[,grade]; grade as rise/run')
+    p.add_argument('--engine', choices=ENGINES, default='fused',
+                   help='fused (default); composed/distributed replay the rider commands of a '
+                   'fused run through the node graph')
+    p.add_argument('--out', type=Path, help='output directory (default out/cycle_<name>)')
+    p.add_argument('--config', type=Path, default=DEFAULT_CONFIG, metavar='YAML',
+                   help='twin parameter file (default config/roam_air.yaml)')
+    p.add_argument('--mass-kg', type=float, help='gross mass: bike + rider(s), kg')
+    p.add_argument('--initial-soc', type=float, help='initial state of charge, 0-1 '
+                   '(default: the parameter file)')
+    p.set_defaults(func=run)
+
+
+def _number(text: str, where: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise DtwinError(f'{where}: not a number: {text!r}') from None
+    if not math.isfinite(value):
+        raise DtwinError(f'{where}: NaN or infinite value')
+    return value
+
+
+def read_cycle(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(time s, speed m/s, grade rise/run) of a cycle CSV; DtwinError names the column at fault."""
+    try:
+        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and ln[0] != '#']
+    except FileNotFoundError:
+        raise DtwinError(f'{path}: cycle file not found') from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DtwinError(f'{path}: cannot read ({exc})') from None
+    rows = list(csv.reader(lines))
+    if len(rows) < 3:
+        raise DtwinError(f'{path}: needs a header row and at least two samples')
+    header = [h.strip() for h in rows[0]]
+
+    def find(names: tuple[str, ...] | dict[str, float], what: str, required: bool) -> str | None:
+        for name in names:
+            if name in header:
+                return name
+        if required:
+            raise DtwinError(f'{path}: missing {what} column (expected one of '
+                             f'{", ".join(names)}; found {", ".join(header)})')
+        return None
+
+    time_col = find(TIME_COLUMNS, 'time', True)
+    speed_col = find(SPEED_COLUMNS, 'speed', True)
+    grade_col = find(GRADE_COLUMNS, 'grade', False)
+    columns: dict[str, list[float]] = {c: [] for c in (time_col, speed_col, grade_col) if c}
+    for number, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise DtwinError(f'{path}: line {number}: {len(row)} values for {len(header)} columns')
+        for name in columns:
+            columns[name].append(_number(row[header.index(name)].strip(),
+                                         f'{path}: line {number}: column {name}'))
+    time_s = np.array(columns[time_col])
+    speed_mps = np.array(columns[speed_col]) * SPEED_COLUMNS[speed_col]
+    grade = np.array(columns[grade_col]) if grade_col else np.zeros(time_s.size)
+    if np.any(np.diff(time_s) <= 0):
+        raise DtwinError(f'{path}: column {time_col}: time must increase strictly')
+    if np.any(speed_mps < 0):
+        raise DtwinError(f'{path}: column {speed_col}: negative speed')
+    if grade_col and np.any(np.abs(grade) > math.tan(0.5)):
+        raise DtwinError(f'{path}: column {grade_col}: grade beyond +-{math.tan(0.5):.2f} '
+                         '(rise/run; percent? divide by 100)')
+    return time_s, speed_mps, grade
+
+
+def usable_energy_wh(bp: BatteryParams, soc_low: float, soc_high: float) -> float:
+    """C * integral of OCV(SoC) dSoC (eq. 26 map, linear in between), A h * V = Wh."""
+    grid = np.union1d(np.clip(bp.soc_axis, soc_low, soc_high), [soc_low, soc_high])
+    ocv_v = np.interp(grid, bp.soc_axis, bp.ocv_v)
+    return bp.capacity_ah * float(np.sum(0.5 * (ocv_v[1:] + ocv_v[:-1]) * np.diff(grid)))
+
+
+def _run_engine(engine: str, models: Any, drive: DriveInputs, dt_s: float, spr: int) -> RunResult:
+    result = run_fused(models, drive, dt_s, spr, record_every=spr)
+    if engine == 'fused':
+        return result
+    try:
+        module = importlib.import_module(f'dtwin_ros.engines.{engine}')
+        runner = getattr(module, f'run_{engine}')
+    except (ImportError, AttributeError):
+        raise DtwinError(f'--engine {engine}: dtwin_ros.engines.{engine}.run_{engine} is not '
+                         'available in this install; use --engine fused') from None
+    # The node graph has no rider node: replay the fused rider's commands (identical inputs,
+    # and the engines agree to the bit).
+    replay = DriveInputs(result['throttle'][1:], result['brake'][1:], drive.grade_rad,
+                         drive.headwind_mps, drive.initial_soc, name=drive.name)
+    return runner(models, replay, dt_s, spr, record_every=spr)
+
+
+def run(args: argparse.Namespace) -> int:
+    time_s, speed_mps, grade = read_cycle(args.csv)
+    config: TwinConfig = load_config(args.config)
+    if args.mass_kg is not None:
+        config = config.with_overrides({'*': {'gross_mass_kg': args.mass_kg}})
+    soc0 = config.node('battery')['initial_soc'] if args.initial_soc is None else args.initial_soc
+    if not 0.0 <= soc0 <= 1.0:
+        raise DtwinError(f'--initial-soc {soc0:g}: must be within 0-1')
+    models = build_models(config)
+    dt_s, spr = rates(config)
+    rider_dt_s = spr * dt_s
+    grid_s = np.arange(time_s[0], time_s[-1] + 1e-9, rider_dt_s)
+    if grid_s.size < 2:
+        raise DtwinError(f'{args.csv}: cycle shorter than one rider period ({rider_dt_s:g} s)')
+    trace_mps = np.interp(grid_s, time_s, speed_mps)
+    grade_rad = np.arctan(np.interp(grid_s, time_s, grade))
+    name = args.csv.stem
+    n = grid_s.size - 1
+    drive = DriveInputs(np.zeros(n), np.zeros(n), grade_rad[:-1], np.zeros(n), soc0, name=name,
+                        target_speed_mps=trace_mps[1:])
+    result = _run_engine(args.engine, models, drive, dt_s, spr)
+    report = make_report(name, args.engine, result, trace_mps, models.battery)
+    out = args.out if args.out is not None else Path('out') / f'cycle_{name}'
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'report.json').write_text(json.dumps(report, indent=2) + '\n')
+    e, tr = report['energy'], report['trace']
+    range_text = 'n/a' if report['range_km'] is None else f'{report["range_km"]:.1f} km'
+    print(f'{name}: {report["distance_km"]:.2f} km, {e["predicted_wh"]:.1f} Wh, '
+          f'{e["predicted_wh_per_km"]:.1f} Wh/km, range {range_text}; trace rms '
+          f'{tr["rms_error_kmh"]:.2f} km/h, max {tr["max_error_kmh"]:.2f} km/h, '
+          f'{tr["time_outside_2kmh_s"]:.0f} s outside +-2 km/h; {out / "report.json"}')
+    return 0
+
+
+def make_report(name: str, engine: str, result: RunResult, trace_mps: np.ndarray,
+                bp: BatteryParams) -> dict[str, Any]:
+    """report.json: energy (Table 12 quantities), range, trace following, run statistics."""
+    speed_kmh = result['vehicle_speed_mps'][1:] * 3.6
+    steps = min(speed_kmh.size, trace_mps.size - 1)
+    error_kmh = speed_kmh[:steps] - trace_mps[1:steps + 1] * 3.6
+    period_s = float(result['time_s'][1] - result['time_s'][0])
+    distance_km = float(result['distance_m'][-1]) / 1000.0
+    energy_wh = result.energy_j['battery'] / 3600.0
+    soc = result['soc']
+    used_ocv_wh = usable_energy_wh(bp, float(soc[-1]), float(soc[0]))
+    if soc[-1] > soc[0]:  # the cycle charged the pack
+        used_ocv_wh = -usable_energy_wh(bp, float(soc[0]), float(soc[-1]))
+    usable_wh = usable_energy_wh(bp, *USABLE_SOC)
+    range_km = (distance_km * usable_wh / used_ocv_wh
+                if used_ocv_wh > 0 and distance_km > 0 else None)
+    return {
+        'trip': name,
+        'engine': engine,
+        'sim': {'steps': int(result.steps), 'wall_s': float(result.wall_s),
+                'realtime_factor': float(result.realtime_factor)},
+        'energy': {'predicted_wh': energy_wh,
+                   'predicted_wh_per_km': energy_wh / distance_km if distance_km > 0 else None,
+                   'ocv_side_wh': used_ocv_wh, 'usable_pack_wh': usable_wh,
+                   'usable_soc': list(USABLE_SOC)},
+        'range_km': range_km,
+        'distance_km': distance_km,
+        'soc': {'start': float(soc[0]), 'end': float(soc[-1])},
+        'trace': {'rms_error_kmh': float(np.sqrt(np.mean(error_kmh ** 2))),
+                  'max_error_kmh': float(np.max(np.abs(error_kmh))),
+                  'time_outside_2kmh_s': float(np.sum(np.abs(error_kmh) > TRACE_BAND_KMH)
+                                               * period_s)},
+        'complete': bool(steps == trace_mps.size - 1),
+    }
+
+
+if __name__ == '__main__':  # pragma: no cover
+    from dtwin_ros.cli.main import main
+    sys.exit(main(['cycle', *sys.argv[1:]]))
