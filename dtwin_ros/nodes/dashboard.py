@@ -29,6 +29,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from typing import IO, Any
 
@@ -39,11 +40,11 @@ from foxglove.channels import LocationFixChannel
 from foxglove.messages import LocationFix, Timestamp
 from foxglove.websocket import Capability, WebSocketServer
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
@@ -65,6 +66,7 @@ from dtwin_ros.rosenv import apply_ros_env_defaults
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
 MESSAGE_BACKLOG = 1024  # messages queued per client before the SDK drops the oldest
+SPIN_SLICE_S = 0.1  # how often serve() looks at its stop flag
 CLOCK_PERIOD_S = 0.05  # broadcast the sim time at most 20 times a (wall-clock) second
 # An observer's QoS: best effort, so a reliable publisher never waits for the dashboard.
 DASHBOARD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -283,20 +285,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='ROS_DOMAIN_ID of the graph (default: the environment\'s)')
 
 
-def serve(port: int, host: str, rate_hz: float, domain_id: int | None = None) -> int:
-    """Run the dashboard until Ctrl-C / SIGINT; prints one 'serving ws://...' line on stdout."""
+def serve(port: int, host: str, rate_hz: float, domain_id: int | None = None,
+          stop: threading.Event | None = None) -> int:
+    """Run the dashboard until SIGINT/SIGTERM (or `stop` is set); prints one
+    'dashboard: serving ws://HOST:PORT' line on stdout once it serves.
+
+    The executor spins in SPIN_SLICE_S slices: an EventsExecutor blocked in spin() does not
+    wake on a signal, so the handlers only set `stop`."""
     apply_ros_env_defaults()
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
     context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    rclpy.init(context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = DashboardNode(port, host, rate_hz, context=context)
         executor = EventsExecutor(context=context)
         executor.add_node(node)
         print(f'dashboard: serving {node.url} (Foxglove WebSocket)', flush=True)
         try:
-            executor.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+            while not stop.is_set() and context.ok():
+                executor.spin_once(timeout_sec=SPIN_SLICE_S)
         finally:
             executor.shutdown()
             node.destroy_node()
