@@ -296,7 +296,7 @@ def run_plant(spec: TripSpec, truth: PlantTruth, road: Road, gust: np.ndarray,
     models = build_models(plant_config)
     dt_s, spr = rates(plant_config)
     scale = 1.0
-    distance_m: np.ndarray | None = None
+    previous: tuple[np.ndarray, np.ndarray] | None = None  # (rider step - cut, distance m)
     want_m = spec.distance_km * 1000.0
     for iteration in range(ITERATIONS):
         used_scale = scale
@@ -304,8 +304,11 @@ def run_plant(spec: TripSpec, truth: PlantTruth, road: Road, gust: np.ndarray,
         pre = _preroll(logged[0] if spec.starts_in_motion else 0.0)
         speeds = np.concatenate([pre, logged])
         n = speeds.size
-        if distance_m is None:  # first guess: the target's distance
+        steps = np.arange(n) - pre.size  # rider steps relative to the cut
+        if previous is None:  # first guess: the target's distance
             distance_m = np.concatenate([[0.0], np.cumsum(speeds)[:-1]]) - np.sum(pre)
+        else:  # the last run's distance (its pre-roll may have had another length)
+            distance_m = np.interp(steps, *previous)
         road.set_stops(stop_positions_m(speeds, distance_m))
         grade = road.at(distance_m, 'grade_rad')
         heading = road.at(distance_m, 'heading_rad')
@@ -317,17 +320,18 @@ def run_plant(spec: TripSpec, truth: PlantTruth, road: Road, gust: np.ndarray,
         result = run_fused(models, drive, dt_s, spr, record_every=1 if last else spr,
                            rider=spec.rider)
         per_step = result['distance_m'][::spr] if last else result['distance_m']
-        distance_m = per_step[:n] - per_step[pre.size]
-        scale *= want_m / max(float(distance_m[pre.size + spec.duration_s]), 1.0)
+        previous = (steps, per_step[:n] - per_step[pre.size])
+        scale *= want_m / max(float(previous[1][pre.size + spec.duration_s]), 1.0)
     return result, int(pre.size), grade, headwind, used_scale
 
 
 def _sample_times(rng: np.random.Generator, duration_s: float) -> np.ndarray:
-    """~50 Hz sampling instants with +-3 ms jitter; every logger starts at t = 0."""
+    """~50 Hz sampling instants with +-3 ms jitter, stamped to the microsecond; every logger
+    starts at t = 0."""
     t = np.arange(int(duration_s * LOG_RATE_HZ)) / LOG_RATE_HZ
     t += rng.uniform(-JITTER_S, JITTER_S, t.size)
     t[0] = 0.0
-    return t
+    return np.round(t, 6)
 
 
 def _quantise(values: np.ndarray, step: float) -> np.ndarray:

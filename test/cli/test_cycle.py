@@ -1,0 +1,103 @@
+"""`dtwin cycle`: WMTC part 1 through the twin with the rider model; report.json; bad CSVs."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dtwin_ros.cli.cycle import read_cycle, usable_energy_wh
+from dtwin_ros.cli.main import main
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.params import build_models, load_config
+
+WMTC1 = Path(__file__).resolve().parents[1] / 'data' / 'wmtc_part1.csv'  # see test/data/README.md
+
+
+@pytest.fixture(scope='module')
+def wmtc_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp('cycle')
+    assert main(['cycle', str(WMTC1), '--out', str(out)]) == 0
+    return json.loads((out / 'report.json').read_text())
+
+
+def slice_csv(path: Path, seconds: int, kmh: bool = False) -> Path:
+    """The first `seconds` of WMTC part 1, as FASTSim columns or as time_s,speed_kmh."""
+    t, v, _ = read_cycle(WMTC1)
+    keep = slice(0, seconds + 1)
+    if kmh:
+        rows = [f'{a:g},{float(b) * 3.6!r}' for a, b in zip(t[keep], v[keep], strict=True)]
+        path.write_text('time_s,speed_kmh\n' + '\n'.join(rows) + '\n')
+    else:
+        rows = [f'{a:g},{float(b)!r},0,0' for a, b in zip(t[keep], v[keep], strict=True)]
+        path.write_text('cycSecs,cycMps,cycGrade,cycRoadType\n' + '\n'.join(rows) + '\n')
+    return path
+
+
+def test_wmtc_part1_report_has_every_key_and_follows_the_trace(wmtc_report):
+    r = wmtc_report
+    assert set(r) >= {'trip', 'engine', 'sim', 'energy', 'range_km', 'trace', 'complete'}
+    assert set(r['sim']) >= {'steps', 'wall_s', 'realtime_factor'}
+    assert set(r['energy']) >= {'predicted_wh', 'predicted_wh_per_km'}
+    assert set(r['trace']) >= {'rms_error_kmh', 'max_error_kmh', 'time_outside_2kmh_s'}
+    assert r['trip'] == 'wmtc_part1' and r['engine'] == 'fused' and r['complete'] is True
+    assert r['sim']['steps'] == 600_000  # 600 s at 1 kHz
+    assert r['trace']['rms_error_kmh'] < 2.0
+    assert r['trace']['time_outside_2kmh_s'] < 0.25 * 600
+    assert r['distance_km'] == pytest.approx(4.066, rel=0.05)  # the trace's own distance
+    assert 10.0 < r['energy']['predicted_wh_per_km'] < 80.0
+    # range = usable pack energy / consumption at the same (OCV) footing
+    usable = r['energy']['usable_pack_wh']
+    assert r['range_km'] == pytest.approx(
+        r['distance_km'] * usable / r['energy']['ocv_side_wh'], rel=1e-9)
+    assert 40.0 < r['range_km'] < 250.0
+
+
+def test_usable_energy_integrates_the_ocv_map():
+    bp = build_models(load_config()).battery
+    grid = np.linspace(0.1, 1.0, 20001)
+    expected = bp.capacity_ah * np.trapezoid(np.interp(grid, bp.soc_axis, bp.ocv_v), grid)
+    assert usable_energy_wh(bp, 0.1, 1.0) == pytest.approx(expected, rel=1e-6)
+    assert 2500.0 < expected < 3500.0  # 45 Ah x ~75 V x 0.9
+
+
+def test_time_s_speed_kmh_columns_give_the_same_ride(tmp_path):
+    a_out, b_out = tmp_path / 'a', tmp_path / 'b'
+    a = slice_csv(tmp_path / 'fastsim.csv', 60)
+    b = slice_csv(tmp_path / 'kmh.csv', 60, kmh=True)
+    assert main(['cycle', str(a), '--out', str(a_out)]) == 0
+    assert main(['cycle', str(b), '--out', str(b_out), '--mass-kg', '313.2']) == 0
+    ra = json.loads((a_out / 'report.json').read_text())
+    rb = json.loads((b_out / 'report.json').read_text())
+    assert rb['distance_km'] == pytest.approx(ra['distance_km'], rel=0.05)
+    assert rb['energy']['predicted_wh'] > ra['energy']['predicted_wh']  # heavier bike
+
+
+def test_missing_speed_column_is_named(tmp_path, capsys):
+    bad = tmp_path / 'bad.csv'
+    bad.write_text('cycSecs,velocity\n0,0\n1,1\n2,2\n')
+    with pytest.raises(DtwinError, match='missing speed column.*cycMps.*speed_kmh'):
+        read_cycle(bad)
+    assert main(['cycle', str(bad), '--out', str(tmp_path / 'o')]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('dtwin: error:') and 'speed column' in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize('text, match', [
+    ('speed_mps\n0\n1\n2\n', 'missing time column'),
+    ('time_s,speed_mps\n0,0\n1,x\n2,2\n', 'line 3: column speed_mps: not a number'),
+    ('time_s,speed_mps\n0,0\n2,1\n1,2\n', 'column time_s: time must increase'),
+    ('time_s,speed_mps\n0,0\n1,-1\n2,2\n', 'column speed_mps: negative speed'),
+    ('time_s,speed_mps,grade\n0,0,0\n1,1,5\n2,2,0\n', 'column grade: grade beyond'),
+    ('time_s,speed_mps\n0,0\n', 'at least two samples'),
+])
+def test_bad_cycles_are_named(tmp_path, text, match):
+    path = tmp_path / 'c.csv'
+    path.write_text(text)
+    with pytest.raises(DtwinError, match=match):
+        read_cycle(path)
+
+
+def test_missing_file_is_a_one_line_error(tmp_path):
+    with pytest.raises(DtwinError, match='cycle file not found'):
+        read_cycle(tmp_path / 'nope.csv')
