@@ -1,0 +1,280 @@
+"""The live dashboard: a real WebSocket client against the Foxglove SDK server of DashboardNode,
+fed by a small publisher of stamped BatteryState / NavSatFix at increasing sim time."""
+
+from __future__ import annotations
+
+import json
+import socket
+import struct
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import ExitStack
+from typing import Any
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import BatteryState, NavSatFix
+from websockets.exceptions import InvalidStatus
+from websockets.sync.client import ClientConnection, connect
+
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.nodes import dashboard
+from dtwin_ros.nodes.dashboard import DashboardNode, start_dashboard
+from dtwin_ros.nodes.dashboard_feed import FEEDS, Decimator, SimClock, cdr_stamp_ns
+from dtwin_ros.rosenv import apply_ros_env_defaults
+
+DOMAIN_ID = 57  # this file's own ROS domain: no other test graph sees these topics
+SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']  # what current Foxglove apps offer
+TIMEOUT_S = 15.0
+MS = 1_000_000
+
+
+@pytest.fixture
+def ros_context() -> Iterator[Context]:
+    apply_ros_env_defaults()
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    try:
+        yield context
+    finally:
+        rclpy.shutdown(context=context)
+
+
+class Graph:
+    """A dashboard and a test publisher in one context, spun in a daemon thread."""
+
+    def __init__(self, context: Context, rate_hz: float = 50.0) -> None:
+        self.dash = DashboardNode(0, rate_hz=rate_hz, context=context)
+        self.pub_node = Node('dashboard_test_publisher', context=context)
+        self.battery = self.pub_node.create_publisher(BatteryState, '/battery/state', 1000)
+        self.gps = self.pub_node.create_publisher(NavSatFix, '/gps/fix', 100)
+        self.executor = EventsExecutor(context=context)
+        self.executor.add_node(self.dash)
+        self.executor.add_node(self.pub_node)
+        self.stop = threading.Event()
+        self.spinner = threading.Thread(target=self._spin, daemon=True)
+        self.spinner.start()
+        self.feeder: threading.Thread | None = None
+        self.published_ns = -1
+
+    def _spin(self) -> None:
+        while not self.stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def feed(self, step_ns: int = MS, until_ns: int | None = None) -> None:
+        """Publish BatteryState at t = k step_ns (and a GPS fix every 20 ms) in a thread."""
+        def run() -> None:
+            battery, fix, k = BatteryState(), NavSatFix(), 0
+            while not self.stop.is_set() and (until_ns is None or k * step_ns <= until_ns):
+                t_ns = k * step_ns
+                battery.header.stamp.sec, battery.header.stamp.nanosec = divmod(t_ns, 10**9)
+                battery.voltage, battery.current, battery.percentage = 80.0, -25.0, 0.9
+                self.battery.publish(battery)
+                if t_ns % (20 * MS) == 0:
+                    fix.header.stamp = battery.header.stamp
+                    fix.latitude, fix.longitude = -33.93 + 1e-6 * k, 18.86
+                    self.gps.publish(fix)
+                self.published_ns = t_ns
+                k += 1
+                if k % 50 == 0:
+                    time.sleep(0.002)  # about 20x real time: the graph's pace, not a flood
+        self.feeder = threading.Thread(target=run, daemon=True)
+        self.feeder.start()
+
+    def close(self) -> None:
+        self.stop.set()
+        for thread in (self.feeder, self.spinner):
+            if thread is not None:
+                thread.join(timeout=5.0)
+                assert not thread.is_alive()
+        self.executor.shutdown()
+        self.dash.destroy_node()
+        self.pub_node.destroy_node()
+
+
+@pytest.fixture
+def graph(ros_context: Context) -> Iterator[Graph]:
+    g = Graph(ros_context)
+    try:
+        yield g
+    finally:
+        g.close()
+
+
+class Client:
+    """The Foxglove WebSocket protocol, client side, as the spec states it."""
+
+    def __init__(self, url: str) -> None:
+        self._stack = ExitStack()
+        self.ws: ClientConnection = self._stack.enter_context(
+            connect(url, subprotocols=SUBPROTOCOLS, open_timeout=5))
+        self.server_info = json.loads(self.ws.recv(timeout=5))
+        self.channels: dict[str, dict[str, Any]] = {}
+        while not self.channels:
+            message = json.loads(self.ws.recv(timeout=5))
+            if message['op'] == 'advertise':
+                self.channels = {c['topic']: c for c in message['channels']}
+
+    def subscribe(self, topic: str, subscription_id: int) -> None:
+        request = {'op': 'subscribe',
+                   'subscriptions': [{'id': subscription_id,
+                                      'channelId': self.channels[topic]['id']}]}
+        self.ws.send(json.dumps(request))
+
+    def frames(self, deadline_s: float) -> Iterator[tuple[str, int, int, bytes]]:
+        """('data', subscription id, log time ns, payload) or ('time', 0, ns, b'')."""
+        while time.monotonic() < deadline_s:
+            try:
+                frame = self.ws.recv(timeout=max(0.01, deadline_s - time.monotonic()))
+            except TimeoutError:
+                return
+            if isinstance(frame, bytes) and frame[0] == 0x01:
+                sub_id, log_ns = struct.unpack_from('<IQ', frame, 1)
+                yield 'data', sub_id, log_ns, frame[13:]
+            elif isinstance(frame, bytes) and frame[0] == 0x02:
+                yield 'time', 0, struct.unpack_from('<Q', frame, 1)[0], b''
+
+    def close(self) -> None:
+        self._stack.close()
+
+
+def test_serves_battery_and_gps_in_sim_time(graph: Graph) -> None:
+    client = Client(graph.dash.url)
+    try:
+        assert client.ws.subprotocol == 'foxglove.sdk.v1'
+        assert client.server_info['op'] == 'serverInfo'
+        assert 'time' in client.server_info['capabilities']
+        assert set(client.channels) >= {f.topic for f in FEEDS} | {'/gps/fix'}
+        battery = client.channels['/battery/state']
+        assert battery['encoding'] == 'json'
+        assert 'voltage_v' in json.loads(battery['schema'])['properties']
+        assert client.channels['/gps/fix']['schemaName'] == 'foxglove.LocationFix'
+        client.subscribe('/battery/state', 3)
+        client.subscribe('/gps/fix', 4)
+        graph.feed()
+        data: list[tuple[int, dict[str, Any]]] = []
+        times, fixes = [], 0
+        for kind, sub_id, t_ns, payload in client.frames(time.monotonic() + TIMEOUT_S):
+            if kind == 'time':
+                times.append(t_ns)
+            elif sub_id == 3:
+                data.append((t_ns, json.loads(payload)))
+            else:
+                assert sub_id == 4 and payload
+                fixes += 1
+            if len(data) >= 20 and len(times) >= 3 and fixes >= 3:
+                break
+    finally:
+        client.close()
+    assert len(data) >= 20 and len(times) >= 3 and fixes >= 3
+    stamps = [t for t, _ in data]
+    assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))  # sim time increases
+    slots = [t // (20 * MS) for t in stamps]
+    assert all(b > a for a, b in zip(slots, slots[1:], strict=False))  # <= 1 per 20 ms: 50 Hz
+    for t_ns, msg in data:
+        assert msg['header']['stamp'] == {'sec': t_ns // 10**9, 'nsec': t_ns % 10**9}
+        assert msg['voltage_v'] == pytest.approx(80.0)
+        assert msg['current_a'] == pytest.approx(25.0)  # paper sign: + while discharging
+        assert msg['power_w'] == pytest.approx(2000.0)
+        assert msg['soc_pct'] == pytest.approx(90.0)
+    assert times == sorted(times) and times[-1] > times[0]  # the broadcast clock follows sim
+    assert times[-1] <= graph.published_ns  # ... never ahead of what the graph published
+
+
+def test_a_stalled_client_never_blocks_the_dashboard(ros_context: Context,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(dashboard, 'MESSAGE_BACKLOG', 64)  # the SDK's per-client queue
+    g = Graph(ros_context, rate_hz=1000.0)  # keep every message: ~5 MB for one client
+    stalled = Client(g.dash.url)
+    try:
+        stalled.subscribe('/battery/state', 1)  # ... which reads nothing while the graph runs
+        end_ns = 20_000 * MS
+        g.feed(until_ns=end_ns)
+        deadline_s = time.monotonic() + TIMEOUT_S
+        while g.feeder is not None and g.feeder.is_alive():
+            assert time.monotonic() < deadline_s, g.dash.counters()
+            time.sleep(0.05)
+        while g.dash.decimators['/battery/state'].last_ns < g.published_ns:
+            assert time.monotonic() < deadline_s, g.dash.counters()
+            time.sleep(0.05)
+        kept = g.dash.counters()['kept']
+        received = sum(kind == 'data' for kind, *_ in stalled.frames(time.monotonic() + 2.0))
+    finally:
+        stalled.close()
+        g.close()
+    # The dashboard went on to the end, and the SDK dropped what the stalled client missed.
+    assert kept > 5000 and received < kept - 1000, (kept, received)
+
+
+def test_port_in_use_is_a_one_line_error_naming_it(ros_context: Context,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket() as taken:
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(DtwinError, match=rf'port {port} on 127\.0\.0\.1 is already in use'):
+            DashboardNode(port, context=ros_context)
+        assert dashboard.main(['--port', str(port), '--domain-id', str(DOMAIN_ID)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('dtwin: error: dashboard: port ')
+    assert str(port) in err[0]
+
+
+def test_start_dashboard_child_serves_stops_and_reports_a_taken_port() -> None:
+    with start_dashboard(0, domain_id=DOMAIN_ID) as child:
+        assert child.url.startswith('ws://127.0.0.1:')
+        client = Client(child.url)
+        client.close()
+        taken = rf'port {child.port} on 127\.0\.0\.1 is already in use'
+        with pytest.raises(DtwinError, match=taken):
+            start_dashboard(child.port, domain_id=DOMAIN_ID)
+        assert child.stop() == 0  # SIGINT: a clean shutdown
+
+
+def test_a_client_offering_only_the_old_subprotocol_name_is_refused(graph: Graph) -> None:
+    # foxglove-sdk speaks the same protocol under the name foxglove.sdk.v1; an app that offers
+    # only foxglove.websocket.v1 (older Foxglove Studio, Lichtblick
+    # before its 2025-12 foxglove.sdk.v1 support) cannot connect.
+    with pytest.raises(InvalidStatus), connect(graph.dash.url, open_timeout=5,
+                                               subprotocols=['foxglove.websocket.v1']):
+        pass
+
+
+def test_decimator_keeps_one_message_per_slot_and_notices_a_new_run() -> None:
+    d = Decimator(50.0)
+    kept = [k for k in range(1000) if d.keep(k * MS)]
+    assert kept == list(range(0, 1000, 20))
+    assert not d.restarted(990 * MS)  # out of order by 10 ms: the same run
+    assert not d.restarted(0)  # back by 0.999 s: still the same run
+    d.keep(2500 * MS)
+    assert d.restarted(0)  # back by 2.5 s: a new run
+    d.reset()
+    assert d.keep(0)
+
+
+def test_sim_clock_prefers_clock_topic_and_sends_each_time_once() -> None:
+    clock = SimClock()
+    assert clock.due() is None
+    clock.observe(5 * MS)
+    assert clock.due() == 5 * MS and clock.due() is None
+    clock.observe(2 * MS, clock_topic=True)  # /clock from now on; never backwards
+    clock.observe(9 * MS)  # a twin output no longer moves it
+    assert clock.due() is None
+    clock.observe(12 * MS, clock_topic=True)
+    assert clock.due() == 12 * MS
+
+
+def test_stamp_is_read_from_the_serialized_message() -> None:
+    msg = BatteryState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345_000_000
+    msg.header.frame_id = 'pack'
+    assert cdr_stamp_ns(serialize_message(msg)) == 12_345_000_000
+    clock = ClockMsg()
+    clock.clock.sec, clock.clock.nanosec = 3, 7
+    assert cdr_stamp_ns(serialize_message(clock)) == 3_000_000_007
