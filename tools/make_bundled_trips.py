@@ -16,7 +16,7 @@ from pathlib import Path
 
 from dtwin_ros.params import load_config
 from dtwin_ros.trips.bagfile import write_trip_bag
-from dtwin_ros.trips.generator import GeneratedTrip, generate_trip
+from dtwin_ros.trips.generator import COULOMB_FRICTION_NM, GeneratedTrip, generate_trip
 from dtwin_ros.trips.table10 import TRIPS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,7 +36,7 @@ def table(trips: list[GeneratedTrip]) -> str:
             f'{m["gross_mass_kg"]:.1f} ({t.mass_kg:.1f}) | {m["drag_coefficient"]:.2f} '
             f'({t.drag_coefficient:.3f}) | {m["rolling_resistance_coefficient"]:.3f} '
             f'({t.rolling_resistance_coefficient:.4f}) | {m["frontal_area_m2"]:.2f} '
-            f'({t.frontal_area_m2:.3f}) | 2.17 ({t.coulomb_friction_nm:.3f}) | '
+            f'({t.frontal_area_m2:.3f}) | {COULOMB_FRICTION_NM[0]} ({t.coulomb_friction_nm:.3f}) | '
             f'{t.r_p2_ohm * 1000:.1f} | {t.tau_p2_s:.0f} | {t.wind_mean_mps:.2f} | '
             f'{s["energy_wh"]:.0f} | {s["wh_per_km"]:.1f} |')
     return '\n'.join(rows)

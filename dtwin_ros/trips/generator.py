@@ -165,7 +165,8 @@ def _truncated_normal(rng: np.random.Generator, mean: float, std: float) -> floa
             return mean + std * z
 
 
-def draw_truth(spec: TripSpec, rng: np.random.Generator) -> PlantTruth:
+def draw_truth(spec: TripSpec, rng: np.random.Generator, capacity_ah: float) -> PlantTruth:
+    """The plant's parameters, drawn within the paper's spreads (module docstring, item 1)."""
     nominal_rr = ROLLING_RESISTANCE[spec.riders]
     area = spec.frontal_area_m2 + rng.uniform(-0.04, 0.04)
     wind_mean = (spec.wind_report_kmh / 3.6 * rng.uniform(0.6, 0.9) if spec.wind_report_kmh > 0
@@ -179,7 +180,7 @@ def draw_truth(spec: TripSpec, rng: np.random.Generator) -> PlantTruth:
         frontal_area_m2=float(np.clip(area, *FRONTAL_AREA_RANGE_M2)),
         air_density_kgpm3=rng.uniform(*AIR_DENSITY_RANGE_KGPM3),
         coulomb_friction_nm=_truncated_normal(rng, *COULOMB_FRICTION_NM),
-        capacity_ah=45.0 * rng.uniform(0.96, 1.0),
+        capacity_ah=capacity_ah * rng.uniform(0.96, 1.0),
         soc_offset=float(np.clip(rng.normal(0.0, 0.01), -0.02, 0.02)),
         r_p2_ohm=rng.uniform(0.010, 0.020),
         tau_p2_s=rng.uniform(200.0, 400.0),
@@ -392,7 +393,8 @@ def generate_trip(spec: TripSpec, config: TwinConfig | None = None) -> Generated
     seeds = np.random.SeedSequence(spec.seed).spawn(5)
     rng_truth, rng_road, rng_target, rng_wind, rng_sensor = (np.random.default_rng(s)
                                                              for s in seeds)
-    truth = draw_truth(spec, rng_truth)
+    nominal_ah = config.node('battery')['capacity_ah']
+    truth = draw_truth(spec, rng_truth, nominal_ah)
     road = Road(spec, rng_road, start_m=-2000.0)
     target = target_speed_mps(spec, rng_target)
     n_wind = spec.duration_s + 400
@@ -414,7 +416,7 @@ def generate_trip(spec: TripSpec, config: TwinConfig | None = None) -> Generated
     v_meas = plant['battery_voltage_v'] - v_p2
     i_meas = plant['battery_voltage_v'] * current / v_meas
     soc0 = spec.initial_soc + truth.soc_offset
-    bms = spec.initial_soc - (soc0 - plant['soc']) * truth.capacity_ah / 45.0
+    bms = spec.initial_soc - (soc0 - plant['soc']) * truth.capacity_ah / nominal_ah
     tb = _sample_times(rng_sensor, duration_s)
     idx = np.rint(tb / dt_s).astype(np.int64) + cut
     battery = BatteryLog(
