@@ -53,6 +53,7 @@ class RunOptions:
     realtime: bool = False
     present: tuple[str, ...] = ROLES  # roles in the run, in this process or another
     input_timeout_s: float = 5.0
+    startup_timeout_s: float = 30.0  # until every reader of the node's outputs has matched
 
 
 class Inbox:
@@ -278,10 +279,11 @@ class TwinNode(Node):
             short = [(pub.topic_name, pub.get_subscription_count(), need)
                      for pub, need in self._outputs if pub.get_subscription_count() < need]
             if short:
-                if now_s - self._last_progress_s > self.input_timeout_s:
+                wait_s = self.options.startup_timeout_s
+                if now_s - self._last_progress_s > wait_s:
                     topic, have, need = short[0]
                     self.fail(f'{self.get_name()}: {topic} has {have} of {need} subscribers '
-                              f'after {self.input_timeout_s:g} s')
+                              f'after {wait_s:g} s')
                 return
             self.connected = True
             self._last_progress_s = now_s

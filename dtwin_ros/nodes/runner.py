@@ -87,7 +87,8 @@ def node_main(cls: Any, argv: list[str] | None = None) -> int:
             node = cls(node_values(config, role), options, model=model, **extra)
             executor = EventsExecutor()
             executor.add_node(node)
-            executor.spin_until_future_complete(node.done)
+            while not node.done.done():  # slices, so signals are handled promptly
+                executor.spin_until_future_complete(node.done, timeout_sec=0.1)
             if node.error is None:
                 for pub in (*node.output_publishers(), node.status_publisher()):
                     pub.wait_for_all_acked(Duration(seconds=2.0))

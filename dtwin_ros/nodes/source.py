@@ -84,11 +84,12 @@ class DriveSource(Node):
         short = [(p.topic_name, p.get_subscription_count(), n) for p, n in self._outputs
                  if p.get_subscription_count() < n]
         if short:
-            if time.monotonic() - self._since_s > self.options.input_timeout_s:
+            wait_s = self.options.startup_timeout_s
+            if time.monotonic() - self._since_s > wait_s:
                 topic, have, need = short[0]
                 self.failed_at_s = time.monotonic()
                 self.error = (f'{self.get_name()}: {topic} has {have} of {need} subscribers '
-                              f'after {self.options.input_timeout_s:g} s')
+                              f'after {wait_s:g} s')
                 self.get_logger().error(self.error)
             return
         self.connected = True

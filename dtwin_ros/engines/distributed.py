@@ -1,0 +1,127 @@
+"""Distributed engine: one OS process per node (started by engines/launcher.py), the drive
+source and the recorder in this process; same topics and the same outputs as the composed and
+fused engines.
+
+Logs of every child are in `log_dir` (a temporary directory unless given); when the run aborts,
+the channels recorded so far are saved there as `partial_outputs.npz` and carried by the error.
+"""
+
+from __future__ import annotations
+
+import pickle
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+import yaml
+from rclpy.context import Context
+
+from dtwin_ros.engines.composed import run_graph_in_process
+from dtwin_ros.engines.drive import CHANNELS, DriveInputs
+from dtwin_ros.engines.graph import (
+    GraphRunResult,
+    GraphSpec,
+    RunAbortedError,
+    check_roles,
+    prepare,
+)
+from dtwin_ros.engines.launcher import ChildDiedError, ProcessGroup
+from dtwin_ros.nodes.contract import NODE_ROLES
+from dtwin_ros.params import TwinConfig, TwinModels
+from dtwin_ros.rosenv import apply_ros_env_defaults
+
+EXIT_WAIT_S = 5.0  # children exit on their own once their last messages are acknowledged
+
+
+def write_params_file(spec: GraphSpec, path: Path) -> Path:
+    """The run's parameters as a ROS 2 parameter file that dtwin_ros.params.load_config reads."""
+    blocks = {role: {'ros__parameters': spec.values[role]} for role in NODE_ROLES}
+    path.write_text(yaml.safe_dump(blocks, sort_keys=False))
+    return path
+
+
+def child_args(spec: GraphSpec, role: str, params_file: Path, domain_id: int | None,
+               models_dir: Path) -> list[str]:
+    o = spec.options
+    args = ['--params-file', str(params_file), '--n-steps', str(o.n_steps),
+            '--present', ','.join(o.present), '--input-timeout-s', repr(o.input_timeout_s)]
+    if o.realtime:
+        args.append('--realtime')
+    if domain_id is not None:
+        args += ['--domain-id', str(domain_id)]
+    if role == 'battery':
+        args += ['--initial-v-p-v', repr(spec.initial_v_p_v)]
+    if role == 'motor':
+        args += ['--initial-speed-rad-s', repr(spec.initial_speed_rad_s)]
+    if spec.models is not None:
+        model_path = models_dir / f'{role}_model.pkl'
+        model_path.write_bytes(pickle.dumps(getattr(spec.models, role)))
+        args += ['--models-file', str(model_path)]
+    return args
+
+
+def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: DriveInputs,
+                    dt_s: float, steps_per_rider: int, duration_s: float | None = None,
+                    record_every: int = 1, *, realtime: bool = False,
+                    external: tuple[str, ...] = (), input_timeout_s: float = 5.0,
+                    domain_id: int | None = None, log_dir: str | Path | None = None,
+                    run_timeout_s: float | None = None) -> GraphRunResult:
+    """Run every node in its own process; returns the same channels as run_fused.
+
+    Raises RunAbortedError (a DtwinError, with `.partial`) naming the node that failed or died.
+    """
+    apply_ros_env_defaults()
+    check_roles(external, 'external')
+    spec = prepare(models_or_config, drive, dt_s, steps_per_rider, duration_s, record_every,
+                   realtime=realtime, input_timeout_s=input_timeout_s)
+    tmp = Path(tempfile.mkdtemp(prefix='dtwin_distributed_')) if log_dir is None else None
+    run_dir = tmp if tmp is not None else Path(log_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    params_file = write_params_file(spec, run_dir / 'params.yaml')
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    try:
+        with ProcessGroup(run_dir) as group:
+            for role in NODE_ROLES:
+                if role not in external:
+                    group.start(role, f'dtwin_ros.nodes.{role}',
+                                child_args(spec, role, params_file, domain_id, run_dir))
+
+            def poll(partial: Any) -> None:
+                try:
+                    group.check()
+                except ChildDiedError as exc:
+                    _save_partial(run_dir, partial())
+                    raise RunAbortedError(f'distributed: {exc}', partial()) from None
+
+            try:
+                result = run_graph_in_process(spec, drive, (), context, 'distributed',
+                                              poll=poll, run_timeout_s=run_timeout_s)
+            except RunAbortedError as exc:
+                if exc.partial is not None:
+                    _save_partial(run_dir, exc.partial)
+                if tmp is not None:  # keep the logs and partial outputs for the user
+                    tmp = None
+                    exc.args = (f'{exc} (logs and partial outputs in {run_dir})',)
+                raise
+            group.expect_exit()
+            if not group.wait(EXIT_WAIT_S):
+                group.check()
+            group.check()
+            result.nodes.update({c.name: {'exit_code': c.process.returncode}
+                                 for c in group.children})
+            return result
+    finally:
+        rclpy.shutdown(context=context)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _save_partial(run_dir: Path, partial: GraphRunResult | None) -> None:
+    if partial is None:
+        return
+    np.savez(run_dir / 'partial_outputs.npz', channels=partial.channels,
+             names=np.array(CHANNELS))
