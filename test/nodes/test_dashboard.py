@@ -24,7 +24,7 @@ from websockets.exceptions import InvalidStatus
 from websockets.sync.client import ClientConnection, connect
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes import dashboard
+from dtwin_ros.nodes import dashboard, dashboard_layout
 from dtwin_ros.nodes.dashboard import DashboardNode, start_dashboard
 from dtwin_ros.nodes.dashboard_feed import FEEDS, Decimator, SimClock, cdr_stamp_ns
 from dtwin_ros.rosenv import apply_ros_env_defaults
@@ -278,3 +278,22 @@ def test_stamp_is_read_from_the_serialized_message() -> None:
     clock = ClockMsg()
     clock.clock.sec, clock.clock.nanosec = 3, 7
     assert cdr_stamp_ns(serialize_message(clock)) == 3_000_000_007
+
+
+def test_layout_file_plots_only_what_the_dashboard_serves() -> None:
+    committed = json.loads(dashboard_layout.LAYOUT_PATH.read_text())
+    assert committed == dashboard_layout.layout()  # regenerate: python -m ...dashboard_layout
+    fields = {feed.topic: feed.fields for feed in FEEDS}
+    panels = committed['configById']
+    plots = [p for pid, p in panels.items() if pid.startswith('Plot!')]
+    assert len(plots) >= 9
+    for plot in plots:
+        for series in plot['paths']:
+            topic, field = series['value'].rsplit('.', 1)
+            assert field in fields[topic], series['value']
+    assert panels['map!gps']['followTopic'] == '/gps/fix'
+
+    def leaves(node: Any) -> list[str]:
+        return [node] if isinstance(node, str) else leaves(node['first']) + leaves(node['second'])
+
+    assert sorted(leaves(committed['layout'])) == sorted(panels)  # every panel is on screen
