@@ -107,9 +107,7 @@ def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: Dri
                     tmp = None
                     exc.args = (f'{exc} (logs and partial outputs in {run_dir})',)
                 raise
-            group.expect_exit()
-            if not group.wait(EXIT_WAIT_S):
-                group.check()
+            group.wait(EXIT_WAIT_S)
             group.check()
             result.nodes.update({c.name: {'exit_code': c.process.returncode}
                                  for c in group.children})

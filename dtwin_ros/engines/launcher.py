@@ -4,7 +4,7 @@ stop them cleanly.
 - Each child runs `python -m <module> <args>` with stdout+stderr in `<log_dir>/<name>.log`.
 - On Linux a child gets SIGTERM if the launcher itself dies (PR_SET_PDEATHSIG), so no orphans.
 - `check()` raises ChildDiedError (name, exit code, last log line) for a child that exited with a
-  non-zero code, or with 0 when it was not expected to be done.
+  non-zero code (0 means it finished its part of the run).
 - `stop()` sends SIGINT (rclpy shuts down cleanly), then SIGTERM, then SIGKILL, each with a
   timeout. Ctrl-C reaches the children directly (same process group) and the launcher's stop().
 """
@@ -47,7 +47,6 @@ class Child:
     name: str
     process: subprocess.Popen
     log_path: Path
-    may_exit: bool = False  # exit code 0 is expected (the run is over for it)
 
     def last_line(self) -> str:
         try:
@@ -83,12 +82,8 @@ class ProcessGroup:
     def check(self) -> None:
         for child in self.children:
             rc = child.process.poll()
-            if rc is not None and (rc != 0 or not child.may_exit):
+            if rc is not None and rc != 0:
                 raise ChildDiedError(child.name, rc, child.last_line())
-
-    def expect_exit(self) -> None:
-        for child in self.children:
-            child.may_exit = True
 
     def wait(self, timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s

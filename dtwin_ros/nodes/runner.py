@@ -3,7 +3,7 @@
 The parameter file is loaded through dtwin_ros.params (so map files are validated) and becomes the
 node's ROS parameters. The process exits 0 when the run is finished (after its last messages are
 acknowledged), 3 with a one-line error on stderr when the node fails (a missing input, ...),
-2 on bad arguments or parameters, 0 on Ctrl-C.
+2 on bad arguments or parameters, 130 when stopped early (Ctrl-C, SIGTERM).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 EXIT_NODE_FAILED = 3
+EXIT_INTERRUPTED = 130  # stopped before its last step (Ctrl-C, SIGTERM)
 
 
 def node_values(config: Any, role: str) -> dict[str, Any]:
@@ -94,7 +95,7 @@ def node_main(cls: Any, argv: list[str] | None = None) -> int:
                     pub.wait_for_all_acked(Duration(seconds=2.0))
             executor.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
+        return EXIT_INTERRUPTED
     except DtwinError as exc:
         print(f'dtwin {role}: error: {exc}', file=sys.stderr)
         return 2

@@ -1,0 +1,68 @@
+"""Shared fixtures for rclpy tests: a private Context per test, an executor spun with a deadline.
+
+Every ROS test process picks its own ROS_DOMAIN_ID (child processes inherit it), and discovery
+stays on this machine.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Iterator
+
+import pytest
+
+from dtwin_ros.rosenv import apply_ros_env_defaults
+
+apply_ros_env_defaults()
+os.environ['ROS_DOMAIN_ID'] = str(120 + os.getpid() % 100)  # never the user's graph
+
+
+@pytest.fixture
+def ros_context() -> Iterator[object]:
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        rclpy.shutdown(context=context)
+
+
+class Spinner:
+    """An EventsExecutor over the test's nodes, spun until a condition holds or a deadline."""
+
+    def __init__(self, context: object) -> None:
+        from rclpy.experimental import EventsExecutor
+
+        self.executor = EventsExecutor(context=context)
+        self.nodes: list[object] = []
+
+    def add(self, node: object) -> object:
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        return node
+
+    def until(self, condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.05)
+        return True
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        for node in self.nodes:
+            node.destroy_node()
+
+
+@pytest.fixture
+def spinner(ros_context: object) -> Iterator[Spinner]:
+    s = Spinner(ros_context)
+    try:
+        yield s
+    finally:
+        s.close()
