@@ -39,6 +39,7 @@ from foxglove import Channel
 from foxglove.channels import LocationFixChannel
 from foxglove.messages import LocationFix, Timestamp
 from foxglove.websocket import Capability, WebSocketServer
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -49,7 +50,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.base import STEADY
 from dtwin_ros.nodes.contract import NS_PER_S
 from dtwin_ros.nodes.dashboard_feed import (
     CLOCK_TOPIC,
@@ -68,6 +68,7 @@ DEFAULT_HOST = '127.0.0.1'
 MESSAGE_BACKLOG = 1024  # messages queued per client before the SDK drops the oldest
 SPIN_SLICE_S = 0.1  # how often serve() looks at its stop flag
 CLOCK_PERIOD_S = 0.05  # broadcast the sim time at most 20 times a (wall-clock) second
+STEADY = Clock(clock_type=ClockType.STEADY_TIME)  # timers on the wall clock, not sim time
 # An observer's QoS: best effort, so a reliable publisher never waits for the dashboard.
 DASHBOARD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                            reliability=ReliabilityPolicy.BEST_EFFORT,
