@@ -16,6 +16,7 @@ from rclpy.experimental import EventsExecutor
 
 from dtwin_ros.engines.drive import DriveInputs
 from dtwin_ros.engines.graph import GraphRunResult, GraphSpec, RunAbortedError, check_roles, prepare
+from dtwin_ros.errors import DtwinError
 from dtwin_ros.nodes.base import TwinNode
 from dtwin_ros.nodes.battery import BatteryNode
 from dtwin_ros.nodes.controller import ControllerNode
@@ -69,7 +70,12 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
 
     try:
         while not recorder.finished:
-            executor.spin_until_future_complete(recorder.done, timeout_sec=SPIN_SLICE_S)
+            try:
+                executor.spin_until_future_complete(recorder.done, timeout_sec=SPIN_SLICE_S)
+            except RunAbortedError:
+                raise
+            except DtwinError as exc:  # raised in a callback: bad message on a topic
+                raise RunAbortedError(str(exc), partial()) from None
             failed = [n for n in (*nodes, source) if n.error]
             if failed:  # the first to fail is the cause; the others starve after it
                 first = min(failed, key=lambda n: n.failed_at_s)

@@ -40,7 +40,6 @@ from dtwin_ros.nodes.contract import (
 from dtwin_ros.params import SCHEMA, SHARED, Spec, check_value
 
 POLL_S = 0.02  # barrier / watchdog poll period, wall clock
-STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 
 
 @dataclass(frozen=True)
@@ -132,7 +131,8 @@ class TwinNode(Node):
         self._last_progress_s = time.monotonic()
         self._status_pub = self.create_publisher(DiagnosticArray, Topic.STATUS, LATCHED_QOS)
         self._status_msg = DiagnosticArray()
-        self._poll_timer = self.create_timer(POLL_S, self._poll, clock=STEADY)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._poll_timer = self.create_timer(POLL_S, self._poll, clock=self.steady)
         self._tick_timer = None
         self._t0_ns = 0
 
@@ -234,12 +234,14 @@ class TwinNode(Node):
         """Real-time: step every due step with the latest inputs; count the late ones."""
         if self.finished or self.error:
             return
-        due = (STEADY.now().nanoseconds - self._t0_ns) // self.dt_ns
+        due = (self.steady.now().nanoseconds - self._t0_ns) // self.dt_ns
         if due < self.next_step:
             return
         stride = self.spr if self.RIDER_ONLY else 1
         if any(box.latest is None for box in self.inboxes if box.required):
             self.next_step += stride * ((due - self.next_step) // stride + 1)  # not started yet
+            if self.options.n_steps and self.next_step > self.options.n_steps:
+                self._finish()
             return
         while self.next_step <= due and not self.finished:
             if due - self.next_step >= stride:
@@ -289,9 +291,9 @@ class TwinNode(Node):
             self._last_progress_s = now_s
             self.publish_initial()
             if self.options.realtime:
-                self._t0_ns = STEADY.now().nanoseconds
+                self._t0_ns = self.steady.now().nanoseconds
                 period = self.dt_s * (self.spr if self.RIDER_ONLY else 1)
-                self._tick_timer = self.create_timer(period, self._tick, clock=STEADY)
+                self._tick_timer = self.create_timer(period, self._tick, clock=self.steady)
             else:
                 self._advance()
             return

@@ -10,9 +10,10 @@ The WebSocket server is the Foxglove SDK's (protocol `foxglove.sdk.v1`, the rena
 
 Never stalling the graph:
 - ROS side: the dashboard subscribes best-effort (a reliable writer never waits for it or
-  resends to it), takes messages serialized (`raw=True`) and decodes only the ones it keeps
-  (`rate_hz` per channel, 50 Hz by default, from the 1 kHz loop), and only while a client
-  subscribes to that channel.
+  resends to it); on the 1 kHz topics with a DDS content filter on the stamp, so the writer
+  sends it only the 50 Hz it shows (`dashboard_feed.grid_filter`); it takes messages serialized
+  (`raw=True`) and decodes only the ones it keeps (`rate_hz` per channel), and only while a
+  client subscribes to that channel.
 - WebSocket side: `channel.log` hands the message to the SDK, which queues it per client
   (`MESSAGE_BACKLOG` messages) and drops the oldest for a client that does not keep up; a
   client that vanishes is dropped. Nothing waits for a client (benchmarks/bench_dashboard.py).
@@ -46,6 +47,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription_content_filter_options import ContentFilterOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
@@ -60,6 +62,7 @@ from dtwin_ros.nodes.dashboard_feed import (
     Feed,
     SimClock,
     cdr_stamp_ns,
+    grid_filter,
 )
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
@@ -98,7 +101,7 @@ class DashboardNode(Node):
 
     def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
                  rate_hz: float = DEFAULT_RATE_HZ, *, context: Context | None = None,
-                 node_name: str = 'dashboard') -> None:
+                 node_name: str = 'dashboard', filter_on_grid: bool = True) -> None:
         if rate_hz <= 0:
             raise DtwinError(f'dashboard: --rate-hz must be > 0, got {rate_hz:g}')
         fox = foxglove.Context()
@@ -108,13 +111,15 @@ class DashboardNode(Node):
         self.server = server
         self.host = host
         self.rate_hz = rate_hz
+        self.filter_on_grid = filter_on_grid
         self.clock = SimClock()
         self.decimators: dict[str, Decimator] = {}
         self.restarts = 0
         for feed in FEEDS:
             channel = Channel(feed.topic, schema=feed.schema(), context=fox)
             self._subscribe(feed.topic, _msg_class(feed.ros_type),
-                            self._json_handler(feed, channel, _msg_class(feed.ros_type)))
+                            self._json_handler(feed, channel, _msg_class(feed.ros_type)),
+                            feed.on_grid)
         self.gps_channel = LocationFixChannel(GPS_TOPIC, context=fox)
         self._subscribe(GPS_TOPIC, NavSatFix, self._gps_handler())
         self.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock, DASHBOARD_QOS, raw=True)
@@ -130,9 +135,13 @@ class DashboardNode(Node):
 
     # ---- ROS side ---------------------------------------------------------------------------
 
-    def _subscribe(self, topic: str, msg_type: type, handler: Any) -> None:
+    def _subscribe(self, topic: str, msg_type: type, handler: Any,
+                   on_grid: bool = False) -> None:
         self.decimators[topic] = Decimator(self.rate_hz)
-        self.create_subscription(msg_type, topic, handler, DASHBOARD_QOS, raw=True)
+        expression = grid_filter(self.rate_hz) if on_grid and self.filter_on_grid else None
+        options = ContentFilterOptions(expression, []) if expression else None
+        self.create_subscription(msg_type, topic, handler, DASHBOARD_QOS, raw=True,
+                                 content_filter_options=options)
 
     def _admit(self, topic: str, t_ns: int, drives_clock: bool) -> bool:
         """Clock, restart and decimation bookkeeping; True when the message is to be sent."""

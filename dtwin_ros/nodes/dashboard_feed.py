@@ -125,6 +125,7 @@ class Feed:
     fields: dict[str, str]
     convert: Callable[[Any], dict[str, Any]]
     drives_clock: bool = False  # a twin output: its stamps advance the sim clock
+    on_grid: bool = False  # fast-loop output stamped k * dt: DDS may filter it (grid_filter)
 
     def schema(self) -> dict[str, Any]:
         props: dict[str, Any] = {
@@ -151,20 +152,20 @@ RIDER_FIELDS = {'throttle': 'throttle 0-1', 'brake': '1 = electrical brake press
 
 FEEDS: tuple[Feed, ...] = (
     Feed('/battery/state', ('sensor_msgs.msg', 'BatteryState'), 'dtwin.Battery',
-         BATTERY_FIELDS, battery_fields, drives_clock=True),
+         BATTERY_FIELDS, battery_fields, drives_clock=True, on_grid=True),
     Feed('/telemetry/battery', ('sensor_msgs.msg', 'BatteryState'), 'dtwin.Battery',
          BATTERY_FIELDS, battery_fields),
     Feed('/motor/joint_state', ('sensor_msgs.msg', 'JointState'), 'dtwin.Motor', MOTOR_FIELDS,
-         joint_fields, drives_clock=True),
+         joint_fields, drives_clock=True, on_grid=True),
     Feed('/telemetry/motor', ('sensor_msgs.msg', 'JointState'), 'dtwin.Motor', MOTOR_FIELDS,
          joint_fields),
     Feed('/motor/dq_currents', ('geometry_msgs.msg', 'Vector3Stamped'), 'dtwin.DqCurrents',
          {'i_d_a': 'd-axis current i_d, A', 'i_q_a': 'q-axis current i_q, A'}, dq_fields,
-         drives_clock=True),
+         drives_clock=True, on_grid=True),
     Feed('/controller/torque', ('geometry_msgs.msg', 'Vector3Stamped'), 'dtwin.Torque',
          {'torque_ref_nm': 'Algorithm 1 torque reference, N m',
           'torque_cmd_nm': 'torque command after battery limiting, N m'}, torque_fields,
-         drives_clock=True),
+         drives_clock=True, on_grid=True),
     Feed('/vehicle/odom', ('nav_msgs.msg', 'Odometry'), 'dtwin.Odometry',
          {'speed_mps': 'bike speed, m/s', 'speed_kmh': 'bike speed, km/h',
           'distance_m': 'distance travelled, m'}, odom_fields, drives_clock=True),
@@ -183,6 +184,21 @@ FEEDS: tuple[Feed, ...] = (
 )
 GPS_TOPIC = '/gps/fix'  # sensor_msgs/NavSatFix -> foxglove.LocationFix
 CLOCK_TOPIC = '/clock'  # rosgraph_msgs/Clock -> the broadcast sim time
+
+
+MAX_FILTER_SLOTS = 100  # above 100 Hz the dashboard decimates by itself only
+
+
+def grid_filter(rate_hz: float) -> str | None:
+    """A DDS content filter passing the stamps on a 1 / rate_hz grid (k * 20 ms at 50 Hz), or
+    None above MAX_FILTER_SLOTS Hz. The writer evaluates it (Fast DDS filters on the writer
+    side), so the other 19 of 20 fast-loop samples never leave the twin's process for the
+    dashboard. Only for topics stamped on the fast-loop grid (Feed.on_grid): a stamp off the
+    grid would never pass."""
+    period_ns = int(round(NS_PER_S / rate_hz))
+    if NS_PER_S // period_ns > MAX_FILTER_SLOTS:
+        return None
+    return ' OR '.join(f'header.stamp.nanosec = {t}' for t in range(0, NS_PER_S, period_ns))
 
 
 def cdr_stamp_ns(data: bytes) -> int:

@@ -98,6 +98,8 @@ class Recorder(Node):
 
     @property
     def finished(self) -> bool:
+        if self.options.realtime:  # steps may be missing: energy is best effort there
+            return all(self.complete.values())
         return all(self.complete.values()) and self._energy_step > self.n
 
     def _step_of(self, topic: str, msg: Any) -> int:
@@ -190,9 +192,14 @@ class Recorder(Node):
         k = self._step_of(Topic.LOAD, msg)
         if k < 0:
             return
-        grade = self.grades.pop(k - 1, None)
-        if grade is None:
-            raise DtwinError(f'recorder: {Topic.LOAD} for step {k} before {Topic.GRADE}')
+        # the grade the vehicle used: stamped k-1 in lockstep, the latest before it in real time
+        older = [step for step in self.grades if step <= k - 1]
+        if not older:
+            raise DtwinError(f'recorder: {Topic.LOAD} for step {k} before any {Topic.GRADE}')
+        grade = self.grades[max(older)]
+        for step in older:
+            if step < max(older):
+                del self.grades[step]
         f_slope = road_load(self.vp, 0.0, grade, 0.0)[3]  # as the vehicle computed it
         self.loads.append((k, msg.wrench.torque.z, f_slope))
         self._drain()
@@ -273,6 +280,12 @@ class Recorder(Node):
         if 'throttle' in CH:
             self._fill_held(out, steps, self.riders, 'throttle', 1)
             self._fill_held(out, steps, self.riders, 'brake', 2)
+        if self.options.realtime:  # zero-order hold over steps a node did not publish
+            for row in out:
+                valid = ~np.isnan(row)
+                idx = np.where(valid, np.arange(row.size), 0)
+                np.maximum.accumulate(idx, out=idx)
+                row[:] = np.where(valid[idx], row[idx], 0.0)
         if partial:
             filled = ~np.isnan(out).any(axis=0)
             n = int(np.argmin(filled)) if not filled.all() else out.shape[1]

@@ -14,12 +14,13 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import BatteryState, Joy
 
-from dtwin_ros.nodes.base import POLL_S, STEADY, RunOptions
+from dtwin_ros.nodes.base import POLL_S, RunOptions
 from dtwin_ros.nodes.contract import (
     STREAM_QOS,
     Topic,
@@ -71,10 +72,10 @@ class DriveSource(Node):
         self.clock_msg = ClockMsg()
         self._since_s = time.monotonic()
         self._t0_ns = 0
-        self._poll_timer = self.create_timer(POLL_S, self._poll, clock=STEADY)
-        if not options.realtime:
-            self.create_subscription(BatteryState, Topic.BATTERY, self._on_progress, STREAM_QOS,
-                                     raw=True)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._poll_timer = self.create_timer(POLL_S, self._poll, clock=self.steady)
+        self.create_subscription(BatteryState, Topic.BATTERY, self._on_progress, STREAM_QOS,
+                                 raw=True)
 
     def _poll(self) -> None:
         if self.connected or self.error:
@@ -93,12 +94,14 @@ class DriveSource(Node):
                 self.get_logger().error(self.error)
             return
         self.connected = True
-        self._t0_ns = STEADY.now().nanoseconds
+        self._t0_ns = self.steady.now().nanoseconds
         if not self.options.realtime:
             self._publish_until(self.window)
             self._publish_clock(0)
 
     def _on_progress(self, msg: bytes) -> None:
+        if self.options.realtime:
+            return  # paced by the wall clock instead
         k = raw_stamp_ns(msg) // self.dt_ns
         if self.connected:
             self._publish_until(k // self.spr + self.window)
@@ -108,7 +111,7 @@ class DriveSource(Node):
             self.finished = True
 
     def _realtime_tick(self) -> None:
-        elapsed_ns = STEADY.now().nanoseconds - self._t0_ns
+        elapsed_ns = self.steady.now().nanoseconds - self._t0_ns
         k = elapsed_ns // self.dt_ns
         self._publish_until(k // self.spr)
         self._publish_clock(k)
