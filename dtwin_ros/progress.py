@@ -23,6 +23,7 @@ from collections.abc import Callable
 from typing import TextIO
 
 MIN_INTERVAL_S = 0.2  # at most 5 redraws a second
+BATCH_STAGE = 'engine'  # the pipeline stage whose steps the batch ETA counts
 
 
 def format_duration(seconds: float) -> str:
@@ -37,7 +38,8 @@ class Progress:
     """Steps, sim time, real-time factor and ETA on one refreshed stderr line (TTY only)."""
 
     def __init__(self, total_steps: int = 0, dt_s: float = 0.0, label: str = '', *,
-                 overall_steps: int = 0, stream: TextIO | None = None,
+                 overall_steps: int = 0, sim_s_per_unit: dict[str, float] | None = None,
+                 stream: TextIO | None = None,
                  enabled: bool | None = None, min_interval_s: float = MIN_INTERVAL_S,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.stream = stream if stream is not None else sys.stderr
@@ -46,6 +48,8 @@ class Progress:
         self.clock = clock
         self.dt_s = dt_s
         self.overall_steps = overall_steps  # 0: the ETA covers the current item only
+        self.sim_s_per_unit = sim_s_per_unit or {}  # pipeline stage -> sim s per count
+        self.stage = ''  # the pipeline stage within the item ('engine', 'outputs')
         self.finished_steps = 0  # steps of the items before the current one
         self._width = 0  # length of the line on screen
         self._open = False
@@ -56,6 +60,7 @@ class Progress:
         if self._open:
             self.finish()
         self.label = label
+        self.stage = ''
         self.total_steps = total_steps
         self.dt_s = self.dt_s if dt_s is None else dt_s
         self.done_steps = 0
@@ -80,14 +85,17 @@ class Progress:
         self.update(self.done_steps + steps)
 
     def __call__(self, stage: str, done: int, total: int) -> None:
-        """The (stage, done, total) callback of trips.pipeline; a new stage starts an item."""
-        if stage != self.label:
-            self.start(stage, total)
+        """The (stage, done, total) callback of trips.pipeline: a new stage of the current item
+        gets its own line, timer and ETA (`sim_s_per_unit[stage]` turns counts into sim s)."""
+        if stage != self.stage:
+            self.start(self.label, total, self.sim_s_per_unit.get(stage, self.dt_s))
+            self.stage = stage
         self.update(done, total)
 
     def line(self, elapsed_s: float) -> str:
         done, total = self.done_steps, self.total_steps
-        parts = [self.label] if self.label else []
+        parts = [' '.join(p for p in (self.label, self.stage) if p)] if \
+            self.label or self.stage else []
         parts.append(f'steps {done:,}/{total:,} ({100.0 * done / total:3.0f} %)' if total
                      else f'steps {done:,}')
         if self.dt_s > 0:
@@ -123,7 +131,8 @@ class Progress:
             print(file=self.stream, flush=True)
         self._open = False
         self._width = 0
-        self.finished_steps += self.done_steps
+        if self.stage in ('', BATCH_STAGE):  # only simulation steps count towards the batch
+            self.finished_steps += self.done_steps
         self.done_steps = 0
 
     def __enter__(self) -> Progress:

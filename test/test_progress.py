@@ -124,3 +124,18 @@ def test_pipeline_callback_and_quiet_when_disabled() -> None:
     q.finish()
     assert 'engine  steps 50/100' in tty.getvalue() and 'outputs  steps 5/10' in tty.getvalue()
     assert format_duration(3725) == '1:02:05' and format_duration(98) == '1:38'
+
+
+def test_pipeline_stages_within_a_batch_item() -> None:
+    clock, stream = FakeClock(), Tty()
+    p = Progress(overall_steps=2000, sim_s_per_unit={'engine': 0.001, 'outputs': 0.01},
+                 stream=stream, clock=clock)
+    p.start('[1/2] a')
+    clock.now_s += 1.0
+    p('engine', 1000, 1000)
+    p('outputs', 50, 50)  # records, not steps: not counted towards the batch
+    assert 'sim 0.5/0.5 s' in stream.getvalue()  # 50 records x 10 ms
+    p.finish()
+    assert p.finished_steps == 1000
+    assert '[1/2] a engine  steps 1,000/1,000' in stream.getvalue()
+    assert '[1/2] a outputs  steps 50/50' in stream.getvalue()
