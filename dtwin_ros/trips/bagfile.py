@@ -1,8 +1,9 @@
 """Trip bags: read and write the TRIP BAG FORMAT of docs/ARCHITECTURE.md (rosbag2, MCAP storage).
 
 A bag is a rosbag2 directory (metadata.yaml + one .mcap) or a single .mcap file; both are read
-with rosbags' AnyReader and both are written with rosbags' rosbag2 Writer (version 9, MCAP,
-zstd-compressed chunks), so `ros2 bag`, rosbags and Foxglove open them.
+with rosbags' AnyReader. Both are written with rosbags' rosbag2 Writer (version 9, MCAP,
+zstd-compressed chunks), so `ros2 bag`, rosbags and Foxglove open them; a single .mcap file is then
+repacked smaller (`_repack_mcap`: one channel per chunk, zstd level 19, same records and CDR bytes).
 
 Inside a `TripRecord` times are seconds since the earliest stamp of the data topics (header
 stamps; log times for a topic whose header stamps are all zero) and `start_time_ns` keeps that
@@ -19,13 +20,32 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import struct
 import tempfile
+import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.reader import make_reader
+from mcap.records import (
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    MessageIndex,
+    MetadataIndex,
+    Statistics,
+    SummaryOffset,
+)
+from mcap.writer import MCAP0_MAGIC
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 from rosbags.interfaces import QosTime as _QosTime
@@ -233,6 +253,133 @@ def _write_directory_bag(directory: Path, trip: TripRecord, compress: bool) -> N
             writer.write(connections[topic], ns, TYPESTORE.serialize_cdr(message, MSGTYPES[topic]))
 
 
+# Chunks of the single-file form: up to this many uncompressed bytes of one channel's messages
+# (each channel of a bundled trip fits in one), zstd at this level. Same-topic CDR records side by
+# side at level 19 come out ~1/3 smaller than rosbags' time-interleaved 1 MiB level-3 chunks.
+_CHUNK_BYTES = 4 * 1024 * 1024
+_ZSTD_LEVEL = 19
+
+
+class _DataWriter:
+    """The magic and data section of an MCAP file: records appended to `stream`, with the
+    data-section CRC and the offset of the next record."""
+
+    def __init__(self, stream: Any) -> None:
+        self.stream = stream
+        stream.write(MCAP0_MAGIC)
+        self.crc = zlib.crc32(MCAP0_MAGIC)
+        self.offset = len(MCAP0_MAGIC)
+
+    def put(self, *records: Any) -> int:
+        """Write records; return the offset of the first."""
+        builder = RecordBuilder()
+        for record in records:
+            record.write(builder)
+        data = builder.end()
+        start = self.offset
+        self.stream.write(data)
+        self.crc = zlib.crc32(data, self.crc)
+        self.offset += len(data)
+        return start
+
+
+def _repack_mcap(source: Path, target: Path, compress: bool) -> None:
+    """Rewrite the MCAP file rosbags wrote as `target`, smaller and fully indexed.
+
+    Kept from `source`: the ros2 profile, every schema and channel record (with rosbags'
+    'offered_qos_profiles' channel metadata), every message record (log and publish time,
+    sequence and CDR bytes untouched) and the 'rosbag2' metadata record. Changed: each chunk
+    holds one channel's messages (chunks of different channels overlap in time, which MCAP
+    allows), compressed with zstd level `_ZSTD_LEVEL`. Message indexes stay: rosbags' reader
+    counts a chunk's messages per channel from them (no index: it reads no message at all) and
+    Foxglove's indexed reader rejects a chunk without them."""
+    with source.open('rb') as stream:
+        reader = make_reader(stream)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        if summary is None:
+            raise DtwinError(f'{source}: rosbags wrote no MCAP summary')
+        metadata = list(reader.iter_metadata())
+        by_channel: dict[int, list[Message]] = {cid: [] for cid in sorted(summary.channels)}
+        for _, _, message in reader.iter_messages(log_time_order=False):
+            by_channel[message.channel_id].append(message)
+    schemas = [summary.schemas[k] for k in sorted(summary.schemas)]
+    channels = [summary.channels[k] for k in sorted(summary.channels)]
+    compressor = zstandard.ZstdCompressor(level=_ZSTD_LEVEL)
+    chunk_indexes: list[ChunkIndex] = []
+    with target.open('wb') as stream:
+        out = _DataWriter(stream)
+        out.put(Header(profile=header.profile,
+                       library=f'dtwin_ros bagfile ({header.library} repacked)'),
+                *schemas, *channels)
+        for channel_id, messages in by_channel.items():
+            start = 0
+            while start < len(messages):
+                builder, index = RecordBuilder(), MessageIndex(channel_id, [])
+                stop = start
+                while stop < len(messages) and (stop == start or builder.count < _CHUNK_BYTES):
+                    index.records.append((messages[stop].log_time, builder.count))
+                    messages[stop].write(builder)
+                    stop += 1
+                raw = builder.end()
+                times = [m.log_time for m in messages[start:stop]]
+                data = compressor.compress(raw) if compress else raw
+                chunk = Chunk(compression='zstd' if compress else '', data=data,
+                              message_start_time=min(times), message_end_time=max(times),
+                              uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw))
+                chunk_start = out.put(chunk)
+                index_start = out.put(index)
+                chunk_indexes.append(ChunkIndex(
+                    message_start_time=chunk.message_start_time,
+                    message_end_time=chunk.message_end_time, chunk_start_offset=chunk_start,
+                    chunk_length=index_start - chunk_start,
+                    message_index_offsets={channel_id: index_start},
+                    message_index_length=out.offset - index_start,
+                    compression=chunk.compression, compressed_size=len(data),
+                    uncompressed_size=len(raw)))
+                start = stop
+        metadata_indexes = []
+        for record in metadata:
+            offset = out.put(record)
+            metadata_indexes.append(MetadataIndex(offset=offset, length=out.offset - offset,
+                                                  name=record.name))
+        out.put(DataEnd(data_section_crc=out.crc))
+        counts = {cid: len(messages) for cid, messages in by_channel.items()}
+        every = [m.log_time for messages in by_channel.values() for m in messages]
+        statistics = Statistics(
+            message_count=len(every), schema_count=len(schemas), channel_count=len(channels),
+            attachment_count=0, metadata_count=len(metadata), chunk_count=len(chunk_indexes),
+            message_start_time=min(every, default=0), message_end_time=max(every, default=0),
+            channel_message_counts=counts)
+        summary_start = out.offset
+        builder = RecordBuilder()
+        offsets: list[SummaryOffset] = []
+        groups = ((Opcode.SCHEMA, schemas), (Opcode.CHANNEL, channels),
+                  (Opcode.STATISTICS, [statistics]), (Opcode.CHUNK_INDEX, chunk_indexes),
+                  (Opcode.METADATA_INDEX, metadata_indexes))
+        for opcode, records in groups:
+            if records:
+                group_start = builder.count
+                for record in records:
+                    record.write(builder)
+                offsets.append(SummaryOffset(group_opcode=opcode,
+                                             group_start=summary_start + group_start,
+                                             group_length=builder.count - group_start))
+        summary_offset_start = summary_start + builder.count
+        for offset_record in offsets:
+            offset_record.write(builder)
+        summary_data = builder.end()
+        # the footer CRC covers the summary and the footer's opcode, length and two offsets
+        footer_crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 20, summary_start,
+                                            summary_offset_start), zlib.crc32(summary_data))
+        stream.write(summary_data)
+        builder = RecordBuilder()
+        Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
+               summary_crc=footer_crc).write(builder)
+        stream.write(builder.end())
+        stream.write(MCAP0_MAGIC)
+
+
 def write_trip_bag(
     path: str | Path, trip: TripRecord, compress: bool = True, overwrite: bool = False
 ) -> Path:
@@ -256,7 +403,9 @@ def write_trip_bag(
     with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
         directory = Path(tmp) / path.stem
         _write_directory_bag(directory, trip, compress)
-        shutil.move(directory / f'{path.stem}.mcap', path)
+        packed = Path(tmp) / path.name
+        _repack_mcap(directory / f'{path.stem}.mcap', packed, compress)
+        shutil.move(packed, path)
     return path
 
 

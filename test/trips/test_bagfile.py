@@ -3,11 +3,15 @@
 import json
 import math
 import shutil
+import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.records import MessageIndex
+from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer as McapRos2Writer
 
@@ -98,6 +102,51 @@ def test_directory_bag_is_rosbag2_v9_mcap_with_zstd_chunks(tmp_path):
             decoded.setdefault(channel.topic, message)
     assert set(decoded) == set(bagfile.MSGTYPES)
     assert json.loads(decoded['/trip/metadata'].data) == METADATA
+
+
+def test_single_mcap_is_indexed_one_channel_per_zstd_chunk(tmp_path):
+    """The repacked single file: Foxglove/mcap summary (schemas, channels, statistics, chunk and
+    metadata indexes, valid CRCs), rosbag2 metadata and QoS kept, and a message index for every
+    message (rosbags' reader and Foxglove's indexed reader both need them)."""
+    trip = make_trip(n=2000)
+    path = bagfile.write_trip_bag(tmp_path / 'trip.mcap', trip)
+    data = path.read_bytes()
+    with open(path, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        summary = reader.get_summary()
+        metadata = list(reader.iter_metadata())
+        decoded = [(c.topic, m.log_time, d) for _, c, m, d in reader.iter_decoded_messages()]
+    assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
+    channels = {c.topic: c for c in summary.channels.values()}
+    assert set(channels) == set(bagfile.MSGTYPES)
+    assert {c.message_encoding for c in channels.values()} == {'cdr'}
+    assert all('offered_qos_profiles' in c.metadata for c in channels.values())
+    assert 'transient_local' in channels['/trip/metadata'].metadata['offered_qos_profiles']
+    assert [m.name for m in metadata] == ['rosbag2']
+    assert 'storage_identifier: mcap' in metadata[0].metadata['serialized_metadata']
+    stats = summary.statistics
+    assert stats.message_count == len(decoded) == 1 + 4 * 2000 + 2
+    assert stats.metadata_count == 1 and stats.chunk_count == len(summary.chunk_indexes)
+    assert [t for _, t, _ in decoded] == sorted(t for _, t, _ in decoded)  # log-time order
+    assert json.loads(decoded[0][2].data) == METADATA
+    indexed = 0
+    for index in summary.chunk_indexes:
+        assert index.compression == 'zstd' and index.compressed_size < index.uncompressed_size
+        assert len(index.message_index_offsets) == 1  # one channel per chunk
+        [(channel_id, offset)] = index.message_index_offsets.items()
+        assert offset == index.chunk_start_offset + index.chunk_length
+        entries, rest = divmod(index.message_index_length - 15, 16)  # 15 B record head
+        assert data[offset] == 0x07 and entries > 0 and rest == 0
+        assert struct.unpack_from('<H', data, offset + 9)[0] == channel_id
+        indexed += entries
+    assert indexed == stats.message_count
+    with open(path, 'rb') as stream:  # chunk and data-section CRCs
+        records = list(StreamReader(stream, validate_crcs=True).records)
+    assert sum(isinstance(r, MessageIndex) for r in records) == len(summary.chunk_indexes)
+    summary_start, summary_offset_start, summary_crc = struct.unpack_from('<QQI', data, -8 - 20)
+    footer_head = struct.pack('<BQQQ', 0x02, 20, summary_start, summary_offset_start)
+    assert summary_crc == zlib.crc32(footer_head, zlib.crc32(data[summary_start:-8 - 29]))
 
 
 def test_bag_current_has_ros_sign(tmp_path):
