@@ -8,11 +8,13 @@ distributed graph. Lockstep by default (outputs identical to the fused engine, b
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import rclpy
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
 
 from dtwin_ros.engines.drive import DriveInputs
 from dtwin_ros.engines.graph import GraphRunResult, GraphSpec, RunAbortedError, check_roles, prepare
@@ -44,21 +46,32 @@ def make_node(role: str, spec: GraphSpec, context: Context) -> TwinNode:
                               model=spec.model(role), **extra)
 
 
+NodeFactory = Callable[[GraphSpec, Context], Node]
+
+
 def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, ...],
                          context: Context, engine: str,
-                         poll: Any = None, run_timeout_s: float | None = None) -> GraphRunResult:
+                         poll: Any = None, run_timeout_s: float | None = None,
+                         source_factory: NodeFactory | None = None,
+                         extra_nodes: tuple[NodeFactory, ...] = ()) -> GraphRunResult:
     """Spin the given nodes plus a drive source and a recorder until the recorder is complete.
 
     `poll()` (called every SPIN_SLICE_S) may raise to abort, e.g. when a child process died.
+    `source_factory` replaces the DriveSource (e.g. a trip player that also publishes the measured
+    telemetry); `extra_nodes` are spun alongside (e.g. a validator, a dashboard).
     """
     models = spec.built_models()
     nodes = [make_node(role, spec, context) for role in roles]
-    source = DriveSource(drive.throttle, drive.brake, drive.grade_rad, drive.headwind_mps,
-                         spec.options, context=context)
+    if source_factory is None:
+        source = DriveSource(drive.throttle, drive.brake, drive.grade_rad, drive.headwind_mps,
+                             spec.options, context=context)
+    else:
+        source = source_factory(spec, context)
+    extras = [factory(spec, context) for factory in extra_nodes]
     recorder = Recorder(models.motor, models.vehicle, spec.options,
                         record_every=spec.record_every, context=context)
     executor = EventsExecutor(context=context)
-    for node in (*nodes, source, recorder):
+    for node in (*nodes, source, recorder, *extras):
         executor.add_node(node)
     if run_timeout_s is None:
         sim_s = spec.options.n_steps * spec.options.dt_s
@@ -88,7 +101,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
         return _result(recorder, nodes, engine)
     finally:
         executor.shutdown()
-        for node in (*nodes, source, recorder):
+        for node in (*nodes, source, recorder, *extras):
             node.destroy_node()
 
 
@@ -108,7 +121,9 @@ def run_composed(models_or_config: TwinModels | TwinConfig | None, drive: DriveI
                  record_every: int = 1, *, realtime: bool = False,
                  external: tuple[str, ...] = (), input_timeout_s: float = 5.0,
                  domain_id: int | None = None,
-                 run_timeout_s: float | None = None) -> GraphRunResult:
+                 run_timeout_s: float | None = None,
+                 source_factory: NodeFactory | None = None,
+                 extra_nodes: tuple[NodeFactory, ...] = ()) -> GraphRunResult:
     """Run the node graph in this process; returns the same channels as run_fused.
 
     wall_s counts from the first recorded message (the graph connected) to the last.
@@ -123,6 +138,7 @@ def run_composed(models_or_config: TwinModels | TwinConfig | None, drive: DriveI
     rclpy.init(context=context, domain_id=domain_id)
     try:
         return run_graph_in_process(spec, drive, roles, context, 'composed',
-                                    run_timeout_s=run_timeout_s)
+                                    run_timeout_s=run_timeout_s, source_factory=source_factory,
+                                    extra_nodes=extra_nodes)
     finally:
         rclpy.shutdown(context=context)

@@ -33,7 +33,8 @@ ENERGY_KEYS = ('battery', 'dc_bus', 'ac', 'copper', 'friction', 'road', 'slope',
 
 @njit
 def _f32(x: float) -> float:
-    return float(np.float32(x))
+    """Round to float32 (a message field) and back to float64 for the arithmetic after it."""
+    return np.float64(np.float32(x))
 
 
 @njit
