@@ -29,6 +29,7 @@ from dtwin_ros.engines.graph import (
     prepare,
 )
 from dtwin_ros.engines.launcher import ChildDiedError, ProcessGroup
+from dtwin_ros.models.warmup import compile_kernels
 from dtwin_ros.nodes.contract import NODE_ROLES
 from dtwin_ros.params import TwinConfig, TwinModels
 from dtwin_ros.rosenv import apply_ros_env_defaults
@@ -81,6 +82,7 @@ def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: Dri
     run_dir = tmp if tmp is not None else Path(log_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     params_file = write_params_file(spec, run_dir / 'params.yaml')
+    compile_kernels(spec.built_models())  # children then load numba's cache, not compile at once
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     try:

@@ -19,6 +19,11 @@ def brake_test_ride(seconds: int = 22) -> DriveInputs:
                        name='brake_test')
 
 
+@pytest.fixture(autouse=True, scope='session')
+def _warm_kernels(numba_kernels: float) -> None:
+    """Compile (or load) the node kernels before any engine runs or spawns children."""
+
+
 @pytest.fixture
 def brake_ride():
     return brake_test_ride
