@@ -1,0 +1,132 @@
+"""`python -m dtwin_ros.nodes.player BAG [options]`: the trip player as its own process, feeding a
+graph started elsewhere (another process, another machine that opted in to wider discovery, or
+hardware). Options follow `ros2 bag play` where they mean the same; see nodes/player.py for the
+pacing rules. Exit codes: 0 played to the end, 2 bad arguments or bag, 3 the player failed (no
+subscribers within --wait-timeout), 130 stopped early (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.rosenv import apply_ros_env_defaults
+
+EXIT_FAILED = 3
+EXIT_INTERRUPTED = 130
+DEFAULT_WAIT_FOR = 'controller,vehicle'
+FLUSH_S = 2.0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='python -m dtwin_ros.nodes.player',
+                                description='Play a trip bag as the twin\'s inputs (/rider/input, '
+                                '/road/grade, /environment/wind, /clock) and its measured '
+                                'telemetry (/telemetry/battery, /telemetry/motor, '
+                                '/telemetry/rider, /gps/fix), stamped in sim time.')
+    p.add_argument('bag', type=Path, help='trip bag (.mcap or rosbag2 directory)')
+    p.add_argument('--config', type=Path, metavar='YAML',
+                   help='parameter file (default: config/roam_air.yaml)')
+    pace = p.add_mutually_exclusive_group()
+    pace.add_argument('--rate', type=float, metavar='R',
+                      help='pace at R x real time (lockstep: a cap on the graph\'s pace; '
+                           'free-running: the pace, default 1)')
+    pace.add_argument('--as-fast-as-possible', action='store_true',
+                      help='lockstep, paced only by the graph\'s progress (the default)')
+    p.add_argument('--free-running', action='store_true',
+                   help='publish on the wall clock (x --rate) without waiting for the graph')
+    p.add_argument('--start-offset', type=float, default=0.0, metavar='S',
+                   help='start S seconds into the trip (rounded down to whole rider periods)')
+    p.add_argument('--duration', type=float, metavar='S', help='play S seconds only')
+    p.add_argument('--loop', action='store_true',
+                   help='play the span again and again; stamps keep running on')
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
+                   help='topic remapping rule (repeatable), e.g. /gps/fix:=/bike/gps')
+    p.add_argument('--start-paused', action='store_true',
+                   help='start paused; resume with "resume" or "step" on /trip_player/control')
+    p.add_argument('--window', type=int, default=5, metavar='N',
+                   help='lockstep: rider periods published ahead of the graph (default 5)')
+    p.add_argument('--wait-for', default=DEFAULT_WAIT_FOR, metavar='ROLES',
+                   help='roles whose subscriptions to wait for before publishing, comma-separated '
+                        f'(default {DEFAULT_WAIT_FOR}; "none": publish at once)')
+    p.add_argument('--wait-timeout', type=float, default=60.0, metavar='S',
+                   help='fail when the subscribers are not there after S seconds (default 60)')
+    p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID for this process')
+    return p
+
+
+def run_player(argv: list[str] | None = None) -> int:
+    apply_ros_env_defaults()
+    args = build_parser().parse_args(argv)
+    if args.domain_id is not None:
+        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.duration import Duration
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    from dtwin_ros.nodes.base import RunOptions
+    from dtwin_ros.nodes.contract import ROLES
+    from dtwin_ros.nodes.player import TripPlayer, initial_state_at, played_span
+    from dtwin_ros.params import rates
+    from dtwin_ros.progress import Progress
+    from dtwin_ros.trips.replay import prepare_trip
+
+    try:
+        if args.window < 1:
+            raise DtwinError(f'--window must be >= 1, got {args.window}')
+        prepared = prepare_trip(args.bag, args.config)
+        dt_s, spr = rates(prepared.config)
+        _, span_s = played_span(prepared, args.start_offset, args.duration)
+        n_steps = 0 if args.loop else int(round(span_s / dt_s))
+        present = tuple(r for r in args.wait_for.split(',') if r and r != 'none')
+        unknown = [r for r in present if r not in ROLES]
+        if unknown:
+            raise DtwinError(f'--wait-for: unknown role {unknown[0]!r} (expected any of '
+                             + ', '.join(ROLES) + ' or none)')
+        options = RunOptions(dt_s, spr, n_steps, bool(args.free_running), present,
+                             startup_timeout_s=args.wait_timeout)
+    except DtwinError as exc:
+        print(f'dtwin player: error: {exc}', file=sys.stderr)
+        return 2
+    progress = Progress(total_steps=n_steps, dt_s=dt_s, label=prepared.name)
+    context = Context()
+    rclpy.init(context=context)
+    player = None
+    try:
+        player = TripPlayer(prepared, options, start_offset_s=args.start_offset,
+                            duration_s=args.duration, rate=args.rate, loop=args.loop,
+                            remap=args.remap, start_paused=args.start_paused, window=args.window,
+                            progress=lambda done, _total: progress.update(done), context=context)
+        state = initial_state_at(prepared, player.start_offset_s)
+        player.get_logger().info(
+            f'{prepared.name}: {span_s:g} s from {player.start_offset_s:g} s'
+            f'{" (looped)" if args.loop else ""}; the graph starts from initial_soc='
+            f'{state["initial_soc"]:.4f}, initial_speed_rpm={state["initial_speed_rpm"]:.1f}')
+        executor = EventsExecutor(context=context)
+        executor.add_node(player)
+        while not player.finished and player.error is None:
+            executor.spin_once(timeout_sec=0.1)
+        if player.error is None:
+            for pub in (player.rider_pub, player.grade_pub, player.wind_pub, player.clock_pub,
+                        *player.telemetry_publishers()):
+                pub.wait_for_all_acked(Duration(seconds=FLUSH_S))
+        executor.shutdown()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return EXIT_INTERRUPTED
+    except DtwinError as exc:
+        print(f'dtwin player: error: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        progress.finish()
+        if player is not None:
+            player.destroy_node()
+        rclpy.try_shutdown(context=context)
+    if player.error is not None:
+        print(f'dtwin player: error: {player.error}', file=sys.stderr)
+        return EXIT_FAILED
+    return 0
