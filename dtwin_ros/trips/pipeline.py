@@ -68,12 +68,15 @@ class ReplayOutcome:
     result: RunResult | None
     paths: dict[str, Path] = field(default_factory=dict)
     interrupted: bool = False
+    live: Any = None  # graph engines: the nodes.live.LiveReplay (player, validator) of the run
 
 
 def run_engine(run: EngineFn, config: TwinConfig, drive: DriveInputs, duration_s: float | None,
-               record_every: int = RECORD_EVERY, progress: Progress | None = None) -> RunResult:
+               record_every: int = RECORD_EVERY, progress: Progress | None = None,
+               hooks: dict[str, Any] | None = None) -> RunResult:
     """Call an engine's run function with the models (or, if its first parameter takes one,
-    the TwinConfig itself: the graph engines build their nodes from it) and rates of `config`."""
+    the TwinConfig itself: the graph engines build their nodes from it) and rates of `config`;
+    `hooks` (e.g. source_factory, extra_nodes) go to an engine that takes them."""
     dt_s, steps_per_rider = rates(config)
     accepted = inspect.signature(run).parameters
     first = next(iter(accepted.values()))
@@ -82,6 +85,7 @@ def run_engine(run: EngineFn, config: TwinConfig, drive: DriveInputs, duration_s
     extra: dict[str, Any] = {}
     if 'progress' in accepted and progress is not None:
         extra['progress'] = lambda done, total: progress('engine', done, total)
+    extra.update({key: value for key, value in (hooks or {}).items() if key in accepted})
     return run(models, drive, dt_s, steps_per_rider, duration_s=duration_s,
                record_every=record_every, **extra)
 
@@ -106,10 +110,16 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
     aborted: DtwinError | None = None
     paths: dict[str, Path] = {}
     writer = OutputsWriter(out / 'outputs.mcap', prepared.config) if write_outputs else None
+    live = None
+    accepted = inspect.signature(run).parameters
+    if 'source_factory' in accepted:  # a graph engine: trip player, validator (nodes/live.py)
+        from dtwin_ros.nodes.live import LiveReplay
+        live = LiveReplay(prepared, None if progress is None or 'progress' in accepted else
+                          lambda done, total: progress('engine', done, total))
     try:
         try:
             result = run_engine(run, prepared.config, prepared.drive, duration_s, record_every,
-                                progress)
+                                progress, **({'hooks': live.hooks()} if live is not None else {}))
         except KeyboardInterrupt as exc:
             interrupted, result = True, getattr(exc, 'partial', None)
         except DtwinError as exc:
@@ -138,4 +148,4 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
     paths.update(write_report(out, report, prepared, result, battery_only))
     if aborted is not None:
         raise aborted
-    return ReplayOutcome(prepared, report, result, paths, interrupted)
+    return ReplayOutcome(prepared, report, result, paths, interrupted, live)
