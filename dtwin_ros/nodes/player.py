@@ -282,8 +282,8 @@ class TripPlayer(DriveSource, _NodeWithArgs):
         super()._poll()  # barrier; free-running: _realtime_tick
         if self.connected and self._wall_ns is None:
             self._wall_ns = self.steady.now().nanoseconds  # the pacer starts with the graph
-        if self.connected and not self.options.realtime and (self.paced or self._hold is not None):
-            self._publish_until(self._wanted)  # a pause, step or the wall clock let more out
+        if self.connected and self.rate is not None and not self.options.realtime:
+            self._publish_until(self._wanted)  # the wall clock lets more out
 
     def _on_progress(self, msg: bytes) -> None:
         super()._on_progress(msg)
@@ -331,6 +331,7 @@ class TripPlayer(DriveSource, _NodeWithArgs):
         elif not paused:
             self._hold = None
         self.paused = paused
+        self._release()
 
     def step(self, periods: int = 1) -> None:
         """While paused: let `periods` more rider periods out."""
@@ -339,6 +340,12 @@ class TripPlayer(DriveSource, _NodeWithArgs):
         if self._hold is not None:
             self._hold += periods
         self._paced_ns += periods * self.period_ns
+        self._release()
+
+    def _release(self) -> None:
+        """Lockstep: send what a resume or step now lets out."""
+        if self.connected and not self.options.realtime:
+            self._publish_until(self._wanted)
 
     def _on_control(self, msg: String) -> None:
         words = msg.data.strip().lower().split()
