@@ -280,8 +280,9 @@ class TripPlayer(DriveSource, _NodeWithArgs):
         if self.connected and self.paced:
             self._advance_pacer()
         super()._poll()  # barrier; free-running: _realtime_tick
-        if self.connected and self._wall_ns is None:
-            self._wall_ns = self.steady.now().nanoseconds  # the pacer starts with the graph
+        if self.connected and self._wall_ns is None:  # the pacer starts with the graph: at
+            self._wall_ns = self._t0_ns if self.options.realtime else self.steady.now().nanoseconds
+            # (real time) DriveSource's t0, which may be a start time shared by the engine
         if self.connected and self.rate is not None and not self.options.realtime:
             self._publish_until(self._wanted)  # the wall clock lets more out
 
@@ -296,6 +297,8 @@ class TripPlayer(DriveSource, _NodeWithArgs):
 
     def _realtime_tick(self) -> None:
         """Free-running: the scaled wall clock (frozen while paused) is the sim time."""
+        if self._paced_ns < 0:
+            return  # step 0 is still ahead (a shared t0)
         n = self.options.n_steps
         k = self._paced_ns // self.dt_ns
         if n:

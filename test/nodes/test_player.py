@@ -153,6 +153,17 @@ def test_pause_step_and_resume_in_lockstep(spinner, collector, prepared_trip):
     np.testing.assert_array_equal(stamps_s(rider), np.arange(player.window + 1))
 
 
+def test_rate_caps_a_lockstep_replay(spinner, collector, prepared_trip):
+    options = options_for(prepared_trip)
+    player = TripPlayer(prepared_trip, options, rate=0.5, context=spinner.executor.context)
+    got, graph = start(spinner, collector, player, {Topic.RIDER: Joy})
+    graph.progress(options.n_steps)  # the graph would take every sample now
+    rider = got.got[Topic.RIDER]
+    spinner.until(lambda: len(rider) > player.window + 1, 0.5)
+    assert len(rider) == player.window + 1  # at 0.5x, the next is due 2 s after the start
+    assert spinner.until(lambda: len(rider) == player.window + 2, WAIT_S)
+
+
 def test_free_running_rate_and_loop(spinner, collector, prepared_trip):
     p = prepared_trip
     player = TripPlayer(p, options_for(p, duration_s=0, realtime=True), duration_s=4.0,
