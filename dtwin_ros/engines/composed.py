@@ -23,8 +23,10 @@ from dtwin_ros.nodes.base import TwinNode
 from dtwin_ros.nodes.battery import BatteryNode
 from dtwin_ros.nodes.controller import ControllerNode
 from dtwin_ros.nodes.motor import MotorNode
+from dtwin_ros.nodes.realtime import Ticker
 from dtwin_ros.nodes.recorder import Recorder
 from dtwin_ros.nodes.source import DriveSource
+from dtwin_ros.nodes.status import StatusListener
 from dtwin_ros.nodes.vehicle import VehicleNode
 from dtwin_ros.params import TwinConfig, TwinModels
 from dtwin_ros.rosenv import apply_ros_env_defaults
@@ -33,7 +35,9 @@ NODE_CLASSES: dict[str, type[TwinNode]] = {
     'battery': BatteryNode, 'controller': ControllerNode, 'motor': MotorNode,
     'vehicle': VehicleNode,
 }
-SPIN_SLICE_S = 0.1  # how often the engine checks for errors and the deadline
+SPIN_SLICE_S = 0.1  # how often the engine checks for errors and progress
+SETTLE_S = 5.0  # at most this long for late reports after the recorder is complete
+REALTIME_LEAD_S = 0.5  # real time: step 0 this long after the start (nodes connect meanwhile)
 
 
 def make_node(role: str, spec: GraphSpec, context: Context) -> TwinNode:
@@ -47,18 +51,34 @@ def make_node(role: str, spec: GraphSpec, context: Context) -> TwinNode:
 
 
 NodeFactory = Callable[[GraphSpec, Context], Node]
+Progress = Callable[[int, int], None]  # (steps done, steps in the run)
+
+
+def stall_limit_s(spec: GraphSpec) -> float:
+    """No recorder progress for this long aborts the run: longer than any node's own input
+    timeout (so a node names the cause first), and the startup wait before the first step."""
+    o = spec.options
+    return 2.0 * o.input_timeout_s + 5.0
 
 
 def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, ...],
                          context: Context, engine: str,
                          poll: Any = None, run_timeout_s: float | None = None,
                          source_factory: NodeFactory | None = None,
-                         extra_nodes: tuple[NodeFactory, ...] = ()) -> GraphRunResult:
+                         extra_nodes: tuple[NodeFactory, ...] = (),
+                         progress: Progress | None = None,
+                         settle: Callable[[], bool] | None = None,
+                         stall_timeout_s: float | None = None) -> GraphRunResult:
     """Spin the given nodes plus a drive source and a recorder until the recorder is complete.
 
-    `poll()` (called every SPIN_SLICE_S) may raise to abort, e.g. when a child process died.
-    `source_factory` replaces the DriveSource (e.g. a trip player that also publishes the measured
-    telemetry); `extra_nodes` are spun alongside (e.g. a validator, a dashboard).
+    `poll(partial)` (called every SPIN_SLICE_S) may raise to abort, e.g. when a child process
+    died. `source_factory` replaces the DriveSource (e.g. a trip player that also publishes the
+    measured telemetry); `extra_nodes` are spun alongside (e.g. a validator, a dashboard).
+    `progress(done, total)` is called every slice. After the recorder is complete, spinning
+    goes on until `settle()` is true (at most SETTLE_S), so late /diagnostics reports arrive.
+    The run aborts when the recorder makes no progress for `stall_timeout_s` (default
+    stall_limit_s; the startup timeout is added before the first step) and, only if given,
+    after `run_timeout_s` in total. Ctrl-C raises KeyboardInterrupt with `.partial`.
     """
     models = spec.built_models()
     nodes = [make_node(role, spec, context) for role in roles]
@@ -70,16 +90,20 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     extras = [factory(spec, context) for factory in extra_nodes]
     recorder = Recorder(models.motor, models.vehicle, spec.options,
                         record_every=spec.record_every, context=context)
+    listener = StatusListener(context=context)
     executor = EventsExecutor(context=context)
-    for node in (*nodes, source, recorder, *extras):
+    for node in (*nodes, source, recorder, listener, *extras):
         executor.add_node(node)
-    if run_timeout_s is None:
-        sim_s = spec.options.n_steps * spec.options.dt_s
-        run_timeout_s = 60.0 + (2.0 * sim_s if spec.options.realtime else 0.0)
-    deadline = time.monotonic() + run_timeout_s
+    ticker = Ticker(nodes[0], nodes) if spec.options.realtime and nodes else None
+    if spec.options.realtime and spec.options.t0_ns:
+        recorder.start_clock_at_s(spec.options.t0_ns * 1e-9)
+    stall_s = stall_limit_s(spec) if stall_timeout_s is None else float(stall_timeout_s)
+    started_s = time.monotonic()
+    seen_step, seen_s = -1, started_s
+    total = spec.options.n_steps
 
     def partial() -> GraphRunResult:
-        return _result(recorder, nodes, engine, partial=True)
+        return _result(recorder, nodes, engine, listener, ticker, partial=True)
 
     try:
         while not recorder.finished:
@@ -94,21 +118,50 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
                 first = min(failed, key=lambda n: n.failed_at_s)
                 raise RunAbortedError(first.error, partial())
             if poll is not None:
-                poll(partial)
-            if time.monotonic() > deadline:
+                poll(partial, listener)
+            now_s = time.monotonic()
+            step = recorder.progress()
+            if step != seen_step:
+                seen_step, seen_s = step, now_s
+                if progress is not None:
+                    progress(max(step, 0), total)
+            limit_s = stall_s + (spec.options.startup_timeout_s if step < 1 else 0.0)
+            if now_s - seen_s > limit_s:
+                raise RunAbortedError(f'{engine}: no progress for {limit_s:g} s (recorder at '
+                                      f'step {step}); {_waiting(listener)}', partial())
+            if run_timeout_s is not None and now_s - started_s > run_timeout_s:
                 raise RunAbortedError(f'{engine}: run not finished after {run_timeout_s:g} s '
-                                 f'(recorder at step {recorder.progress()})', partial())
-        return _result(recorder, nodes, engine)
+                                      f'(recorder at step {step})', partial())
+        if settle is not None:
+            deadline = time.monotonic() + SETTLE_S
+            while not settle() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=SPIN_SLICE_S)
+            executor.spin_once(timeout_sec=0.0)
+        return _result(recorder, nodes, engine, listener, ticker)
+    except KeyboardInterrupt as exc:
+        exc.partial = partial()  # type: ignore[attr-defined]  # scored by trips/pipeline.py
+        raise
     finally:
         executor.shutdown()
-        for node in (*nodes, source, recorder, *extras):
+        for node in (*nodes, source, recorder, listener, *extras):
             node.destroy_node()
 
 
-def _result(recorder: Recorder, nodes: list[TwinNode], engine: str,
-            partial: bool = False) -> GraphRunResult:
-    counters = {n.get_name(): n.counters() for n in nodes}
+def _waiting(listener: StatusListener) -> str:
+    """What the other nodes reported last (for a stalled run)."""
+    if not listener.latest:
+        return 'no node has reported on /diagnostics'
+    return '; '.join(f'{name}: {s.message}' for name, s in sorted(listener.latest.items()))
+
+
+def _result(recorder: Recorder, nodes: list[TwinNode], engine: str, listener: StatusListener,
+            ticker: Ticker | None, partial: bool = False) -> GraphRunResult:
+    counters: dict[str, dict[str, Any]] = {
+        name: s.counters() for name, s in listener.latest.items()}  # other processes' nodes
+    counters.update({n.get_name(): n.counters() for n in nodes})
     counters[recorder.get_name()] = recorder.counters()
+    if ticker is not None:
+        counters['ticker'] = ticker.counters()
     channels = recorder.channels(partial=partial)
     steps = recorder.options.n_steps if not partial else int(max(0, channels.shape[1] - 1)
                                                              * recorder.every)
@@ -120,25 +173,33 @@ def run_composed(models_or_config: TwinModels | TwinConfig | None, drive: DriveI
                  dt_s: float, steps_per_rider: int, duration_s: float | None = None,
                  record_every: int = 1, *, realtime: bool = False,
                  external: tuple[str, ...] = (), input_timeout_s: float = 5.0,
+                 startup_timeout_s: float = 30.0,
                  domain_id: int | None = None,
                  run_timeout_s: float | None = None,
+                 stall_timeout_s: float | None = None,
                  source_factory: NodeFactory | None = None,
-                 extra_nodes: tuple[NodeFactory, ...] = ()) -> GraphRunResult:
+                 extra_nodes: tuple[NodeFactory, ...] = (),
+                 progress: Progress | None = None) -> GraphRunResult:
     """Run the node graph in this process; returns the same channels as run_fused.
 
-    wall_s counts from the first recorded message (the graph connected) to the last.
+    wall_s counts from the first recorded message (the graph connected) to the last; in real
+    time from step 0's wall-clock time. progress(done, total) is called as the run advances.
     Raises RunAbortedError (a DtwinError, with `.partial`) when a node fails or the run stalls.
     """
     apply_ros_env_defaults()
     check_roles(external, 'external')
     spec = prepare(models_or_config, drive, dt_s, steps_per_rider, duration_s, record_every,
-                   realtime=realtime, input_timeout_s=input_timeout_s)
+                   realtime=realtime, input_timeout_s=input_timeout_s,
+                   startup_timeout_s=startup_timeout_s)
+    if realtime:
+        spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
     roles = tuple(r for r in NODE_CLASSES if r not in external)
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     try:
         return run_graph_in_process(spec, drive, roles, context, 'composed',
                                     run_timeout_s=run_timeout_s, source_factory=source_factory,
-                                    extra_nodes=extra_nodes)
+                                    extra_nodes=extra_nodes, progress=progress,
+                                    stall_timeout_s=stall_timeout_s)
     finally:
         rclpy.shutdown(context=context)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import pickle
 import shutil
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ import rclpy
 import yaml
 from rclpy.context import Context
 
-from dtwin_ros.engines.composed import run_graph_in_process
+from dtwin_ros.engines.composed import Progress, run_graph_in_process
 from dtwin_ros.engines.drive import CHANNELS, DriveInputs
 from dtwin_ros.engines.graph import (
     GraphRunResult,
@@ -31,10 +32,12 @@ from dtwin_ros.engines.graph import (
 from dtwin_ros.engines.launcher import ChildDiedError, ProcessGroup
 from dtwin_ros.models.warmup import compile_kernels
 from dtwin_ros.nodes.contract import NODE_ROLES
+from dtwin_ros.nodes.status import StatusListener
 from dtwin_ros.params import TwinConfig, TwinModels
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 EXIT_WAIT_S = 5.0  # children exit on their own once their last messages are acknowledged
+REALTIME_LEAD_S = 4.0  # real time: step 0 this long after the children are started
 
 
 def write_params_file(spec: GraphSpec, path: Path) -> Path:
@@ -48,9 +51,10 @@ def child_args(spec: GraphSpec, role: str, params_file: Path, domain_id: int | N
                models_dir: Path) -> list[str]:
     o = spec.options
     args = ['--params-file', str(params_file), '--n-steps', str(o.n_steps),
-            '--present', ','.join(o.present), '--input-timeout-s', repr(o.input_timeout_s)]
+            '--present', ','.join(o.present), '--input-timeout-s', repr(o.input_timeout_s),
+            '--startup-timeout-s', repr(o.startup_timeout_s)]
     if o.realtime:
-        args.append('--realtime')
+        args += ['--realtime', '--t0-ns', str(o.t0_ns)]
     if domain_id is not None:
         args += ['--domain-id', str(domain_id)]
     if role == 'battery':
@@ -68,16 +72,23 @@ def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: Dri
                     dt_s: float, steps_per_rider: int, duration_s: float | None = None,
                     record_every: int = 1, *, realtime: bool = False,
                     external: tuple[str, ...] = (), input_timeout_s: float = 5.0,
+                    startup_timeout_s: float = 30.0,
                     domain_id: int | None = None, log_dir: str | Path | None = None,
-                    run_timeout_s: float | None = None) -> GraphRunResult:
-    """Run every node in its own process; returns the same channels as run_fused.
+                    run_timeout_s: float | None = None,
+                    stall_timeout_s: float | None = None,
+                    progress: Progress | None = None) -> GraphRunResult:
+    """Run every node in its own process; returns the same channels as run_fused, and in
+    `nodes` each child's counters (from its /diagnostics report) and exit code.
 
-    Raises RunAbortedError (a DtwinError, with `.partial`) naming the node that failed or died.
+    Raises RunAbortedError (a DtwinError, with `.partial`) naming the node that failed first
+    or died; Ctrl-C raises KeyboardInterrupt with `.partial`. Either way the children are
+    stopped and the partial outputs saved in the log directory (which is then kept).
     """
     apply_ros_env_defaults()
     check_roles(external, 'external')
     spec = prepare(models_or_config, drive, dt_s, steps_per_rider, duration_s, record_every,
-                   realtime=realtime, input_timeout_s=input_timeout_s)
+                   realtime=realtime, input_timeout_s=input_timeout_s,
+                   startup_timeout_s=startup_timeout_s)
     tmp = Path(tempfile.mkdtemp(prefix='dtwin_distributed_')) if log_dir is None else None
     run_dir = tmp if tmp is not None else Path(log_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -87,37 +98,56 @@ def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: Dri
     rclpy.init(context=context, domain_id=domain_id)
     try:
         with ProcessGroup(run_dir) as group:
+            if realtime:
+                spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
             for role in NODE_ROLES:
                 if role not in external:
                     group.start(role, f'dtwin_ros.nodes.{role}',
                                 child_args(spec, role, params_file, domain_id, run_dir))
 
-            def poll(partial: Any) -> None:
+            def poll(partial: Any, listener: StatusListener) -> None:
                 try:
                     group.check()
                 except ChildDiedError as exc:
-                    _save_partial(run_dir, partial())
-                    raise RunAbortedError(f'distributed: {exc}', partial()) from None
+                    raise RunAbortedError(root_cause(exc, group, listener), partial()) from None
+
+            def settle() -> bool:
+                return all(c.process.poll() is not None for c in group.children)
 
             try:
                 result = run_graph_in_process(spec, drive, (), context, 'distributed',
-                                              poll=poll, run_timeout_s=run_timeout_s)
-            except RunAbortedError as exc:
-                if exc.partial is not None:
-                    _save_partial(run_dir, exc.partial)
+                                              poll=poll, run_timeout_s=run_timeout_s,
+                                              progress=progress, settle=settle,
+                                              stall_timeout_s=stall_timeout_s)
+            except (RunAbortedError, KeyboardInterrupt) as exc:
+                partial = getattr(exc, 'partial', None)
+                if partial is not None:
+                    _save_partial(run_dir, partial)
                 if tmp is not None:  # keep the logs and partial outputs for the user
                     tmp = None
-                    exc.args = (f'{exc} (logs and partial outputs in {run_dir})',)
+                    if isinstance(exc, RunAbortedError):
+                        exc.args = (f'{exc} (logs and partial outputs in {run_dir})',)
                 raise
             group.wait(EXIT_WAIT_S)
             group.check()
-            result.nodes.update({c.name: {'exit_code': c.process.returncode}
-                                 for c in group.children})
+            for c in group.children:
+                result.nodes.setdefault(c.name, {})['exit_code'] = c.process.returncode
             return result
     finally:
         rclpy.shutdown(context=context)
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def root_cause(died: ChildDiedError, group: ProcessGroup, listener: StatusListener) -> str:
+    """Name the node that failed first: the earliest error any node reported on /diagnostics
+    (nodes that starve after it report later), else the child found dead (killed, crashed)."""
+    first = listener.first_failure()
+    codes = ', '.join(f'{c.name} {c.process.poll()}' for c in group.children
+                      if c.process.poll() not in (None, 0))
+    if first is None or first.name == died.name:
+        return f'distributed: {died} (exit codes: {codes})'
+    return f'distributed: node {first.name} failed first: {first.message} (exit codes: {codes})'
 
 
 def _save_partial(run_dir: Path, partial: GraphRunResult | None) -> None:

@@ -4,7 +4,7 @@ with the same duration rules and initial state as the fused engine."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from dtwin_ros.engines.drive import DriveInputs, RunResult
@@ -19,7 +19,7 @@ from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, TwinModels, build_model
 class GraphRunResult(RunResult):
     """RunResult plus each node's counters (steps, duplicates, out_of_order, off_grid, overruns)."""
 
-    nodes: dict[str, dict[str, int]] = field(default_factory=dict)
+    nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def report(self) -> str:
         lines = [f'{name}: ' + ' '.join(f'{k}={v}' for k, v in c.items())
@@ -48,6 +48,10 @@ class GraphSpec:
     def model(self, role: str) -> Any:
         return None if self.models is None else getattr(self.models, role)
 
+    def start_at(self, t0_ns: int) -> None:
+        """Real time: step 0 at this steady-clock (CLOCK_MONOTONIC) time, for every node."""
+        self.options = replace(self.options, t0_ns=int(t0_ns))
+
     def built_models(self) -> TwinModels:
         return self.models if self.models is not None else build_models(self.config)
 
@@ -66,7 +70,7 @@ def n_steps_for(drive: DriveInputs, dt_s: float, steps_per_rider: int,
 def prepare(models_or_config: TwinModels | TwinConfig | None, drive: DriveInputs, dt_s: float,
             steps_per_rider: int, duration_s: float | None = None, record_every: int = 1, *,
             realtime: bool = False, input_timeout_s: float = 5.0,
-            present: tuple[str, ...] = ROLES) -> GraphSpec:
+            startup_timeout_s: float = 30.0, present: tuple[str, ...] = ROLES) -> GraphSpec:
     if record_every < 1:
         raise DtwinError('record_every must be >= 1')
     if getattr(drive, 'target_speed_mps', None) is not None:
@@ -88,7 +92,7 @@ def prepare(models_or_config: TwinModels | TwinConfig | None, drive: DriveInputs
     omega0 = drive.initial_speed_mps * vp.sprocket_ratio / vp.wheel_radius_m  # as run_fused
     n_steps = n_steps_for(drive, dt_s, steps_per_rider, duration_s)
     options = RunOptions(float(dt_s), int(steps_per_rider), n_steps, realtime, tuple(present),
-                         float(input_timeout_s))
+                         float(input_timeout_s), float(startup_timeout_s))
     values = {role: node_values(config, role) for role in NODE_ROLES}
     return GraphSpec(config, models, values, options, float(drive.initial_v_p_v), float(omega0),
                      int(record_every))

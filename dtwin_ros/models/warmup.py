@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 from dtwin_ros.models.battery import battery_step, terminal_voltage
 from dtwin_ros.models.controller import INITIAL_STATE, controller_step, torque_reference
 from dtwin_ros.models.motor import motor_step, phase_currents
+from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 from dtwin_ros.models.vehicle import road_load
 
 if TYPE_CHECKING:
@@ -32,6 +33,7 @@ def kernels() -> dict[str, Any]:
         'battery_step': battery_step, 'terminal_voltage': terminal_voltage,
         'controller_step': controller_step, 'torque_reference': torque_reference,
         'motor_step': motor_step, 'phase_currents': phase_currents, 'road_load': road_load,
+        'abc_to_dq': abc_to_dq, 'dq_to_abc': dq_to_abc,  # real time: commands held in dq
     }
     try:
         from dtwin_ros.nodes.recorder import _f32, wire_power_w
@@ -59,6 +61,8 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     motor_step(m.motor, 0.0, 0.0, 10.0, 0.0, 1.0, -0.5, -0.5, 1.0, dt_s)  # motor node
     phase_currents(m.motor, 0.0, 0.0, 0.0)
     road_load(m.vehicle, 10.0, 0.0, 0.0)  # vehicle node and recorder
+    abc_to_dq(1.0, -0.5, -0.5, 0.5)  # controller and motor nodes, real time
+    dq_to_abc(1.0, 0.0, 0.5)
     found = kernels()
     if 'wire_power_w' in found:  # recorder
         found['wire_power_w'](72.0, 1.0)

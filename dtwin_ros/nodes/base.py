@@ -3,9 +3,12 @@ step, the lockstep start barrier, the missing-input watchdog, real-time ticking 
 report on /diagnostics.
 
 Lockstep: a node steps k only when every input it needs for k is buffered, then stamps its
-outputs k. Real time: a wall-clock timer makes step k due at t0 + k dt; the node steps with the
-latest inputs (zero-order hold) and counts a deadline overrun for every step it takes more than one
-period late.
+outputs k. Real time: the process's Ticker (nodes/realtime.py) calls realtime_step(k) when step k
+is due; the node steps with the latest inputs (zero-order hold).
+
+Watchdog: a node that has not taken its first step yet waits up to startup_timeout_s for its
+inputs (upstream nodes may still be starting, or waiting at their own barrier); after that, a gap
+of input_timeout_s in its inputs stops it with an error naming the topic, step and producer.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from rclpy.task import Future
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.nodes.contract import (
     LATCHED_QOS,
+    PRODUCER,
     ROLES,
     STREAM_QOS,
     Topic,
@@ -52,17 +56,22 @@ class RunOptions:
     realtime: bool = False
     present: tuple[str, ...] = ROLES  # roles in the run, in this process or another
     input_timeout_s: float = 5.0
-    startup_timeout_s: float = 30.0  # until every reader of the node's outputs has matched
+    startup_timeout_s: float = 30.0  # barrier, and the wait for the inputs of the first step
+    t0_ns: int = 0  # real time: steady-clock (CLOCK_MONOTONIC) time of step 0; 0 = at start
 
 
 class Inbox:
     """Messages of one input topic keyed by step; counts duplicates and out-of-order stamps."""
 
     __slots__ = ('topic', 'msgs', 'newest', 'latest', 'fresh', 'duplicates', 'out_of_order',
-                 'off_grid', 'keep_every', 'required')
+                 'off_grid', 'keep_every', 'required', 'stamp_of', 'dt_ns', 'subscription')
 
-    def __init__(self, topic: str, keep_every: int = 1, required: bool = True) -> None:
+    def __init__(self, topic: str, keep_every: int = 1, required: bool = True,
+                 stamp_of: Callable[[Any], int] = lambda m: 0, dt_ns: int = 1) -> None:
         self.topic = topic
+        self.stamp_of = stamp_of  # the message's stamp, ns
+        self.dt_ns = dt_ns
+        self.subscription: Any = None
         self.required = required  # real time: the node starts stepping once it has one
         self.msgs: dict[int, Any] = {}
         self.newest = -1  # newest step received
@@ -89,10 +98,33 @@ class Inbox:
         self.fresh = True
         return True
 
+    def put_local(self, msg: Any) -> None:
+        """A message handed over in-process by the real-time ticker (nodes/realtime.py)."""
+        self.put(self.stamp_of(msg) // self.dt_ns, msg)
+
     def take_latest(self) -> Any:
         self.fresh = False
         self.msgs.clear()
         return self.latest
+
+
+class Tap:
+    """An output publisher that also hands each message to in-process inboxes (real time)."""
+
+    __slots__ = ('pub', 'sinks', 'topic_name')
+
+    def __init__(self, pub: Publisher) -> None:
+        self.pub = pub
+        self.sinks: list[Inbox] = []
+        self.topic_name = pub.topic_name
+
+    def publish(self, msg: Any) -> None:
+        self.pub.publish(msg)
+        for inbox in self.sinks:
+            inbox.put_local(msg)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.pub, name)
 
 
 class TwinNode(Node):
@@ -119,7 +151,7 @@ class TwinNode(Node):
             ParameterDescriptor(description='wall-clock wait for a missing input, s')).value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.inboxes: list[Inbox] = []
-        self._outputs: list[tuple[Publisher, int]] = []
+        self._outputs: list[tuple[Tap, int]] = []
         self.connected = False
         self.next_step = 1
         self.steps = 0
@@ -133,8 +165,6 @@ class TwinNode(Node):
         self._status_msg = DiagnosticArray()
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(POLL_S, self._poll, clock=self.steady)
-        self._tick_timer = None
-        self._t0_ns = 0
 
     # ---- parameters -------------------------------------------------------------------------
 
@@ -179,10 +209,11 @@ class TwinNode(Node):
     def add_input(self, topic: str, msg_type: type, keep_every: int = 1,
                   required: bool = True, raw: bool = True) -> Inbox:
         """Subscribe to `topic`; fast topics arrive as serialized bytes (nodes/wire.py)."""
-        inbox = Inbox(topic, 1 if self.options.realtime else keep_every, required)
-        self.inboxes.append(inbox)
         dt_ns = self.dt_ns
         stamp_of = raw_stamp_ns if raw else (lambda m: stamp_ns(m.header.stamp))
+        inbox = Inbox(topic, 1 if self.options.realtime else keep_every, required, stamp_of,
+                      dt_ns)
+        self.inboxes.append(inbox)
         if self.options.realtime:  # any stamp will do: the latest message is used
             def on_msg(msg: Any) -> None:
                 inbox.put(stamp_of(msg) // dt_ns, msg)
@@ -194,13 +225,29 @@ class TwinNode(Node):
                 elif inbox.put(t_ns // dt_ns, msg):
                     self._advance()
 
-        self.create_subscription(msg_type, topic, on_msg, STREAM_QOS, raw=raw)
+        inbox.subscription = self.create_subscription(msg_type, topic, on_msg, STREAM_QOS,
+                                                      raw=raw)
         return inbox
 
-    def add_output(self, topic: str, msg_type: type) -> Publisher:
-        pub = self.create_publisher(msg_type, topic, STREAM_QOS)
-        self._outputs.append((pub, required_readers(topic, self.options.present)))
-        return pub
+    def add_output(self, topic: str, msg_type: type) -> Any:
+        tap = Tap(self.create_publisher(msg_type, topic, STREAM_QOS))
+        self._outputs.append((tap, required_readers(topic, self.options.present)))
+        return tap if self.options.realtime else tap.pub  # lockstep: no in-process hand-over
+
+    def hand_over(self, topic: str, inbox: Inbox) -> None:
+        """Real time: deliver `topic` to `inbox` in-process; that reader leaves the barrier."""
+        for i, (tap, need) in enumerate(self._outputs):
+            if tap.topic_name == topic:
+                tap.sinks.append(inbox)
+                self._outputs[i] = (tap, need - 1)
+                return
+        raise KeyError(topic)
+
+    def local_input(self, inbox: Inbox) -> None:
+        """Real time: `inbox` is fed in-process by the ticker; drop its DDS subscription."""
+        if inbox.subscription is not None:
+            self.destroy_subscription(inbox.subscription)
+            inbox.subscription = None
 
     def stamp(self, msg: Any, k: int) -> Any:
         set_stamp(msg.header.stamp, k * self.dt_ns)
@@ -230,28 +277,24 @@ class TwinNode(Node):
             if n and self.next_step > n:
                 self._finish()
 
-    def _tick(self) -> None:
-        """Real-time: step every due step with the latest inputs; count the late ones."""
-        if self.finished or self.error:
-            return
-        due = (self.steady.now().nanoseconds - self._t0_ns) // self.dt_ns
-        if due < self.next_step:
-            return
-        stride = self.spr if self.RIDER_ONLY else 1
-        if any(box.latest is None for box in self.inboxes if box.required):
-            self.next_step += stride * ((due - self.next_step) // stride + 1)  # not started yet
-            if self.options.n_steps and self.next_step > self.options.n_steps:
-                self._finish()
-            return
-        while self.next_step <= due and not self.finished:
-            if due - self.next_step >= stride:
-                self.overruns += 1
-            self.step(self.next_step)
-            self.steps += 1
-            self.next_step += stride
-            if self.options.n_steps and self.next_step > self.options.n_steps:
-                self._finish()
+    def realtime_step(self, k: int, overrun: bool) -> bool:
+        """Real time: step k now with the latest inputs; False when not due or not started."""
+        if self.finished or self.error or not self.connected or not self.step_due(k):
+            return False
+        if any(box.latest is None for box in self.inboxes if box.required) \
+                or not self.ready_realtime():
+            return False  # not started: some input has never arrived
+        self.step(k)
+        self.steps += 1
+        if overrun:
+            self.overruns += 1
+        self.next_step = k + 1
         self._last_progress_s = time.monotonic()
+        return True
+
+    def finish_realtime(self) -> None:
+        if not self.finished and not self.error:
+            self._finish()
 
     def take(self, inbox: Inbox, k: int) -> Any:
         """The input for step k: exactly stamped k (lockstep) or the latest (real time)."""
@@ -290,23 +333,22 @@ class TwinNode(Node):
             self.connected = True
             self._last_progress_s = now_s
             self.publish_initial()
-            if self.options.realtime:
-                self._t0_ns = self.steady.now().nanoseconds
-                period = self.dt_s * (self.spr if self.RIDER_ONLY else 1)
-                self._tick_timer = self.create_timer(period, self._tick, clock=self.steady)
-            else:
+            if not self.options.realtime:
                 self._advance()
             return
-        if now_s - self._last_progress_s > self.input_timeout_s:
+        timeout_s = self.input_timeout_s if self.steps else self.options.startup_timeout_s
+        if now_s - self._last_progress_s > timeout_s:
             k = self.next_step
             topic = self.missing(k) if not self.options.realtime else None
             if topic is None and self.options.realtime:
                 topic = next((b.topic for b in self.inboxes if b.latest is None), 'timer')
+            producer = PRODUCER.get(topic or '')
             self.fail(f'{self.get_name()}: no {topic} message for step {k} (t = '
-                      f'{k * self.dt_s:.3f} s) within {self.input_timeout_s:g} s')
+                      f'{k * self.dt_s:.3f} s) within {timeout_s:g} s'
+                      + (f' (published by {producer})' if producer else ''))
 
     def output_publishers(self) -> list[Publisher]:
-        return [pub for pub, _ in self._outputs]
+        return [tap.pub for tap, _ in self._outputs]
 
     def status_publisher(self) -> Publisher:
         return self._status_pub
@@ -336,6 +378,10 @@ class TwinNode(Node):
             status.message = 'finished' if self.finished else 'running'
         status.values = [KeyValue(key=k, value=str(v)) for k, v in counts.items()]
         status.values.append(KeyValue(key='finished', value=str(self.finished)))
+        if self.error:  # wall clock, so the first failure can be told across processes
+            status.values.append(KeyValue(key='failed_at_unix_s',
+                                          value=repr(time.time() - time.monotonic()
+                                                     + self.failed_at_s)))
         self._status_msg.status = [status]
         set_stamp(self._status_msg.header.stamp, (self.next_step - 1) * self.dt_ns)
         self._status_pub.publish(self._status_msg)
@@ -355,6 +401,10 @@ class TwinNode(Node):
 
     def publish_initial(self) -> None:
         """Publish the state of step 0 (nodes that have one)."""
+
+    def ready_realtime(self) -> bool:
+        """Real time: whether the node can take its first step (beyond one of each input)."""
+        return True
 
 
 Factory = Callable[..., TwinNode]

@@ -75,6 +75,14 @@ READERS: dict[str, tuple[str, ...]] = {
     Topic.LOAD: ('motor', 'recorder'),
 }
 
+# Who publishes each topic in the twin graph (to name the cause when an input goes missing).
+PRODUCER: dict[str, str] = {
+    Topic.RIDER: 'source', Topic.GRADE: 'source', Topic.WIND: 'source', Topic.CLOCK: 'source',
+    Topic.BATTERY: 'battery', Topic.DC_BUS: 'controller', Topic.PHASE_VOLTAGES: 'controller',
+    Topic.TORQUE: 'controller', Topic.POWER: 'controller', Topic.PHASE_CURRENTS: 'motor',
+    Topic.JOINT: 'motor', Topic.DQ: 'motor', Topic.LOAD: 'vehicle', Topic.ODOM: 'vehicle',
+}
+
 
 def required_readers(topic: str, present: tuple[str, ...] | frozenset[str]) -> int:
     """How many of the topic's readers take part in this run (in this or another process)."""

@@ -6,6 +6,16 @@ steps ((k-1) % steps_per_rider == 0), /rider/input stamped t_{k-1}. It publishes
 /controller/phase_voltages, /controller/dc_bus (I_bus[k], ROS sign, and the bus voltage used),
 /controller/torque (x = tau_ref, y = tau_cmd N m) and /controller/power (x = P_dc, y = P_ac,
 z = P_copper W, the controller's estimates).
+
+Real time: the battery state is the latest (zero-order hold). The motor feedback is the newest
+step s for which both /motor/joint_state and /motor/phase_currents have arrived (an angle and
+currents of different steps would give a wrong dq transform). In one process s = k - 1 always
+(nodes/realtime.py). Across processes s may be older: then the rotor angle is extrapolated to
+k - 1 (theta_s + (k - 1 - s) omega_s dt) and the measured currents re-expressed at that angle
+(the dq currents of step s are kept), so the command is in the right frame; and when no new
+feedback has arrived since the last step, the PI integrators are held (the same error is not
+integrated twice). Without this a stale angle (omega_e dt is up to 2 rad per step at top speed)
+turns the voltage vector against the back-EMF and the current loop diverges.
 """
 
 from __future__ import annotations
@@ -23,6 +33,7 @@ from dtwin_ros.models.controller import (
     controller_step,
     torque_reference,
 )
+from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 from dtwin_ros.nodes.base import RunOptions, TwinNode
 from dtwin_ros.nodes.contract import (
     Topic,
@@ -51,6 +62,9 @@ class ControllerNode(TwinNode):
         self.dc_bus_pub = self.add_output(Topic.DC_BUS, BatteryState)
         self.torque_pub = self.add_output(Topic.TORQUE, Vector3Stamped)
         self.power_pub = self.add_output(Topic.POWER, Vector3Stamped)
+        self.feedback_step = -1  # real time: step of the motor feedback used last
+        self.stale_feedback = 0  # real time: steps whose feedback was older than k - 1
+        self.held_integrators = 0  # real time: steps without new feedback
 
     def build_model(self, values: dict[str, Any]) -> ControllerParams:
         return controller_params(TwinConfig(Path('/'), {'controller': values}))
@@ -67,11 +81,40 @@ class ControllerNode(TwinNode):
             return Topic.RIDER
         return None
 
+    def ready_realtime(self) -> bool:
+        return self.feedback_step >= 0 or bool(self.joint.msgs.keys() & self.currents.msgs.keys())
+
+    def _realtime_feedback(self, k: int) -> tuple[float, float, float, float, float, bool]:
+        """(theta, omega, i_a, i_b, i_c) for step k - 1 from the newest consistent feedback,
+        and whether it is new since the last step."""
+        joint, currents = self.joint.msgs, self.currents.msgs
+        common = joint.keys() & currents.keys()
+        s = max(common) if common else self.feedback_step
+        for box in (joint, currents):
+            for old in [step for step in box if step < s]:
+                del box[old]
+        theta, omega, _ = parse_joint_state(joint[s])
+        i_a, i_b, i_c = parse_vector(currents[s])
+        lag = k - 1 - s
+        if lag > 0:
+            self.stale_feedback += 1
+            pole_pairs = self.model.pole_pairs
+            i_d, i_q = abc_to_dq(i_a, i_b, i_c, pole_pairs * theta)
+            theta = theta + lag * omega * self.dt_s
+            i_a, i_b, i_c = dq_to_abc(i_d, i_q, pole_pairs * theta)
+        fresh = s > self.feedback_step
+        self.feedback_step = s
+        return theta, omega, i_a, i_b, i_c, fresh
+
     def step(self, k: int) -> None:
         j = k - 1
         v_bus, i_bus, soc = parse_battery_state(self.take(self.battery, j))
-        theta, omega, _ = parse_joint_state(self.take(self.joint, j))
-        i_a, i_b, i_c = parse_vector(self.take(self.currents, j))
+        fresh = True
+        if self.options.realtime:
+            theta, omega, i_a, i_b, i_c, fresh = self._realtime_feedback(k)
+        else:
+            theta, omega, _ = parse_joint_state(self.take(self.joint, j))
+            i_a, i_b, i_c = parse_vector(self.take(self.currents, j))
         p = self.model
         if self.options.realtime:
             if self.rider.fresh:
@@ -80,14 +123,26 @@ class ControllerNode(TwinNode):
         elif j % self.spr == 0:
             throttle, brake = parse_joy(self.take(self.rider, j))
             self.torque_ref_nm = torque_reference(p, throttle, brake, omega, soc)
+        held = self.state
         self.state, co = controller_step(p, self.state, self.torque_ref_nm, v_bus, i_bus, soc,
                                          i_a, i_b, i_c, theta, omega, self.dt_s)
+        if not fresh:  # no new feedback: hold the current-loop integrators
+            self.held_integrators += 1
+            self.state = self.state._replace(integ_d_as=held.integ_d_as,
+                                             integ_q_as=held.integ_q_as)
         t_ns = k * self.dt_ns
         self.voltage_pub.publish(vector_bytes(t_ns, co.v_a_v, co.v_b_v, co.v_c_v))
         self.dc_bus_pub.publish(dc_bus_bytes(t_ns, v_bus, co.bus_current_a))
         self.torque_pub.publish(vector_bytes(t_ns, self.torque_ref_nm, co.torque_cmd_nm, 0.0))
         copper_w = 1.5 * p.r_s_ohm * (co.i_d_a * co.i_d_a + co.i_q_a * co.i_q_a)  # eq. 39
         self.power_pub.publish(vector_bytes(t_ns, co.dc_power_w, co.ac_power_w, copper_w))
+
+    def counters(self) -> dict[str, int]:
+        counts = super().counters()
+        if self.options.realtime:
+            counts['stale_feedback'] = self.stale_feedback
+            counts['held_integrators'] = self.held_integrators
+        return counts
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -5,6 +5,11 @@ Step k needs /controller/phase_voltages stamped k and, at rider steps, /vehicle/
 (tau_l, held until the next rider step). It publishes stamped k: /motor/joint_state (position
 theta_m rad unwrapped, velocity omega_m rad/s, effort tau_e N m), /motor/phase_currents
 (i_a, i_b, i_c A) and /motor/dq_currents (x = i_d, y = i_q A). Step 0 is published at start.
+
+Real time: the phase voltages are the latest command (zero-order hold). A command stamped j < k
+(late, from another process) was computed for the rotor angle theta[j - 1]; it is held in the
+rotor frame, i.e. re-projected to the present angle theta[k - 1], since holding abc voltages while
+the rotor turns (up to 2 rad electrical per step) would apply a wrong voltage vector.
 """
 
 from __future__ import annotations
@@ -18,8 +23,15 @@ from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from sensor_msgs.msg import JointState
 
 from dtwin_ros.models.motor import MotorParams, motor_step, phase_currents
+from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 from dtwin_ros.nodes.base import RunOptions, TwinNode
-from dtwin_ros.nodes.contract import Topic, joint_state_bytes, parse_vector, vector_bytes
+from dtwin_ros.nodes.contract import (
+    Topic,
+    joint_state_bytes,
+    parse_vector,
+    raw_stamp_ns,
+    vector_bytes,
+)
 from dtwin_ros.params import TwinConfig, motor_params
 
 
@@ -42,6 +54,8 @@ class MotorNode(TwinNode):
         self.joint_pub = self.add_output(Topic.JOINT, JointState)
         self.currents_pub = self.add_output(Topic.PHASE_CURRENTS, Vector3Stamped)
         self.dq_pub = self.add_output(Topic.DQ, Vector3Stamped)
+        self.theta_at: dict[int, float] = {0: 0.0}  # real time: recent rotor angles by step
+        self.held_commands = 0  # real time: steps that used an older command
 
     def build_model(self, values: dict[str, Any]) -> MotorParams:
         return motor_params(TwinConfig(Path('/'), {'motor': values}))
@@ -57,8 +71,18 @@ class MotorNode(TwinNode):
         return None
 
     def step(self, k: int) -> None:
-        v_a, v_b, v_c = parse_vector(self.take(self.voltages, k))
+        msg = self.take(self.voltages, k)
+        v_a, v_b, v_c = parse_vector(msg)
         if self.options.realtime:
+            j = raw_stamp_ns(msg) // self.dt_ns
+            theta_then = self.theta_at.get(j - 1)
+            if j < k and theta_then is not None:  # hold the late command in the rotor frame
+                self.held_commands += 1
+                pole_pairs = self.model.pole_pairs
+                v_d, v_q = abc_to_dq(v_a, v_b, v_c, pole_pairs * theta_then)
+                v_a, v_b, v_c = dq_to_abc(v_d, v_q, pole_pairs * self.theta_rad)
+            self.theta_at[k - 1] = self.theta_rad
+            self.theta_at.pop(k - 64, None)
             if self.load.fresh:
                 self.load_torque_nm = self.load.take_latest().wrench.torque.z
         elif (k - 1) % self.spr == 0:
@@ -76,6 +100,12 @@ class MotorNode(TwinNode):
                                                  self.torque_e_nm))
         self.currents_pub.publish(vector_bytes(t_ns, i_a, i_b, i_c))
         self.dq_pub.publish(vector_bytes(t_ns, self.i_d_a, self.i_q_a, 0.0))
+
+    def counters(self) -> dict[str, int]:
+        counts = super().counters()
+        if self.options.realtime:
+            counts['held_commands'] = self.held_commands
+        return counts
 
 
 def main(argv: list[str] | None = None) -> int:

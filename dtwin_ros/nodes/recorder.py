@@ -115,7 +115,7 @@ class Recorder(Node):
             return -1
         self.last[topic] = k
         if self._t_first_s != self._t_first_s:
-            self._t_first_s = time.perf_counter()
+            self._t_first_s = time.monotonic()
         if k >= self.n and topic in self.complete:
             self.complete[topic] = True
             self._check_done()
@@ -123,16 +123,20 @@ class Recorder(Node):
 
     def _check_done(self) -> None:
         if not self.done.done() and self.finished:
-            self._t_last_s = time.perf_counter()
+            self._t_last_s = time.monotonic()
             self.done.set_result(True)
 
     def progress(self) -> int:
         """The last step every fast topic has reached."""
         return min(self.last.get(topic, -1) for topic in self.complete)
 
+    def start_clock_at_s(self, t_s: float) -> None:
+        """Real time: count wall_s from step 0's time (time.monotonic seconds)."""
+        self._t_first_s = float(t_s)
+
     def wall_s(self) -> float:
         """Wall time from the first message to the last (or to now)."""
-        end = self._t_last_s if self._t_last_s == self._t_last_s else time.perf_counter()
+        end = self._t_last_s if self._t_last_s == self._t_last_s else time.monotonic()
         return end - self._t_first_s if self._t_first_s == self._t_first_s else 0.0
 
     def counters(self) -> dict[str, int]:
@@ -194,9 +198,9 @@ class Recorder(Node):
             return
         # the grade the vehicle used: stamped k-1 in lockstep, the latest before it in real time
         older = [step for step in self.grades if step <= k - 1]
-        if not older:
+        if not older and not self.options.realtime:
             raise DtwinError(f'recorder: {Topic.LOAD} for step {k} before any {Topic.GRADE}')
-        grade = self.grades[max(older)]
+        grade = self.grades[max(older)] if older else 0.0  # real time: the vehicle had none
         for step in older:
             if step < max(older):
                 del self.grades[step]

@@ -41,6 +41,10 @@ def build_parser(role: str) -> argparse.ArgumentParser:
     p.add_argument('--realtime', action='store_true', help='step on the wall clock')
     p.add_argument('--present', default='', help='comma-separated roles taking part in the run')
     p.add_argument('--input-timeout-s', type=float, default=5.0)
+    p.add_argument('--startup-timeout-s', type=float, default=30.0,
+                   help='wait for subscribers and for the inputs of the first step, s')
+    p.add_argument('--t0-ns', type=int, default=0,
+                   help='real time: steady-clock (CLOCK_MONOTONIC) ns of step 0 (0 = on start)')
     p.add_argument('--domain-id', type=int, default=None)
     p.add_argument('--initial-v-p-v', type=float, default=0.0, help='battery: initial V_p, V')
     p.add_argument('--initial-speed-rad-s', type=float, default=None,
@@ -73,7 +77,7 @@ def node_main(cls: Any, argv: list[str] | None = None) -> int:
             model = pickle.loads(args.models_file.read_bytes())
         present = tuple(r for r in args.present.split(',') if r) or ROLES
         options = RunOptions(dt_s, spr, args.n_steps, args.realtime, present,
-                             args.input_timeout_s)
+                             args.input_timeout_s, args.startup_timeout_s, args.t0_ns)
         extra: dict[str, Any] = {}
         if role == 'battery':
             extra['initial_v_p_v'] = args.initial_v_p_v
@@ -88,11 +92,15 @@ def node_main(cls: Any, argv: list[str] | None = None) -> int:
             node = cls(node_values(config, role), options, model=model, **extra)
             executor = EventsExecutor()
             executor.add_node(node)
+            if options.realtime:
+                from dtwin_ros.nodes.realtime import Ticker
+                Ticker(node, [node])
             while not node.done.done():  # slices, so signals are handled promptly
                 executor.spin_until_future_complete(node.done, timeout_sec=0.1)
             if node.error is None:
-                for pub in (*node.output_publishers(), node.status_publisher()):
+                for pub in node.output_publishers():
                     pub.wait_for_all_acked(Duration(seconds=2.0))
+            node.status_publisher().wait_for_all_acked(Duration(seconds=1.0))  # report, error
             executor.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_INTERRUPTED

@@ -94,7 +94,7 @@ class DriveSource(Node):
                 self.get_logger().error(self.error)
             return
         self.connected = True
-        self._t0_ns = self.steady.now().nanoseconds
+        self._t0_ns = self.options.t0_ns or self.steady.now().nanoseconds
         if not self.options.realtime:
             self._publish_until(self.window)
             self._publish_clock(0)
@@ -112,6 +112,8 @@ class DriveSource(Node):
 
     def _realtime_tick(self) -> None:
         elapsed_ns = self.steady.now().nanoseconds - self._t0_ns
+        if elapsed_ns < 0:
+            return  # step 0 is still ahead (a shared t0)
         k = elapsed_ns // self.dt_ns
         self._publish_until(k // self.spr)
         self._publish_clock(k)
