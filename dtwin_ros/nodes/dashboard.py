@@ -6,14 +6,17 @@ then open Foxglove, "Open connection" -> Foxglove WebSocket -> ws://127.0.0.1:87
 config/foxglove_layout.json. What is served, and in which time base: `dashboard_feed.py`.
 
 The WebSocket server is the Foxglove SDK's (protocol `foxglove.sdk.v1`, the renamed
-`foxglove.websocket.v1`; same messages). It binds 127.0.0.1 unless told otherwise.
+`foxglove.websocket.v1`; same messages), in `dashboard_server.DashboardServer`; it binds
+127.0.0.1 unless told otherwise. A replay in this process serves itself more cheaply with
+`start_dashboard` (dashboard_server.LiveDashboard: no DDS readers at all).
 
 Never stalling the graph:
 - ROS side: the dashboard subscribes best-effort (a reliable writer never waits for it or
-  resends to it); on the 1 kHz topics with a DDS content filter on the stamp, so the writer
-  sends it only the 50 Hz it shows (`dashboard_feed.grid_filter`); it takes messages serialized
-  (`raw=True`) and decodes only the ones it keeps (`rate_hz` per channel), and only while a
-  client subscribes to that channel.
+  resends to it), takes messages serialized (`raw=True`) and decodes only the ones it keeps
+  (`rate_hz` per channel, 50 Hz by default), and only while a client subscribes to that
+  channel. Still, each 1 kHz writer then serves one more reader: the composed engine runs about
+  25-30 % slower with this node attached (benchmarks/bench_dashboard.py); a DDS content filter
+  on the stamp was tried and cost more than it saved (the writer evaluates it per sample).
 - WebSocket side: `channel.log` hands the message to the SDK, which queues it per client
   (`MESSAGE_BACKLOG` messages) and drops the oldest for a client that does not keep up; a
   client that vanishes is dropped. Nothing waits for a client (benchmarks/bench_dashboard.py).
@@ -34,61 +37,43 @@ import threading
 import time
 from typing import IO, Any
 
-import foxglove
 import rclpy
-from foxglove import Channel
-from foxglove.channels import LocationFixChannel
-from foxglove.messages import LocationFix, Timestamp
-from foxglove.websocket import Capability, WebSocketServer
-from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
-from rclpy.subscription_content_filter_options import ContentFilterOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.contract import NS_PER_S
 from dtwin_ros.nodes.dashboard_feed import (
     CLOCK_TOPIC,
     DEFAULT_RATE_HZ,
     FEEDS,
     GPS_TOPIC,
-    Decimator,
     Feed,
-    SimClock,
     cdr_stamp_ns,
-    grid_filter,
+)
+from dtwin_ros.nodes.dashboard_server import (
+    DEFAULT_HOST,
+    DEFAULT_PORT,
+    MESSAGE_BACKLOG,
+    DashboardServer,
+    LiveDashboard,
+    start_dashboard,
 )
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
-DEFAULT_PORT = 8765
-DEFAULT_HOST = '127.0.0.1'
-MESSAGE_BACKLOG = 1024  # messages queued per client before the SDK drops the oldest
+__all__ = ['DashboardNode', 'DashboardProcess', 'LiveDashboard', 'main', 'serve',
+           'spawn_dashboard', 'start_dashboard']
+
 SPIN_SLICE_S = 0.1  # how often serve() looks at its stop flag
-CLOCK_PERIOD_S = 0.05  # broadcast the sim time at most 20 times a (wall-clock) second
-STEADY = Clock(clock_type=ClockType.STEADY_TIME)  # timers on the wall clock, not sim time
 # An observer's QoS: best effort, so a reliable publisher never waits for the dashboard.
 DASHBOARD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                            reliability=ReliabilityPolicy.BEST_EFFORT,
                            durability=DurabilityPolicy.VOLATILE)
-
-
-def open_server(port: int, host: str, context: foxglove.Context) -> WebSocketServer:
-    """The SDK's WebSocket server with the Time capability; DtwinError if the port is taken."""
-    try:
-        return foxglove.start_server(name='dtwin_ros dashboard', host=host, port=port,
-                                     capabilities=[Capability.Time], context=context,
-                                     message_backlog_size=MESSAGE_BACKLOG)
-    except RuntimeError as exc:
-        if 'in use' in str(exc) or 'os error 98' in str(exc):
-            raise DtwinError(f'dashboard: port {port} on {host} is already in use; '
-                             'choose another with --port') from None
-        raise DtwinError(f'dashboard: cannot serve on {host}:{port} ({exc})') from None
 
 
 def _msg_class(ros_type: tuple[str, str]) -> type:
@@ -101,113 +86,57 @@ class DashboardNode(Node):
 
     def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
                  rate_hz: float = DEFAULT_RATE_HZ, *, context: Context | None = None,
-                 node_name: str = 'dashboard', filter_on_grid: bool = True) -> None:
-        if rate_hz <= 0:
-            raise DtwinError(f'dashboard: --rate-hz must be > 0, got {rate_hz:g}')
-        fox = foxglove.Context()
-        server = open_server(port, host, fox)  # before the node exists: nothing to undo
+                 node_name: str = 'dashboard', backlog: int = MESSAGE_BACKLOG) -> None:
+        server = DashboardServer(port, host, rate_hz, backlog)  # first: nothing to undo
         super().__init__(node_name, context=context)
-        self.fox = fox
-        self.server = server
-        self.host = host
-        self.rate_hz = rate_hz
-        self.filter_on_grid = filter_on_grid
-        self.clock = SimClock()
-        self.decimators: dict[str, Decimator] = {}
-        self.restarts = 0
+        self.dashboard = server
         for feed in FEEDS:
-            channel = Channel(feed.topic, schema=feed.schema(), context=fox)
-            self._subscribe(feed.topic, _msg_class(feed.ros_type),
-                            self._json_handler(feed, channel, _msg_class(feed.ros_type)),
-                            feed.on_grid)
-        self.gps_channel = LocationFixChannel(GPS_TOPIC, context=fox)
-        self._subscribe(GPS_TOPIC, NavSatFix, self._gps_handler())
-        self.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock, DASHBOARD_QOS, raw=True)
-        self._clock_timer = self.create_timer(CLOCK_PERIOD_S, self.broadcast_clock, clock=STEADY)
+            msg_type = _msg_class(feed.ros_type)
+            self._subscribe(feed.topic, msg_type, self._json_handler(feed, msg_type))
+        self._subscribe(GPS_TOPIC, NavSatFix, self._on_fix)
+        self.create_subscription(ClockMsg, CLOCK_TOPIC,
+                                 lambda data: server.observe_clock(cdr_stamp_ns(data)),
+                                 DASHBOARD_QOS, raw=True)
 
     @property
     def port(self) -> int:
-        return self.server.port
+        return self.dashboard.port
 
     @property
     def url(self) -> str:
-        return f'ws://{self.host}:{self.port}'
+        return self.dashboard.url
 
-    # ---- ROS side ---------------------------------------------------------------------------
+    def _subscribe(self, topic: str, msg_type: type, handler: Any) -> None:
+        self.create_subscription(msg_type, topic, handler, DASHBOARD_QOS, raw=True)
 
-    def _subscribe(self, topic: str, msg_type: type, handler: Any,
-                   on_grid: bool = False) -> None:
-        self.decimators[topic] = Decimator(self.rate_hz)
-        expression = grid_filter(self.rate_hz) if on_grid and self.filter_on_grid else None
-        options = ContentFilterOptions(expression, []) if expression else None
-        self.create_subscription(msg_type, topic, handler, DASHBOARD_QOS, raw=True,
-                                 content_filter_options=options)
+    def _json_handler(self, feed: Feed, msg_type: type) -> Any:
+        dashboard = self.dashboard
 
-    def _admit(self, topic: str, t_ns: int, drives_clock: bool) -> bool:
-        """Clock, restart and decimation bookkeeping; True when the message is to be sent."""
-        decimator = self.decimators[topic]
-        if decimator.restarted(t_ns):
-            self.restart()
-        if drives_clock:
-            self.clock.observe(t_ns)
-        return decimator.keep(t_ns)
-
-    def _json_handler(self, feed: Feed, channel: Channel, msg_type: type) -> Any:
         def on_raw(data: bytes) -> None:
             t_ns = cdr_stamp_ns(data)
-            if self._admit(feed.topic, t_ns, feed.drives_clock) and channel.has_sinks():
-                channel.log(feed.message(t_ns, deserialize_message(data, msg_type)),
-                            log_time=t_ns)
+            if dashboard.admit(feed.topic, t_ns, feed.drives_clock) and \
+                    dashboard.wants(feed.topic):
+                dashboard.log(feed.topic, t_ns, feed.convert(deserialize_message(data, msg_type)))
         return on_raw
 
-    def _gps_handler(self) -> Any:
-        def on_raw(data: bytes) -> None:
-            t_ns = cdr_stamp_ns(data)
-            if not (self._admit(GPS_TOPIC, t_ns, False) and self.gps_channel.has_sinks()):
-                return
-            msg = deserialize_message(data, NavSatFix)
-            if msg.status.status == NavSatStatus.STATUS_NO_FIX:
-                return
-            sec, nsec = divmod(t_ns, NS_PER_S)
-            self.gps_channel.log(LocationFix(timestamp=Timestamp(sec, nsec), frame_id='gps',
-                                             latitude=msg.latitude, longitude=msg.longitude,
-                                             altitude=msg.altitude), log_time=t_ns)
-        return on_raw
-
-    def _on_clock(self, data: bytes) -> None:
+    def _on_fix(self, data: bytes) -> None:
         t_ns = cdr_stamp_ns(data)
-        if self.clock.from_clock and self.clock.now_ns is not None \
-                and t_ns < self.clock.now_ns - NS_PER_S:
-            self.restart()
-        self.clock.observe(t_ns, clock_topic=True)
-
-    # ---- Foxglove side ----------------------------------------------------------------------
-
-    def restart(self) -> None:
-        """A new run began (sim time went back): clients drop the old one's data."""
-        self.restarts += 1
-        for decimator in self.decimators.values():
-            decimator.reset()
-        self.clock.reset()
-        self.server.clear_session()
-
-    def broadcast_clock(self) -> None:
-        t_ns = self.clock.due()
-        if t_ns is not None:
-            self.server.broadcast_time(t_ns)
+        if not (self.dashboard.admit(GPS_TOPIC, t_ns) and self.dashboard.wants(GPS_TOPIC)):
+            return
+        msg = deserialize_message(data, NavSatFix)
+        if msg.status.status != NavSatStatus.STATUS_NO_FIX:
+            self.dashboard.log_fix(t_ns, msg.latitude, msg.longitude, msg.altitude)
 
     def counters(self) -> dict[str, int]:
-        return {'kept': sum(d.kept for d in self.decimators.values()),
-                'dropped': sum(d.dropped for d in self.decimators.values()),
-                'restarts': self.restarts}
+        return self.dashboard.counters()
 
     def destroy_node(self) -> None:
-        self.server.stop()
+        self.dashboard.stop()
         super().destroy_node()
 
 
 class DashboardProcess:
-    """A dashboard node in a child process (`start_dashboard`); `stop()` ends it."""
+    """A dashboard node in a child process (`spawn_dashboard`); `stop()` ends it."""
 
     def __init__(self, process: subprocess.Popen, url: str, log: IO[bytes]) -> None:
         self.process = process
@@ -236,13 +165,12 @@ class DashboardProcess:
         self.stop()
 
 
-def start_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *,
+def spawn_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *,
                     rate_hz: float = DEFAULT_RATE_HZ, domain_id: int | None = None,
                     ready_timeout_s: float = 30.0) -> DashboardProcess:
-    """Start the dashboard node in a child process (its own interpreter: the replay keeps its
-    core) and wait until it serves; DtwinError naming the port if it cannot (port in use).
-
-    The child joins the ROS domain `domain_id` (default: this process's ROS_DOMAIN_ID)."""
+    """Start the dashboard node in a child process and wait until it serves; DtwinError naming
+    the port if it cannot (port in use). The child joins the ROS domain `domain_id` (default:
+    this process's ROS_DOMAIN_ID). For a replay in this process, `start_dashboard` is cheaper."""
     env = apply_ros_env_defaults(dict(os.environ))
     cmd = [sys.executable, '-m', 'dtwin_ros.nodes.dashboard', '--port', str(port),
            '--host', host, '--rate-hz', repr(float(rate_hz))]

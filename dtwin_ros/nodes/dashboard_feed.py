@@ -37,43 +37,69 @@ def _num(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _header(t_ns: int) -> dict[str, Any]:
+def header(t_ns: int) -> dict[str, Any]:
     sec, nsec = divmod(t_ns, NS_PER_S)
     return {'header': {'stamp': {'sec': sec, 'nsec': nsec}}, 't_s': t_ns / NS_PER_S}
 
 
-def battery_fields(msg: Any) -> dict[str, Any]:
-    voltage_v = float(msg.voltage)
-    current_a = paper_current_a(float(msg.current))
-    soc = _num(msg.percentage)
+def battery_json(voltage_v: float, current_a: float, soc: float) -> dict[str, Any]:
+    """current_a in the paper's sign (+ = discharging); soc 0-1 or NaN."""
+    soc_value = _num(soc)
     return {'voltage_v': _num(voltage_v), 'current_a': _num(current_a),
-            'power_w': _num(voltage_v * current_a), 'soc': soc,
-            'soc_pct': None if soc is None else 100.0 * soc}
+            'power_w': _num(voltage_v * current_a), 'soc': soc_value,
+            'soc_pct': None if soc_value is None else 100.0 * soc_value}
 
 
-def joint_fields(msg: Any) -> dict[str, Any]:
-    speed_rad_s = float(msg.velocity[0]) if len(msg.velocity) else math.nan
-    torque_nm = float(msg.effort[0]) if len(msg.effort) else math.nan
+def motor_json(speed_rad_s: float, torque_nm: float = math.nan) -> dict[str, Any]:
     return {'speed_rad_s': _num(speed_rad_s), 'speed_rpm': _num(speed_rad_s * RPM_PER_RAD_S),
             'torque_nm': _num(torque_nm)}
 
 
+def dq_json(i_d_a: float, i_q_a: float) -> dict[str, Any]:
+    return {'i_d_a': _num(i_d_a), 'i_q_a': _num(i_q_a)}
+
+
+def torque_json(torque_ref_nm: float, torque_cmd_nm: float) -> dict[str, Any]:
+    return {'torque_ref_nm': _num(torque_ref_nm), 'torque_cmd_nm': _num(torque_cmd_nm)}
+
+
+def odom_json(speed_mps: float, distance_m: float) -> dict[str, Any]:
+    return {'speed_mps': _num(speed_mps), 'speed_kmh': _num(3.6 * speed_mps),
+            'distance_m': _num(distance_m)}
+
+
+def load_json(load_torque_nm: float, load_force_n: float = math.nan) -> dict[str, Any]:
+    return {'load_torque_nm': _num(load_torque_nm), 'load_force_n': _num(load_force_n)}
+
+
+def rider_json(throttle: float, brake: float) -> dict[str, Any]:
+    return {'throttle': _num(throttle), 'brake': _num(brake)}
+
+
+def battery_fields(msg: Any) -> dict[str, Any]:
+    return battery_json(float(msg.voltage), paper_current_a(float(msg.current)),
+                        float(msg.percentage))
+
+
+def joint_fields(msg: Any) -> dict[str, Any]:
+    return motor_json(float(msg.velocity[0]) if len(msg.velocity) else math.nan,
+                      float(msg.effort[0]) if len(msg.effort) else math.nan)
+
+
 def dq_fields(msg: Any) -> dict[str, Any]:
-    return {'i_d_a': _num(msg.vector.x), 'i_q_a': _num(msg.vector.y)}
+    return dq_json(msg.vector.x, msg.vector.y)
 
 
 def torque_fields(msg: Any) -> dict[str, Any]:
-    return {'torque_ref_nm': _num(msg.vector.x), 'torque_cmd_nm': _num(msg.vector.y)}
+    return torque_json(msg.vector.x, msg.vector.y)
 
 
 def odom_fields(msg: Any) -> dict[str, Any]:
-    speed_mps = float(msg.twist.twist.linear.x)
-    return {'speed_mps': _num(speed_mps), 'speed_kmh': _num(3.6 * speed_mps),
-            'distance_m': _num(msg.pose.pose.position.x)}
+    return odom_json(float(msg.twist.twist.linear.x), float(msg.pose.pose.position.x))
 
 
 def load_fields(msg: Any) -> dict[str, Any]:
-    return {'load_torque_nm': _num(msg.wrench.torque.z), 'load_force_n': _num(msg.wrench.force.x)}
+    return load_json(msg.wrench.torque.z, msg.wrench.force.x)
 
 
 def grade_fields(msg: Any) -> dict[str, Any]:
@@ -82,9 +108,8 @@ def grade_fields(msg: Any) -> dict[str, Any]:
 
 
 def rider_fields(msg: Any) -> dict[str, Any]:
-    throttle = float(msg.axes[0]) if len(msg.axes) else math.nan
-    brake = float(msg.buttons[0]) if len(msg.buttons) else math.nan
-    return {'throttle': _num(throttle), 'brake': _num(brake)}
+    return rider_json(float(msg.axes[0]) if len(msg.axes) else math.nan,
+                      float(msg.buttons[0]) if len(msg.buttons) else math.nan)
 
 
 def _value(text: str) -> float | str | None:
@@ -125,7 +150,6 @@ class Feed:
     fields: dict[str, str]
     convert: Callable[[Any], dict[str, Any]]
     drives_clock: bool = False  # a twin output: its stamps advance the sim clock
-    on_grid: bool = False  # fast-loop output stamped k * dt: DDS may filter it (grid_filter)
 
     def schema(self) -> dict[str, Any]:
         props: dict[str, Any] = {
@@ -137,7 +161,7 @@ class Feed:
         return {'type': 'object', 'title': self.title, 'properties': props}
 
     def message(self, t_ns: int, msg: Any) -> dict[str, Any]:
-        return {**_header(t_ns), **self.convert(msg)}
+        return {**header(t_ns), **self.convert(msg)}
 
 
 BATTERY_FIELDS = {'voltage_v': 'terminal voltage V_t, V',
@@ -152,20 +176,20 @@ RIDER_FIELDS = {'throttle': 'throttle 0-1', 'brake': '1 = electrical brake press
 
 FEEDS: tuple[Feed, ...] = (
     Feed('/battery/state', ('sensor_msgs.msg', 'BatteryState'), 'dtwin.Battery',
-         BATTERY_FIELDS, battery_fields, drives_clock=True, on_grid=True),
+         BATTERY_FIELDS, battery_fields, drives_clock=True),
     Feed('/telemetry/battery', ('sensor_msgs.msg', 'BatteryState'), 'dtwin.Battery',
          BATTERY_FIELDS, battery_fields),
     Feed('/motor/joint_state', ('sensor_msgs.msg', 'JointState'), 'dtwin.Motor', MOTOR_FIELDS,
-         joint_fields, drives_clock=True, on_grid=True),
+         joint_fields, drives_clock=True),
     Feed('/telemetry/motor', ('sensor_msgs.msg', 'JointState'), 'dtwin.Motor', MOTOR_FIELDS,
          joint_fields),
     Feed('/motor/dq_currents', ('geometry_msgs.msg', 'Vector3Stamped'), 'dtwin.DqCurrents',
          {'i_d_a': 'd-axis current i_d, A', 'i_q_a': 'q-axis current i_q, A'}, dq_fields,
-         drives_clock=True, on_grid=True),
+         drives_clock=True),
     Feed('/controller/torque', ('geometry_msgs.msg', 'Vector3Stamped'), 'dtwin.Torque',
          {'torque_ref_nm': 'Algorithm 1 torque reference, N m',
           'torque_cmd_nm': 'torque command after battery limiting, N m'}, torque_fields,
-         drives_clock=True, on_grid=True),
+         drives_clock=True),
     Feed('/vehicle/odom', ('nav_msgs.msg', 'Odometry'), 'dtwin.Odometry',
          {'speed_mps': 'bike speed, m/s', 'speed_kmh': 'bike speed, km/h',
           'distance_m': 'distance travelled, m'}, odom_fields, drives_clock=True),
@@ -184,21 +208,6 @@ FEEDS: tuple[Feed, ...] = (
 )
 GPS_TOPIC = '/gps/fix'  # sensor_msgs/NavSatFix -> foxglove.LocationFix
 CLOCK_TOPIC = '/clock'  # rosgraph_msgs/Clock -> the broadcast sim time
-
-
-MAX_FILTER_SLOTS = 100  # above 100 Hz the dashboard decimates by itself only
-
-
-def grid_filter(rate_hz: float) -> str | None:
-    """A DDS content filter passing the stamps on a 1 / rate_hz grid (k * 20 ms at 50 Hz), or
-    None above MAX_FILTER_SLOTS Hz. The writer evaluates it (Fast DDS filters on the writer
-    side), so the other 19 of 20 fast-loop samples never leave the twin's process for the
-    dashboard. Only for topics stamped on the fast-loop grid (Feed.on_grid): a stamp off the
-    grid would never pass."""
-    period_ns = int(round(NS_PER_S / rate_hz))
-    if NS_PER_S // period_ns > MAX_FILTER_SLOTS:
-        return None
-    return ' OR '.join(f'header.stamp.nanosec = {t}' for t in range(0, NS_PER_S, period_ns))
 
 
 def cdr_stamp_ns(data: bytes) -> int:

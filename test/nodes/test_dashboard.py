@@ -4,14 +4,17 @@ fed by a small publisher of stamped BatteryState / NavSatFix at increasing sim t
 from __future__ import annotations
 
 import json
+import math
 import socket
 import struct
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack
+from types import SimpleNamespace
 from typing import Any
 
+import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -23,9 +26,10 @@ from sensor_msgs.msg import BatteryState, NavSatFix
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import ClientConnection, connect
 
+from dtwin_ros.engines.drive import CH, CHANNELS
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.nodes import dashboard, dashboard_layout
-from dtwin_ros.nodes.dashboard import DashboardNode, start_dashboard
+from dtwin_ros.nodes.dashboard import DashboardNode, spawn_dashboard, start_dashboard
 from dtwin_ros.nodes.dashboard_feed import FEEDS, Decimator, SimClock, cdr_stamp_ns
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
@@ -46,11 +50,18 @@ def ros_context() -> Iterator[Context]:
         rclpy.shutdown(context=context)
 
 
+def wait_for(condition: Callable[[], bool], timeout_s: float = TIMEOUT_S) -> None:
+    deadline_s = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline_s, 'condition not met in time'
+        time.sleep(0.01)
+
+
 class Graph:
     """A dashboard and a test publisher in one context, spun in a daemon thread."""
 
-    def __init__(self, context: Context, rate_hz: float = 50.0) -> None:
-        self.dash = DashboardNode(0, rate_hz=rate_hz, context=context)
+    def __init__(self, context: Context, rate_hz: float = 50.0, backlog: int = 1024) -> None:
+        self.dash = DashboardNode(0, rate_hz=rate_hz, context=context, backlog=backlog)
         self.pub_node = Node('dashboard_test_publisher', context=context)
         self.battery = self.pub_node.create_publisher(BatteryState, '/battery/state', 1000)
         self.gps = self.pub_node.create_publisher(NavSatFix, '/gps/fix', 100)
@@ -187,10 +198,9 @@ def test_serves_battery_and_gps_in_sim_time(graph: Graph) -> None:
     assert times[-1] <= graph.published_ns  # ... never ahead of what the graph published
 
 
-def test_a_stalled_client_never_blocks_the_dashboard(ros_context: Context,
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(dashboard, 'MESSAGE_BACKLOG', 64)  # the SDK's per-client queue
-    g = Graph(ros_context, rate_hz=1000.0)  # keep every message: ~5 MB for one client
+def test_a_stalled_client_never_blocks_the_dashboard(ros_context: Context) -> None:
+    # every message kept (~5 MB for one client), 64 queued per client by the SDK
+    g = Graph(ros_context, rate_hz=1000.0, backlog=64)
     stalled = Client(g.dash.url)
     try:
         stalled.subscribe('/battery/state', 1)  # ... which reads nothing while the graph runs
@@ -200,7 +210,7 @@ def test_a_stalled_client_never_blocks_the_dashboard(ros_context: Context,
         while g.feeder is not None and g.feeder.is_alive():
             assert time.monotonic() < deadline_s, g.dash.counters()
             time.sleep(0.05)
-        while g.dash.decimators['/battery/state'].last_ns < g.published_ns:
+        while g.dash.dashboard.decimators['/battery/state'].last_ns < g.published_ns:
             assert time.monotonic() < deadline_s, g.dash.counters()
             time.sleep(0.05)
         kept = g.dash.counters()['kept']
@@ -226,14 +236,14 @@ def test_port_in_use_is_a_one_line_error_naming_it(ros_context: Context,
     assert str(port) in err[0]
 
 
-def test_start_dashboard_child_serves_stops_and_reports_a_taken_port() -> None:
-    with start_dashboard(0, domain_id=DOMAIN_ID) as child:
+def test_spawn_dashboard_child_serves_stops_and_reports_a_taken_port() -> None:
+    with spawn_dashboard(0, domain_id=DOMAIN_ID) as child:
         assert child.url.startswith('ws://127.0.0.1:')
         client = Client(child.url)
         client.close()
         taken = rf'port {child.port} on 127\.0\.0\.1 is already in use'
         with pytest.raises(DtwinError, match=taken):
-            start_dashboard(child.port, domain_id=DOMAIN_ID)
+            spawn_dashboard(child.port, domain_id=DOMAIN_ID)
         assert child.stop() == 0  # SIGINT: a clean shutdown
 
 
@@ -297,3 +307,60 @@ def test_layout_file_plots_only_what_the_dashboard_serves() -> None:
         return [node] if isinstance(node, str) else leaves(node['first']) + leaves(node['second'])
 
     assert sorted(leaves(committed['layout'])) == sorted(panels)  # every panel is on screen
+
+
+def recorded_run(n: int, every_s: float = 0.01) -> np.ndarray:
+    """A recorder's channel array: n records every 10 ms, 75 V / 20 A / 2000 rpm."""
+    out = np.zeros((len(CHANNELS), n))
+    out[CH['time_s']] = np.arange(n) * every_s
+    out[CH['battery_voltage_v']] = 75.0
+    out[CH['battery_current_a']] = 20.0
+    out[CH['soc']] = 0.8
+    out[CH['motor_speed_rad_s']] = 2000.0 / 60.0 * 2.0 * math.pi
+    return out
+
+
+def test_live_dashboard_serves_a_replay_as_it_records() -> None:
+    measured = SimpleNamespace(
+        battery_time_s=np.arange(0.0, 5.0, 0.02), terminal_voltage_v=np.full(250, 74.0),
+        battery_current_a=np.full(250, 21.0), soc=np.full(250, math.nan),
+        motor_time_s=np.arange(0.0, 5.0, 0.02), motor_speed_rpm=np.full(250, 1990.0))
+    gps = SimpleNamespace(t_s=10.0 + np.arange(0.0, 5.0, 0.1), lat_deg=np.full(50, -33.9),
+                          lon_deg=np.full(50, 18.8), alt_m=np.full(50, 110.0))
+    prepared = SimpleNamespace(measured=measured, trip=SimpleNamespace(gps=gps),
+                               sim_start_s=10.0)
+    dash = start_dashboard(0)
+    try:
+        dash.new_run(prepared)
+        client = Client(dash.url)
+        for topic, sub_id in (('/battery/state', 1), ('/telemetry/battery', 2),
+                              ('/gps/fix', 3)):
+            client.subscribe(topic, sub_id)
+        wait_for(lambda: all(dash.wants(t) for t in ('/battery/state', '/telemetry/battery',
+                                                     '/gps/fix')))
+        channels = recorded_run(500)
+        for filled in range(50, 501, 50):  # the recorder fills 0.5 s per poll
+            dash.update(channels, filled)
+        got: dict[int, list[tuple[int, bytes]]] = {1: [], 2: [], 3: []}
+        times = []
+        for kind, sub_id, t_ns, payload in client.frames(time.monotonic() + TIMEOUT_S):
+            if kind == 'time':
+                times.append(t_ns)
+            else:
+                got[sub_id].append((t_ns, payload))
+            if len(got[1]) >= 250 and len(got[2]) >= 250 and len(got[3]) >= 50 and times \
+                    and times[-1] == 4990 * MS:
+                break
+        client.close()
+    finally:
+        dash.stop()
+    predicted = [json.loads(p) for _, p in got[1]]
+    assert len(predicted) == 250  # 100 Hz records served at 50 Hz
+    assert [t for t, _ in got[1]] == [k * 20 * MS for k in range(250)]
+    assert predicted[10]['power_w'] == pytest.approx(1500.0)
+    assert predicted[10]['current_a'] == pytest.approx(20.0)
+    measured_msgs = [json.loads(p) for _, p in got[2]]
+    assert len(measured_msgs) == 250 and measured_msgs[0]['voltage_v'] == 74.0
+    assert measured_msgs[0]['soc'] is None  # not logged: null, not NaN
+    assert [t for t, _ in got[3]][:2] == [0, 100 * MS]  # GPS on the sim time base
+    assert times[-1] == 4990 * MS  # the clock reached the last record

@@ -1,0 +1,252 @@
+"""The dashboard's Foxglove side: `DashboardServer` (the SDK's WebSocket server, one channel per
+FEEDS topic plus /gps/fix, decimation, the broadcast sim clock), used by the DashboardNode, and
+`LiveDashboard`, the same server fed straight from a replay's recorded channels (no DDS).
+
+`start_dashboard(port, host)` is what `dtwin replay --dashboard` uses: the replay's engine hands
+its recorder's channels to `LiveDashboard.update` every spin slice (or `.poll(partial)`), and the
+trip's measured telemetry and GPS fixes are served alongside up to the same sim time. A node in
+another process (`dashboard.spawn_dashboard`) would cost the 1 kHz writers one more remote
+reader each: about a third of the composed engine's speed (benchmarks/bench_dashboard.py).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import foxglove
+import numpy as np
+from foxglove import Channel
+from foxglove.channels import LocationFixChannel
+from foxglove.messages import LocationFix, Timestamp
+from foxglove.websocket import Capability, WebSocketServer
+
+from dtwin_ros.engines.drive import CH, RunResult
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.nodes.contract import NS_PER_S
+from dtwin_ros.nodes.dashboard_feed import (
+    DEFAULT_RATE_HZ,
+    FEEDS,
+    GPS_TOPIC,
+    RPM_PER_RAD_S,
+    Decimator,
+    SimClock,
+    battery_json,
+    dq_json,
+    header,
+    load_json,
+    motor_json,
+    odom_json,
+    rider_json,
+    torque_json,
+)
+
+DEFAULT_PORT = 8765
+DEFAULT_HOST = '127.0.0.1'
+MESSAGE_BACKLOG = 1024  # messages queued per client before the SDK drops the oldest
+CLOCK_PERIOD_S = 0.05  # broadcast the sim time at most 20 times a (wall-clock) second
+
+
+def open_server(port: int, host: str, context: foxglove.Context,
+                backlog: int = MESSAGE_BACKLOG) -> WebSocketServer:
+    """The SDK's WebSocket server with the Time capability; DtwinError if the port is taken."""
+    try:
+        return foxglove.start_server(name='dtwin_ros dashboard', host=host, port=port,
+                                     capabilities=[Capability.Time], context=context,
+                                     message_backlog_size=backlog)
+    except RuntimeError as exc:
+        if 'in use' in str(exc) or 'os error 98' in str(exc):
+            raise DtwinError(f'dashboard: port {port} on {host} is already in use; '
+                             'choose another with --port') from None
+        raise DtwinError(f'dashboard: cannot serve on {host}:{port} ({exc})') from None
+
+
+class DashboardServer:
+    """Foxglove channels for FEEDS and /gps/fix on host:port (0: any free port, see .port)."""
+
+    def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
+                 rate_hz: float = DEFAULT_RATE_HZ, backlog: int = MESSAGE_BACKLOG) -> None:
+        if rate_hz <= 0:
+            raise DtwinError(f'dashboard: --rate-hz must be > 0, got {rate_hz:g}')
+        self.fox = foxglove.Context()
+        self.server = open_server(port, host, self.fox, backlog)
+        self.host = host
+        self.rate_hz = rate_hz
+        self.channels = {f.topic: Channel(f.topic, schema=f.schema(), context=self.fox)
+                         for f in FEEDS}
+        self.gps = LocationFixChannel(GPS_TOPIC, context=self.fox)
+        self.decimators = {topic: Decimator(rate_hz) for topic in (*self.channels, GPS_TOPIC)}
+        self.clock = SimClock()
+        self.restarts = 0
+        self._stop = threading.Event()
+        self._clock_thread = threading.Thread(target=self._clock_loop, daemon=True,
+                                              name='dashboard-clock')
+        self._clock_thread.start()
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    @property
+    def url(self) -> str:
+        return f'ws://{self.host}:{self.port}'
+
+    def wants(self, topic: str) -> bool:
+        """A client subscribes to this channel (nothing else needs to be built)."""
+        return (self.gps if topic == GPS_TOPIC else self.channels[topic]).has_sinks()
+
+    def admit(self, topic: str, t_ns: int, drives_clock: bool = False) -> bool:
+        """Clock, new-run and decimation bookkeeping; True when the message is to be sent."""
+        decimator = self.decimators[topic]
+        if decimator.restarted(t_ns):
+            self.restart()
+        if drives_clock:
+            self.clock.observe(t_ns)
+        return decimator.keep(t_ns)
+
+    def log(self, topic: str, t_ns: int, fields: dict[str, Any]) -> None:
+        self.channels[topic].log({**header(t_ns), **fields}, log_time=t_ns)
+
+    def log_fix(self, t_ns: int, lat_deg: float, lon_deg: float, alt_m: float) -> None:
+        sec, nsec = divmod(t_ns, NS_PER_S)
+        self.gps.log(LocationFix(timestamp=Timestamp(sec, nsec), frame_id='gps',
+                                 latitude=lat_deg, longitude=lon_deg, altitude=alt_m),
+                     log_time=t_ns)
+
+    def observe_clock(self, t_ns: int) -> None:
+        """A /clock sample: it sets the broadcast time from now on (back > 1 s: a new run)."""
+        if self.clock.from_clock and self.clock.now_ns is not None \
+                and t_ns < self.clock.now_ns - NS_PER_S:
+            self.restart()
+        self.clock.observe(t_ns, clock_topic=True)
+
+    def restart(self) -> None:
+        """A new run began (sim time went back): clients drop the old one's data."""
+        self.restarts += 1
+        for decimator in self.decimators.values():
+            decimator.reset()
+        self.clock.reset()
+        self.server.clear_session()
+
+    def broadcast_clock(self) -> None:
+        t_ns = self.clock.due()
+        if t_ns is not None:
+            self.server.broadcast_time(t_ns)
+
+    def _clock_loop(self) -> None:
+        while not self._stop.wait(CLOCK_PERIOD_S):
+            self.broadcast_clock()
+
+    def counters(self) -> dict[str, int]:
+        return {'kept': sum(d.kept for d in self.decimators.values()),
+                'dropped': sum(d.dropped for d in self.decimators.values()),
+                'restarts': self.restarts}
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._clock_thread.join(timeout=2.0)
+        self.server.stop()
+
+
+# Recorded channels (engines/drive.CHANNELS) -> served topic and its JSON builder.
+RECORD_FEEDS: tuple[tuple[str, Callable[[np.ndarray], dict[str, Any]]], ...] = (
+    ('/battery/state', lambda c: battery_json(c[CH['battery_voltage_v']],
+                                              c[CH['battery_current_a']], c[CH['soc']])),
+    ('/motor/joint_state', lambda c: motor_json(c[CH['motor_speed_rad_s']],
+                                                c[CH['motor_torque_nm']])),
+    ('/motor/dq_currents', lambda c: dq_json(c[CH['i_d_a']], c[CH['i_q_a']])),
+    ('/controller/torque', lambda c: torque_json(c[CH['torque_ref_nm']],
+                                                 c[CH['torque_cmd_nm']])),
+    ('/vehicle/odom', lambda c: odom_json(c[CH['vehicle_speed_mps']], c[CH['distance_m']])),
+    # held inputs: the recorder fills them in at the end (or in a partial result)
+    ('/vehicle/load', lambda c: load_json(c[CH['load_torque_nm']])),
+    ('/rider/input', lambda c: rider_json(c[CH['throttle']], c[CH['brake']])),
+)
+
+LIVE_FEEDS = 5  # the first five are in the recorder's array as soon as their step is recorded
+
+
+class LiveDashboard(DashboardServer):
+    """The dashboard inside a replay: fed the recorder's channels as they fill, in sim time."""
+
+    def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
+                 rate_hz: float = DEFAULT_RATE_HZ) -> None:
+        super().__init__(port, host, rate_hz)
+        self._next_column = 0
+        self._measured: list[tuple[str, np.ndarray, Callable[[int], dict[str, Any]]]] = []
+        self._measured_next: list[int] = []
+        self._fixes: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._fix_next = 0
+
+    def new_run(self, prepared: Any = None) -> None:
+        """Before each run: start serving from its first column; with a PreparedTrip, serve its
+        measured telemetry and GPS track along with the run."""
+        self._next_column = 0
+        self._measured, self._measured_next, self._fixes, self._fix_next = [], [], None, 0
+        if prepared is None:
+            return
+        m = prepared.measured
+        self._measured = [
+            ('/telemetry/battery', m.battery_time_s, lambda i: battery_json(
+                m.terminal_voltage_v[i], m.battery_current_a[i], m.soc[i])),
+            ('/telemetry/motor', m.motor_time_s,
+             lambda i: motor_json(m.motor_speed_rpm[i] / RPM_PER_RAD_S)),
+        ]
+        self._measured_next = [0] * len(self._measured)
+        if prepared.trip is not None:
+            g = prepared.trip.gps
+            self._fixes = (g.t_s - prepared.sim_start_s, g.lat_deg, g.lon_deg, g.alt_m)
+
+    def update(self, channels: np.ndarray, complete_columns: int, held: bool = False) -> None:
+        """Serve recorded columns [served so far, complete_columns) and the measured samples up
+        to the newest of them. `channels` is the recorder's (len(CHANNELS), n) array; `held`:
+        its held inputs (load torque, rider input) are filled in, as in a partial result."""
+        time_row = channels[CH['time_s']]
+        for j in range(self._next_column, min(complete_columns, channels.shape[1])):
+            t_s = float(time_row[j])
+            if not np.isfinite(t_s):
+                continue
+            t_ns = int(round(t_s * NS_PER_S))
+            column = channels[:, j]
+            for topic, build in RECORD_FEEDS if held else RECORD_FEEDS[:LIVE_FEEDS]:
+                if self.admit(topic, t_ns, drives_clock=True) and self.wants(topic):
+                    self.log(topic, t_ns, build(column))
+            self._serve_measured(t_s)
+        self._next_column = max(self._next_column, complete_columns)
+
+    def poll(self, partial: Callable[[], RunResult], *_: Any) -> None:
+        """The composed/distributed engines' `poll(partial, ...)` hook: serve what is recorded."""
+        result = partial()
+        self.update(result.channels, result.channels.shape[1], held=True)
+
+    def publish_result(self, result: RunResult) -> None:
+        """A finished run (the fused engine's): everything, at once."""
+        self.update(result.channels, result.channels.shape[1], held=True)
+
+    def _serve_measured(self, until_s: float) -> None:
+        for index, (topic, time_s, build) in enumerate(self._measured):
+            i = self._measured_next[index]
+            while i < time_s.size and time_s[i] <= until_s:
+                t_ns = int(round(float(time_s[i]) * NS_PER_S))
+                if t_ns >= 0 and self.admit(topic, t_ns) and self.wants(topic):
+                    self.log(topic, t_ns, build(i))
+                i += 1
+            self._measured_next[index] = i
+        if self._fixes is not None:
+            t_s, lat, lon, alt = self._fixes
+            i = self._fix_next
+            while i < t_s.size and t_s[i] <= until_s:
+                t_ns = int(round(float(t_s[i]) * NS_PER_S))
+                if t_ns >= 0 and self.admit(GPS_TOPIC, t_ns) and self.wants(GPS_TOPIC):
+                    self.log_fix(t_ns, float(lat[i]), float(lon[i]), float(alt[i]))
+                i += 1
+            self._fix_next = i
+
+
+def start_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
+                    rate_hz: float = DEFAULT_RATE_HZ) -> LiveDashboard:
+    """The live dashboard of `dtwin replay --dashboard`: serving on host:port once it returns;
+    DtwinError naming the port if it is taken. Per run: .new_run(prepared), then .update /
+    .poll as the run records, or .publish_result(result) after it."""
+    return LiveDashboard(port, host, rate_hz)
