@@ -12,6 +12,7 @@ import pickle
 import shutil
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,7 @@ from dtwin_ros.params import TwinConfig, TwinModels
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 EXIT_WAIT_S = 5.0  # children exit on their own once their last messages are acknowledged
+CHILD_START_S = 10.0  # allowance for a child process to start (imports, numba cache)
 REALTIME_LEAD_S = 4.0  # real time: step 0 this long after the children are started
 
 
@@ -104,6 +106,10 @@ def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: Dri
                 if role not in external:
                     group.start(role, f'dtwin_ros.nodes.{role}',
                                 child_args(spec, role, params_file, domain_id, run_dir))
+            # the source and recorder here wait longer than the children: these start later, and
+            # a child whose readers never come must be the one to name the cause
+            spec.options = replace(spec.options, startup_timeout_s=spec.options.startup_timeout_s
+                                   + CHILD_START_S)
 
             def poll(partial: Any, listener: StatusListener) -> None:
                 try:

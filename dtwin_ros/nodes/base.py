@@ -6,7 +6,8 @@ Lockstep: a node steps k only when every input it needs for k is buffered, then 
 outputs k. Real time: the process's Ticker (nodes/realtime.py) calls realtime_step(k) when step k
 is due; the node steps with the latest inputs (zero-order hold).
 
-Watchdog: a node that has not taken its first step yet waits up to startup_timeout_s for its
+Watchdog: a node that has not taken a step that needed the running loop (its first step, or
+its second for nodes whose first uses initial states only) waits up to startup_timeout_s for its
 inputs (upstream nodes may still be starting, or waiting at their own barrier); after that, a gap
 of input_timeout_s in its inputs stops it with an error naming the topic, step and producer.
 """
@@ -134,6 +135,7 @@ class TwinNode(Node):
 
     ROLE = ''
     RIDER_ONLY = False  # True for the vehicle: it steps at rider steps only
+    STEPS_FROM_INITIAL_STATE = 0  # 1: step 1 needs only the others' initial states
 
     def __init__(self, values: dict[str, Any] | None, options: RunOptions, *,
                  context: Context | None = None, model: Any = None,
@@ -336,7 +338,8 @@ class TwinNode(Node):
             if not self.options.realtime:
                 self._advance()
             return
-        timeout_s = self.input_timeout_s if self.steps else self.options.startup_timeout_s
+        running = self.steps > self.STEPS_FROM_INITIAL_STATE  # the loop is known to run
+        timeout_s = self.input_timeout_s if running else self.options.startup_timeout_s
         if now_s - self._last_progress_s > timeout_s:
             k = self.next_step
             topic = self.missing(k) if not self.options.realtime else None

@@ -49,6 +49,7 @@ from dtwin_ros.params import TwinConfig, controller_params
 
 class ControllerNode(TwinNode):
     ROLE = 'controller'
+    STEPS_FROM_INITIAL_STATE = 1
 
     def __init__(self, values: dict[str, Any] | None, options: RunOptions, **kwargs: Any) -> None:
         super().__init__(values, options, **kwargs)

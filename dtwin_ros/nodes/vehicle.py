@@ -25,6 +25,7 @@ from dtwin_ros.params import TwinConfig, vehicle_params
 class VehicleNode(TwinNode):
     ROLE = 'vehicle'
     RIDER_ONLY = True
+    STEPS_FROM_INITIAL_STATE = 1
 
     def __init__(self, values: dict[str, Any] | None, options: RunOptions, **kwargs: Any) -> None:
         super().__init__(values, options, **kwargs)

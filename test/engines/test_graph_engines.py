@@ -55,6 +55,15 @@ def test_graph_engines_count_no_stamp_problems(ride_runs) -> None:
     assert composed.nodes['vehicle']['steps'] == 22
 
 
+def test_distributed_collects_each_childs_counters_from_diagnostics(ride_runs) -> None:
+    _, _, distributed = ride_runs
+    for role in ('battery', 'controller', 'motor', 'vehicle'):
+        counts = distributed.nodes[role]
+        assert counts['exit_code'] == 0 and counts['duplicates'] == 0, (role, counts)
+    assert distributed.nodes['controller']['steps'] == distributed.steps
+    assert distributed.nodes['vehicle']['steps'] == 22
+
+
 def test_record_every_matches_fused(brake_ride) -> None:
     config = load_config()
     dt_s, spr = rates(config)

@@ -1,4 +1,4 @@
-"""External nodes, real-time mode and a node that fails in its own process."""
+"""External nodes and real-time mode (failures: test_graph_robustness.py)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,6 @@ import numpy as np
 import pytest
 
 from dtwin_ros.engines.composed import run_composed
-from dtwin_ros.engines.distributed import run_distributed
-from dtwin_ros.engines.graph import RunAbortedError
 from dtwin_ros.params import load_config, rates
 
 from .conftest import brake_test_ride
@@ -50,15 +48,3 @@ def test_realtime_mode_keeps_wall_clock_and_counts_overruns() -> None:
         assert 1500 <= counts['steps'] <= 2000, (name, counts)
         assert 0 <= counts['overruns'] < counts['steps'], (name, counts)
     assert result['motor_speed_rad_s'][-1] > 10.0
-
-
-def test_distributed_run_stops_naming_the_failed_node_and_topic() -> None:
-    config = load_config()
-    dt_s, spr = rates(config)
-    with pytest.raises(RunAbortedError) as info:
-        run_distributed(config, brake_test_ride(3), dt_s, spr, external=('battery',),
-                        input_timeout_s=1.0)
-    message = str(info.value)
-    # the first node to starve names itself, its exit code, the topic and the step
-    assert message.startswith('distributed: node ')
-    assert 'exited with code 3' in message and 'no /' in message and 'for step 1 ' in message

@@ -79,5 +79,5 @@ def test_missing_input_times_out_naming_topic_and_step(spinner, ros_context) -> 
     bus.publish(dc_bus_bytes(1_000_000, 80.0, 1.0))
     assert spinner.until(lambda: node.error is not None, timeout_s=5.0)
     assert node.error == ('battery: no /controller/dc_bus message for step 2 (t = 0.002 s) '
-                          'within 0.3 s')
+                          'within 0.3 s (published by controller)')
     assert node.done.done()
