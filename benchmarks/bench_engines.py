@@ -6,7 +6,13 @@ release, nodes/realtime.py).
         [--skip-distributed] [--profile]
 
 Where the composed engine's time goes (cProfile, 20 s ride, --profile):
-PROFILE
+- 25 % in rclpy's EventsExecutor loop itself (C++: waking, taking ~9 messages per step, dispatch).
+- 15 % publishing 8 messages per step: publish_raw 0.5 s, plus 0.3 s of rclpy's Python wrapper
+  (isinstance checks, enum look-ups, iscoroutine per callback: ~0.4 s of pure overhead).
+- ~30 % node step logic (controller 1.1 s cumulative, motor 0.66, battery 0.43, incl. publishing);
+  the numba kernels proper are only ~0.15 s (call overhead dominates).
+- ~15 % the recorder (5 subscriptions per step, energy bookkeeping in step order).
+- ~10 % the CDR codec (struct pack/unpack, stamps); next win: in-process hand-over in lockstep.
 """
 
 from __future__ import annotations

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from dtwin_ros.engines.composed import run_composed
+from dtwin_ros.engines.graph import RunAbortedError
 from dtwin_ros.params import load_config, rates
 
 from .conftest import brake_test_ride
@@ -48,3 +49,23 @@ def test_realtime_mode_keeps_wall_clock_and_counts_overruns() -> None:
         assert 1500 <= counts['steps'] <= 2000, (name, counts)
         assert 0 <= counts['overruns'] < counts['steps'], (name, counts)
     assert result['motor_speed_rad_s'][-1] > 10.0
+
+
+def test_a_stalled_run_aborts_on_no_progress_not_on_a_total_limit() -> None:
+    from dtwin_ros.nodes.source import DriveSource
+
+    config = load_config()
+    dt_s, spr = rates(config)
+    drive = brake_test_ride(5)
+
+    def two_samples_only(spec, context):  # a source that stops after t = 1 s
+        source = DriveSource(drive.throttle, drive.brake, drive.grade_rad, drive.headwind_mps,
+                             spec.options, context=context)
+        source.n_samples = 2
+        return source
+
+    with pytest.raises(RunAbortedError) as info:
+        run_composed(config, drive, dt_s, spr, input_timeout_s=60.0, stall_timeout_s=1.0,
+                     source_factory=two_samples_only)
+    assert str(info.value).startswith('composed: no progress for 1 s (recorder at step 2000)')
+    assert info.value.partial is not None and info.value.partial.steps >= 1900
