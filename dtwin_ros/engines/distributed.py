@@ -21,7 +21,7 @@ import rclpy
 import yaml
 from rclpy.context import Context
 
-from dtwin_ros.engines.composed import Progress, run_graph_in_process
+from dtwin_ros.engines.composed import NodeFactory, Progress, run_graph_in_process
 from dtwin_ros.engines.drive import CHANNELS, DriveInputs
 from dtwin_ros.engines.graph import (
     GraphRunResult,
@@ -78,9 +78,12 @@ def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: Dri
                     domain_id: int | None = None, log_dir: str | Path | None = None,
                     run_timeout_s: float | None = None,
                     stall_timeout_s: float | None = None,
-                    progress: Progress | None = None) -> GraphRunResult:
+                    progress: Progress | None = None,
+                    source_factory: NodeFactory | None = None,
+                    extra_nodes: tuple[NodeFactory, ...] = ()) -> GraphRunResult:
     """Run every node in its own process; returns the same channels as run_fused, and in
-    `nodes` each child's counters (from its /diagnostics report) and exit code.
+    `nodes` each child's counters (from its /diagnostics report) and exit code. The drive source
+    (or `source_factory`'s trip player), the recorder and `extra_nodes` run in this process.
 
     Raises RunAbortedError (a DtwinError, with `.partial`) naming the node that failed first
     or died; Ctrl-C raises KeyboardInterrupt with `.partial`. Either way the children are
@@ -124,7 +127,9 @@ def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: Dri
                 result = run_graph_in_process(spec, drive, (), context, 'distributed',
                                               poll=poll, run_timeout_s=run_timeout_s,
                                               progress=progress, settle=settle,
-                                              stall_timeout_s=stall_timeout_s)
+                                              stall_timeout_s=stall_timeout_s,
+                                              source_factory=source_factory,
+                                              extra_nodes=extra_nodes)
             except (RunAbortedError, KeyboardInterrupt) as exc:
                 partial = getattr(exc, 'partial', None)
                 if partial is not None:
