@@ -56,8 +56,7 @@ from dtwin_ros.nodes.contract import (
     set_stamp,
 )
 from dtwin_ros.nodes.source import DriveSource
-from dtwin_ros.params import battery_params
-from dtwin_ros.trips.replay import PreparedTrip, soc_matching_voltage
+from dtwin_ros.trips.replay import PreparedTrip
 
 TELEMETRY_BATTERY = '/telemetry/battery'
 TELEMETRY_MOTOR = '/telemetry/motor'
@@ -117,7 +116,8 @@ def played_span(prepared: PreparedTrip, start_offset_s: float = 0.0,
 
 def initial_state_at(prepared: PreparedTrip, t_s: float) -> dict[str, float]:
     """The measured state at sim time t_s: {'initial_soc', 'initial_speed_rpm'} (SoC logged, else
-    from the voltage as prepare_trip does; at t = 0 prepare_trip's own values)."""
+    the initial SoC Coulomb-counted with the measured current (eq. 30); at t = 0 prepare_trip's
+    own values)."""
     if t_s <= 0:
         return {'initial_soc': float(prepared.drive.initial_soc),
                 'initial_speed_rpm': float(prepared.config.node('motor')['initial_speed_rpm'])}
@@ -126,9 +126,10 @@ def initial_state_at(prepared: PreparedTrip, t_s: float) -> dict[str, float]:
     if np.any(logged):
         soc = float(np.interp(t_s, m.battery_time_s[logged], m.soc[logged]))
     else:
-        soc = soc_matching_voltage(battery_params(prepared.config),
-                                   float(np.interp(t_s, m.battery_time_s, m.terminal_voltage_v)),
-                                   float(np.interp(t_s, m.battery_time_s, m.battery_current_a)))
+        keep = m.battery_time_s <= t_s
+        charge_ah = np.trapezoid(m.battery_current_a[keep], m.battery_time_s[keep]) / 3600.0
+        capacity_ah = prepared.config.node('battery')['capacity_ah']
+        soc = float(prepared.drive.initial_soc) - float(charge_ah) / capacity_ah
     speed_rpm = max(float(np.interp(t_s, m.motor_time_s, m.motor_speed_rpm)), 0.0)
     return {'initial_soc': soc, 'initial_speed_rpm': speed_rpm}
 

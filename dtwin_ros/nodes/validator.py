@@ -46,7 +46,7 @@ from dtwin_ros.nodes.contract import (
     step_ns,
 )
 from dtwin_ros.nodes.player import GPS_FIX, TELEMETRY_BATTERY, TELEMETRY_MOTOR
-from dtwin_ros.trips.replay import RPM_PER_RAD_S, soc_matching_voltage
+from dtwin_ros.trips.replay import RPM_PER_RAD_S, soc_matching_voltage, steady_polarisation_v
 from dtwin_ros.trips.running import RunningScore
 
 METRICS_TOPIC = '/validation/metrics'
@@ -182,7 +182,7 @@ class Validator(Node):
         bp = self.battery
         if self._model is None:
             soc = soc_matching_voltage(bp, voltage_v, current_a)
-            v_p = 0.0
+            v_p = steady_polarisation_v(bp, soc, current_a)
             model_v = float(terminal_voltage(bp, soc, v_p, current_a))
         else:
             t0, soc, v_p = self._model

@@ -125,11 +125,22 @@ def _span(trip: TripRecord, period_s: float, source: str) -> tuple[float, int]:
 
 
 def soc_matching_voltage(params: BatteryParams, voltage_v: float, current_a: float) -> float:
-    """SoC whose V_t with V_p = 0 and current I equals `voltage_v` (OCV inverted after adding back
-    I * R_s; one fixed-point step, exact at rest)."""
+    """SoC whose terminal voltage at current I, with the RC branch at its steady state for that
+    current (V_p = I R_p), equals `voltage_v`: V_oc = V_t + I (R_s + R_p) (eq. 1), inverted twice
+    (fixed point). At rest this is the plain OCV inversion, the paper's initialisation (Section
+    5.2); a trip that starts under load (cut from a longer ride) is taken to have carried that
+    current for several tau_p."""
     soc = soc_from_rest_voltage(params, voltage_v)
-    r_s_ohm, _, _ = ecm_parameters(params, soc, current_a)
-    return soc_from_rest_voltage(params, voltage_v + current_a * float(r_s_ohm))
+    for _ in range(2):
+        r_s_ohm, r_p_ohm, _ = ecm_parameters(params, soc, current_a)
+        soc = soc_from_rest_voltage(params, voltage_v + current_a * float(r_s_ohm + r_p_ohm))
+    return soc
+
+
+def steady_polarisation_v(params: BatteryParams, soc: float, current_a: float) -> float:
+    """V_p = I R_p: the RC branch after carrying I for several tau_p (fixed point of eq. 47)."""
+    _, r_p_ohm, _ = ecm_parameters(params, soc, current_a)
+    return current_a * float(r_p_ohm)
 
 
 def _initial_soc(trip: TripRecord, config: TwinConfig, start_s: float) -> tuple[float, str]:
@@ -205,6 +216,9 @@ def prepare_trip(path_or_record: str | Path | TripRecord,
         headwind_mps=wind_mps,
         initial_soc=soc0,
         initial_speed_mps=speed0_mps,
+        initial_v_p_v=steady_polarisation_v(
+            battery_params(config), soc0, float(np.interp(start_s, trip.battery.t_s,
+                                                          trip.battery.current_a))),
         name=name,
     )
     duration_s = steps * period_s

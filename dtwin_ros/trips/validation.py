@@ -31,7 +31,12 @@ from dtwin_ros.models import metrics
 from dtwin_ros.models.battery import battery_step, terminal_voltage
 from dtwin_ros.models.jit import njit
 from dtwin_ros.params import TwinConfig, battery_params
-from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip, soc_matching_voltage
+from dtwin_ros.trips.replay import (
+    RPM_PER_RAD_S,
+    PreparedTrip,
+    soc_matching_voltage,
+    steady_polarisation_v,
+)
 from dtwin_ros.trips.running import RunningScore
 
 __all__ = ['BatteryOnly', 'RunningScore', 'battery_only_voltage', 'empty_report',
@@ -53,9 +58,9 @@ class BatteryOnly(NamedTuple):
 
 
 @njit
-def _battery_loop(bp, time_s, current_a, soc0, out_v, out_soc):
+def _battery_loop(bp, time_s, current_a, soc0, v_p0, out_v, out_soc):
     soc = soc0
-    v_p = 0.0
+    v_p = v_p0
     out_v[0] = terminal_voltage(bp, soc, v_p, current_a[0])
     out_soc[0] = soc
     for n in range(1, time_s.size):
@@ -67,15 +72,17 @@ def _battery_loop(bp, time_s, current_a, soc0, out_v, out_soc):
 
 def battery_only_voltage(prepared: PreparedTrip, config: TwinConfig | None = None) -> BatteryOnly:
     """Section 5.2: the battery model initialised with the measured terminal voltage at the first
-    stamp and driven by the measured battery current."""
+    stamp (soc_matching_voltage, V_p at its steady state for the first current) and driven by
+    the measured battery current."""
     params = battery_params(config or prepared.config)
     m = prepared.measured
     time_s = np.ascontiguousarray(m.battery_time_s, dtype=np.float64)
     current_a = np.ascontiguousarray(m.battery_current_a, dtype=np.float64)
     soc0 = soc_matching_voltage(params, float(m.terminal_voltage_v[0]), float(current_a[0]))
+    v_p0 = steady_polarisation_v(params, soc0, float(current_a[0]))
     out_v = np.empty(time_s.size)
     out_soc = np.empty(time_s.size)
-    _battery_loop(params, time_s, current_a, soc0, out_v, out_soc)
+    _battery_loop(params, time_s, current_a, soc0, v_p0, out_v, out_soc)
     return BatteryOnly(time_s, out_v, out_soc)
 
 

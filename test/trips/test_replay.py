@@ -147,9 +147,12 @@ def test_initial_soc_from_logged_soc_then_from_loaded_voltage(config):
     assert logged.drive.initial_soc == pytest.approx(0.66, abs=1e-6)
     from_voltage = prepare_trip(northbound(), config)
     assert from_voltage.initial_soc_source == 'voltage'
-    # under 20 A load: the SoC whose loaded terminal voltage is the measured 78 V
+    # under 20 A load, the RC branch at its steady state V_p = I R_p: the SoC and V_p whose loaded
+    # terminal voltage is the measured 78 V (eq. 1)
     params = battery_params(config)
-    assert terminal_voltage(params, from_voltage.drive.initial_soc, 0.0, 20.0) == pytest.approx(
+    drive = from_voltage.drive
+    assert drive.initial_v_p_v > 0.0
+    assert terminal_voltage(params, drive.initial_soc, drive.initial_v_p_v, 20.0) == pytest.approx(
         78.0, abs=0.05)
 
 
