@@ -4,8 +4,9 @@ The composed engine runs the synthetic ride (1 kHz loop, in this process) in the
 interleaved over `--rounds` rounds (a machine shared with other work drifts); printed: the median
 real-time factor of each and its change against no dashboard.
   - no dashboard;
-  - live dashboard (`start_dashboard`: in this process, fed by the engine's poll(partial) hook
-    every 0.1 s, no DDS readers): no client / a slow client / a stalled client;
+  - live dashboard (`start_dashboard`: in this process, no DDS readers), fed the recorder's
+    channels every 0.1 s by a steady timer on the recorder (the hook proposed for the engines,
+    emulated here by a Recorder subclass): no client / a slow client / a stalled client;
   - dashboard node in a child process (`spawn_dashboard`: best-effort readers on the graph's
     topics, 50 Hz content filter on the 1 kHz ones): no client / a stalled client.
 A slow client subscribes to every channel and reads one frame per `--client-period` s; a stalled
@@ -26,9 +27,11 @@ from collections.abc import Callable
 from typing import Any
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from websockets.sync.client import connect
 
+from dtwin_ros.engines import composed
 from dtwin_ros.engines.composed import NODE_CLASSES, run_graph_in_process
 from dtwin_ros.engines.graph import prepare
 from dtwin_ros.nodes.dashboard import spawn_dashboard, start_dashboard
@@ -37,6 +40,25 @@ from dtwin_ros.rosenv import apply_ros_env_defaults
 from dtwin_ros.trips.synthetic import synthetic_ride
 
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
+LIVE_PERIOD_S = 0.1
+STEADY = Clock(clock_type=ClockType.STEADY_TIME)
+
+
+class TappedRecorder(composed.Recorder):
+    """The proposed engine hook: a steady timer hands `live(channels, complete_columns)` the
+    recorder's array every LIVE_PERIOD_S."""
+
+    live: Callable[[Any, int], None] | None = None
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        live = TappedRecorder.live
+        if live is not None:
+            self.create_timer(LIVE_PERIOD_S, lambda: live(self.out, self.progress() // self.every
+                                                          + 1), clock=STEADY)
+
+
+composed.Recorder = TappedRecorder  # run_graph_in_process builds its recorder from this name
 
 
 class SlowClient:
@@ -79,6 +101,8 @@ def main() -> None:
     parser.add_argument('--rounds', type=int, default=3)
     parser.add_argument('--client-period', type=float, default=0.1,
                         help='the slow client reads one frame per this many seconds')
+    parser.add_argument('--skip-node', action='store_true',
+                        help='leave out the node-process conditions')
     args = parser.parse_args()
     apply_ros_env_defaults()
     domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0')) or 42
@@ -87,13 +111,15 @@ def main() -> None:
     dt_s, spr = rates(config)
     drive = synthetic_ride(args.seconds)
 
-    def replay(poll: Callable[[Any], None] | None = None) -> float:
+    served: dict[str, int] = {}
+
+    def replay() -> float:
         spec = prepare(models, drive, dt_s, spr, args.seconds, 10)
         context = Context()
         rclpy.init(context=context, domain_id=domain_id)
         try:
             result = run_graph_in_process(spec, drive, tuple(NODE_CLASSES), context,
-                                          'composed', poll=poll)
+                                          'composed')
         finally:
             rclpy.shutdown(context=context)
         return result.realtime_factor
@@ -104,8 +130,12 @@ def main() -> None:
         try:
             dash.new_run()
             with_client = SlowClient(dash.url, period_s) if client else None
-            return replay(dash.poll)
+            TappedRecorder.live = dash.update
+            rtf = replay()
+            served['live'] = dash.counters()['kept']
+            return rtf
         finally:
+            TappedRecorder.live = None
             if with_client is not None:
                 with_client.close()
             dash.stop()
@@ -128,13 +158,15 @@ def main() -> None:
         'node process, no client': lambda: node(client=False),
         'node process, stalled client': lambda: node(client=True),
     }
+    if args.skip_node:
+        conditions = {k: v for k, v in conditions.items() if not k.startswith('node')}
     replay()  # warm-up: imports, numba cache, DDS
     results: dict[str, list[float]] = {}
     for round_index in range(args.rounds):
         for name, run in conditions.items():
             results.setdefault(name, []).append(run())
-        print(f'round {round_index + 1}: ' + ', '.join(f'{v[-1]:.2f}' for v in results.values()),
-              flush=True)
+        print(f'round {round_index + 1}: ' + ', '.join(f'{v[-1]:.2f}' for v in results.values())
+              + f'  (live dashboard kept {served.get("live", 0)} messages)', flush=True)
     base = statistics.median(results['no dashboard'])
     print(f'\ncomposed engine, {args.seconds:g} s synthetic ride at 1 kHz, median of '
           f'{args.rounds} interleaved rounds (real-time factor):')
