@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import socket
 import struct
 import threading
@@ -33,7 +34,7 @@ from dtwin_ros.nodes.dashboard import DashboardNode, spawn_dashboard, start_dash
 from dtwin_ros.nodes.dashboard_feed import FEEDS, Decimator, SimClock, cdr_stamp_ns
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
-DOMAIN_ID = 57  # this file's own ROS domain: no other test graph sees these topics
+DOMAIN_ID = 30 + os.getpid() % 60  # this run's own ROS domain (0-101 is the safe range)
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']  # what current Foxglove apps offer
 TIMEOUT_S = 15.0
 MS = 1_000_000
