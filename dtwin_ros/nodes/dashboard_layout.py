@@ -5,8 +5,9 @@
 In Foxglove: Layouts -> Import from file. The file uses the layout format the app exports
 (`configById` + a `layout` split tree), which the Foxglove app and Lichtblick both import.
 Every Plot path names a channel and a field of `dashboard_feed.FEEDS`, checked by the tests, so
-the layout cannot drift from what the dashboard serves. Measured series are drawn in grey,
-predicted in colour, as in the report's plots.
+the layout cannot drift from what the dashboard serves; /validation/metrics paths name the
+status names and keys of `dashboard_server.LiveScores` (a validator node should use the same).
+Measured series are drawn in grey, predicted in colour, as in the report's plots.
 """
 
 from __future__ import annotations
@@ -43,6 +44,10 @@ PLOTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
     'Plot!dq': ('dq currents, A', [
         ('/motor/dq_currents.i_d_a', 'i_d'), ('/motor/dq_currents.i_q_a', 'i_q')]),
     'Plot!vehicle': ('Vehicle speed, km/h', [('/vehicle/odom.speed_kmh', 'predicted')]),
+    'Plot!scores': ("Running Pearson's r, predicted vs measured", [
+        ('/validation/metrics.metrics.battery_power.r', 'battery power'),
+        ('/validation/metrics.metrics.motor_speed.r', 'motor speed'),
+        ('/validation/metrics.metrics.terminal_voltage_twin.r', 'terminal voltage (twin)')]),
     'Plot!road': ('Road grade, % and rider input', [
         ('/road/grade.grade_pct', 'grade %'), ('/rider/input.throttle', 'throttle 0-1'),
         ('/rider/input.brake', 'brake')]),
@@ -52,7 +57,7 @@ METRICS_ID = 'RawMessages!metrics'
 ROWS = (('Plot!voltage', 'Plot!power', 'Plot!speed'),
         ('Plot!current', 'Plot!soc', 'Plot!torque'),
         ('Plot!dq', 'Plot!vehicle', 'Plot!road'),
-        (MAP_ID, METRICS_ID))
+        (MAP_ID, 'Plot!scores', METRICS_ID))
 
 
 def _plot(title: str, series: list[tuple[str, str]]) -> dict[str, Any]:

@@ -4,7 +4,8 @@ FEEDS topic plus /gps/fix, decimation, the broadcast sim clock), used by the Das
 
 `start_dashboard(port, host)` is what `dtwin replay --dashboard` uses: the replay's engine hands
 its recorder's channels to `LiveDashboard.update` every spin slice (or `.poll(partial)`), and the
-trip's measured telemetry and GPS fixes are served alongside up to the same sim time. A node in
+trip's measured telemetry and GPS fixes are served alongside up to the same sim time, with
+running scores against them on /validation/metrics once a sim second. A node in
 another process (`dashboard.spawn_dashboard`) would cost the 1 kHz writers one more remote
 reader each: about a third of the composed engine's speed (benchmarks/bench_dashboard.py).
 """
@@ -41,6 +42,7 @@ from dtwin_ros.nodes.dashboard_feed import (
     rider_json,
     torque_json,
 )
+from dtwin_ros.trips.running import RunningScore
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
@@ -165,6 +167,55 @@ RECORD_FEEDS: tuple[tuple[str, Callable[[np.ndarray], dict[str, Any]]], ...] = (
 )
 
 LIVE_FEEDS = 5  # the first five are in the recorder's array as soon as their step is recorded
+METRICS_TOPIC = '/validation/metrics'
+METRICS_PERIOD_S = 1.0  # running scores once a sim second, as the validator publishes them
+
+
+class LiveScores:
+    """Running MAE/RMSE/range/NRMSE/r (trips.running.RunningScore) of the recorded channels
+    against the measured series, on the measured stamps the run has reached."""
+
+    def __init__(self, measured: Any) -> None:
+        m = measured
+        # (name, recorded channel, scale to the measured unit, measured time, measured values)
+        self.signals = (
+            ('battery_power', CH['battery_power_w'], 1.0, m.battery_time_s, m.battery_power_w),
+            ('motor_speed', CH['motor_speed_rad_s'], RPM_PER_RAD_S, m.motor_time_s,
+             m.motor_speed_rpm),
+            ('terminal_voltage_twin', CH['battery_voltage_v'], 1.0, m.battery_time_s,
+             m.terminal_voltage_v))
+        self.scores = {name: RunningScore() for name, *_ in self.signals}
+        self.next = dict.fromkeys(self.scores, 0)
+
+    def update(self, channels: np.ndarray, columns: int) -> None:
+        t_pred = channels[CH['time_s'], :columns]
+        if columns < 2 or not np.isfinite(t_pred[-1]):
+            return
+        for name, row, scale, t_meas, meas in self.signals:
+            i0 = self.next[name]
+            i1 = int(np.searchsorted(t_meas, t_pred[-1], side='right'))
+            if i1 <= i0:
+                continue
+            first = max(int(np.searchsorted(t_pred, t_meas[i0])) - 1, 0)
+            pred = np.interp(t_meas[i0:i1], t_pred[first:], channels[row, first:columns] * scale)
+            ok = np.isfinite(pred) & np.isfinite(meas[i0:i1])
+            self.scores[name].update(t_meas[i0:i1][ok], pred[ok], meas[i0:i1][ok])
+            self.next[name] = i1
+
+    def message(self) -> dict[str, Any]:
+        metrics = {name: {**score.as_dict(), 'samples': score.count}
+                   for name, score in self.scores.items()}
+        metrics['battery_power'].update(predicted_wh=self.scores['battery_power'].predicted_wh,
+                                        measured_wh=self.scores['battery_power'].measured_wh)
+        metrics = {name: {k: _finite(v) for k, v in values.items()}
+                   for name, values in metrics.items()}
+        status = [{'name': name, 'level': 0, 'message': 'running', 'values': values}
+                  for name, values in metrics.items()]
+        return {'status': status, 'metrics': metrics}
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
 
 
 class LiveDashboard(DashboardServer):
@@ -178,15 +229,19 @@ class LiveDashboard(DashboardServer):
         self._measured_next: list[int] = []
         self._fixes: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._fix_next = 0
+        self._scores: LiveScores | None = None
+        self._metrics_due_s = METRICS_PERIOD_S
 
     def new_run(self, prepared: Any = None) -> None:
         """Before each run: start serving from its first column; with a PreparedTrip, serve its
         measured telemetry and GPS track along with the run."""
         self._next_column = 0
         self._measured, self._measured_next, self._fixes, self._fix_next = [], [], None, 0
+        self._scores, self._metrics_due_s = None, METRICS_PERIOD_S
         if prepared is None:
             return
         m = prepared.measured
+        self._scores = LiveScores(m)
         self._measured = [
             ('/telemetry/battery', m.battery_time_s, lambda i: battery_json(
                 m.terminal_voltage_v[i], m.battery_current_a[i], m.soc[i])),
@@ -213,6 +268,8 @@ class LiveDashboard(DashboardServer):
                 if self.admit(topic, t_ns, drives_clock=True) and self.wants(topic):
                     self.log(topic, t_ns, build(column))
             self._serve_measured(t_s)
+            if self._scores is not None and t_s >= self._metrics_due_s:
+                self._serve_scores(channels, j + 1, t_ns)
         self._next_column = max(self._next_column, complete_columns)
 
     def poll(self, partial: Callable[[], RunResult], *_: Any) -> None:
@@ -223,6 +280,13 @@ class LiveDashboard(DashboardServer):
     def publish_result(self, result: RunResult) -> None:
         """A finished run (the fused engine's): everything, at once."""
         self.update(result.channels, result.channels.shape[1], held=True)
+
+    def _serve_scores(self, channels: np.ndarray, columns: int, t_ns: int) -> None:
+        assert self._scores is not None
+        self._metrics_due_s = (t_ns / NS_PER_S // METRICS_PERIOD_S + 1) * METRICS_PERIOD_S
+        self._scores.update(channels, columns)
+        if self.admit(METRICS_TOPIC, t_ns) and self.wants(METRICS_TOPIC):
+            self.log(METRICS_TOPIC, t_ns, self._scores.message())
 
     def _serve_measured(self, until_s: float) -> None:
         for index, (topic, time_s, build) in enumerate(self._measured):

@@ -34,6 +34,7 @@ from dtwin_ros.nodes.dashboard import DashboardNode, spawn_dashboard, start_dash
 from dtwin_ros.nodes.dashboard_feed import FEEDS, Decimator, SimClock, cdr_stamp_ns
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
+LIVE_SCORE_NAMES = ('battery_power', 'motor_speed', 'terminal_voltage_twin')
 DOMAIN_ID = 30 + os.getpid() % 60  # this run's own ROS domain (0-101 is the safe range)
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']  # what current Foxglove apps offer
 TIMEOUT_S = 15.0
@@ -300,8 +301,10 @@ def test_layout_file_plots_only_what_the_dashboard_serves() -> None:
     assert len(plots) >= 9
     for plot in plots:
         for series in plot['paths']:
-            topic, field = series['value'].rsplit('.', 1)
+            topic, field, *rest = series['value'].split('.')
             assert field in fields[topic], series['value']
+            if topic == '/validation/metrics':  # metrics.<status name>.<key>
+                assert rest[0] in LIVE_SCORE_NAMES and rest[1] in ('mae', 'rmse', 'r', 'nrmse')
     assert panels['map!gps']['followTopic'] == '/gps/fix'
 
     def leaves(node: Any) -> list[str]:
@@ -316,6 +319,7 @@ def recorded_run(n: int, every_s: float = 0.01) -> np.ndarray:
     out[CH['time_s']] = np.arange(n) * every_s
     out[CH['battery_voltage_v']] = 75.0
     out[CH['battery_current_a']] = 20.0
+    out[CH['battery_power_w']] = 1500.0
     out[CH['soc']] = 0.8
     out[CH['motor_speed_rad_s']] = 2000.0 / 60.0 * 2.0 * math.pi
     return out
@@ -324,7 +328,8 @@ def recorded_run(n: int, every_s: float = 0.01) -> np.ndarray:
 def test_live_dashboard_serves_a_replay_as_it_records() -> None:
     measured = SimpleNamespace(
         battery_time_s=np.arange(0.0, 5.0, 0.02), terminal_voltage_v=np.full(250, 74.0),
-        battery_current_a=np.full(250, 21.0), soc=np.full(250, math.nan),
+        battery_current_a=np.full(250, 21.0), battery_power_w=np.full(250, 74.0 * 21.0),
+        soc=np.full(250, math.nan),
         motor_time_s=np.arange(0.0, 5.0, 0.02), motor_speed_rpm=np.full(250, 1990.0))
     gps = SimpleNamespace(t_s=10.0 + np.arange(0.0, 5.0, 0.1), lat_deg=np.full(50, -33.9),
                           lon_deg=np.full(50, 18.8), alt_m=np.full(50, 110.0))
@@ -334,23 +339,22 @@ def test_live_dashboard_serves_a_replay_as_it_records() -> None:
     try:
         dash.new_run(prepared)
         client = Client(dash.url)
-        for topic, sub_id in (('/battery/state', 1), ('/telemetry/battery', 2),
-                              ('/gps/fix', 3)):
+        topics = ('/battery/state', '/telemetry/battery', '/gps/fix', '/validation/metrics')
+        for sub_id, topic in enumerate(topics, start=1):
             client.subscribe(topic, sub_id)
-        wait_for(lambda: all(dash.wants(t) for t in ('/battery/state', '/telemetry/battery',
-                                                     '/gps/fix')))
+        wait_for(lambda: all(dash.wants(t) for t in topics))
         channels = recorded_run(500)
         for filled in range(50, 501, 50):  # the recorder fills 0.5 s per poll
             dash.update(channels, filled)
-        got: dict[int, list[tuple[int, bytes]]] = {1: [], 2: [], 3: []}
+        got: dict[int, list[tuple[int, bytes]]] = {1: [], 2: [], 3: [], 4: []}
         times = []
         for kind, sub_id, t_ns, payload in client.frames(time.monotonic() + TIMEOUT_S):
             if kind == 'time':
                 times.append(t_ns)
             else:
                 got[sub_id].append((t_ns, payload))
-            if len(got[1]) >= 250 and len(got[2]) >= 250 and len(got[3]) >= 50 and times \
-                    and times[-1] == 4990 * MS:
+            if len(got[1]) >= 250 and len(got[2]) >= 250 and len(got[3]) >= 50 and \
+                    len(got[4]) >= 4 and times and times[-1] == 4990 * MS:
                 break
         client.close()
     finally:
@@ -365,3 +369,8 @@ def test_live_dashboard_serves_a_replay_as_it_records() -> None:
     assert measured_msgs[0]['soc'] is None  # not logged: null, not NaN
     assert [t for t, _ in got[3]][:2] == [0, 100 * MS]  # GPS on the sim time base
     assert times[-1] == 4990 * MS  # the clock reached the last record
+    assert [t for t, _ in got[4]] == [k * 1000 * MS for k in range(1, 5)]  # once a sim second
+    scores = json.loads(got[4][-1][1])['metrics']
+    assert scores['battery_power']['mae'] == pytest.approx(74.0 * 21.0 - 1500.0)
+    assert scores['motor_speed']['mae'] == pytest.approx(10.0)
+    assert scores['battery_power']['samples'] == 201  # measured stamps 0..4.00 s
