@@ -10,9 +10,10 @@ Time: a message's Foxglove log time is its header stamp (sim time, integer ns), 
 Time capability broadcasts the sim clock: the newest /clock, or, while the graph publishes no
 /clock, the newest stamp of a twin output. Plots then follow the replay, not the wall clock.
 
-Rate: each channel keeps the first message of every `1 / rate_hz` slot of sim time (1 kHz ->
-50 Hz by default), decided from the stamp alone so the rest of the message is only decoded
-when it is kept. A topic whose stamps jump back by more than RESTART_NS is a new run.
+Rate: each fast-loop channel (FAST_TOPICS) keeps the first message of every `1 / rate_hz` slot
+of sim time (1 kHz -> 50 Hz by default), decided from the stamp alone so the rest of the message
+is only decoded when it is kept. A topic whose stamps jump back by more than RESTART_NS is a
+new run.
 """
 
 from __future__ import annotations
@@ -206,6 +207,9 @@ FEEDS: tuple[Feed, ...] = (
          {'status': 'DiagnosticStatus list: name, level, message, values',
           'metrics': 'metrics.<status name>.<key>: the numeric values'}, diagnostics_fields),
 )
+# The fast loop's outputs (1 kHz): decimated to rate_hz. Every other topic is 50 Hz or slower
+# (trip bags log at ~50 Hz with jittered stamps) and is served as it comes.
+FAST_TOPICS = ('/battery/state', '/motor/joint_state', '/motor/dq_currents', '/controller/torque')
 GPS_TOPIC = '/gps/fix'  # sensor_msgs/NavSatFix -> foxglove.LocationFix
 CLOCK_TOPIC = '/clock'  # rosgraph_msgs/Clock -> the broadcast sim time
 
@@ -223,6 +227,7 @@ class Decimator:
     __slots__ = ('period_ns', 'next_ns', 'last_ns', 'kept', 'dropped')
 
     def __init__(self, rate_hz: float) -> None:
+        """rate_hz 0: keep everything (only notice new runs)."""
         self.period_ns = int(round(NS_PER_S / rate_hz)) if rate_hz > 0 else 0
         self.reset()
         self.kept = 0

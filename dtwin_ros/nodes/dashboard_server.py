@@ -28,6 +28,7 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.nodes.contract import NS_PER_S
 from dtwin_ros.nodes.dashboard_feed import (
     DEFAULT_RATE_HZ,
+    FAST_TOPICS,
     FEEDS,
     GPS_TOPIC,
     RPM_PER_RAD_S,
@@ -78,7 +79,8 @@ class DashboardServer:
         self.channels = {f.topic: Channel(f.topic, schema=f.schema(), context=self.fox)
                          for f in FEEDS}
         self.gps = LocationFixChannel(GPS_TOPIC, context=self.fox)
-        self.decimators = {topic: Decimator(rate_hz) for topic in (*self.channels, GPS_TOPIC)}
+        self.decimators = {topic: Decimator(rate_hz if topic in FAST_TOPICS else 0.0)
+                           for topic in (*self.channels, GPS_TOPIC)}
         self.clock = SimClock()
         self.restarts = 0
         self._stop = threading.Event()
