@@ -87,8 +87,12 @@ class DashboardNode(Node):
     def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
                  rate_hz: float = DEFAULT_RATE_HZ, *, context: Context | None = None,
                  node_name: str = 'dashboard', backlog: int = MESSAGE_BACKLOG) -> None:
-        server = DashboardServer(port, host, rate_hz, backlog)  # first: nothing to undo
-        super().__init__(node_name, context=context)
+        server = DashboardServer(port, host, rate_hz, backlog)  # a taken port: no node yet
+        try:
+            super().__init__(node_name, context=context)
+        except BaseException:
+            server.stop()
+            raise
         self.dashboard = server
         for feed in FEEDS:
             msg_type = _msg_class(feed.ros_type)
