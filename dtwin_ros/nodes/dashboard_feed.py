@@ -121,8 +121,9 @@ def _value(text: str) -> float | str | None:
 
 
 def metric_key(name: str) -> str:
-    """A DiagnosticStatus name as a message-path key: 'validation: battery_power' -> same
-    with every run of non-alphanumerics as '_' ('validation_battery_power')."""
+    """A DiagnosticStatus name as a message-path key: the validator's 'validation: battery_power'
+    -> 'battery_power' (the names LiveScores uses); other non-alphanumeric runs become '_'."""
+    name = name.removeprefix('validation:').strip()
     return re.sub(r'[^0-9A-Za-z]+', '_', name).strip('_') or 'status'
 
 

@@ -205,7 +205,7 @@ class LiveScores:
             self.next[name] = i1
 
     def message(self) -> dict[str, Any]:
-        metrics = {name: {**score.as_dict(), 'samples': score.count}
+        metrics = {name: {**score.as_dict(), 'n': score.count}  # the validator's keys
                    for name, score in self.scores.items()}
         metrics['battery_power'].update(predicted_wh=self.scores['battery_power'].predicted_wh,
                                         measured_wh=self.scores['battery_power'].measured_wh)

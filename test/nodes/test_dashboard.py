@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -31,7 +32,13 @@ from dtwin_ros.engines.drive import CH, CHANNELS
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.nodes import dashboard, dashboard_layout
 from dtwin_ros.nodes.dashboard import DashboardNode, spawn_dashboard, start_dashboard
-from dtwin_ros.nodes.dashboard_feed import FEEDS, Decimator, SimClock, cdr_stamp_ns
+from dtwin_ros.nodes.dashboard_feed import (
+    FEEDS,
+    Decimator,
+    SimClock,
+    cdr_stamp_ns,
+    diagnostics_fields,
+)
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 LIVE_SCORE_NAMES = ('battery_power', 'motor_speed', 'terminal_voltage_twin')
@@ -282,6 +289,16 @@ def test_sim_clock_prefers_clock_topic_and_sends_each_time_once() -> None:
     assert clock.due() == 12 * MS
 
 
+def test_validator_metrics_keep_the_live_scores_names() -> None:
+    msg = DiagnosticArray()
+    msg.status = [DiagnosticStatus(name='validation: battery_power', message='running',
+                                   values=[KeyValue(key='r', value='0.97'),
+                                           KeyValue(key='unit', value='W')])]
+    fields = diagnostics_fields(msg)
+    assert fields['metrics'] == {'battery_power': {'r': 0.97, 'unit': 'W'}}
+    assert fields['status'][0]['level'] == 0
+
+
 def test_stamp_is_read_from_the_serialized_message() -> None:
     msg = BatteryState()
     msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345_000_000
@@ -373,4 +390,4 @@ def test_live_dashboard_serves_a_replay_as_it_records() -> None:
     scores = json.loads(got[4][-1][1])['metrics']
     assert scores['battery_power']['mae'] == pytest.approx(74.0 * 21.0 - 1500.0)
     assert scores['motor_speed']['mae'] == pytest.approx(10.0)
-    assert scores['battery_power']['samples'] == 201  # measured stamps 0..4.00 s
+    assert scores['battery_power']['n'] == 201  # measured stamps 0..4.00 s
