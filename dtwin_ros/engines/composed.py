@@ -11,10 +11,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
 from dtwin_ros.engines.drive import DriveInputs
 from dtwin_ros.engines.graph import GraphRunResult, GraphSpec, RunAbortedError, check_roles, prepare
@@ -52,6 +55,7 @@ def make_node(role: str, spec: GraphSpec, context: Context) -> TwinNode:
 
 NodeFactory = Callable[[GraphSpec, Context], Node]
 Progress = Callable[[int, int], None]  # (steps done, steps in the run)
+Live = Callable[[np.ndarray, int], None]  # (recorder channels, complete columns)
 
 
 def stall_limit_s(spec: GraphSpec) -> float:
@@ -68,13 +72,16 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
                          extra_nodes: tuple[NodeFactory, ...] = (),
                          progress: Progress | None = None,
                          settle: Callable[[], bool] | None = None,
-                         stall_timeout_s: float | None = None) -> GraphRunResult:
+                         stall_timeout_s: float | None = None,
+                         live: Live | None = None) -> GraphRunResult:
     """Spin the given nodes plus a drive source and a recorder until the recorder is complete.
 
     `poll(partial)` (called every SPIN_SLICE_S) may raise to abort, e.g. when a child process
     died. `source_factory` replaces the DriveSource (e.g. a trip player that also publishes the
     measured telemetry); `extra_nodes` are spun alongside (e.g. a validator, a dashboard).
-    `progress(done, total)` is called every slice. After the recorder is complete, spinning
+    `progress(done, total)` and `live(channels, complete_columns)` (e.g. a dashboard) are called
+    every slice, on a steady-clock timer: spin_until_future_complete on the EventsExecutor does
+    not return on its timeout while messages keep arriving. After the recorder is complete, spinning
     goes on until `settle()` is true (at most SETTLE_S), so late /diagnostics reports arrive.
     The run aborts when the recorder makes no progress for `stall_timeout_s` (default
     stall_limit_s; the startup timeout is added before the first step) and, only if given,
@@ -105,10 +112,20 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     def partial() -> GraphRunResult:
         return _result(recorder, nodes, engine, listener, ticker, partial=True)
 
+    slice_end: list[Future] = [Future()]
+
+    def end_slice() -> None:
+        if not slice_end[0].done():
+            slice_end[0].set_result(True)
+
+    slice_timer = recorder.create_timer(SPIN_SLICE_S, end_slice,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+    recorder.done.add_done_callback(lambda _: end_slice())
     try:
         while not recorder.finished:
+            slice_end[0] = Future()
             try:
-                executor.spin_until_future_complete(recorder.done, timeout_sec=SPIN_SLICE_S)
+                executor.spin_until_future_complete(slice_end[0], timeout_sec=2 * SPIN_SLICE_S)
             except RunAbortedError:
                 raise
             except DtwinError as exc:  # raised in a callback: bad message on a topic
@@ -121,6 +138,8 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
                 poll(partial, listener)
             now_s = time.monotonic()
             step = recorder.progress()
+            if live is not None:
+                live(recorder.out, max(step, 0) // recorder.every + 1)
             if step != seen_step:
                 seen_step, seen_s = step, now_s
                 if progress is not None:
@@ -142,6 +161,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
         exc.partial = partial()  # type: ignore[attr-defined]  # scored by trips/pipeline.py
         raise
     finally:
+        slice_timer.cancel()
         executor.shutdown()
         for node in (*nodes, source, recorder, listener, *extras):
             node.destroy_node()
@@ -179,7 +199,8 @@ def run_composed(models_or_config: TwinModels | TwinConfig | None, drive: DriveI
                  stall_timeout_s: float | None = None,
                  source_factory: NodeFactory | None = None,
                  extra_nodes: tuple[NodeFactory, ...] = (),
-                 progress: Progress | None = None) -> GraphRunResult:
+                 progress: Progress | None = None,
+                 live: Live | None = None) -> GraphRunResult:
     """Run the node graph in this process; returns the same channels as run_fused.
 
     wall_s counts from the first recorded message (the graph connected) to the last; in real
@@ -200,6 +221,6 @@ def run_composed(models_or_config: TwinModels | TwinConfig | None, drive: DriveI
         return run_graph_in_process(spec, drive, roles, context, 'composed',
                                     run_timeout_s=run_timeout_s, source_factory=source_factory,
                                     extra_nodes=extra_nodes, progress=progress,
-                                    stall_timeout_s=stall_timeout_s)
+                                    stall_timeout_s=stall_timeout_s, live=live)
     finally:
         rclpy.shutdown(context=context)

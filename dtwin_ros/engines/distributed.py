@@ -21,7 +21,7 @@ import rclpy
 import yaml
 from rclpy.context import Context
 
-from dtwin_ros.engines.composed import NodeFactory, Progress, run_graph_in_process
+from dtwin_ros.engines.composed import Live, NodeFactory, Progress, run_graph_in_process
 from dtwin_ros.engines.drive import CHANNELS, DriveInputs
 from dtwin_ros.engines.graph import (
     GraphRunResult,
@@ -80,7 +80,8 @@ def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: Dri
                     stall_timeout_s: float | None = None,
                     progress: Progress | None = None,
                     source_factory: NodeFactory | None = None,
-                    extra_nodes: tuple[NodeFactory, ...] = ()) -> GraphRunResult:
+                    extra_nodes: tuple[NodeFactory, ...] = (),
+                    live: Live | None = None) -> GraphRunResult:
     """Run every node in its own process; returns the same channels as run_fused, and in
     `nodes` each child's counters (from its /diagnostics report) and exit code. The drive source
     (or `source_factory`'s trip player), the recorder and `extra_nodes` run in this process.
@@ -129,7 +130,7 @@ def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: Dri
                                               progress=progress, settle=settle,
                                               stall_timeout_s=stall_timeout_s,
                                               source_factory=source_factory,
-                                              extra_nodes=extra_nodes)
+                                              extra_nodes=extra_nodes, live=live)
             except (RunAbortedError, KeyboardInterrupt) as exc:
                 partial = getattr(exc, 'partial', None)
                 if partial is not None:
