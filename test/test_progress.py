@@ -139,3 +139,24 @@ def test_pipeline_stages_within_a_batch_item() -> None:
     assert p.finished_steps == 1000
     assert '[1/2] a engine  steps 1,000/1,000' in stream.getvalue()
     assert '[1/2] a outputs  steps 50/50' in stream.getvalue()
+
+
+def test_replay_stages_on_a_terminal_only() -> None:
+    """What `dtwin replay` draws (the former cli.progress.ProgressPrinter's test)."""
+    quiet = io.StringIO()  # not a TTY
+    p = Progress(sim_s_per_unit={'engine': 0.001}, stream=quiet)
+    p('engine', 500, 1000)
+    p.message('hello')
+    p.finish()
+    assert quiet.getvalue() == ''
+    clock, loud = FakeClock(), io.StringIO()
+    p = Progress(sim_s_per_unit={'engine': 0.001}, stream=loud, enabled=True, clock=clock)
+    p('engine', 0, 1000)
+    clock.now_s += 0.3
+    p('engine', 500, 1000)
+    clock.now_s += 0.3
+    p('engine', 1000, 1000)
+    p.finish()
+    text = loud.getvalue()
+    assert 'engine  steps 500/1,000 ( 50 %)  sim 0.5/1.0 s' in text and 'real time' in text
+    assert 'ETA 0:00' in text and 'steps 1,000/1,000 (100 %)' in text and text.endswith('\n')

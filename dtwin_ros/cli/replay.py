@@ -6,22 +6,31 @@ outputs.mcap, and print the score tables (paper Tables 11-14 layout).
 Without BAG: the first bundled trip (sorted *.mcap in the repository's bags/ or the installed
 share/dtwin_ros/bags); if none is bundled, the built-in synthetic ride runs through the engine
 and a short summary is printed (no measurements to score against).
+Also OUT/report.html (plots, tables and map on one self-contained page).
 Ctrl-C: outputs.mcap is finished and report.json says complete: false (see trips/pipeline.py);
 the exit code is then 130.
+--dashboard [PORT]: serve the run live to Foxglove on ws://127.0.0.1:PORT (default 8765; 0 picks
+a free port) while it runs (docs/DASHBOARD.md); the server stops when the replay ends. A port
+in use is an error naming it (exit 2).
+Progress (steps, sim time, real-time factor, ETA; `dtwin_ros.progress.Progress`) is drawn on
+stderr only when it is a terminal.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.progress import ProgressPrinter
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models import metrics
 from dtwin_ros.params import TwinConfig, load_config, rates
+from dtwin_ros.progress import Progress
 from dtwin_ros.trips.outputs import OutputsWriter
 from dtwin_ros.trips.pipeline import (
     DEFAULT_ENGINE,
@@ -38,6 +47,7 @@ from dtwin_ros.trips.synthetic import synthetic_ride
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 SYNTHETIC_DURATION_S = 600.0
 EXIT_INTERRUPTED = 130
+DASHBOARD_PORT = 8765  # `--dashboard` without a port
 
 
 def bundled_bag_dirs() -> list[Path]:
@@ -67,6 +77,10 @@ def add_common_arguments(p: argparse.ArgumentParser) -> None:
                    help='replay only the first S seconds of each trip')
     p.add_argument('--config', type=Path, metavar='YAML',
                    help='parameter file (default: config/roam_air.yaml)')
+    p.add_argument('--dashboard', nargs='?', type=int, const=DASHBOARD_PORT, metavar='PORT',
+                   help='serve the run live to Foxglove on ws://127.0.0.1:PORT '
+                        f'(default port {DASHBOARD_PORT}; 0: any free port; give BAG before '
+                        'a bare --dashboard)')
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -98,9 +112,44 @@ def load(path: Path | None) -> TwinConfig:
     return load_config(path) if path is not None else load_config()
 
 
-def progress_printer(config: TwinConfig) -> ProgressPrinter:
+def progress_printer(config: TwinConfig, overall_steps: int = 0) -> Progress:
+    """The progress line of a replay (`overall_steps`: of a batch); silent off a terminal."""
     dt_s, _ = rates(config)
-    return ProgressPrinter({'engine': dt_s, 'outputs': dt_s * RECORD_EVERY})
+    return Progress(dt_s=dt_s, overall_steps=overall_steps,
+                    sim_s_per_unit={'engine': dt_s, 'outputs': dt_s * RECORD_EVERY})
+
+
+@contextmanager
+def dashboard(port: int | None) -> Iterator[Any]:
+    """The live dashboard on `port` (None: no dashboard, yields None), stopped on the way out;
+    DtwinError naming the port if it is taken."""
+    if port is None:
+        yield None
+        return
+    from dtwin_ros.nodes.dashboard_server import start_dashboard
+    dash = start_dashboard(port)
+    print(f'dtwin: dashboard on {dash.url} (Foxglove WebSocket; layout '
+          'config/foxglove_layout.json)', file=sys.stderr)
+    try:
+        yield dash
+    finally:
+        dash.stop()
+
+
+def dashboard_hooks(dash: Any, prepared: Any = None) -> dict[str, Callable[..., Any]]:
+    """Engine hooks serving a run to `dash` (none without one): `live=dash.update`, which the
+    graph engines call as they record; the fused engine takes none and is served afterwards
+    (`serve_result`)."""
+    if dash is None:
+        return {}
+    dash.new_run(prepared)
+    return {'live': dash.update}
+
+
+def serve_result(dash: Any, result: Any) -> None:
+    """After a run: whatever the live hook has not served yet (a fused run: all of it)."""
+    if dash is not None and result is not None:
+        dash.publish_result(result)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -111,18 +160,22 @@ def run(args: argparse.Namespace) -> int:
         return run_synthetic(args, config, engine)
     prepared = prepare_trip(bag, config)
     out = args.out if args.out is not None else Path('dtwin_out') / Path(bag).stem
-    progress = progress_printer(config)
-    progress.message(f'replaying {prepared.name} ({prepared.duration_s:.0f} s) '
-                     f'through the {engine} engine')
-    try:
-        outcome = replay_prepared(prepared, engine, out, args.duration, progress=progress)
-    except DtwinError as exc:
+    with dashboard(args.dashboard) as dash:
+        progress = progress_printer(config)
+        progress.message(f'replaying {prepared.name} ({prepared.duration_s:.0f} s) '
+                         f'through the {engine} engine')
+        try:
+            outcome = replay_prepared(prepared, engine, out, args.duration, progress=progress,
+                                      hooks=dashboard_hooks(dash, prepared))
+        except DtwinError as exc:
+            progress.finish()
+            serve_result(dash, getattr(exc, 'partial', None))
+            if getattr(exc, 'partial', None) is not None:
+                print(f'dtwin: note: what the engine recorded is scored in '
+                      f'{out / "report.json"} (complete: false)', file=sys.stderr)
+            raise
         progress.finish()
-        if getattr(exc, 'partial', None) is not None:
-            print(f'dtwin: note: what the engine recorded is scored in {out / "report.json"} '
-                  '(complete: false)', file=sys.stderr)
-        raise
-    progress.finish()
+        serve_result(dash, outcome.result)
     report = outcome.report
     sim = report['sim']
     print(f"{prepared.name}: {engine} engine, {sim['steps']:,} steps in "
@@ -145,17 +198,19 @@ def run_synthetic(args: argparse.Namespace, config: TwinConfig, engine: str) -> 
     print(f'dtwin: no bundled trip found in {bundled_bag_dirs()[0]}; running the built-in '
           f'synthetic ride ({duration_s:g} s)', file=sys.stderr)
     progress = progress_printer(config)
-    try:
-        with OutputsWriter(out / 'outputs.mcap', config) as writer:
-            result = run_engine(engine_function(engine), config, drive, duration_s,
-                                progress=progress)
-            writer.write_result(result, progress=lambda done, total: progress('outputs', done,
-                                                                               total))
-    except KeyboardInterrupt:
+    with dashboard(args.dashboard) as dash:
+        try:
+            with OutputsWriter(out / 'outputs.mcap', config) as writer:
+                result = run_engine(engine_function(engine), config, drive, duration_s,
+                                    progress=progress, hooks=dashboard_hooks(dash))
+                serve_result(dash, result)
+                writer.write_result(result, progress=lambda done, total: progress(
+                    'outputs', done, total))
+        except KeyboardInterrupt:
+            progress.finish()
+            print(f'dtwin: interrupted; {out / "outputs.mcap"} is readable', file=sys.stderr)
+            return EXIT_INTERRUPTED
         progress.finish()
-        print(f'dtwin: interrupted; {out / "outputs.mcap"} is readable', file=sys.stderr)
-        return EXIT_INTERRUPTED
-    progress.finish()
     energy_wh = metrics.energy_wh(result['battery_power_w'], result['time_s'])
     distance_m = float(result['distance_m'][-1])
     per_km = f'{metrics.wh_per_km(energy_wh, distance_m):.1f}' if distance_m > 0 else '-'

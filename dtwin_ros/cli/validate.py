@@ -4,6 +4,8 @@ Every bag is read and prepared first (a bad bag fails before any long run), then
 turn into OUT/<bag name>/ (report.json, report.md, PNG, outputs.mcap). OUT/summary.json holds
 {'engine', 'trips': [per-trip report], 'summary': {...}} and OUT/summary.md the tables. Ctrl-C
 stops after the current trip's files are written (complete: false) and exits 130.
+Progress: one line per trip (`[2/6] trip2`), its ETA for the whole batch (terminal only).
+--dashboard [PORT]: each trip served live to Foxglove in turn (a new session per trip).
 """
 
 from __future__ import annotations
@@ -19,9 +21,13 @@ from dtwin_ros.cli.replay import (
     EXIT_INTERRUPTED,
     add_common_arguments,
     choose_engine,
+    dashboard,
+    dashboard_hooks,
     load,
     progress_printer,
+    serve_result,
 )
+from dtwin_ros.params import rates
 from dtwin_ros.trips.pipeline import replay_prepared
 from dtwin_ros.trips.replay import prepare_trip
 from dtwin_ros.trips.report import jsonable, summary_table, tables
@@ -81,20 +87,27 @@ def run(args: argparse.Namespace) -> int:
     config = load(args.config)
     engine = choose_engine(args.engine)
     prepared_trips = [prepare_trip(bag, config) for bag in args.bags]
-    progress = progress_printer(config)
+    dt_s, _ = rates(config)
+    steps = [round(min(args.duration or p.duration_s, p.duration_s) / dt_s)
+             for p in prepared_trips]
+    progress = progress_printer(config, overall_steps=sum(steps))
     reports: list[dict[str, Any]] = []
     interrupted = False
-    for prepared, folder in zip(prepared_trips, _folders(args.bags), strict=True):
-        progress.message(f'[{len(reports) + 1}/{len(prepared_trips)}] {prepared.name}')
-        try:
-            outcome = replay_prepared(prepared, engine, args.out / folder, args.duration,
-                                      progress=progress, write_outputs=not args.no_outputs)
-        finally:
-            progress.finish()
-        reports.append(outcome.report)
-        if outcome.interrupted:
-            interrupted = True
-            break
+    with dashboard(args.dashboard) as dash:
+        for i, (prepared, folder) in enumerate(zip(prepared_trips, _folders(args.bags),
+                                                   strict=True)):
+            progress.start(f'[{i + 1}/{len(prepared_trips)}] {prepared.name}', steps[i])
+            try:
+                outcome = replay_prepared(prepared, engine, args.out / folder, args.duration,
+                                          progress=progress, write_outputs=not args.no_outputs,
+                                          hooks=dashboard_hooks(dash, prepared))
+            finally:
+                progress.finish()
+            serve_result(dash, outcome.result)
+            reports.append(outcome.report)
+            if outcome.interrupted:
+                interrupted = True
+                break
     summary = {'engine': engine, 'trips': reports, 'summary': summarise(reports)}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / 'summary.json').write_text(

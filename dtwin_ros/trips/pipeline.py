@@ -5,6 +5,12 @@ Engines: 'fused' (`engines.fused.run_fused`), 'composed' and 'distributed' (`eng
 run_composed`, `engines.distributed.run_distributed`, imported only when asked for). They share
 run_fused's signature; an engine whose first parameter accepts a TwinConfig gets the trip's
 config (not just its models), and one that takes `progress=` gets `progress(done, total)` calls.
+`hooks` (e.g. `live=`, the dashboard's `update(channels, complete_columns)`) go to an engine
+that takes them; the others are left out (the fused engine takes none).
+
+Files: report.json, report.md, predicted_vs_measured.png (with a result), outputs.mcap and
+report.html (`trips.html_report`). report.html is always written: interrupted before any sample,
+it has the measured series, empty score tables and the "incomplete run" banner.
 
 Ctrl-C: the engine call and the writing of outputs.mcap sit inside one KeyboardInterrupt guard.
 outputs.mcap is always finished (footer written) by the OutputsWriter context manager; whatever
@@ -27,6 +33,7 @@ from typing import Any
 from dtwin_ros.engines.drive import DriveInputs, RunResult
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
+from dtwin_ros.trips.html_report import gps_track_of, series_from_replay, write_html_report
 from dtwin_ros.trips.outputs import OutputsWriter
 from dtwin_ros.trips.replay import PreparedTrip
 from dtwin_ros.trips.report import write_report
@@ -92,9 +99,10 @@ def run_engine(run: EngineFn, config: TwinConfig, drive: DriveInputs, duration_s
 
 def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
                     duration_s: float | None = None, record_every: int = RECORD_EVERY,
-                    progress: Progress | None = None, write_outputs: bool = True
-                    ) -> ReplayOutcome:
-    """Run `engine` on the trip, score it, write report.json/.md, the PNG and outputs.mcap.
+                    progress: Progress | None = None, write_outputs: bool = True,
+                    hooks: dict[str, Any] | None = None) -> ReplayOutcome:
+    """Run `engine` on the trip, score it, write report.json/.md, the PNG, outputs.mcap and
+    report.html. `hooks`: more engine keywords (see run_engine), e.g. `live=dashboard.update`.
 
     An engine error that carries a partial result (`exc.partial`, e.g. RunAbortedError) is scored
     and written like an interruption, then raised again."""
@@ -116,10 +124,11 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
         from dtwin_ros.nodes.live import LiveReplay
         live = LiveReplay(prepared, None if progress is None or 'progress' in accepted else
                           lambda done, total: progress('engine', done, total))
+    engine_hooks = {**(live.hooks() if live is not None else {}), **(hooks or {})}
     try:
         try:
             result = run_engine(run, prepared.config, prepared.drive, duration_s, record_every,
-                                progress, **({'hooks': live.hooks()} if live is not None else {}))
+                                progress, **({'hooks': engine_hooks} if engine_hooks else {}))
         except KeyboardInterrupt as exc:
             interrupted, result = True, getattr(exc, 'partial', None)
         except DtwinError as exc:
@@ -146,6 +155,9 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
     report['aborted'] = str(aborted) if aborted is not None else None
     report['outputs'] = str(paths['mcap']) if 'mcap' in paths else None
     paths.update(write_report(out, report, prepared, result, battery_only))
+    paths['html'] = write_html_report(out, report,
+                                      series_from_replay(prepared, result, battery_only),
+                                      gps_track_of(prepared))
     if aborted is not None:
         raise aborted
     return ReplayOutcome(prepared, report, result, paths, interrupted, live)

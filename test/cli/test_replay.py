@@ -1,8 +1,7 @@
 """`dtwin replay` and `dtwin validate`: files, tables, engine choice, Ctrl-C, bad input."""
 
-import io
 import json
-import time
+import socket
 
 import pytest
 from mcap.reader import make_reader
@@ -10,8 +9,9 @@ from mcap_ros2.writer import Writer as McapRos2Writer
 
 from dtwin_ros.cli import replay as replay_cli
 from dtwin_ros.cli.main import main
-from dtwin_ros.cli.progress import ProgressPrinter
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.nodes import dashboard_server
+from dtwin_ros.progress import Progress
 from dtwin_ros.trips import pipeline
 from dtwin_ros.trips.bagfile import write_trip_bag
 from dtwin_ros.trips.from_run import synthetic_trip_record
@@ -150,22 +150,136 @@ def test_validate_summarises_several_trips(tmp_path, bag, capsys):
     assert not (out / 'trip_a' / 'outputs.mcap').exists()
 
 
-def test_progress_only_on_a_terminal():
-    quiet = io.StringIO()  # not a TTY
-    printer = ProgressPrinter({'engine': 0.001}, stream=quiet)
-    printer('engine', 500, 1000)
-    printer.message('hello')
-    assert quiet.getvalue() == ''
-    loud = io.StringIO()
-    printer = ProgressPrinter({'engine': 0.001}, stream=loud, enabled=True)
-    printer('engine', 0, 1000)
-    time.sleep(0.3)
-    printer('engine', 500, 1000)
-    printer('engine', 1000, 1000)
-    printer.finish()
-    text = loud.getvalue()
-    assert '500/1,000 ( 50 %)' in text and 'sim 0.5 s' in text and 'real time' in text
-    assert 'ETA' in text and text.endswith('\n')
+def test_replay_writes_report_html(tmp_path, bag, capsys):
+    assert main(['replay', str(bag), '--engine', 'fused', '--out', str(tmp_path),
+                 '--duration', '10']) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ''  # stderr is not a terminal: no progress, no messages
+    html = (tmp_path / 'report.html').read_text()
+    for selector in ('id="plot-voltage"', 'id="plot-power"', 'id="plot-speed"',
+                     'id="table-12"', 'id="map"'):
+        assert selector in html
+    assert '<svg' in html and 'id="incomplete"' not in html
+    assert str(tmp_path / 'report.html') in captured.out.splitlines()[-1]  # the "wrote" list
+
+
+def test_interrupted_before_any_sample_still_writes_report_html(tmp_path, bag, monkeypatch):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pipeline, 'run_engine', interrupted)
+    assert main(['replay', str(bag), '--engine', 'fused', '--out', str(tmp_path)]) == 130
+    html = (tmp_path / 'report.html').read_text()
+    assert 'id="incomplete"' in html and 'id="plot-voltage"' in html  # the measured series
+    assert 'id="table-13"' in html
+
+
+def test_progress_printer_is_the_shared_progress():
+    progress = replay_cli.progress_printer(replay_cli.load(None), overall_steps=5)
+    assert isinstance(progress, Progress) and progress.overall_steps == 5
+    assert progress.sim_s_per_unit['outputs'] == pytest.approx(10 * progress.dt_s)
+
+
+class RecordingDashboard:
+    """start_dashboard's LiveDashboard on a real server, recording the calls made to it."""
+
+    instances: list = []
+
+    def __init__(self, port):
+        self.live = dashboard_server.LiveDashboard(port)
+        self.url, self.calls = self.live.url, []
+        RecordingDashboard.instances.append(self)
+
+    def new_run(self, prepared=None):
+        self.calls.append('new_run')
+        self.live.new_run(prepared)
+
+    def update(self, channels, complete_columns):
+        self.calls.append('update')
+        self.live.update(channels, complete_columns)
+
+    def publish_result(self, result):
+        self.calls.append(('publish_result', result.channels.shape[1]))
+        self.live.publish_result(result)
+
+    def stop(self):
+        self.calls.append('stop')
+        self.live.stop()
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def port_is_free(port):
+    with socket.socket() as s:
+        try:
+            s.bind(('127.0.0.1', port))
+        except OSError:
+            return False
+        return True
+
+
+def test_replay_dashboard_serves_the_fused_run_then_stops(tmp_path, bag, capsys, monkeypatch):
+    RecordingDashboard.instances.clear()
+    monkeypatch.setattr(dashboard_server, 'start_dashboard', RecordingDashboard)
+    port = free_port()
+    assert main(['replay', str(bag), '--engine', 'fused', '--out', str(tmp_path),
+                 '--duration', '5', '--dashboard', str(port)]) == 0
+    assert f'ws://127.0.0.1:{port}' in capsys.readouterr().err
+    (dash,) = RecordingDashboard.instances
+    # the fused engine takes no `live` hook: the whole run is published after it, then stop
+    assert dash.calls == ['new_run', ('publish_result', 501), 'stop']
+    assert port_is_free(port)
+
+
+def test_replay_dashboard_port_0_picks_a_free_port(tmp_path, bag, capsys):
+    assert main(['replay', str(bag), '--engine', 'fused', '--out', str(tmp_path),
+                 '--duration', '2', '--dashboard', '0']) == 0
+    err = capsys.readouterr().err
+    assert 'dashboard on ws://127.0.0.1:' in err and 'ws://127.0.0.1:0 ' not in err
+
+
+def test_live_hook_reaches_an_engine_that_takes_it(tmp_path, bag, monkeypatch):
+    """A graph engine (`live=` keyword) gets dash.update; the tail is published after it."""
+    fused = pipeline.engine_function('fused')
+
+    def live_engine(models, drive, dt_s, steps_per_rider, duration_s=None, record_every=1,
+                    *, live=None):
+        result = fused(models, drive, dt_s, steps_per_rider, duration_s, record_every)
+        live(result.channels, result.channels.shape[1] - 1)  # all but the last column
+        return result
+
+    monkeypatch.setattr(pipeline, 'engine_function', lambda name: live_engine)
+    RecordingDashboard.instances.clear()
+    monkeypatch.setattr(dashboard_server, 'start_dashboard', RecordingDashboard)
+    assert main(['replay', str(bag), '--engine', 'fused', '--out', str(tmp_path),
+                 '--duration', '3', '--dashboard', str(free_port())]) == 0
+    (dash,) = RecordingDashboard.instances
+    assert dash.calls == ['new_run', 'update', ('publish_result', 301), 'stop']
+
+
+def test_replay_dashboard_on_a_busy_port_is_exit_2_naming_it(tmp_path, bag, capsys):
+    with socket.socket() as busy:
+        busy.bind(('127.0.0.1', 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        assert main(['replay', str(bag), '--engine', 'fused', '--out', str(tmp_path),
+                     '--dashboard', str(port)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('dtwin: error: ') and str(port) in err and err.count('\n') == 1
+    assert not (tmp_path / 'report.json').exists()  # nothing ran
+
+
+def test_validate_dashboard_serves_each_trip(tmp_path, bag, monkeypatch):
+    RecordingDashboard.instances.clear()
+    monkeypatch.setattr(dashboard_server, 'start_dashboard', RecordingDashboard)
+    assert main(['validate', str(bag), str(bag), '--engine', 'fused', '--out', str(tmp_path),
+                 '--no-outputs', '--duration', '2', '--dashboard', str(free_port())]) == 0
+    (dash,) = RecordingDashboard.instances
+    assert dash.calls == ['new_run', ('publish_result', 201)] * 2 + ['stop']
 
 
 def test_engine_failure_with_a_partial_result_is_scored_then_reported(tmp_path, bag, capsys,
