@@ -86,9 +86,15 @@ class Progress:
 
     def __call__(self, stage: str, done: int, total: int) -> None:
         """The (stage, done, total) callback of trips.pipeline: a new stage of the current item
-        gets its own line, timer and ETA (`sim_s_per_unit[stage]` turns counts into sim s)."""
+        gets its own line, timer and ETA (`sim_s_per_unit[stage]` turns counts into sim s).
+        The item's first stage keeps the item's timer (from `start`), so an engine that reports
+        its first count late (after starting its graph) is not credited with that wait."""
         if stage != self.stage:
-            self.start(self.label, total, self.sim_s_per_unit.get(stage, self.dt_s))
+            dt_s = self.sim_s_per_unit.get(stage, self.dt_s)
+            if self.stage == '' and self.done_steps == 0:  # the item's first stage
+                self.total_steps, self.dt_s = total, dt_s
+            else:
+                self.start(self.label, total, dt_s)
             self.stage = stage
         self.update(done, total)
 
@@ -110,9 +116,11 @@ class Progress:
         return '  '.join(parts)
 
     def eta_s(self, elapsed_s: float) -> float | None:
-        """Seconds left at the rate so far: of the batch with overall_steps, else of the item."""
-        done = self.finished_steps + self.done_steps if self.overall_steps else self.done_steps
-        total = self.overall_steps or self.total_steps
+        """Seconds left at the rate so far: of the batch with overall_steps (while simulation
+        steps are counted), else of the item (e.g. its 'outputs' stage, which counts records)."""
+        batch = bool(self.overall_steps) and self.stage in ('', BATCH_STAGE)
+        done = self.finished_steps + self.done_steps if batch else self.done_steps
+        total = self.overall_steps if batch else self.total_steps
         if not (done > 0 and total > done and elapsed_s > 0):
             return None
         return (total - done) * elapsed_s / self.done_steps if self.done_steps else None

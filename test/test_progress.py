@@ -160,3 +160,19 @@ def test_replay_stages_on_a_terminal_only() -> None:
     text = loud.getvalue()
     assert 'engine  steps 500/1,000 ( 50 %)  sim 0.5/1.0 s' in text and 'real time' in text
     assert 'ETA 0:00' in text and 'steps 1,000/1,000 (100 %)' in text and text.endswith('\n')
+
+
+def test_first_stage_keeps_the_item_timer_and_outputs_eta_is_its_own() -> None:
+    clock, stream = FakeClock(), Tty()
+    p = Progress(overall_steps=4000, sim_s_per_unit={'engine': 0.001, 'outputs': 0.01},
+                 stream=stream, clock=clock)
+    p.start('[1/2] a', total_steps=2000)
+    clock.now_s += 2.0  # the graph starting: no count yet
+    p('engine', 1000, 2000)  # 1000 steps in 2 s, not in 0 s
+    assert '0.5x real time' in stream.getvalue()
+    clock.now_s += 2.0
+    p('engine', 2000, 2000)
+    p('outputs', 0, 200)
+    clock.now_s += 1.0
+    p('outputs', 100, 200)  # 100 records/s: 1 s left of this stage, not of the batch
+    assert p.eta_s(1.0) == 1.0
