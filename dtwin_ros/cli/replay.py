@@ -92,7 +92,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_common_arguments(p)
     p.add_argument('--out', type=Path, metavar='DIR',
                    help='output directory (default: dtwin_out/<trip>)')
+    p.add_argument('--realtime', action='store_true',
+                   help='graph engines: step on wall-clock timers (hardware in the loop) instead '
+                        'of lockstep; deadline overruns are counted and reported')
+    p.add_argument('--external', action='append', default=[], metavar='ROLE',
+                   choices=('battery', 'controller', 'motor', 'vehicle'),
+                   help='graph engines: leave this node out; another process (a BMS driver, a '
+                        'motor-controller bridge) publishes its topics (repeatable)')
     p.set_defaults(func=run)
+
+
+def graph_hooks(args: argparse.Namespace, engine: str) -> dict[str, Any]:
+    """--realtime / --external as engine keywords; only the graph engines take them."""
+    hooks: dict[str, Any] = {}
+    if args.realtime:
+        hooks['realtime'] = True
+    if args.external:
+        hooks['external'] = tuple(args.external)
+    if hooks and engine == 'fused':
+        raise DtwinError('--realtime and --external need a graph engine (--engine composed or '
+                         'distributed)')
+    return hooks
 
 
 def choose_engine(requested: str | None) -> str:
@@ -165,8 +185,9 @@ def run(args: argparse.Namespace) -> int:
         progress.message(f'replaying {prepared.name} ({prepared.duration_s:.0f} s) '
                          f'through the {engine} engine')
         try:
+            hooks = {**dashboard_hooks(dash, prepared), **graph_hooks(args, engine)}
             outcome = replay_prepared(prepared, engine, out, args.duration, progress=progress,
-                                      hooks=dashboard_hooks(dash, prepared))
+                                      hooks=hooks)
         except DtwinError as exc:
             progress.finish()
             serve_result(dash, getattr(exc, 'partial', None))
@@ -181,6 +202,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"{prepared.name}: {engine} engine, {sim['steps']:,} steps in "
           f"{sim['wall_s'] or 0:.2f} s ({sim['realtime_factor'] or 0:,.0f}x real time)\n")
     print(tables([report]))
+    if args.realtime or args.external:
+        print('Node counters (real-time overruns: a step started more than one period late)')
+        print(outcome.result.report() if hasattr(outcome.result, 'report') else '-')
     print('wrote ' + ', '.join(str(p) for p in outcome.paths.values()))
     if outcome.interrupted:
         print('dtwin: interrupted; outputs.mcap is readable, report.json has complete: false',

@@ -303,3 +303,24 @@ def test_engine_failure_with_a_partial_result_is_scored_then_reported(tmp_path, 
     assert report['complete'] is False and report['aborted'].startswith('vehicle:')
     assert report['compared_s'] == pytest.approx(12.0) and report['battery_power']['r'] > 0.9
     assert message_counts(tmp_path / 'outputs.mcap')['/battery/state'] == 1201
+
+
+def test_realtime_and_external_need_a_graph_engine(tmp_path, bag, capsys):
+    code = main(['replay', str(bag), '--engine', 'fused', '--realtime', '--out', str(tmp_path)])
+    assert code == 2
+    assert '--realtime and --external need a graph engine' in capsys.readouterr().err
+
+
+def test_external_is_passed_to_a_graph_engine(tmp_path, bag, capsys, monkeypatch):
+    seen = {}
+
+    def run_graph(config, drive, dt_s, spr, duration_s=None, record_every=1, *, realtime=False,
+                  external=()):
+        seen.update(realtime=realtime, external=external)
+        raise DtwinError('stand-in engine stops here')
+
+    monkeypatch.setattr(pipeline, 'engine_function', lambda name: run_graph)
+    code = main(['replay', str(bag), '--engine', 'composed', '--realtime', '--external',
+                 'battery', '--out', str(tmp_path)])
+    assert code == 2 and 'stand-in engine stops here' in capsys.readouterr().err
+    assert seen == {'realtime': True, 'external': ('battery',)}
