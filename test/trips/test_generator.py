@@ -139,8 +139,6 @@ def test_trip2_has_table10_shape():
     assert 10.0 < s['wh_per_km'] < 150.0
 
 
-@pytest.mark.skipif(not (BAGS / 'trip4_constant_downhill.mcap').exists(),
-                    reason='bundled bags not generated')
 def test_bundled_bag_reads_and_says_synthetic():
     trip = read_trip_bag(BAGS / 'trip4_constant_downhill.mcap')
     assert trip.metadata['synthetic'] is True

@@ -126,8 +126,7 @@ def test_renders_in_headless_chromium(tmp_path: Path) -> None:
 
 def test_series_and_track_from_a_bundled_trip() -> None:
     bags = sorted((REPO / 'bags').glob('*.mcap'))
-    if not bags:
-        pytest.skip('no bundled trip bags')
+    assert bags, 'the bundled trips are part of the repository'
     prepared = prepare_trip(bags[0])
     series = series_from_replay(prepared, None)
     t, v = series['terminal_voltage']['measured']
