@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from dtwin_ros.models.battery import battery_step, terminal_voltage
 from dtwin_ros.models.controller import INITIAL_STATE, controller_step, torque_reference
-from dtwin_ros.models.motor import motor_step, phase_currents
+from dtwin_ros.models.motor import copper_loss_w, motor_step, phase_currents
 from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 from dtwin_ros.models.vehicle import road_load
 
@@ -33,6 +33,7 @@ def kernels() -> dict[str, Any]:
         'battery_step': battery_step, 'terminal_voltage': terminal_voltage,
         'controller_step': controller_step, 'torque_reference': torque_reference,
         'motor_step': motor_step, 'phase_currents': phase_currents, 'road_load': road_load,
+        'copper_loss_w': copper_loss_w,  # controller node, with the controller's parameters
         'abc_to_dq': abc_to_dq, 'dq_to_abc': dq_to_abc,  # real time: commands held in dq
     }
     try:
@@ -58,6 +59,7 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     torque_reference(m.controller, 0.5, 0.0, 10.0, 0.8)  # controller node
     controller_step(m.controller, INITIAL_STATE, 1.0, 72.0, 1.0, 0.8, 0.0, 0.0, 0.0, 0.0, 10.0,
                     dt_s)
+    copper_loss_w(m.controller, 1.0, 1.0)
     motor_step(m.motor, 0.0, 0.0, 10.0, 0.0, 1.0, -0.5, -0.5, 1.0, dt_s)  # motor node
     phase_currents(m.motor, 0.0, 0.0, 0.0)
     road_load(m.vehicle, 10.0, 0.0, 0.0)  # vehicle node and recorder

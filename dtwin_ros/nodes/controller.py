@@ -33,6 +33,7 @@ from dtwin_ros.models.controller import (
     controller_step,
     torque_reference,
 )
+from dtwin_ros.models.motor import copper_loss_w
 from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 from dtwin_ros.nodes.base import RunOptions, TwinNode
 from dtwin_ros.nodes.contract import (
@@ -135,7 +136,7 @@ class ControllerNode(TwinNode):
         self.voltage_pub.publish(vector_bytes(t_ns, co.v_a_v, co.v_b_v, co.v_c_v))
         self.dc_bus_pub.publish(dc_bus_bytes(t_ns, v_bus, co.bus_current_a))
         self.torque_pub.publish(vector_bytes(t_ns, self.torque_ref_nm, co.torque_cmd_nm, 0.0))
-        copper_w = 1.5 * p.r_s_ohm * (co.i_d_a * co.i_d_a + co.i_q_a * co.i_q_a)  # eq. 39
+        copper_w = copper_loss_w(p, co.i_d_a, co.i_q_a)  # eq. 39 with the controller's R_s
         self.power_pub.publish(vector_bytes(t_ns, co.dc_power_w, co.ac_power_w, copper_w))
 
     def counters(self) -> dict[str, int]:
