@@ -5,12 +5,13 @@ interleaved over `--rounds` rounds (a machine shared with other work drifts); pr
 real-time factor of each and its change against no dashboard.
   - no dashboard;
   - live dashboard (`start_dashboard`: in this process, no DDS readers), fed the recorder's
-    channels every 0.1 s by a steady timer on the recorder (the hook proposed for the engines,
-    emulated here by a Recorder subclass): no client / a slow client / a stalled client;
+    channels every 0.1 s through the engine's `live` hook, as `dtwin replay --dashboard` does:
+    no client / a slow client / a stalled client;
   - dashboard node in a child process (`spawn_dashboard`: best-effort readers on the graph's
-    topics, 50 Hz content filter on the 1 kHz ones): no client / a stalled client.
-A slow client subscribes to every channel and reads one frame per `--client-period` s; a stalled
-one subscribes and never reads. The goal: within 10 % of no dashboard.
+    topics, only 50 Hz of the 1 kHz ones decoded): no client / a stalled client.
+A slow client, in its own process as a Foxglove app is, subscribes to every channel and reads one
+message per `--client-period` s; a stalled one subscribes and never reads. The goal: within
+10 % of no dashboard.
 
 Run: .venv/bin/python benchmarks/bench_dashboard.py [--seconds 30] [--rounds 3]
 """
@@ -21,17 +22,17 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
 from typing import Any
 
 import rclpy
-from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from websockets.sync.client import connect
 
-from dtwin_ros.engines import composed
 from dtwin_ros.engines.composed import NODE_CLASSES, run_graph_in_process
 from dtwin_ros.engines.graph import prepare
 from dtwin_ros.nodes.dashboard import spawn_dashboard, start_dashboard
@@ -40,59 +41,54 @@ from dtwin_ros.rosenv import apply_ros_env_defaults
 from dtwin_ros.trips.synthetic import synthetic_ride
 
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
-LIVE_PERIOD_S = 0.1
-STEADY = Clock(clock_type=ClockType.STEADY_TIME)
-
-
-class TappedRecorder(composed.Recorder):
-    """The proposed engine hook: a steady timer hands `live(channels, complete_columns)` the
-    recorder's array every LIVE_PERIOD_S."""
-
-    live: Callable[[Any, int], None] | None = None
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        live = TappedRecorder.live
-        if live is not None:
-            self.create_timer(LIVE_PERIOD_S, lambda: live(self.out, self.progress() // self.every
-                                                          + 1), clock=STEADY)
-
-
-composed.Recorder = TappedRecorder  # run_graph_in_process builds its recorder from this name
-
-
 class SlowClient:
-    """Subscribes to every channel; reads one frame per period_s (None: never reads)."""
+    """A Foxglove client in its own process, as the app would be (a client thread in this
+    process would compete with the replay for the GIL and measure itself): subscribes to every
+    channel and reads one message per period_s (None: never reads). websockets queues at most
+    MAX_QUEUE unread messages and then stops reading the socket, so the server meets TCP
+    back-pressure as from a slow network or a busy app."""
 
     def __init__(self, url: str, period_s: float | None) -> None:
-        self.ws = connect(url, subprotocols=SUBPROTOCOLS, open_timeout=10,
-                          max_size=None).__enter__()
-        json.loads(self.ws.recv(timeout=10))  # serverInfo
-        channels: list[dict[str, Any]] = []
-        while not channels:
-            message = json.loads(self.ws.recv(timeout=10))
-            channels = message.get('channels', []) if message['op'] == 'advertise' else []
-        self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
-            {'id': i, 'channelId': c['id']} for i, c in enumerate(channels)]}))
-        self.frames = 0
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._read, args=(period_s,), daemon=True)
-        self.thread.start()
+        self.proc = subprocess.Popen(
+            [sys.executable, __file__, '--client', url, '--client-period', str(period_s or 0)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        ready = self.proc.stdout.readline() if self.proc.stdout else ''
+        if not ready.startswith('subscribed'):
+            raise RuntimeError(f'slow client did not subscribe: {ready!r}')
 
-    def _read(self, period_s: float | None) -> None:
-        while not self.stop.wait(period_s if period_s is not None else 0.2):
-            if period_s is None:
-                continue
+    def close(self) -> int:
+        """Stop the client; the number of messages it read."""
+        out, _ = self.proc.communicate('stop\n', timeout=10)
+        return int(out.split()[-1]) if out.split() else 0
+
+
+MAX_QUEUE = 4
+
+
+def client_main(url: str, period_s: float) -> None:
+    """The slow client process: subscribe, print 'subscribed', read until stdin says stop."""
+    ws = connect(url, subprotocols=SUBPROTOCOLS, open_timeout=10, max_size=None,
+                 max_queue=MAX_QUEUE)
+    json.loads(ws.recv(timeout=10))  # serverInfo
+    channels: list[dict[str, Any]] = []
+    while not channels:
+        message = json.loads(ws.recv(timeout=10))
+        channels = message.get('channels', []) if message['op'] == 'advertise' else []
+    ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+        {'id': i, 'channelId': c['id']} for i, c in enumerate(channels)]}))
+    print('subscribed', flush=True)
+    stop = threading.Event()
+    threading.Thread(target=lambda: (sys.stdin.readline(), stop.set()), daemon=True).start()
+    frames = 0
+    while not stop.wait(period_s if period_s > 0 else 0.2):
+        if period_s > 0:
             try:
-                self.ws.recv(timeout=1.0)
-                self.frames += 1
+                ws.recv(timeout=1.0)
+                frames += 1
             except Exception:  # noqa: BLE001 - the server dropped us: a result, not an error
-                return
-
-    def close(self) -> None:
-        self.stop.set()
-        self.thread.join(timeout=5.0)
-        self.ws.__exit__(None, None, None)
+                break
+    print(frames, flush=True)
+    ws.close()
 
 
 def main() -> None:
@@ -103,7 +99,11 @@ def main() -> None:
                         help='the slow client reads one frame per this many seconds')
     parser.add_argument('--skip-node', action='store_true',
                         help='leave out the node-process conditions')
+    parser.add_argument('--client', metavar='URL', help=argparse.SUPPRESS)  # the client process
     args = parser.parse_args()
+    if args.client:
+        client_main(args.client, args.client_period)
+        return
     apply_ros_env_defaults()
     domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0')) or 42
     config = load_config()
@@ -113,13 +113,13 @@ def main() -> None:
 
     served: dict[str, int] = {}
 
-    def replay() -> float:
+    def replay(live: Callable[[Any, int], None] | None = None) -> float:
         spec = prepare(models, drive, dt_s, spr, args.seconds, 10)
         context = Context()
         rclpy.init(context=context, domain_id=domain_id)
         try:
             result = run_graph_in_process(spec, drive, tuple(NODE_CLASSES), context,
-                                          'composed')
+                                          'composed', live=live)
         finally:
             rclpy.shutdown(context=context)
         return result.realtime_factor
@@ -130,12 +130,10 @@ def main() -> None:
         try:
             dash.new_run()
             with_client = SlowClient(dash.url, period_s) if client else None
-            TappedRecorder.live = dash.update
-            rtf = replay()
+            rtf = replay(dash.update)
             served['live'] = dash.counters()['kept']
             return rtf
         finally:
-            TappedRecorder.live = None
             if with_client is not None:
                 with_client.close()
             dash.stop()

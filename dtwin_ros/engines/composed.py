@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from contextlib import ExitStack
 from typing import Any
 
 import numpy as np
@@ -26,7 +27,7 @@ from dtwin_ros.nodes.base import TwinNode
 from dtwin_ros.nodes.battery import BatteryNode
 from dtwin_ros.nodes.controller import ControllerNode
 from dtwin_ros.nodes.motor import MotorNode
-from dtwin_ros.nodes.realtime import Ticker
+from dtwin_ros.nodes.realtime import Ticker, frozen_gc
 from dtwin_ros.nodes.recorder import Recorder
 from dtwin_ros.nodes.source import DriveSource
 from dtwin_ros.nodes.status import StatusListener
@@ -101,7 +102,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     executor = EventsExecutor(context=context)
     for node in (*nodes, source, recorder, listener, *extras):
         executor.add_node(node)
-    ticker = Ticker(nodes[0], nodes) if spec.options.realtime and nodes else None
+    ticker = Ticker(nodes[0], nodes, recorder) if spec.options.realtime and nodes else None
     if spec.options.realtime and spec.options.t0_ns:
         recorder.start_clock_at_s(spec.options.t0_ns * 1e-9)
     stall_s = stall_limit_s(spec) if stall_timeout_s is None else float(stall_timeout_s)
@@ -113,6 +114,9 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
         return _result(recorder, nodes, engine, listener, ticker, partial=True)
 
     slice_end: list[Future] = [Future()]
+    cleanup = ExitStack()
+    if ticker is not None:
+        cleanup.enter_context(frozen_gc())
 
     def end_slice() -> None:
         if not slice_end[0].done():
@@ -161,6 +165,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
         exc.partial = partial()  # type: ignore[attr-defined]  # scored by trips/pipeline.py
         raise
     finally:
+        cleanup.close()
         slice_timer.cancel()
         executor.shutdown()
         for node in (*nodes, source, recorder, listener, *extras):

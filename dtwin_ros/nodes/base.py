@@ -110,19 +110,31 @@ class Inbox:
 
 
 class Tap:
-    """An output publisher that also hands each message to in-process inboxes (real time)."""
+    """An output publisher that also hands each message to in-process readers (real time):
+    callables taking the message, e.g. Inbox.put_local or a recorder callback.
 
-    __slots__ = ('pub', 'sinks', 'topic_name')
+    It writes to DDS only while DDS has a reader (another process, a dashboard, a bag
+    recorder): `refresh()`, called by the node's poll timer (POLL_S), looks. A reader that
+    joins gets the stream within one poll; in-process readers are fed either way. A DDS write
+    with no reader still costs ~10 us, a tenth of the real-time step budget for eight topics.
+    """
+
+    __slots__ = ('pub', 'sinks', 'topic_name', 'dds_readers')
 
     def __init__(self, pub: Publisher) -> None:
         self.pub = pub
-        self.sinks: list[Inbox] = []
+        self.sinks: list[Callable[[Any], None]] = []
         self.topic_name = pub.topic_name
+        self.dds_readers = True  # until refresh() has looked
+
+    def refresh(self) -> None:
+        self.dds_readers = self.pub.get_subscription_count() > 0
 
     def publish(self, msg: Any) -> None:
-        self.pub.publish(msg)
-        for inbox in self.sinks:
-            inbox.put_local(msg)
+        if self.dds_readers:
+            self.pub.publish(msg)
+        for sink in self.sinks:
+            sink(msg)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.pub, name)
@@ -233,14 +245,15 @@ class TwinNode(Node):
 
     def add_output(self, topic: str, msg_type: type) -> Any:
         tap = Tap(self.create_publisher(msg_type, topic, STREAM_QOS))
-        self._outputs.append((tap, required_readers(topic, self.options.present)))
+        self._outputs.append((tap, required_readers(topic, self.options.present,
+                                                              self.options.realtime)))
         return tap if self.options.realtime else tap.pub  # lockstep: no in-process hand-over
 
-    def hand_over(self, topic: str, inbox: Inbox) -> None:
-        """Real time: deliver `topic` to `inbox` in-process; that reader leaves the barrier."""
+    def hand_over(self, topic: str, sink: Callable[[Any], None]) -> None:
+        """Real time: deliver `topic` to `sink` in-process; that reader leaves the barrier."""
         for i, (tap, need) in enumerate(self._outputs):
             if tap.topic_name == topic:
-                tap.sinks.append(inbox)
+                tap.sinks.append(sink)
                 self._outputs[i] = (tap, need - 1)
                 return
         raise KeyError(topic)
@@ -338,6 +351,9 @@ class TwinNode(Node):
             if not self.options.realtime:
                 self._advance()
             return
+        if self.options.realtime:
+            for tap, _ in self._outputs:
+                tap.refresh()
         running = self.steps > self.STEPS_FROM_INITIAL_STATE  # the loop is known to run
         timeout_s = self.input_timeout_s if running else self.options.startup_timeout_s
         if now_s - self._last_progress_s > timeout_s:

@@ -84,9 +84,16 @@ PRODUCER: dict[str, str] = {
 }
 
 
-def required_readers(topic: str, present: tuple[str, ...] | frozenset[str]) -> int:
+# Readers only in lockstep: the source paces its samples by the battery's stamps there, by the
+# wall clock in real time.
+LOCKSTEP_ONLY_READERS: dict[str, tuple[str, ...]] = {Topic.BATTERY: ('source',)}
+
+
+def required_readers(topic: str, present: tuple[str, ...] | frozenset[str],
+                     realtime: bool = False) -> int:
     """How many of the topic's readers take part in this run (in this or another process)."""
-    return sum(1 for role in READERS.get(topic, ()) if role in present)
+    skip = LOCKSTEP_ONLY_READERS.get(topic, ()) if realtime else ()
+    return sum(1 for role in READERS.get(topic, ()) if role in present and role not in skip)
 
 
 # ---- time -------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -86,15 +87,27 @@ class Recorder(Node):
         self._t_last_s = math.nan
         self.complete = {Topic.BATTERY: False, Topic.JOINT: False, Topic.DQ: False,
                          Topic.TORQUE: False, Topic.POWER: False}
-        sub = self.create_subscription
-        sub(BatteryState, Topic.BATTERY, self._on_battery, STREAM_QOS, raw=True)
-        sub(JointState, Topic.JOINT, self._on_joint, STREAM_QOS, raw=True)
-        sub(Vector3Stamped, Topic.DQ, self._on_dq, STREAM_QOS, raw=True)
-        sub(Vector3Stamped, Topic.TORQUE, self._on_torque, STREAM_QOS, raw=True)
-        sub(Vector3Stamped, Topic.POWER, self._on_power, STREAM_QOS, raw=True)
-        sub(WrenchStamped, Topic.LOAD, self._on_load, STREAM_QOS)
-        sub(Joy, Topic.RIDER, self._on_rider, STREAM_QOS)
-        sub(Vector3Stamped, Topic.GRADE, self._on_grade, STREAM_QOS)
+        self._subs: dict[str, tuple[Any, Any]] = {}  # topic: (subscription, callback)
+        for topic, msg_type, callback, raw in (
+                (Topic.BATTERY, BatteryState, self._on_battery, True),
+                (Topic.JOINT, JointState, self._on_joint, True),
+                (Topic.DQ, Vector3Stamped, self._on_dq, True),
+                (Topic.TORQUE, Vector3Stamped, self._on_torque, True),
+                (Topic.POWER, Vector3Stamped, self._on_power, True),
+                (Topic.LOAD, WrenchStamped, self._on_load, False),
+                (Topic.RIDER, Joy, self._on_rider, False),
+                (Topic.GRADE, Vector3Stamped, self._on_grade, False)):
+            sub = self.create_subscription(msg_type, topic, callback, STREAM_QOS, raw=raw)
+            self._subs[topic] = (sub, callback)
+
+    def local_input(self, topic: str) -> Callable[[Any], None]:
+        """Real time: `topic` is handed over in-process (nodes/realtime.py); drop its DDS
+        subscription and return the callback to hand it to."""
+        sub, callback = self._subs[topic]
+        if sub is not None:
+            self.destroy_subscription(sub)
+            self._subs[topic] = (None, callback)
+        return callback
 
     @property
     def finished(self) -> bool:

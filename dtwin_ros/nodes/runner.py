@@ -12,6 +12,7 @@ import argparse
 import os
 import pickle
 import sys
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -92,11 +93,14 @@ def node_main(cls: Any, argv: list[str] | None = None) -> int:
             node = cls(node_values(config, role), options, model=model, **extra)
             executor = EventsExecutor()
             executor.add_node(node)
+            cleanup = ExitStack()
             if options.realtime:
-                from dtwin_ros.nodes.realtime import Ticker
+                from dtwin_ros.nodes.realtime import Ticker, frozen_gc
                 Ticker(node, [node])
-            while not node.done.done():  # slices, so signals are handled promptly
-                executor.spin_until_future_complete(node.done, timeout_sec=0.1)
+                cleanup.enter_context(frozen_gc())
+            with cleanup:
+                while not node.done.done():  # slices, so signals are handled promptly
+                    executor.spin_until_future_complete(node.done, timeout_sec=0.1)
             if node.error is None:
                 for pub in node.output_publishers():
                     pub.wait_for_all_acked(Duration(seconds=2.0))

@@ -74,8 +74,9 @@ class DriveSource(Node):
         self._t0_ns = 0
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(POLL_S, self._poll, clock=self.steady)
-        self.create_subscription(BatteryState, Topic.BATTERY, self._on_progress, STREAM_QOS,
-                                 raw=True)
+        if not options.realtime:  # real time is paced by the wall clock instead
+            self.create_subscription(BatteryState, Topic.BATTERY, self._on_progress, STREAM_QOS,
+                                     raw=True)
 
     def _poll(self) -> None:
         if self.connected or self.error:
@@ -100,8 +101,6 @@ class DriveSource(Node):
             self._publish_clock(0)
 
     def _on_progress(self, msg: bytes) -> None:
-        if self.options.realtime:
-            return  # paced by the wall clock instead
         k = raw_stamp_ns(msg) // self.dt_ns
         if self.connected:
             self._publish_until(k // self.spr + self.window)

@@ -59,7 +59,9 @@ def start(spinner, collector, player, topics):
                                       *player.telemetry_publishers())}
 
     def ready() -> bool:
-        return (player.connected and graph.battery_pub.get_subscription_count() >= 1
+        paced_by_graph = not player.options.realtime  # real time: paced by the wall clock
+        return (player.connected
+                and graph.battery_pub.get_subscription_count() >= paced_by_graph
                 and graph.control_pub.get_subscription_count() >= 1
                 and all(pubs[t].get_subscription_count() >= 1 for t in topics if t in pubs))
 
