@@ -102,7 +102,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     executor = EventsExecutor(context=context)
     for node in (*nodes, source, recorder, listener, *extras):
         executor.add_node(node)
-    ticker = Ticker(nodes[0], nodes, recorder) if spec.options.realtime and nodes else None
+    ticker = Ticker(nodes, recorder) if spec.options.realtime and nodes else None
     if spec.options.realtime and spec.options.t0_ns:
         recorder.start_clock_at_s(spec.options.t0_ns * 1e-9)
     stall_s = stall_limit_s(spec) if stall_timeout_s is None else float(stall_timeout_s)
@@ -129,7 +129,11 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
         while not recorder.finished:
             slice_end[0] = Future()
             try:
-                executor.spin_until_future_complete(slice_end[0], timeout_sec=2 * SPIN_SLICE_S)
+                if ticker is not None:
+                    ticker.spin(executor, SPIN_SLICE_S)
+                else:
+                    executor.spin_until_future_complete(slice_end[0],
+                                                        timeout_sec=2 * SPIN_SLICE_S)
             except RunAbortedError:
                 raise
             except DtwinError as exc:  # raised in a callback: bad message on a topic

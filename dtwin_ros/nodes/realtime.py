@@ -1,23 +1,24 @@
-"""Real-time mode: one wall-clock timer per process steps every twin node of that process.
+"""Real-time mode: one ticker per process steps every twin node of that process on the wall clock.
 
 Step k is released at t0 + k dt (t0 on the machine's steady clock, CLOCK_MONOTONIC, which every
-process on the machine shares: a distributed run passes one t0 to all its children). Each timer
-callback runs every released step, and within a step the nodes in dataflow order
+process on the machine shares: a distributed run passes one t0 to all its children). The engine
+spins its executor through `Ticker.spin`, which waits for the executor's events only until the
+next release, then runs every released step, and within a step the nodes in dataflow order
 (vehicle, controller, battery, motor: the order lockstep resolves), each with the latest inputs
 (zero-order hold).
 
-Topics between nodes of the same process do not go through DDS: the ticker hands the producer's
-message straight to the consumer's inbox, so in one process every node sees the inputs of the
-step before, exactly as in lockstep (DDS still carries them to the recorder and to other
-processes). Across processes feedback may be older than one step; the controller and the motor
-then hold their commands in the rotor frame (nodes/controller.py, nodes/motor.py).
+Why not an rclpy timer: its fires lie on its own grid (creation time + m dt), so with a random
+offset to the release grid a step may wait almost a whole period and any jitter makes it an
+overrun (measured: 1 % to 20 % of steps from run to run); and the EventsExecutor wakes a timer
+thread that then wakes the spinning thread, two scheduler hops per step. Waiting in spin_once
+until the release is one hop: ~0.15 ms after the release at the median, as a bare sleep loop.
 
-Phase: an rclpy timer fires on its own grid (creation time + m dt), not on the release grid.
-With a random offset between the two, a step released just after a timer fire waits almost a
-whole period, and any jitter makes it an overrun (measured: 1 % to 20 % overruns from run to run).
-So the ticker waits on a start-up timer until the first step is less than one period away,
-spins the last stretch on the steady clock, and creates the step timer at that step's release:
-from then on each timer fire is a release.
+Topics between nodes of the same process do not go through DDS: the ticker hands the producer's
+message straight to the consumer's inbox (and to the recorder of a composed run), so in one
+process every node sees the inputs of the step before, exactly as in lockstep; DDS carries them
+to other processes and observers (nodes/base.py Tap). Across processes feedback may be older
+than one step; the controller and the motor then hold their commands in the rotor frame
+(nodes/controller.py, nodes/motor.py).
 
 Overrun: a step that starts more than one period after its release (t_start - (t0 + k dt) > dt),
 i.e. when the next step is already due. Steps before every required input has arrived once are
@@ -27,35 +28,31 @@ skipped and not counted (the node has not started). `overruns` / `steps` is the 
 from __future__ import annotations
 
 import gc
-import inspect
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from rclpy.timer import Timer
+from rclpy.executors import Executor
 
 from dtwin_ros.nodes.base import TwinNode
 from dtwin_ros.nodes.contract import PRODUCER, READERS
 from dtwin_ros.nodes.recorder import Recorder
 
 ORDER = ('vehicle', 'controller', 'battery', 'motor')  # within one step, as lockstep resolves it
+START_POLL_NS = 20_000_000  # before the start: how often to look whether every node connected
 READERS_OF_RECORDER = tuple(t for t, readers in READERS.items() if 'recorder' in readers)
 
 
 class Ticker:
-    """Steps `nodes` (all in this process, all realtime) on one timer hosted by `host`."""
+    """Steps `nodes` (all in this process, all realtime) at their releases while `spin` runs."""
 
-    def __init__(self, host: Node, nodes: list[TwinNode], recorder: Recorder | None = None
-                 ) -> None:
+    def __init__(self, nodes: list[TwinNode], recorder: Recorder | None = None) -> None:
         self.nodes = sorted(nodes, key=lambda n: ORDER.index(n.ROLE))
         if not self.nodes:
             raise ValueError('ticker: no nodes')
         options = self.nodes[0].options
         self.dt_ns = self.nodes[0].dt_ns
-        self.spr = options.steps_per_rider
         self.n_steps = options.n_steps
         self.t0_ns = int(options.t0_ns)  # 0: when every node has connected
         self.next_step = 1
@@ -63,12 +60,8 @@ class Ticker:
         self.overruns = 0
         self.max_late_ns = 0
         self.started = False
+        self.finished = False
         self._wire_local(recorder)
-        self.host = host
-        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._start_timer = host.create_timer(self.dt_ns * 1e-9, quick(self._wait_for_start),
-                                              clock=self.steady)
-        self._timer: Timer | None = None
 
     def _wire_local(self, recorder: Recorder | None) -> None:
         """Hand in-process topics straight from producer to consumer (no DDS hop)."""
@@ -85,30 +78,37 @@ class Ticker:
                 if producer is not None:
                     producer.hand_over(topic, recorder.local_input(topic))
 
-    def _wait_for_start(self) -> None:
-        """Start-up timer: start once every node has connected, then align the step timer."""
-        now_ns = time.monotonic_ns()
-        if not self.started:
-            if not all(n.connected for n in self.nodes):
+    def spin(self, executor: Executor, for_s: float) -> None:
+        """Spin `executor` for `for_s` seconds of wall time, stepping the nodes when due."""
+        end_ns = time.monotonic_ns() + int(for_s * 1e9)
+        while True:
+            now_ns = time.monotonic_ns()
+            if not self.started and not self.finished:
+                self._try_start(now_ns)
+            if self.started and not self.finished:
+                release_ns = self.t0_ns + self.next_step * self.dt_ns
+                if now_ns >= release_ns:
+                    self._run_due(now_ns)
+                    continue
+                wake_ns = min(release_ns, end_ns)
+            else:
+                wake_ns = min(now_ns + START_POLL_NS, end_ns)
+            if now_ns >= end_ns:
                 return
-            self.started = True
-            if not self.t0_ns:
-                self.t0_ns = now_ns
-            self.next_step = max(1, (now_ns - self.t0_ns) // self.dt_ns + 1)
-            for node in self.nodes:
-                node.next_step = self.next_step
-        release_ns = self.t0_ns + self.next_step * self.dt_ns
-        if release_ns - now_ns > self.dt_ns:
-            return  # a shared t0 still ahead: wait on this timer
-        while time.monotonic_ns() < release_ns:
-            pass  # at most one period, once per run
-        self._start_timer.cancel()
-        self._timer = self.host.create_timer(self.dt_ns * 1e-9, quick(self._tick),
-                                             clock=self.steady)
-        self._tick()
+            executor.spin_once(timeout_sec=(wake_ns - now_ns) * 1e-9)
 
-    def _tick(self) -> None:
-        now_ns = time.monotonic_ns()
+    def _try_start(self, now_ns: int) -> None:
+        if not all(n.connected for n in self.nodes):
+            return
+        self.started = True
+        if not self.t0_ns:
+            self.t0_ns = now_ns
+        self.next_step = max(1, (now_ns - self.t0_ns) // self.dt_ns + 1)
+        for node in self.nodes:
+            node.next_step = self.next_step
+
+    def _run_due(self, now_ns: int) -> None:
+        """Run every released step, late ones back to back."""
         due = (now_ns - self.t0_ns) // self.dt_ns
         n = self.n_steps
         if n:
@@ -125,24 +125,14 @@ class Ticker:
                 self.overruns += overrun
                 self.max_late_ns = max(self.max_late_ns, late_ns)
             self.next_step = k + 1
-        if n and self.next_step > n and self._timer is not None:
+        if n and self.next_step > n:
+            self.finished = True
             for node in self.nodes:
                 node.finish_realtime()
-            self._timer.cancel()
 
     def counters(self) -> dict[str, Any]:
         return {'steps': self.steps, 'overruns': self.overruns,
                 'max_late_ms': round(self.max_late_ns * 1e-6, 3)}
-
-
-def quick(method: Callable[[], None]) -> Callable[[], None]:
-    """A timer callback whose signature is known up front: rclpy's EventsExecutor inspects the
-    callback's signature at every call (for an optional TimerInfo argument), 8 us for a bound
-    method, 1.4 us with __signature__ set: 1 % of the 1 kHz step budget saved."""
-    def callback() -> None:
-        method()
-    callback.__signature__ = inspect.Signature()  # type: ignore[attr-defined]
-    return callback
 
 
 @contextmanager

@@ -94,13 +94,17 @@ def node_main(cls: Any, argv: list[str] | None = None) -> int:
             executor = EventsExecutor()
             executor.add_node(node)
             cleanup = ExitStack()
+            ticker = None
             if options.realtime:
                 from dtwin_ros.nodes.realtime import Ticker, frozen_gc
-                Ticker(node, [node])
+                ticker = Ticker([node])
                 cleanup.enter_context(frozen_gc())
             with cleanup:
                 while not node.done.done():  # slices, so signals are handled promptly
-                    executor.spin_until_future_complete(node.done, timeout_sec=0.1)
+                    if ticker is not None:
+                        ticker.spin(executor, 0.1)
+                    else:
+                        executor.spin_until_future_complete(node.done, timeout_sec=0.1)
             if node.error is None:
                 for pub in node.output_publishers():
                     pub.wait_for_all_acked(Duration(seconds=2.0))
