@@ -1,8 +1,9 @@
 """Benchmark: does a live dashboard (and a slow or stalled Foxglove client) slow a replay down?
 
-The composed engine runs the synthetic ride (1 kHz loop, in this process) in these conditions,
-interleaved over `--rounds` rounds (a machine shared with other work drifts); printed: the median
-real-time factor of each and its change against no dashboard.
+The composed engine runs the synthetic ride (1 kHz loop, in this process, recorded at 100 Hz as
+`dtwin replay` does) in these conditions, each round in a rotated order. The speed of this
+machine drifts by +-15 % over minutes, so the change against no dashboard is taken within each
+round (paired) and its median printed, with the CPU time this process spent per sim second.
   - no dashboard;
   - live dashboard (`start_dashboard`: in this process, no DDS readers), fed the recorder's
     channels every 0.1 s through the engine's `live` hook, as `dtwin replay --dashboard` does:
@@ -13,7 +14,7 @@ A slow client, in its own process as a Foxglove app is, subscribes to every chan
 message per `--client-period` s; a stalled one subscribes and never reads. The goal: within
 10 % of no dashboard.
 
-Run: .venv/bin/python benchmarks/bench_dashboard.py [--seconds 30] [--rounds 3]
+Run: .venv/bin/python benchmarks/bench_dashboard.py [--seconds 20] [--rounds 7] [--skip-node]
 """
 
 from __future__ import annotations
@@ -38,9 +39,11 @@ from dtwin_ros.engines.graph import prepare
 from dtwin_ros.nodes.dashboard import spawn_dashboard, start_dashboard
 from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.rosenv import apply_ros_env_defaults
+from dtwin_ros.trips.pipeline import RECORD_EVERY
 from dtwin_ros.trips.synthetic import synthetic_ride
 
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
+BASE = 'no dashboard'
 class SlowClient:
     """A Foxglove client in its own process, as the app would be (a client thread in this
     process would compete with the replay for the GIL and measure itself): subscribes to every
@@ -68,7 +71,7 @@ MAX_QUEUE = 4
 def client_main(url: str, period_s: float) -> None:
     """The slow client process: subscribe, print 'subscribed', read until stdin says stop."""
     ws = connect(url, subprotocols=SUBPROTOCOLS, open_timeout=10, max_size=None,
-                 max_queue=MAX_QUEUE)
+                 max_queue=MAX_QUEUE, close_timeout=1.0).__enter__()
     json.loads(ws.recv(timeout=10))  # serverInfo
     channels: list[dict[str, Any]] = []
     while not channels:
@@ -93,8 +96,8 @@ def client_main(url: str, period_s: float) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--seconds', type=float, default=30.0, help='sim seconds per run')
-    parser.add_argument('--rounds', type=int, default=3)
+    parser.add_argument('--seconds', type=float, default=20.0, help='sim seconds per run')
+    parser.add_argument('--rounds', type=int, default=7)
     parser.add_argument('--client-period', type=float, default=0.1,
                         help='the slow client reads one frame per this many seconds')
     parser.add_argument('--skip-node', action='store_true',
@@ -113,43 +116,46 @@ def main() -> None:
 
     served: dict[str, int] = {}
 
-    def replay(live: Callable[[Any, int], None] | None = None) -> float:
-        spec = prepare(models, drive, dt_s, spr, args.seconds, 10)
+    def replay(live: Callable[[Any, int], None] | None = None) -> tuple[float, float]:
+        """(real-time factor, CPU seconds of this process per sim second)."""
+        spec = prepare(models, drive, dt_s, spr, args.seconds, RECORD_EVERY)
         context = Context()
         rclpy.init(context=context, domain_id=domain_id)
+        cpu_s = time.process_time()
         try:
             result = run_graph_in_process(spec, drive, tuple(NODE_CLASSES), context,
                                           'composed', live=live)
         finally:
+            cpu_s = time.process_time() - cpu_s
             rclpy.shutdown(context=context)
-        return result.realtime_factor
+        return result.realtime_factor, cpu_s / args.seconds
 
-    def live(period_s: float | None, client: bool) -> float:
+    def live(period_s: float | None, client: bool) -> tuple[float, float]:
         with_client = None
         dash = start_dashboard(0)
         try:
             dash.new_run()
             with_client = SlowClient(dash.url, period_s) if client else None
-            rtf = replay(dash.update)
+            figures = replay(dash.update)
             served['live'] = dash.counters()['kept']
-            return rtf
+            return figures
         finally:
             if with_client is not None:
-                with_client.close()
+                served['read'] = with_client.close()
             dash.stop()
 
-    def node(client: bool) -> float:
+    def node(client: bool) -> tuple[float, float]:
         with spawn_dashboard(0, domain_id=domain_id) as dash:
             reader = SlowClient(dash.url, None) if client else None
             time.sleep(1.0)
-            rtf = replay()
+            figures = replay()
             if reader is not None:
                 reader.close()
-            return rtf
+            return figures
 
-    slow = f'live, slow client ({args.client_period:g} s/frame)'
-    conditions: dict[str, Callable[[], float]] = {
-        'no dashboard': replay,
+    slow = f'live, slow client ({args.client_period:g} s/msg)'
+    conditions: dict[str, Callable[[], tuple[float, float]]] = {
+        BASE: replay,
         'live, no client': lambda: live(None, client=False),
         slow: lambda: live(args.client_period, client=True),
         'live, stalled client': lambda: live(None, client=True),
@@ -159,20 +165,31 @@ def main() -> None:
     if args.skip_node:
         conditions = {k: v for k, v in conditions.items() if not k.startswith('node')}
     replay()  # warm-up: imports, numba cache, DDS
-    results: dict[str, list[float]] = {}
+    rtf: dict[str, list[float]] = {name: [] for name in conditions}
+    ratio: dict[str, list[float]] = {name: [] for name in conditions}
+    cpu: dict[str, list[float]] = {name: [] for name in conditions}
+    names = list(conditions)
     for round_index in range(args.rounds):
-        for name, run in conditions.items():
-            results.setdefault(name, []).append(run())
-        print(f'round {round_index + 1}: ' + ', '.join(f'{v[-1]:.2f}' for v in results.values())
-              + f'  (live dashboard kept {served.get("live", 0)} messages)', flush=True)
-    base = statistics.median(results['no dashboard'])
-    print(f'\ncomposed engine, {args.seconds:g} s synthetic ride at 1 kHz, median of '
-          f'{args.rounds} interleaved rounds (real-time factor):')
-    for name, values in results.items():
-        rtf = statistics.median(values)
-        print(f'  {name:36s} {rtf:6.2f}x  ({100.0 * (rtf / base - 1.0):+5.1f} %)  '
-              f'min {min(values):.2f} max {max(values):.2f}')
-
+        order = names[round_index % len(names):] + names[:round_index % len(names)]
+        figures = {name: conditions[name]() for name in order}  # rotated: no order bias
+        for name, (factor, cpu_per_sim_s) in figures.items():
+            rtf[name].append(factor)
+            ratio[name].append(factor / figures[BASE][0])
+            cpu[name].append(cpu_per_sim_s)
+        print(f'round {round_index + 1}: '
+              + ', '.join(f'{figures[name][0]:.2f}' for name in names)
+              + f'  (live dashboard kept {served.get("live", 0)} messages, the slow client '
+              f'read {served.get("read", 0)})', flush=True)
+    print(f'\ncomposed engine, {args.seconds:g} s synthetic ride at 1 kHz, {args.rounds} rounds; '
+          'speed change = median over rounds of (real-time factor / the same round\'s '
+          f'{BASE!r}); CPU = this process, client excluded:')
+    print(f'  {"condition":36s} {"x real time":>11s} {"change":>8s} {"min..max":>15s} '
+          f'{"CPU s/sim s":>11s}')
+    for name in names:
+        change = [100.0 * (r - 1.0) for r in ratio[name]]
+        print(f'  {name:36s} {statistics.median(rtf[name]):11.2f} '
+              f'{statistics.median(change):+7.1f}% {min(change):+6.1f}..{max(change):+5.1f}% '
+              f'{statistics.median(cpu[name]):11.3f}')
 
 if __name__ == '__main__':
     main()

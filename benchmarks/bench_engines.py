@@ -3,7 +3,8 @@ and the real-time mode's deadline overruns (a step that starts more than one per
 release, nodes/realtime.py).
 
     .venv/bin/python benchmarks/bench_engines.py [--duration-s 60] [--realtime-s 60]
-        [--skip-distributed] [--profile]
+        [--skip-distributed] [--realtime-engines composed,distributed] [--floor-s 60]
+        [--profile]
 
 Where the composed engine's time goes (cProfile, 20 s ride, --profile):
 - 25 % in rclpy's EventsExecutor loop itself (C++: waking, taking ~9 messages per step, dispatch).
@@ -22,6 +23,9 @@ import cProfile
 import io
 import os
 import pstats
+import time
+
+import numpy as np
 
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
@@ -33,6 +37,10 @@ def main() -> None:
     p.add_argument('--duration-s', type=float, default=60.0)
     p.add_argument('--realtime-s', type=float, default=60.0)
     p.add_argument('--skip-distributed', action='store_true')
+    p.add_argument('--realtime-engines', default='composed',
+                   help='comma-separated: composed, distributed')
+    p.add_argument('--floor-s', type=float, default=0.0,
+                   help='also time a bare sleep loop this long: the machine\'s own jitter')
     p.add_argument('--profile', action='store_true', help='cProfile a composed run instead')
     args = p.parse_args()
     from dtwin_ros.engines.composed import run_composed
@@ -65,16 +73,40 @@ def main() -> None:
         r = run()
         print(f'{name:12s} {r.steps:8d} {r.wall_s:8.2f} {r.steps / r.wall_s:10.0f} '
               f'{r.realtime_factor:11.1f}')
-    rt = run_composed(config, synthetic_ride(args.realtime_s), dt_s, spr, realtime=True)
-    ticker = rt.nodes['ticker']
-    pct = 100.0 * ticker['overruns'] / max(ticker['steps'], 1)
-    print(f'real time (composed, {args.realtime_s:g} s at {1 / dt_s:g} Hz): steps '
-          f'{ticker["steps"]} overruns {ticker["overruns"]} ({pct:.2f} %), latest start '
-          f'{ticker["max_late_ms"]:.1f} ms late; wall {rt.wall_s:.2f} s')
-    c = rt.nodes['controller']
-    print(f'  controller: stale feedback {c.get("stale_feedback", 0)}, held integrators '
-          f'{c.get("held_integrators", 0)}')
+    engines = {'composed': run_composed, 'distributed': run_distributed}
+    for name in args.realtime_engines.split(','):
+        rt = engines[name](config, synthetic_ride(args.realtime_s), dt_s, spr, realtime=True)
+        nodes = [c for c in rt.nodes.values() if 'overruns' in c]  # per node; composed: one
+        steps = max(c['steps'] for c in nodes)  # ticker, distributed: one per process
+        overruns = max(c['overruns'] for c in nodes)  # the worst process
+        late = (f', latest start {rt.nodes["ticker"]["max_late_ms"]:.1f} ms late'
+                if 'ticker' in rt.nodes else '')
+        print(f'real time ({name}, {args.realtime_s:g} s at {1 / dt_s:g} Hz): steps {steps} '
+              f'overruns {overruns} ({100.0 * overruns / max(steps, 1):.2f} %){late}; '
+              f'wall {rt.wall_s:.2f} s')
+    if args.floor_s > 0:
+        late = sleep_loop_lateness_s(args.floor_s, dt_s)
+        print(f'this machine, a bare Python sleep loop at {1 / dt_s:g} Hz for {args.floor_s:g} s: '
+              f'{100.0 * np.mean(late > dt_s):.2f} % of steps start > 1 period late, median '
+              f'{1e3 * np.median(late):.3f} ms, latest {1e3 * late.max():.1f} ms')
 
+
+def sleep_loop_lateness_s(duration_s: float, dt_s: float, work_s: float = 1e-4) -> np.ndarray:
+    """The floor under the real-time figures: how late a loop that sleeps until each release
+    and then works work_s starts its steps on this machine (scheduler and VM hiccups)."""
+    n = int(round(duration_s / dt_s))
+    late = np.empty(n)
+    t0 = time.monotonic() + 0.01
+    for k in range(n):
+        release = t0 + (k + 1) * dt_s
+        wait = release - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        late[k] = time.monotonic() - release
+        end = time.monotonic() + work_s
+        while time.monotonic() < end:
+            pass
+    return late
 
 if __name__ == '__main__':
     main()
