@@ -7,8 +7,8 @@ config/foxglove_layout.json. What is served, and in which time base: `dashboard_
 
 The WebSocket server is the Foxglove SDK's (protocol `foxglove.sdk.v1`, the renamed
 `foxglove.websocket.v1`; same messages), in `dashboard_server.DashboardServer`; it binds
-127.0.0.1 unless told otherwise. A replay in this process serves itself more cheaply with
-`start_dashboard` (dashboard_server.LiveDashboard: no DDS readers at all).
+127.0.0.1 unless told otherwise. A replay serves itself more cheaply with `start_dashboard`
+(dashboard_live.py: a LiveDashboard in a child process fed the recorded columns, no DDS readers).
 
 Never stalling the graph:
 - ROS side: the dashboard subscribes best-effort (a reliable writer never waits for it or
@@ -56,13 +56,13 @@ from dtwin_ros.nodes.dashboard_feed import (
     Feed,
     cdr_stamp_ns,
 )
+from dtwin_ros.nodes.dashboard_live import start_dashboard
 from dtwin_ros.nodes.dashboard_server import (
     DEFAULT_HOST,
     DEFAULT_PORT,
     MESSAGE_BACKLOG,
     DashboardServer,
     LiveDashboard,
-    start_dashboard,
 )
 from dtwin_ros.rosenv import apply_ros_env_defaults
 

@@ -2,10 +2,10 @@
 FEEDS topic plus /gps/fix, decimation, the broadcast sim clock), used by the DashboardNode, and
 `LiveDashboard`, the same server fed straight from a replay's recorded channels (no DDS).
 
-`start_dashboard(port, host)` is what `dtwin replay --dashboard` uses: the replay's engine hands
-its recorder's channels to `LiveDashboard.update` every spin slice (or `.poll(partial)`), and the
-trip's measured telemetry and GPS fixes are served alongside up to the same sim time, with
-running scores against them on /validation/metrics once a sim second. A node in
+`dtwin replay --dashboard` runs a LiveDashboard in a child process (dashboard_live.py): the
+replay's engine hands its recorder's channels to `.update` every spin slice (or `.poll(partial)`),
+and the trip's measured telemetry and GPS fixes are served alongside up to the same sim time,
+with running scores against them on /validation/metrics once a sim second. A node in
 another process (`dashboard.spawn_dashboard`) would cost the 1 kHz writers one more remote
 reader each: about a third of the composed engine's speed (benchmarks/bench_dashboard.py).
 """
@@ -220,6 +220,20 @@ def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
+Fixes = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # sim time s, lat, lon, alt
+
+
+def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None]:
+    """What the live dashboard serves of a PreparedTrip (or None): measured series, GPS fixes."""
+    if prepared is None:
+        return None, None
+    fixes = None
+    if prepared.trip is not None:
+        g = prepared.trip.gps
+        fixes = (g.t_s - prepared.sim_start_s, g.lat_deg, g.lon_deg, g.alt_m)
+    return prepared.measured, fixes
+
+
 class LiveDashboard(DashboardServer):
     """The dashboard inside a replay: fed the recorder's channels as they fill, in sim time."""
 
@@ -229,7 +243,7 @@ class LiveDashboard(DashboardServer):
         self._next_column = 0
         self._measured: list[tuple[str, np.ndarray, Callable[[int], dict[str, Any]]]] = []
         self._measured_next: list[int] = []
-        self._fixes: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._fixes: Fixes | None = None
         self._fix_next = 0
         self._scores: LiveScores | None = None
         self._metrics_due_s = METRICS_PERIOD_S
@@ -237,12 +251,16 @@ class LiveDashboard(DashboardServer):
     def new_run(self, prepared: Any = None) -> None:
         """Before each run: start serving from its first column; with a PreparedTrip, serve its
         measured telemetry and GPS track along with the run."""
+        self.start_run(*trip_feeds(prepared))
+
+    def start_run(self, measured: Any = None, fixes: Fixes | None = None) -> None:
+        """new_run from what it takes of the trip: its MeasuredSeries and GPS fixes."""
         self._next_column = 0
         self._measured, self._measured_next, self._fixes, self._fix_next = [], [], None, 0
         self._scores, self._metrics_due_s = None, METRICS_PERIOD_S
-        if prepared is None:
+        if measured is None:
             return
-        m = prepared.measured
+        m = measured
         self._scores = LiveScores(m)
         self._measured = [
             ('/telemetry/battery', m.battery_time_s, lambda i: battery_json(
@@ -251,9 +269,7 @@ class LiveDashboard(DashboardServer):
              lambda i: motor_json(m.motor_speed_rpm[i] / RPM_PER_RAD_S)),
         ]
         self._measured_next = [0] * len(self._measured)
-        if prepared.trip is not None:
-            g = prepared.trip.gps
-            self._fixes = (g.t_s - prepared.sim_start_s, g.lat_deg, g.lon_deg, g.alt_m)
+        self._fixes = fixes
 
     def update(self, channels: np.ndarray, complete_columns: int, held: bool = False) -> None:
         """Serve recorded columns [served so far, complete_columns) and the measured samples up
@@ -308,11 +324,3 @@ class LiveDashboard(DashboardServer):
                     self.log_fix(t_ns, float(lat[i]), float(lon[i]), float(alt[i]))
                 i += 1
             self._fix_next = i
-
-
-def start_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
-                    rate_hz: float = DEFAULT_RATE_HZ) -> LiveDashboard:
-    """The live dashboard of `dtwin replay --dashboard`: serving on host:port once it returns;
-    DtwinError naming the port if it is taken. Per run: .new_run(prepared), then .update /
-    .poll as the run records, or .publish_result(result) after it."""
-    return LiveDashboard(port, host, rate_hz)

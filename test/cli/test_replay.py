@@ -10,7 +10,7 @@ from mcap_ros2.writer import Writer as McapRos2Writer
 from dtwin_ros.cli import replay as replay_cli
 from dtwin_ros.cli.main import main
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes import dashboard_server
+from dtwin_ros.nodes import dashboard_live, dashboard_server
 from dtwin_ros.progress import Progress
 from dtwin_ros.trips import pipeline
 from dtwin_ros.trips.bagfile import write_trip_bag
@@ -224,7 +224,7 @@ def port_is_free(port):
 
 def test_replay_dashboard_serves_the_fused_run_then_stops(tmp_path, bag, capsys, monkeypatch):
     RecordingDashboard.instances.clear()
-    monkeypatch.setattr(dashboard_server, 'start_dashboard', RecordingDashboard)
+    monkeypatch.setattr(dashboard_live, 'start_dashboard', RecordingDashboard)
     port = free_port()
     assert main(['replay', str(bag), '--engine', 'fused', '--out', str(tmp_path),
                  '--duration', '5', '--dashboard', str(port)]) == 0
@@ -254,7 +254,7 @@ def test_live_hook_reaches_an_engine_that_takes_it(tmp_path, bag, monkeypatch):
 
     monkeypatch.setattr(pipeline, 'engine_function', lambda name: live_engine)
     RecordingDashboard.instances.clear()
-    monkeypatch.setattr(dashboard_server, 'start_dashboard', RecordingDashboard)
+    monkeypatch.setattr(dashboard_live, 'start_dashboard', RecordingDashboard)
     assert main(['replay', str(bag), '--engine', 'fused', '--out', str(tmp_path),
                  '--duration', '3', '--dashboard', str(free_port())]) == 0
     (dash,) = RecordingDashboard.instances
@@ -275,7 +275,7 @@ def test_replay_dashboard_on_a_busy_port_is_exit_2_naming_it(tmp_path, bag, caps
 
 def test_validate_dashboard_serves_each_trip(tmp_path, bag, monkeypatch):
     RecordingDashboard.instances.clear()
-    monkeypatch.setattr(dashboard_server, 'start_dashboard', RecordingDashboard)
+    monkeypatch.setattr(dashboard_live, 'start_dashboard', RecordingDashboard)
     assert main(['validate', str(bag), str(bag), '--engine', 'fused', '--out', str(tmp_path),
                  '--no-outputs', '--duration', '2', '--dashboard', str(free_port())]) == 0
     (dash,) = RecordingDashboard.instances

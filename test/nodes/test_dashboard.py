@@ -363,6 +363,7 @@ def test_live_dashboard_serves_a_replay_as_it_records() -> None:
         channels = recorded_run(500)
         for filled in range(50, 501, 50):  # the recorder fills 0.5 s per poll
             dash.update(channels, filled)
+            dash.counters()  # a round trip: the child has served this batch (as between polls)
         got: dict[int, list[tuple[int, bytes]]] = {1: [], 2: [], 3: [], 4: []}
         times = []
         for kind, sub_id, t_ns, payload in client.frames(time.monotonic() + TIMEOUT_S):
