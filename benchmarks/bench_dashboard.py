@@ -141,7 +141,9 @@ def main() -> None:
             return figures
         finally:
             if with_client is not None:
-                served['read'] = with_client.close()
+                read = with_client.close()
+                if period_s is not None:
+                    served['read'] = read
             dash.stop()
 
     def node(client: bool) -> tuple[float, float]:

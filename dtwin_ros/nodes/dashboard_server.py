@@ -43,6 +43,7 @@ from dtwin_ros.nodes.dashboard_feed import (
     rider_json,
     torque_json,
 )
+from dtwin_ros.nodes.dashboard_front import SubprotocolFront
 from dtwin_ros.trips.running import RunningScore
 
 DEFAULT_PORT = 8765
@@ -51,18 +52,15 @@ MESSAGE_BACKLOG = 1024  # messages queued per client before the SDK drops the ol
 CLOCK_PERIOD_S = 0.05  # broadcast the sim time at most 20 times a (wall-clock) second
 
 
-def open_server(port: int, host: str, context: foxglove.Context,
-                backlog: int = MESSAGE_BACKLOG) -> WebSocketServer:
-    """The SDK's WebSocket server with the Time capability; DtwinError if the port is taken."""
+def open_server(context: foxglove.Context, backlog: int = MESSAGE_BACKLOG) -> WebSocketServer:
+    """The SDK's WebSocket server with the Time capability, on a free loopback port behind the
+    dashboard's front (dashboard_front.py), which owns the port clients connect to."""
     try:
-        return foxglove.start_server(name='dtwin_ros dashboard', host=host, port=port,
+        return foxglove.start_server(name='dtwin_ros dashboard', host='127.0.0.1', port=0,
                                      capabilities=[Capability.Time], context=context,
                                      message_backlog_size=backlog)
     except RuntimeError as exc:
-        if 'in use' in str(exc) or 'os error 98' in str(exc):
-            raise DtwinError(f'dashboard: port {port} on {host} is already in use; '
-                             'choose another with --port') from None
-        raise DtwinError(f'dashboard: cannot serve on {host}:{port} ({exc})') from None
+        raise DtwinError(f'dashboard: cannot start the Foxglove server ({exc})') from None
 
 
 class DashboardServer:
@@ -73,7 +71,13 @@ class DashboardServer:
         if rate_hz <= 0:
             raise DtwinError(f'dashboard: --rate-hz must be > 0, got {rate_hz:g}')
         self.fox = foxglove.Context()
-        self.server = open_server(port, host, self.fox, backlog)
+        self.front = SubprotocolFront(host, port, 0)  # binds first: a taken port fails here
+        try:
+            self.server = open_server(self.fox, backlog)
+        except DtwinError:
+            self.front.close()
+            raise
+        self.front.backend = ('127.0.0.1', self.server.port)
         self.host = host
         self.rate_hz = rate_hz
         self.channels = {f.topic: Channel(f.topic, schema=f.schema(), context=self.fox)
@@ -90,7 +94,7 @@ class DashboardServer:
 
     @property
     def port(self) -> int:
-        return self.server.port
+        return self.front.port
 
     @property
     def url(self) -> str:
@@ -150,6 +154,7 @@ class DashboardServer:
     def stop(self) -> None:
         self._stop.set()
         self._clock_thread.join(timeout=2.0)
+        self.front.close()
         self.server.stop()
 
 

@@ -3,6 +3,7 @@ fed by a small publisher of stamped BatteryState / NavSatFix at increasing sim t
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -25,12 +26,11 @@ from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import BatteryState, NavSatFix
-from websockets.exceptions import InvalidStatus
 from websockets.sync.client import ClientConnection, connect
 
 from dtwin_ros.engines.drive import CH, CHANNELS
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes import dashboard, dashboard_layout
+from dtwin_ros.nodes import dashboard, dashboard_front, dashboard_layout
 from dtwin_ros.nodes.dashboard import DashboardNode, spawn_dashboard, start_dashboard
 from dtwin_ros.nodes.dashboard_feed import (
     FEEDS,
@@ -130,10 +130,10 @@ def graph(ros_context: Context) -> Iterator[Graph]:
 class Client:
     """The Foxglove WebSocket protocol, client side, as the spec states it."""
 
-    def __init__(self, url: str) -> None:
+    def __init__(self, url: str, subprotocols: list[str] = SUBPROTOCOLS) -> None:
         self._stack = ExitStack()
         self.ws: ClientConnection = self._stack.enter_context(
-            connect(url, subprotocols=SUBPROTOCOLS, open_timeout=5))
+            connect(url, subprotocols=subprotocols, open_timeout=5))
         self.server_info = json.loads(self.ws.recv(timeout=5))
         self.channels: dict[str, dict[str, Any]] = {}
         while not self.channels:
@@ -256,13 +256,39 @@ def test_spawn_dashboard_child_serves_stops_and_reports_a_taken_port() -> None:
         assert child.stop() == 0  # SIGINT: a clean shutdown
 
 
-def test_a_client_offering_only_the_old_subprotocol_name_is_refused(graph: Graph) -> None:
-    # foxglove-sdk speaks the same protocol under the name foxglove.sdk.v1; an app that offers
-    # only foxglove.websocket.v1 (older Foxglove Studio, Lichtblick
-    # before its 2025-12 foxglove.sdk.v1 support) cannot connect.
-    with pytest.raises(InvalidStatus), connect(graph.dash.url, open_timeout=5,
-                                               subprotocols=['foxglove.websocket.v1']):
-        pass
+def test_a_client_offering_only_foxglove_websocket_v1_connects_and_decodes(graph: Graph) -> None:
+    # The SDK knows only the new name, foxglove.sdk.v1; the dashboard's front renames the
+    # handshake for clients (older Foxglove Studio, Lichtblick) that offer only the old one.
+    client = Client(graph.dash.url, subprotocols=['foxglove.websocket.v1'])
+    try:
+        assert client.ws.subprotocol == 'foxglove.websocket.v1'
+        assert client.server_info['op'] == 'serverInfo'
+        client.subscribe('/battery/state', 7)
+        graph.feed()
+        data = [(t_ns, json.loads(payload)) for kind, sub_id, t_ns, payload in
+                itertools.islice(client.frames(time.monotonic() + TIMEOUT_S), 200)
+                if kind == 'data' and sub_id == 7]
+    finally:
+        client.close()
+    assert len(data) >= 10
+    stamps = [t for t, _ in data]
+    assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))  # sim time increases
+    assert all(msg['t_s'] * 1e9 == pytest.approx(t) for t, msg in data)
+    assert data[0][1]['voltage_v'] == pytest.approx(80.0)
+
+
+def test_front_renames_only_an_offer_of_the_old_name_alone() -> None:
+    request = (b'GET / HTTP/1.1\r\nHost: x\r\nSec-WebSocket-Protocol: foxglove.websocket.v1\r\n'
+               b'\r\n')
+    renamed, changed = dashboard_front.rename_offer(request)
+    assert changed and b'Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n' in renamed
+    both = request.replace(b'foxglove.websocket.v1', b'foxglove.sdk.v1, foxglove.websocket.v1')
+    assert dashboard_front.rename_offer(both) == (both, False)  # the SDK picks its own name
+    other = request.replace(b'foxglove.websocket.v1', b'chat')
+    assert dashboard_front.rename_offer(other) == (other, False)  # refused by the SDK, as is
+    answer = b'HTTP/1.1 101 Switching Protocols\r\nsec-websocket-protocol: foxglove.sdk.v1\r\n\r\n'
+    assert dashboard_front.rename_answer(answer) == answer.replace(b'foxglove.sdk.v1',
+                                                                   b'foxglove.websocket.v1')
 
 
 def test_decimator_keeps_one_message_per_slot_and_notices_a_new_run() -> None:
