@@ -5,10 +5,11 @@
 then open Foxglove, "Open connection" -> Foxglove WebSocket -> ws://127.0.0.1:8765, and import
 config/foxglove_layout.json. What is served, and in which time base: `dashboard_feed.py`.
 
-The WebSocket server is the Foxglove SDK's (protocol `foxglove.sdk.v1`, the renamed
-`foxglove.websocket.v1`; same messages), in `dashboard_server.DashboardServer`; it binds
-127.0.0.1 unless told otherwise. A replay serves itself more cheaply with `start_dashboard`
-(dashboard_live.py: a LiveDashboard in a child process fed the recorded columns, no DDS readers).
+The WebSocket server is the Foxglove SDK's, in `dashboard_server.DashboardServer`, behind a
+front (dashboard_front.py) that owns the port, binds 127.0.0.1 unless told otherwise and lets in
+clients offering either subprotocol name, `foxglove.sdk.v1` or the old `foxglove.websocket.v1`.
+A replay serves itself more cheaply with `start_dashboard` (dashboard_live.py: a LiveDashboard
+in a child process fed the recorded columns, no DDS readers).
 
 Never stalling the graph:
 - ROS side: the dashboard subscribes best-effort (a reliable writer never waits for it or
