@@ -14,6 +14,12 @@ Where the composed engine's time goes (cProfile, 20 s ride, --profile):
   the numba kernels proper are only ~0.15 s (call overhead dominates).
 - ~15 % the recorder (5 subscriptions per step, energy bookkeeping in step order).
 - ~10 % the CDR codec (struct pack/unpack, stamps); next win: in-process hand-over in lockstep.
+
+Where the real-time mode's time goes (py-spy, composed, 1 kHz): the main thread is busy ~34 % of
+the wall time (0.2 ms per step at the median, mostly the controller's step, then the motor's and
+the battery's; the executor ~2 %). Its overruns come from stalls of the whole machine: the bare
+sleep loop (--floor-s) shows the floor, 0.3-0.6 % of 1 ms steps late on this 2-core VM. Before
+the ticker waited in spin_once, a 1 kHz rclpy timer on its own phase made 1-20 % of steps late.
 """
 
 from __future__ import annotations
