@@ -76,7 +76,7 @@ class Ticker:
             for topic in READERS_OF_RECORDER:
                 producer = by_role.get(PRODUCER[topic])
                 if producer is not None:
-                    producer.hand_over(topic, recorder.local_input(topic))
+                    producer.hand_over(topic, recorder.local_callback(topic))
 
     def spin(self, executor: Executor, for_s: float) -> None:
         """Spin `executor` for `for_s` seconds of wall time, stepping the nodes when due."""

@@ -100,7 +100,7 @@ class Recorder(Node):
             sub = self.create_subscription(msg_type, topic, callback, STREAM_QOS, raw=raw)
             self._subs[topic] = (sub, callback)
 
-    def local_input(self, topic: str) -> Callable[[Any], None]:
+    def local_callback(self, topic: str) -> Callable[[Any], None]:
         """Real time: `topic` is handed over in-process (nodes/realtime.py); drop its DDS
         subscription and return the callback to hand it to."""
         sub, callback = self._subs[topic]
