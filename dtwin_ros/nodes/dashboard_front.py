@@ -15,6 +15,7 @@ the front. A client that goes away closes both sockets.
 
 from __future__ import annotations
 
+import errno
 import re
 import socket
 import threading
@@ -25,6 +26,7 @@ SDK_NAME = b'foxglove.sdk.v1'
 OLD_NAME = b'foxglove.websocket.v1'
 MAX_HEADER_BYTES = 16384
 HANDSHAKE_TIMEOUT_S = 10.0
+FRONT_BUFFER_BYTES = 65536  # a few hundred dashboard messages; 0.6 MB/s at 100 ms round trip
 _PROTOCOL = re.compile(rb'^(sec-websocket-protocol:[ \t]*)(.*?)\r$', re.IGNORECASE | re.MULTILINE)
 
 
@@ -57,7 +59,7 @@ class SubprotocolFront:
             self.listener.bind((host, port))
         except OSError as exc:
             self.listener.close()
-            if exc.errno == 98:  # EADDRINUSE
+            if exc.errno == errno.EADDRINUSE:
                 raise DtwinError(f'dashboard: port {port} on {host} is already in use; '
                                  'choose another with --port') from None
             raise DtwinError(f'dashboard: cannot serve on {host}:{port} ({exc})') from None
@@ -95,6 +97,10 @@ class SubprotocolFront:
             return
         client.settimeout(None)
         upstream.settimeout(None)
+        # Small fixed buffers on the front's side, so that what a stalled client leaves unread
+        # piles up in the SDK's queue (which drops the oldest), not in four kernel buffers.
+        upstream.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, FRONT_BUFFER_BYTES)
+        client.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, FRONT_BUFFER_BYTES)
         threading.Thread(target=_copy, args=(upstream, client), daemon=True,
                          name='dashboard-to-client').start()
         _copy(client, upstream)

@@ -17,6 +17,7 @@ send never blocks. A child that dies ends the dashboard (one warning line); the 
 from __future__ import annotations
 
 import multiprocessing
+import signal
 import sys
 from multiprocessing.connection import Connection
 from typing import Any
@@ -155,7 +156,9 @@ def start_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
 
 
 def _serve(conn: Connection, port: int, host: str, rate_hz: float) -> None:
-    """The child: run a LiveDashboard on the columns the parent sends."""
+    """The child: run a LiveDashboard on the columns the parent sends, until it says stop or
+    goes away. Ctrl-C is the parent's to handle: it stops the child when it is done."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         live = LiveDashboard(port, host, rate_hz)
     except DtwinError as exc:
@@ -182,7 +185,7 @@ def _serve(conn: Connection, port: int, host: str, rate_hz: float) -> None:
                 conn.send(('ack',))
             elif kind == 'call':
                 conn.send(('result', getattr(live, message[1])(*message[2:])))
-    except (EOFError, OSError, KeyboardInterrupt):  # the parent went away or was interrupted
+    except (EOFError, OSError):  # the parent went away
         pass
     finally:
         live.stop()

@@ -26,6 +26,7 @@ from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import BatteryState, NavSatFix
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
 from dtwin_ros.engines.drive import CH, CHANNELS
@@ -130,10 +131,17 @@ def graph(ros_context: Context) -> Iterator[Graph]:
 class Client:
     """The Foxglove WebSocket protocol, client side, as the spec states it."""
 
-    def __init__(self, url: str, subprotocols: list[str] = SUBPROTOCOLS) -> None:
+    def __init__(self, url: str, subprotocols: list[str] = SUBPROTOCOLS,
+                 receive_buffer_bytes: int | None = None) -> None:
         self._stack = ExitStack()
+        sock = None
+        if receive_buffer_bytes is not None:  # else the kernel grows it to megabytes
+            host, port = url.removeprefix('ws://').rsplit(':', 1)
+            sock = socket.socket()
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer_bytes)
+            sock.connect((host, int(port)))
         self.ws: ClientConnection = self._stack.enter_context(
-            connect(url, subprotocols=subprotocols, open_timeout=5))
+            connect(url, subprotocols=subprotocols, open_timeout=5, close_timeout=1, sock=sock))
         self.server_info = json.loads(self.ws.recv(timeout=5))
         self.channels: dict[str, dict[str, Any]] = {}
         while not self.channels:
@@ -152,7 +160,7 @@ class Client:
         while time.monotonic() < deadline_s:
             try:
                 frame = self.ws.recv(timeout=max(0.01, deadline_s - time.monotonic()))
-            except TimeoutError:
+            except (TimeoutError, ConnectionClosed):  # the server may drop a stalled client
                 return
             if isinstance(frame, bytes) and frame[0] == 0x01:
                 sub_id, log_ns = struct.unpack_from('<IQ', frame, 1)
@@ -208,12 +216,12 @@ def test_serves_battery_and_gps_in_sim_time(graph: Graph) -> None:
 
 
 def test_a_stalled_client_never_blocks_the_dashboard(ros_context: Context) -> None:
-    # every message kept (~5 MB for one client), 64 queued per client by the SDK
+    # every message kept, 64 queued per client by the SDK
     g = Graph(ros_context, rate_hz=1000.0, backlog=64)
-    stalled = Client(g.dash.url)
+    stalled = Client(g.dash.url, receive_buffer_bytes=16384)
     try:
         stalled.subscribe('/battery/state', 1)  # ... which reads nothing while the graph runs
-        end_ns = 20_000 * MS
+        end_ns = 60_000 * MS  # 60 k messages, 13 MB: well beyond what socket buffers can hold
         g.feed(until_ns=end_ns)
         deadline_s = time.monotonic() + TIMEOUT_S
         while g.feeder is not None and g.feeder.is_alive():
@@ -228,7 +236,8 @@ def test_a_stalled_client_never_blocks_the_dashboard(ros_context: Context) -> No
         stalled.close()
         g.close()
     # The dashboard went on to the end, and the SDK dropped what the stalled client missed.
-    assert kept > 5000 and received < kept - 1000, (kept, received)
+    # On the way, the kernel buffers up to 4 MB (tcp_wmem) in the SDK's socket, ~19 k messages.
+    assert kept > 30_000 and received < kept / 2, (kept, received)
 
 
 def test_port_in_use_is_a_one_line_error_naming_it(ros_context: Context,
