@@ -5,8 +5,8 @@ The composed engine runs the synthetic ride (1 kHz loop, in this process, record
 machine drifts by +-15 % over minutes, so the change against no dashboard is taken within each
 round (paired) and its median printed, with the CPU time this process spent per sim second.
   - no dashboard;
-  - live dashboard (`start_dashboard`: in this process, no DDS readers), fed the recorder's
-    channels every 0.1 s through the engine's `live` hook, as `dtwin replay --dashboard` does:
+  - live dashboard (`start_dashboard`: a child process fed the recorded columns, no DDS
+    readers), through the engine's `live` hook every 0.1 s, as `dtwin replay --dashboard` does:
     no client / a slow client / a stalled client;
   - dashboard node in a child process (`spawn_dashboard`: best-effort readers on the graph's
     topics, only 50 Hz of the 1 kHz ones decoded): no client / a stalled client.
@@ -44,6 +44,9 @@ from dtwin_ros.trips.synthetic import synthetic_ride
 
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 BASE = 'no dashboard'
+MAX_QUEUE = 4  # the slow client's websockets queue: it stops reading the socket when full
+
+
 class SlowClient:
     """A Foxglove client in its own process, as the app would be (a client thread in this
     process would compete with the replay for the GIL and measure itself): subscribes to every
@@ -63,9 +66,6 @@ class SlowClient:
         """Stop the client; the number of messages it read."""
         out, _ = self.proc.communicate('stop\n', timeout=10)
         return int(out.split()[-1]) if out.split() else 0
-
-
-MAX_QUEUE = 4
 
 
 def client_main(url: str, period_s: float) -> None:

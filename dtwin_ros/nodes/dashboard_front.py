@@ -50,10 +50,11 @@ def rename_answer(response: bytes) -> bytes:
 
 
 class SubprotocolFront:
-    """Listens on host:port (0: any free port, see .port) and forwards to 127.0.0.1:backend_port."""
+    """Listens on host:port (0: any free port, see .port) and forwards each connection to the
+    SDK's server once `forward_to(port)` has named its loopback port."""
 
-    def __init__(self, host: str, port: int, backend_port: int) -> None:
-        self.backend = ('127.0.0.1', backend_port)
+    def __init__(self, host: str, port: int) -> None:
+        self.backend: tuple[str, int] | None = None
         self.listener = socket.socket(socket.AF_INET6 if ':' in host else socket.AF_INET)
         try:
             self.listener.bind((host, port))
@@ -69,6 +70,9 @@ class SubprotocolFront:
         self._thread = threading.Thread(target=self._accept, daemon=True, name='dashboard-front')
         self._thread.start()
 
+    def forward_to(self, backend_port: int) -> None:
+        self.backend = ('127.0.0.1', backend_port)
+
     def _accept(self) -> None:
         while not self._closed.is_set():
             try:
@@ -80,6 +84,8 @@ class SubprotocolFront:
 
     def _serve(self, client: socket.socket) -> None:
         try:
+            if self.backend is None:
+                raise OSError('no server to forward to yet')
             upstream = socket.create_connection(self.backend, timeout=HANDSHAKE_TIMEOUT_S)
         except OSError:
             client.close()

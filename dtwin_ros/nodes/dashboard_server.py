@@ -71,13 +71,13 @@ class DashboardServer:
         if rate_hz <= 0:
             raise DtwinError(f'dashboard: --rate-hz must be > 0, got {rate_hz:g}')
         self.fox = foxglove.Context()
-        self.front = SubprotocolFront(host, port, 0)  # binds first: a taken port fails here
+        self.front = SubprotocolFront(host, port)  # binds first: a taken port fails here
         try:
             self.server = open_server(self.fox, backlog)
         except DtwinError:
             self.front.close()
             raise
-        self.front.backend = ('127.0.0.1', self.server.port)
+        self.front.forward_to(self.server.port)
         self.host = host
         self.rate_hz = rate_hz
         self.channels = {f.topic: Channel(f.topic, schema=f.schema(), context=self.fox)
