@@ -7,9 +7,11 @@ distributed graph. Lockstep by default (outputs identical to the fused engine, b
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
-from collections.abc import Callable
-from contextlib import ExitStack
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
 from typing import Any
 
 import numpy as np
@@ -117,6 +119,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     cleanup = ExitStack()
     if ticker is not None:
         cleanup.enter_context(frozen_gc())
+    interrupted = cleanup.enter_context(ctrl_c_flag())
 
     def end_slice() -> None:
         if not slice_end[0].done():
@@ -138,6 +141,8 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
                 raise
             except DtwinError as exc:  # raised in a callback: bad message on a topic
                 raise RunAbortedError(str(exc), partial()) from None
+            if interrupted.is_set():
+                raise KeyboardInterrupt
             failed = [n for n in (*nodes, source) if n.error]
             if failed:  # the first to fail is the cause; the others starve after it
                 first = min(failed, key=lambda n: n.failed_at_s)
@@ -174,6 +179,23 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
         executor.shutdown()
         for node in (*nodes, source, recorder, listener, *extras):
             node.destroy_node()
+
+
+@contextmanager
+def ctrl_c_flag() -> Iterator[threading.Event]:
+    """Ctrl-C (SIGINT) sets the returned flag; the spin loop raises KeyboardInterrupt between
+    slices. Raised where the signal lands, it could land inside a callback that the executor's
+    C++ called, and a distributed launcher was seen to lose it there and run on. Off the main
+    thread (no signals there) the flag is never set."""
+    flag = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    previous = signal.signal(signal.SIGINT, lambda *_: flag.set())
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _waiting(listener: StatusListener) -> str:
