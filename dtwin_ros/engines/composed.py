@@ -194,8 +194,8 @@ def ctrl_c_flag() -> Iterator[threading.Event]:
     previous = signal.signal(signal.SIGINT, lambda *_: flag.set())
     try:
         yield flag
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    finally:  # None: the previous handler was not set from Python
+        signal.signal(signal.SIGINT, signal.default_int_handler if previous is None else previous)
 
 
 def _waiting(listener: StatusListener) -> str:
