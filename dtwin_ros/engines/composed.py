@@ -83,9 +83,9 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     died. `source_factory` replaces the DriveSource (e.g. a trip player that also publishes the
     measured telemetry); `extra_nodes` are spun alongside (e.g. a validator, a dashboard).
     `progress(done, total)` and `live(channels, complete_columns)` (e.g. a dashboard) are called
-    every slice, on a steady-clock timer: spin_until_future_complete on the EventsExecutor does
-    not return on its timeout while messages keep arriving. After the recorder is complete, spinning
-    goes on until `settle()` is true (at most SETTLE_S), so late /diagnostics reports arrive.
+    every slice (SPIN_SLICE_S of wall time; see _lockstep_slices and Ticker.spin). After the
+    recorder is complete, spinning goes on until `settle()` is true (at most SETTLE_S), so late
+    /diagnostics reports arrive.
     The run aborts when the recorder makes no progress for `stall_timeout_s` (default
     stall_limit_s; the startup timeout is added before the first step) and, only if given,
     after `run_timeout_s` in total. Ctrl-C raises KeyboardInterrupt with `.partial`.
@@ -115,28 +115,19 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     def partial() -> GraphRunResult:
         return _result(recorder, nodes, engine, listener, ticker, partial=True)
 
-    slice_end: list[Future] = [Future()]
     cleanup = ExitStack()
-    if ticker is not None:
-        cleanup.enter_context(frozen_gc())
-    interrupted = cleanup.enter_context(ctrl_c_flag())
-
-    def end_slice() -> None:
-        if not slice_end[0].done():
-            slice_end[0].set_result(True)
-
-    slice_timer = recorder.create_timer(SPIN_SLICE_S, end_slice,
-                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
-    recorder.done.add_done_callback(lambda _: end_slice())
+    if ticker is not None:  # real time: the ticker spins until the slice's end
+        def spin_slice() -> None:
+            ticker.spin(executor, SPIN_SLICE_S)
+    else:
+        spin_slice = _lockstep_slices(executor, recorder, cleanup)
     try:
+        if ticker is not None:
+            cleanup.enter_context(frozen_gc())
+        interrupted = cleanup.enter_context(ctrl_c_flag())
         while not recorder.finished:
-            slice_end[0] = Future()
             try:
-                if ticker is not None:
-                    ticker.spin(executor, SPIN_SLICE_S)
-                else:
-                    executor.spin_until_future_complete(slice_end[0],
-                                                        timeout_sec=2 * SPIN_SLICE_S)
+                spin_slice()
             except RunAbortedError:
                 raise
             except DtwinError as exc:  # raised in a callback: bad message on a topic
@@ -175,10 +166,31 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
         raise
     finally:
         cleanup.close()
-        slice_timer.cancel()
         executor.shutdown()
         for node in (*nodes, source, recorder, listener, *extras):
             node.destroy_node()
+
+
+def _lockstep_slices(executor: EventsExecutor, recorder: Recorder,
+                     cleanup: ExitStack) -> Callable[[], None]:
+    """spin_slice() for lockstep: spin until a steady timer (or the recorder's completion) ends
+    the slice; spin_until_future_complete's own timeout does not return while messages keep
+    arriving. The timer is cancelled when `cleanup` closes."""
+    slice_end: list[Future] = [Future()]
+
+    def end_slice() -> None:
+        if not slice_end[0].done():
+            slice_end[0].set_result(True)
+
+    timer = recorder.create_timer(SPIN_SLICE_S, end_slice,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+    cleanup.callback(timer.cancel)
+    recorder.done.add_done_callback(lambda _: end_slice())
+
+    def spin_slice() -> None:
+        slice_end[0] = Future()
+        executor.spin_until_future_complete(slice_end[0], timeout_sec=2 * SPIN_SLICE_S)
+    return spin_slice
 
 
 @contextmanager
