@@ -5,7 +5,11 @@
 - the score tables in the Tables 11-14 layout of report.md (`trips.report.TABLES`), filled from
   the report dict (table#table-11 ... table#table-14, table#table-twin);
 - the trip's map: the GPS track in a local east-north projection with a scale bar (svg#map), no
-  map tiles.
+  map tiles;
+- a headline (section#headline): Wh/km predicted and measured, energy, distance, compared time;
+  an incomplete run's reason (p#incomplete: Ctrl-C, or the error naming the node) and a short
+  span's note (p#short-span).
+The plots cover the compared span only (`validation.compared_stop_s`), like the scores.
 
     write_html_report(out_dir, report, series_from_replay(prepared, result, battery_only),
                       gps_track_of(prepared))
@@ -27,9 +31,9 @@ import numpy as np
 
 from dtwin_ros.engines.drive import RunResult
 from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip
-from dtwin_ros.trips.report import TABLES
+from dtwin_ros.trips.report import TABLES, run_status
 from dtwin_ros.trips.svg import line_plot, track_map
-from dtwin_ros.trips.validation import BatteryOnly
+from dtwin_ros.trips.validation import BatteryOnly, compared_stop_s
 
 HTML_NAME = 'report.html'
 Series = Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray]]]
@@ -44,6 +48,11 @@ body { font-family: system-ui, -apple-system, 'Segoe UI', Roboto, sans-serif; ma
 h1 { font-size: 22px; margin: 0 0 4px; } h2 { font-size: 17px; margin: 28px 0 8px; }
 .meta { color: #555; font-size: 13px; margin: 2px 0; }
 .banner { background: #fde2e1; border: 1px solid #d62728; padding: 6px 10px; margin: 10px 0; }
+.note { background: #fff4d6; border: 1px solid #d9a400; padding: 6px 10px; margin: 10px 0; }
+.headline { display: flex; flex-wrap: wrap; gap: 10px; margin: 14px 0 6px; }
+.headline > div { border: 1px solid #ccc; border-radius: 4px; padding: 6px 12px; min-width: 150px; }
+.headline .value { font-size: 20px; font-weight: 600; } .headline .label { font-size: 12px;
+  color: #555; } .headline .sub { font-size: 12px; color: #333; }
 svg.plot, svg.map { display: block; margin: 6px 0 14px; max-width: 100%; height: auto; }
 svg .frame { fill: #fcfcfc; stroke: #999; } svg .grid { stroke: #e3e3e3; }
 svg .tick, svg .legend { font-size: 11px; fill: #444; } svg .axis { font-size: 12px; fill: #222; }
@@ -102,13 +111,44 @@ def _summary(report: Mapping[str, Any]) -> str:
     return ''.join(f'<p class="meta">{line}</p>' for line in lines)
 
 
+def _headline(report: Mapping[str, Any]) -> str:
+    """The figures a reader wants first: Wh/km predicted vs measured, energy, distance, time."""
+    def km(metres: Any) -> Any:
+        return metres / 1000.0 if isinstance(metres, int | float) else metres
+
+    def box(key: str, label: str, value: str, sub: str) -> str:
+        return (f'<div id="headline-{key}"><div class="label">{label}</div>'
+                f'<div class="value">{value}</div><div class="sub">{sub}</div></div>')
+
+    e, d = report.get('energy') or {}, report.get('distance') or {}
+    boxes = [
+        box('wh-per-km', 'energy use, predicted / measured',
+            f"{_number(e.get('predicted_wh_per_km'), 1)} / "
+            f"{_number(e.get('measured_wh_per_km'), 1)} Wh/km",
+            f"error {_number(e.get('error_pct'), 1)} %"),
+        box('energy', 'battery energy, predicted / measured',
+            f"{_number(e.get('predicted_wh'), 1)} / {_number(e.get('measured_wh'), 1)} Wh",
+            'trapezoidal, + discharging'),
+        box('distance', 'distance (GPS)', f"{_number(km(d.get('measured_m')), 2)} km",
+            f"twin: {_number(km(d.get('predicted_m')), 2)} km"),
+        box('duration', 'time compared', f"{_number(report.get('compared_s'), 0)} s",
+            f"of {_number(report.get('duration_s'), 0)} s in the trip"),
+    ]
+    return '<section class="headline" id="headline">' + ''.join(boxes) + '</section>'
+
+
 def render_html(report: Mapping[str, Any], series: Series,
                 gps_track: tuple[np.ndarray, np.ndarray] | None) -> str:
     name = escape(str(report.get('trip')))
-    body = [f'<h1>Replay of {name}: predicted against measured</h1>', _summary(report)]
-    if not report.get('complete'):
-        body.append('<p class="banner" id="incomplete">Incomplete run: the scores cover only '
-                    'the part that ran (interrupted or cut short).</p>')
+    body = [f'<h1>Replay of {name}: predicted against measured</h1>', _summary(report),
+            _headline(report)]
+    reason = run_status(dict(report))
+    if reason is not None:
+        body.append(f'<p class="banner" id="incomplete">Incomplete run: {escape(reason)}. The '
+                    'scores and plots cover only the part that ran.</p>')
+    span_note = _get(report, 'span.note')
+    if span_note and report.get('compared_s'):
+        body.append(f'<p class="note" id="short-span">Short comparison: {escape(span_note)}.</p>')
     body.append('<h2>Predicted against measured (paper Figure 17)</h2>')
     for key, svg_id, title, y_label in PLOTS:
         lines = [(label, np.asarray(t, float), np.asarray(v, float))
@@ -145,15 +185,22 @@ def write_html_report(out_dir: str | Path, report: Mapping[str, Any], series: Se
 def series_from_replay(prepared: PreparedTrip, result: RunResult | None,
                        battery_only: BatteryOnly | None = None) -> dict[str, dict[str, Any]]:
     """The plotted series of a replay: measured from the bag, predicted from the run; the
-    voltage plot has the battery model fed the measured current (Table 11) and the full twin."""
+    voltage plot has the battery model fed the measured current (Table 11) and the full twin.
+    Only the compared span (all of the trip when nothing was predicted)."""
     m = prepared.measured
+    stop_s = compared_stop_s(prepared, result) or prepared.duration_s
+
+    def span(t_s: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        keep = np.asarray(t_s) <= stop_s + 1e-9
+        return np.asarray(t_s)[keep], np.asarray(values)[keep]
+
     series: dict[str, dict[str, Any]] = {
-        'terminal_voltage': {'measured': (m.battery_time_s, m.terminal_voltage_v)},
-        'battery_power': {'measured': (m.battery_time_s, m.battery_power_w)},
-        'motor_speed': {'measured': (m.motor_time_s, m.motor_speed_rpm)},
+        'terminal_voltage': {'measured': span(m.battery_time_s, m.terminal_voltage_v)},
+        'battery_power': {'measured': span(m.battery_time_s, m.battery_power_w)},
+        'motor_speed': {'measured': span(m.motor_time_s, m.motor_speed_rpm)},
     }
     if battery_only is not None:
-        series['terminal_voltage']['battery model (measured current)'] = (
+        series['terminal_voltage']['battery model (measured current)'] = span(
             battery_only.time_s, battery_only.voltage_v)
     if result is not None and result.channels.shape[1] > 1:
         t = result['time_s']

@@ -2,6 +2,9 @@
 PNG, and the score tables as text for the terminal. outputs.mcap: `dtwin_ros.trips.outputs`.
 
 report.json is `validation.score_run`'s dict with NaN/inf written as null (strict JSON).
+Everything covers the compared span only (`report['span']`, the PNG too); a short span's
+note and an incomplete run's reason (`run_status`) follow the terminal tables and head
+report.md. Power is in W everywhere (tables, PNG, report.html).
 """
 
 from __future__ import annotations
@@ -10,17 +13,20 @@ import json
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dtwin_ros.engines.drive import RunResult
 from dtwin_ros.trips.outputs import OutputsWriter
 from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip
-from dtwin_ros.trips.validation import BatteryOnly
+from dtwin_ros.trips.validation import SHORT_SPAN_S, BatteryOnly, compared_stop_s
 
-__all__ = ['FIGURE_NAME', 'OutputsWriter', 'jsonable', 'plot_trip', 'report_markdown',
-           'summary_table', 'tables', 'write_report']
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = ['FIGURE_NAME', 'OutputsWriter', 'jsonable', 'notes', 'plot_trip', 'report_markdown',
+           'run_status', 'summary_table', 'tables', 'trip_figure', 'write_report']
 
 FIGURE_NAME = 'predicted_vs_measured.png'
 Row = list[str]
@@ -121,27 +127,71 @@ def _rows(reports: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str, i
     return rows
 
 
+def run_status(report: dict[str, Any]) -> str | None:
+    """Why a run is incomplete, in words (None when complete): interrupted by Ctrl-C, stopped
+    by an error (its text names the node or file), or the engine stopped early."""
+    if report.get('complete'):
+        return None
+    ran = f"after {_fmt(1)(report.get('compared_s'))} s of {_fmt(1)(report.get('duration_s'))} s"
+    if report.get('aborted'):
+        return f"run stopped by an error {ran}: {report['aborted']}"
+    if report.get('interrupted'):
+        return f'run interrupted by Ctrl-C {ran}'
+    return f'the engine stopped early, {ran}'
+
+
+def notes(reports: Sequence[dict[str, Any]]) -> list[str]:
+    """'note:' lines for the terminal: an incomplete run's reason, a short compared span."""
+    lines = []
+    for report in reports:
+        name = report.get('trip')
+        status = run_status(report)
+        if status is not None:
+            lines.append(f'note: {name}: incomplete, {status}')
+        span_note = _get(report, 'span.note')
+        if span_note:
+            lines.append(f'note: {name}: {span_note}')
+    return lines
+
+
 def tables(reports: Sequence[dict[str, Any]], markdown: bool = False) -> str:
-    """The five score tables, one row per trip (Tables 11-14 layout, plus the twin's voltage)."""
+    """The five score tables, one row per trip (Tables 11-14 layout, plus the twin's voltage);
+    as text, followed by the `notes` lines."""
     parts = []
     for title, columns in TABLES:
         body = _render(_headers(columns, markdown), _rows(reports, columns), markdown)
         parts.append(f'### {title}\n\n{body}' if markdown else f'{title}\n{body}')
+    if not markdown and notes(reports):
+        parts.append('\n'.join(notes(reports)))
     return '\n\n'.join(parts) + '\n'
 
 
 def summary_table(reports: Sequence[dict[str, Any]], markdown: bool = False) -> str:
     """Table 12's columns plus Pearson's r for battery power and motor speed, one row per trip."""
-    return _render(_headers(SUMMARY_COLUMNS, markdown), _rows(reports, SUMMARY_COLUMNS),
-                   markdown) + '\n'
+    table = _render(_headers(SUMMARY_COLUMNS, markdown), _rows(reports, SUMMARY_COLUMNS),
+                    markdown) + '\n'
+    return table if markdown or not notes(reports) else table + '\n'.join(notes(reports)) + '\n'
+
+
+def _km(metres: Any) -> float | None:
+    return metres / 1000.0 if isinstance(metres, int | float) else None
 
 
 def report_markdown(report: dict[str, Any]) -> str:
     sim, dist = report.get('sim', {}), report.get('distance', {})
     soc = report.get('soc', {})
-    status = 'complete' if report.get('complete') else 'INCOMPLETE (interrupted or cut short)'
+    reason = run_status(report)
+    status = 'complete' if reason is None else f'INCOMPLETE: {reason}'
+    energy = report.get('energy', {})
+    span_note = _get(report, 'span.note')
     lines = [
         f"# Replay of {report.get('trip')}", '',
+        f"**{_fmt(1)(energy.get('predicted_wh_per_km'))} Wh/km predicted, "
+        f"{_fmt(1)(energy.get('measured_wh_per_km'))} Wh/km measured** "
+        f"({_fmt(1)(energy.get('error_pct'))} %); energy {_fmt(1)(energy.get('predicted_wh'))} Wh"
+        f" predicted, {_fmt(1)(energy.get('measured_wh'))} Wh measured, over "
+        f"{_fmt(2)(_km(dist.get('measured_m')))} km and {_fmt(0)(report.get('compared_s'))} s",
+        '', *([f'> **Note:** {span_note}.', ''] if span_note else []),
         f"- source: `{report.get('source')}`; engine: {report.get('engine')}; {status}",
         f"- compared {_fmt(1)(report.get('compared_s'))} s of {_fmt(1)(report.get('duration_s'))}"
         f" s; {sim.get('steps')} steps in {_fmt(2)(sim.get('wall_s'))} s wall "
@@ -158,36 +208,63 @@ def report_markdown(report: dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
-def plot_trip(path: str | Path, prepared: PreparedTrip, result: RunResult,
-              battery_only: BatteryOnly | None = None) -> Path:
-    """Figure 17 style: terminal voltage, battery power and motor speed, predicted vs measured."""
+def _window(t_s: np.ndarray, values: np.ndarray, stop_s: float
+            ) -> tuple[np.ndarray, np.ndarray]:
+    keep = np.asarray(t_s) <= stop_s + 1e-9
+    return np.asarray(t_s)[keep], np.asarray(values)[keep]
+
+
+def trip_figure(prepared: PreparedTrip, result: RunResult,
+                battery_only: BatteryOnly | None = None) -> Figure:
+    """Figure 17 style: terminal voltage, battery power (W) and motor speed, predicted vs
+    measured over the compared span; legends above each panel, 5-8 ticks per axis."""
     from matplotlib.figure import Figure  # Agg canvas, no pyplot state
+    from matplotlib.ticker import MaxNLocator
 
     m = prepared.measured
     t = result['time_s']
-    fig = Figure(figsize=(10, 8), layout='constrained')
+    stop_s = compared_stop_s(prepared, result)
+    fig = Figure(figsize=(10, 8.6), layout='constrained')
     ax_v, ax_p, ax_n = fig.subplots(3, 1, sharex=True)
-    ax_v.plot(m.battery_time_s, m.terminal_voltage_v, color='k', lw=1.0, label='measured')
+    ax_v.plot(*_window(m.battery_time_s, m.terminal_voltage_v, stop_s), color='k', lw=1.0,
+              label='measured')
     if battery_only is not None:
-        ax_v.plot(battery_only.time_s, battery_only.voltage_v, color='tab:blue', lw=1.0,
-                  label='battery model (measured current)')
+        ax_v.plot(*_window(battery_only.time_s, battery_only.voltage_v, stop_s),
+                  color='tab:blue', lw=1.0, label='battery model (measured current)')
     ax_v.plot(t, result['battery_voltage_v'], color='tab:orange', lw=0.8, ls='--',
               label='full twin')
     ax_v.set_ylabel('terminal voltage (V)')
-    ax_p.plot(m.battery_time_s, m.battery_power_w / 1e3, color='k', lw=1.0, label='measured')
-    ax_p.plot(t, result['battery_power_w'] / 1e3, color='tab:blue', lw=1.0, label='predicted')
-    ax_p.set_ylabel('battery power (kW)')
-    ax_n.plot(m.motor_time_s, m.motor_speed_rpm, color='k', lw=1.0, label='measured')
+    ax_p.plot(*_window(m.battery_time_s, m.battery_power_w, stop_s), color='k', lw=1.0,
+              label='measured')
+    ax_p.plot(t, result['battery_power_w'], color='tab:blue', lw=1.0, label='predicted')
+    ax_p.set_ylabel('battery power (W)')
+    ax_n.plot(*_window(m.motor_time_s, m.motor_speed_rpm, stop_s), color='k', lw=1.0,
+              label='measured')
     ax_n.plot(t, result['motor_speed_rad_s'] * RPM_PER_RAD_S, color='tab:blue', lw=1.0,
               label='predicted')
     ax_n.set_ylabel('motor speed (rpm)')
     ax_n.set_xlabel('time (s)')
+    ax_n.set_xlim(0.0, max(stop_s, 1e-3))
     for ax in (ax_v, ax_p, ax_n):
         ax.grid(alpha=0.3)
-        ax.legend(loc='best', fontsize=8)
-    fig.suptitle(f'{prepared.name}: predicted vs measured ({result.engine} engine)')
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_locator(MaxNLocator(nbins=7, steps=[1, 2, 2.5, 5, 10],
+                                               min_n_ticks=5))
+        ax.legend(loc='lower right', bbox_to_anchor=(1.0, 1.0), ncol=3, fontsize=8,
+                  frameon=False, borderaxespad=0.2)
+    ax_p.yaxis.set_major_formatter('{x:,.0f}')
+    short = stop_s < SHORT_SPAN_S
+    fig.suptitle(f'{prepared.name}: predicted vs measured ({result.engine} engine, '
+                 f'{stop_s:.0f} s compared' + ('; a short span: the scores say little)'
+                                               if short else ')'))
+    return fig
+
+
+def plot_trip(path: str | Path, prepared: PreparedTrip, result: RunResult,
+              battery_only: BatteryOnly | None = None) -> Path:
+    """Write `trip_figure` as a PNG."""
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    trip_figure(prepared, result, battery_only).savefig(path, dpi=110)
     return path
 
 

@@ -2,7 +2,8 @@
 a time-series line plot and a map of a GPS track in a local east-north projection.
 
 Long series are reduced to a min/max envelope per horizontal pixel, so a 10-minute 100 Hz run
-draws as a few thousand points that still show every peak.
+draws as a few thousand points that still show every peak. Axes carry 5-8 ticks at 1, 2, 2.5
+or 5 x 10^k (`nice_ticks`); the legend sits in a row above the plot area, never over the data.
 """
 
 from __future__ import annotations
@@ -37,13 +38,56 @@ def nice_floor(value: float) -> float:
 
 def ticks(low: float, high: float, target_ticks: int = 6) -> list[float]:
     step = nice_step(high - low, target_ticks)
+    return _ticks_at(low, high, step)
+
+
+def _ticks_at(low: float, high: float, step: float) -> list[float]:
     first = math.ceil(low / step - 1e-9) * step
     return [first + i * step for i in range(int((high - first) / step + 1e-9) + 1)]
 
 
+MIN_TICKS, MAX_TICKS = 5, 8
+
+
+def nice_ticks(low: float, high: float) -> tuple[list[float], float]:
+    """(ticks, step): the 1, 2, 2.5 or 5 x 10^k step giving MIN_TICKS-MAX_TICKS ticks inside
+    [low, high], the count nearest 6.5 (a larger step on a tie)."""
+    if not (high > low and math.isfinite(low) and math.isfinite(high)):
+        return [low], 1.0
+    power = 10.0 ** math.floor(math.log10((high - low) / 6.5))
+    steps = [m * power * scale for scale in (0.1, 1.0, 10.0) for m in (1.0, 2.0, 2.5, 5.0)]
+    best = min(steps, key=lambda step: (
+        not MIN_TICKS <= len(_ticks_at(low, high, step)) <= MAX_TICKS,
+        len(_ticks_at(low, high, step)) > MAX_TICKS,  # else: fewer ticks, `nice_axis` widens
+        abs(len(_ticks_at(low, high, step)) - 6.5), -step))
+    return _ticks_at(low, high, best), best
+
+
+def nice_axis(low: float, high: float) -> tuple[float, float, list[float], float]:
+    """(low, high, ticks, step) for a value axis: `nice_ticks`, and where no step gives
+    MIN_TICKS ticks inside [low, high] the range widened by at most a step each way to do so."""
+    found, step = nice_ticks(low, high)
+    if len(found) >= MIN_TICKS or not high > low:
+        return low, high, found, step
+    while len(found) < MIN_TICKS:
+        if found[0] - low <= high - found[-1]:
+            low = min(low, found[0] - step)
+        else:
+            high = max(high, found[-1] + step)
+        found = _ticks_at(low, high, step)
+    return low, high, found, step
+
+
 def _label(value: float, step: float) -> str:
-    digits = max(0, -int(math.floor(math.log10(step)))) if step < 1 else 0
+    digits = 0
+    while digits < 6 and abs(round(step, digits) - step) > 1e-9 * step:
+        digits += 1
+    if abs(value) < 1e-9 * step:
+        value = 0.0
     return f'{value:,.{digits}f}'.replace('-', '\u2212')
+
+
+LEGEND_CHAR_PX = 6.2  # a generous width of one 11 px legend character
 
 
 def envelope(t: np.ndarray, v: np.ndarray, t0: float, t1: float,
@@ -65,10 +109,27 @@ def _points(xs: np.ndarray, ys: np.ndarray) -> str:
     return ' '.join(f'{x:.1f},{y:.1f}' for x, y in zip(xs.tolist(), ys.tolist(), strict=True))
 
 
+def legend_layout(labels: Sequence[str], x0: float, width_px: float) -> list[tuple[float, int]]:
+    """(x, row) of each legend item, left to right, wrapping into rows within width_px."""
+    placed, x, row = [], x0, 0
+    for label in labels:
+        item_px = 28 + LEGEND_CHAR_PX * len(label) + 18
+        if x > x0 and x + item_px > x0 + width_px:
+            x, row = x0, row + 1
+        placed.append((x, row))
+        x += item_px
+    return placed
+
+
 def line_plot(svg_id: str, title: str, y_label: str, lines: Sequence[Line],
-              width_px: int = 1000, height_px: int = 260) -> str:
-    """An SVG line plot; the first line is the measured one (dark), the others coloured."""
-    left, right, top, bottom = 72, 16, 26, 38
+              width_px: int = 1000, height_px: int = 280) -> str:
+    """An SVG line plot; the first line is the measured one (dark), the others coloured.
+    The legend is a row (or rows) between the title and the plot area."""
+    left, right, bottom = 72, 16, 38
+    legend_at = legend_layout([label for label, _, _ in lines], left, width_px - left - right)
+    rows = 1 + max((row for _, row in legend_at), default=0)
+    top = 28 + 16 * rows
+    height_px += 16 * (rows - 1)
     plot_w, plot_h = width_px - left - right, height_px - top - bottom
     finite = [(t[np.isfinite(v)], v[np.isfinite(v)]) for _, t, v in lines]
     all_t = np.concatenate([t for t, _ in finite]) if finite else np.zeros(0)
@@ -91,13 +152,14 @@ def line_plot(svg_id: str, title: str, y_label: str, lines: Sequence[Line],
              f'role="img" aria-label="{escape(title)}">',
              f'<title>{escape(title)}</title>',
              f'<rect x="{left}" y="{top}" width="{plot_w}" height="{plot_h}" class="frame"/>']
-    x_step, y_step = nice_step(t1 - t0, 10), nice_step(v1 - v0, 5)
-    for t in ticks(t0, t1, 10):
+    x_ticks, x_step = nice_ticks(t0, t1)
+    v0, v1, y_ticks, y_step = nice_axis(v0, v1)
+    for t in x_ticks:
         x = float(x_px(t))
         parts.append(f'<line x1="{x:.1f}" y1="{top}" x2="{x:.1f}" y2="{top + plot_h}" '
                      f'class="grid"/><text x="{x:.1f}" y="{top + plot_h + 15}" '
                      f'class="tick" text-anchor="middle">{_label(t, x_step)}</text>')
-    for v in ticks(v0, v1, 5):
+    for v in y_ticks:
         y = float(y_px(v))
         parts.append(f'<line x1="{left}" y1="{y:.1f}" x2="{left + plot_w}" y2="{y:.1f}" '
                      f'class="grid"/><text x="{left - 6}" y="{y + 4:.1f}" class="tick" '
@@ -107,9 +169,7 @@ def line_plot(svg_id: str, title: str, y_label: str, lines: Sequence[Line],
     parts.append(f'<text x="14" y="{top + plot_h / 2:.0f}" class="axis" text-anchor="middle" '
                  f'transform="rotate(-90 14 {top + plot_h / 2:.0f})">{escape(y_label)}</text>')
     parts.append(f'<text x="{left}" y="16" class="title">{escape(title)}</text>')
-    legend_x = left + plot_w - 236
-    legend = [f'<rect class="legend-box" x="{legend_x}" y="{top + 3}" width="232" '
-              f'height="{15 * len(lines) + 6}" fill="#ffffff" fill-opacity="0.85" stroke="#ccc"/>']
+    legend = ['<g class="legend-box">']
     for i, (label, t, v) in enumerate(lines):
         colour = MEASURED_COLOUR if i == 0 else COLOURS[(i - 1) % len(COLOURS)]
         et, ev = envelope(np.asarray(t, float), np.asarray(v, float), t0, t1, plot_w)
@@ -117,12 +177,12 @@ def line_plot(svg_id: str, title: str, y_label: str, lines: Sequence[Line],
             parts.append(f'<polyline class="series" data-label="{escape(label)}" fill="none" '
                          f'stroke="{colour}" stroke-width="{1.3 if i == 0 else 1.1}" '
                          f'points="{_points(x_px(et), y_px(ev))}"/>')
-        lx = legend_x + 6
-        ly = top + 17 + 15 * i
-        legend.append(f'<line x1="{lx}" y1="{ly - 4}" x2="{lx + 22}" y2="{ly - 4}" '
-                      f'stroke="{colour}" stroke-width="2.5"/><text x="{lx + 28}" y="{ly}" '
+        lx, row = legend_at[i]
+        ly = 36 + 16 * row
+        legend.append(f'<line x1="{lx:.1f}" y1="{ly - 4}" x2="{lx + 22:.1f}" y2="{ly - 4}" '
+                      f'stroke="{colour}" stroke-width="2.5"/><text x="{lx + 28:.1f}" y="{ly}" '
                       f'class="legend">{escape(label)}</text>')
-    parts += [*legend, '</svg>']
+    parts += [*legend, '</g>', '</svg>']
     return '\n'.join(parts)
 
 

@@ -17,6 +17,14 @@ stamps inside the span both cover, `metrics.align`):
   is `soc.twin_change_pct`. Measured change = the logged SoC if the bag has one, else Coulomb
   counting of the measured current with the configured capacity (`soc.measured_source`).
 NaN (e.g. NRMSE of a constant series) is kept as NaN here and written as null in report.json.
+
+Compared span: every score, energy and SoC figure covers sim time [0, compared_s], compared_s =
+min(last predicted record, trip duration) (`compared_stop_s`); the plots show the same span.
+`span` says how long it is: a span under SHORT_SPAN_S = 120 s (120 rider steps at 1 Hz) is
+`short` and carries a `note` (printed under the terminal tables, in report.md and report.html):
+Pearson's r and NRMSE over a minute or two of steady riding follow small ripples, not the ride
+(the paper's trips run 4-7 min; trip 3's first 30 s give a motor-speed r of 0.40, its whole
+266 s 0.97).
 """
 
 from __future__ import annotations
@@ -39,14 +47,15 @@ from dtwin_ros.trips.replay import (
 )
 from dtwin_ros.trips.running import RunningScore
 
-__all__ = ['BatteryOnly', 'RunningScore', 'battery_only_voltage', 'empty_report',
-           'measured_soc_change', 'score_run']
+__all__ = ['BatteryOnly', 'RunningScore', 'SHORT_SPAN_S', 'battery_only_voltage',
+           'compared_stop_s', 'empty_report', 'measured_soc_change', 'score_run', 'span_info']
 
 SCORE_KEYS = ('mae', 'rmse', 'range', 'nrmse', 'r')
 SIGNALS = ('battery_power', 'motor_speed', 'terminal_voltage')
 ENERGY_KEYS = ('predicted_wh', 'measured_wh', 'predicted_wh_per_km', 'measured_wh_per_km',
                'error_wh_per_km', 'error_pct')
 COMPLETE_TOLERANCE_S = 0.05
+SHORT_SPAN_S = 120.0  # a compared span shorter than this is flagged (module docstring)
 
 
 class BatteryOnly(NamedTuple):
@@ -119,12 +128,41 @@ def _wh_per_km(energy_wh: float, distance_m: float) -> float:
     return metrics.wh_per_km(energy_wh, distance_m) if distance_m > 0 else math.nan
 
 
+def compared_stop_s(prepared: PreparedTrip, result: RunResult | None) -> float:
+    """End of the compared span in sim time: the last predicted record, at most the trip's
+    duration; a run without two records compares nothing (0)."""
+    if result is None or result.channels.shape[1] < 2:
+        return 0.0
+    return float(min(result['time_s'][-1], prepared.duration_s))
+
+
+def span_info(compared_s: float, duration_s: float, rider_period_s: float = 1.0
+              ) -> dict[str, Any]:
+    """report['span']: the compared span's length, its rider steps, and a note when short."""
+    steps = int(math.floor(compared_s / rider_period_s + 1e-9))
+    short = compared_s < SHORT_SPAN_S
+    note = None
+    if compared_s <= 0:
+        note = 'nothing was compared (the run recorded no predicted samples)'
+    elif short:
+        whole = 'the whole trip' if compared_s >= duration_s - COMPLETE_TOLERANCE_S else \
+            f'of the {duration_s:.0f} s trip'
+        note = (f'only {compared_s:.0f} s compared ({whole}; {steps} rider steps): scores over '
+                f'less than {SHORT_SPAN_S:.0f} s say little about the twin, r and NRMSE '
+                'follow small ripples')
+        if compared_s < duration_s - COMPLETE_TOLERANCE_S:
+            note += '; replay the whole trip (without --duration) for a meaningful score'
+    return {'compared_s': float(compared_s), 'duration_s': float(duration_s),
+            'rider_steps': steps, 'short': bool(short), 'short_below_s': SHORT_SPAN_S,
+            'note': note}
+
+
 def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None = None,
               battery_only: BatteryOnly | None = None) -> dict[str, Any]:
     """The report.json structure for one replay (keys documented in docs/ and REPORT_KEYS)."""
     m = prepared.measured
     pred_t = result['time_s']
-    stop_s = float(min(pred_t[-1], prepared.duration_s))
+    stop_s = compared_stop_s(prepared, result)
     if complete is None:
         complete = pred_t[-1] >= prepared.duration_s - COMPLETE_TOLERANCE_S
     if battery_only is None:
@@ -179,6 +217,7 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
     report['source'] = prepared.source
     report['duration_s'] = float(prepared.duration_s)
     report['compared_s'] = stop_s
+    report['span'] = span_info(stop_s, prepared.duration_s, prepared.rider_period_s)
     report['complete'] = bool(complete)
     return report
 
@@ -197,7 +236,7 @@ def empty_report(prepared: PreparedTrip, engine: str) -> dict[str, Any]:
                 'initial_soc': float(prepared.drive.initial_soc),
                 'initial_soc_source': prepared.initial_soc_source},
         'source': prepared.source, 'duration_s': float(prepared.duration_s), 'compared_s': 0.0,
-        'complete': False,
+        'span': span_info(0.0, prepared.duration_s, prepared.rider_period_s), 'complete': False,
     }
     return nothing
 
@@ -205,5 +244,6 @@ def empty_report(prepared: PreparedTrip, engine: str) -> dict[str, Any]:
 REPORT_KEYS: dict[str, tuple[str, ...] | None] = {
     'trip': None, 'engine': None, 'sim': ('steps', 'wall_s', 'realtime_factor'),
     **{key: SCORE_KEYS for key in SIGNALS}, 'energy': ENERGY_KEYS,
-    'soc': ('predicted_change_pct', 'measured_change_pct'), 'complete': None,
+    'soc': ('predicted_change_pct', 'measured_change_pct'),
+    'span': ('compared_s', 'rider_steps', 'short', 'note'), 'complete': None,
 }

@@ -53,10 +53,13 @@ def test_text_tables_one_row_per_trip():
              'battery_power': {'r': 0.97}},
             {'trip': 'b', 'complete': False}]
     text = summary_table(rows)
-    lines = text.strip().splitlines()
+    lines = [line for line in text.strip().splitlines() if not line.startswith('note: ')]
     assert len(lines) == 4 and lines[2].startswith('a ') and '1.23' in lines[2]
     assert '0.9700' in lines[2] and 'b (incomplete)' in lines[3] and ' - ' in lines[3]
-    assert tables(rows).count('Trip') == 5
+    assert text.strip().splitlines()[-1] == 'note: b: incomplete, the engine stopped early, ' \
+        'after - s of - s'  # why b is incomplete, under the table
+    assert tables(rows).count('Trip') == 5 and 'note: b: incomplete' in tables(rows)
+    assert 'note:' not in summary_table(rows, markdown=True)
     assert jsonable({'x': [np.float64('nan'), np.int64(3)]}) == {'x': [None, 3]}
 
 
