@@ -1,6 +1,6 @@
 """`dtwin import CSV --out BAG`: a telemetry logger's CSV export -> trip bag (MCAP).
 
-Column names, units and the fill policy: `dtwin_ros/trips/importer.py` and `dtwin import --help`.
+Column names, units and the fill policy: `dtwin import --help` (and the importer's docstring).
 """
 
 from __future__ import annotations
@@ -30,7 +30,9 @@ optional:
 
 Missing, non-numeric or out-of-range values and time gaps are reported per column
 (count, first time) and rejected; --fill interpolates them linearly in time (throttle,
-SoC and speeds are clipped to range instead).
+SoC and speeds are clipped to range instead). A column in another unit (throttle or SoC
+in percent, voltage in mV, motor speed with the other sign) is rejected with the --scale
+that converts it, even with --fill. An existing BAG is kept unless --force.
 """
 
 # CLI flag -> trip metadata key (docs/ARCHITECTURE.md)

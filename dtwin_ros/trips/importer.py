@@ -20,7 +20,10 @@ multiplies ours after renaming ({'throttle': 0.01} for percent, {'battery_curren
 the ROS sign). Missing (blank, non-numeric), out-of-range values and time gaps are reported per
 column (count and first time) and rejected, unless `fill`: then NaN and gaps are interpolated
 linearly in time, out-of-range throttle/SoC/speeds are clipped and other out-of-range values are
-treated as missing. A non-increasing time column is always rejected.
+treated as missing. A non-increasing time column is always rejected. A column whose values look
+like another unit (throttle or SoC in percent, voltage in mV, motor speed or current with the
+other sign) is rejected even with `fill` (clipping would keep a wrong answer), and the message
+names the --scale that converts it. An existing output bag is kept unless `overwrite` (--force).
 """
 
 from __future__ import annotations
@@ -59,12 +62,35 @@ _FIELD = {'time_s': ('t_s', 1.0), 'lat_deg': ('lat_deg', 1.0), 'lon_deg': ('lon_
           'motor_rpm': ('speed_rad_s', RPM_PER_RAD_S), 'soc': ('soc', 1.0),
           'wind_speed_mps': ('speed_mps', 1.0), 'wind_from_deg': ('from_deg', 1.0)}
 _CLIPPED = frozenset({'throttle', 'soc', 'motor_rpm', 'wind_speed_mps'})
+_UNIT_HINTS = frozenset({'throttle', 'soc', 'battery_voltage_v', 'motor_rpm'})
 
 
 def _limits(column: str) -> tuple[float, float]:
     field, factor = _FIELD[column]
     low, high = checks.LIMITS[field]
     return low * factor, high * factor
+
+
+def unit_hint(name: str, values: np.ndarray) -> str | None:
+    """'looks like percent: rerun with --scale NAME=0.01' (or milli-units, 0.001; the other
+    sign, -1) when an out-of-range column fits its range after that factor, else None. A unit
+    factor needs every finite value to fit and the largest beyond twice the range (a throttle
+    glitch to 1.2 is no percent); the sign needs most values out of range and 99 % fitting."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return None
+    low, high = _limits(name)
+
+    def fits(scaled: np.ndarray) -> float:
+        return float(np.mean((scaled >= low) & (scaled <= high)))
+
+    for factor, what in ((0.01, 'percent'), (0.001, 'milli-units')):
+        if fits(finite * factor) == 1.0 and fits(finite) <= 0.9 and \
+                float(np.max(finite)) > 2.0 * high > 0.0:
+            return f'looks like {what}: rerun with --scale {name}={factor:g}'
+    if fits(-finite) > 0.99 and fits(finite) < 0.5:
+        return f'looks like the other sign: rerun with --scale {name}=-1'
+    return None
 
 
 def _closest(name: str) -> str:
@@ -210,6 +236,7 @@ def trip_from_columns(
     released, pressed = brake_levels
     n_rows = t_s.size
     report: list[str] = []
+    units: list[str] = []  # columns in another unit: --scale, never --fill
     for name, values in columns.items():
         if name == 'brake':
             bad = ~(np.isclose(values, released) | np.isclose(values, pressed))
@@ -226,6 +253,10 @@ def trip_from_columns(
             if name == 'soc':
                 bad &= ~np.isnan(values)  # a blank SoC cell = not logged: kept as NaN
         if not found:
+            continue
+        hint = unit_hint(name, values) if name in _UNIT_HINTS else None
+        if hint is not None:
+            units.append(f'{name}: ' + '; '.join(found) + f' ({hint})')
             continue
         report.append(f'{name}: ' + '; '.join(found))
         if fill:
@@ -245,6 +276,9 @@ def trip_from_columns(
                       f'(first at t={t_s[gaps[0]] - t_s[0]:.3f} s)')
         if fill:
             t_s, columns = _fill_gaps(t_s, columns, max_gap_s)
+    if units:
+        raise DtwinError(f'{path}: values in another unit (--fill would clip them): '
+                         + ' | '.join(units + report))
     if report and not fill:
         raise DtwinError(f'{path}: bad values, rerun with --fill to interpolate/clip: '
                          + ' | '.join(report))
@@ -288,6 +322,8 @@ def import_csv(
     **options: Any,
 ) -> TripRecord:
     """Read a telemetry CSV, check/fill it (options of `trip_from_columns`), write a trip bag."""
+    if Path(out_path).exists() and not overwrite:
+        raise DtwinError(f'{out_path}: exists already; rerun with --force to replace it')
     columns = read_csv_columns(csv_path, column_map)
     trip = trip_from_columns(csv_path, columns, **options)
     write_trip_bag(out_path, trip, compress=compress, overwrite=overwrite)

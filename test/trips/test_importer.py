@@ -156,3 +156,47 @@ def test_cli_errors_are_one_line_exit_2(tmp_path, capsys):
     assert err.count('\n') == 1
     assert main(['import', str(tmp_path / 'none.csv'), '--out', str(tmp_path / 'b')]) == 2
     assert 'none.csv: cannot read CSV' in capsys.readouterr().err
+
+
+def _percent_throttle_csv(tmp_path):
+    rows = _rows()
+    for row in rows:
+        row['throttle'] *= 100.0  # a logger in percent
+    return write_csv(tmp_path / 'pct.csv', rows)
+
+
+def test_percent_throttle_points_to_scale_not_fill(tmp_path, capsys):
+    csv_path = _percent_throttle_csv(tmp_path)
+    for extra in ([], ['--fill']):  # --fill would clip 0-100 % to 0-1: rejected as well
+        assert main(['import', str(csv_path), '--out', str(tmp_path / 'b.mcap'), *extra]) == 2
+        err = capsys.readouterr().err
+        assert err.count('\n') == 1 and 'throttle:' in err
+        assert 'looks like percent: rerun with --scale throttle=0.01' in err
+        assert 'rerun with --fill' not in err and not (tmp_path / 'b.mcap').exists()
+    assert main(['import', str(csv_path), '--out', str(tmp_path / 'b.mcap'), '--scale',
+                 'throttle=0.01']) == 0  # the advice, as given, works
+
+
+def test_unit_hints_for_millivolts_and_sign_but_not_a_glitch():
+    volts = np.linspace(76.0, 80.0, 100)
+    assert importer.unit_hint('battery_voltage_v', volts * 1000.0) == \
+        'looks like milli-units: rerun with --scale battery_voltage_v=0.001'
+    assert importer.unit_hint('soc', np.full(10, 90.0)).endswith('--scale soc=0.01')
+    assert importer.unit_hint('motor_rpm', -np.linspace(500.0, 3000.0, 50)).endswith(
+        '--scale motor_rpm=-1')
+    glitch = np.r_[np.linspace(0.0, 1.0, 99), 1.2]  # a fraction with one bad sample
+    assert importer.unit_hint('throttle', glitch) is None
+    spike = np.r_[volts, 800.0]  # one corrupt sample, not a unit
+    assert importer.unit_hint('battery_voltage_v', spike) is None
+
+
+def test_existing_bag_names_the_force_flag(tmp_path, capsys):
+    csv_path = write_csv(tmp_path / 'ride.csv', _rows())
+    out = tmp_path / 'ride.mcap'
+    assert main(['import', str(csv_path), '--out', str(out)]) == 0
+    capsys.readouterr()
+    assert main(['import', str(csv_path), '--out', str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == f'dtwin: error: {out}: exists already; rerun with --force to replace it\n'
+    assert 'overwrite' not in err
+    assert main(['import', str(csv_path), '--out', str(out), '--force']) == 0
