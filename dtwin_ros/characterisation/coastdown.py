@@ -9,12 +9,14 @@ fit starts at the peak speed) and must decelerate.
 - Loaded: -alpha_m = A v^2 + B (eq. 52) by linear least squares, with alpha_m from a
   Savitzky-Golay derivative of motor speed; C_d from A (eq. 53) and C_rr from B (eq. 54).
 Runs (both directions) are averaged; the standard deviation is over runs (Table 9), so at least
-two runs are needed.
+two runs are needed, and two different ones: a file given twice (the same resolved path, or the
+same content under another name) is rejected (`check_distinct`).
 """
 
 from __future__ import annotations
 
 import gzip
+import hashlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -190,6 +192,36 @@ def _mean_std(values: Sequence[float]) -> tuple[float, float]:
     return float(np.mean(values)), float(np.std(values, ddof=1))
 
 
+def _content_digest(path: Path) -> bytes | None:
+    """SHA-256 of the run's data (decompressed for .gz); None if unreadable (the reader then
+    reports it)."""
+    opener = gzip.open if path.suffix == '.gz' else open
+    try:
+        with opener(path, 'rb') as stream:
+            return hashlib.file_digest(stream, 'sha256').digest()
+    except (OSError, EOFError, gzip.BadGzipFile):
+        return None
+
+
+def check_distinct(paths: Sequence[Path | str]) -> None:
+    """DtwinError naming the second of two runs that are one file (resolved path) or carry the
+    same data: averaging a run with itself fakes a mean and a standard deviation."""
+    seen_path: dict[Path, Path] = {}
+    seen_data: dict[bytes, Path] = {}
+    for given in map(Path, paths):
+        resolved = given.resolve()
+        if resolved in seen_path:
+            raise DtwinError(f'{given}: given twice (the same file as {seen_path[resolved]}); '
+                             'each coast-down run must be a different run')
+        seen_path[resolved] = given
+        digest = _content_digest(given)
+        if digest is not None and digest in seen_data:
+            raise DtwinError(f'{given}: the same data as {seen_data[digest]}; each coast-down '
+                             'run must be a different run')
+        if digest is not None:
+            seen_data[digest] = given
+
+
 def fit_runs(paths: Sequence[Path | str], unloaded: bool,
              overrides: Mapping[str, float] | None = None,
              config: TwinConfig | None = None) -> CoastdownResult:
@@ -208,6 +240,7 @@ def fit_runs(paths: Sequence[Path | str], unloaded: bool,
     if len(paths) < 2:
         raise DtwinError(f'{paths[0] if paths else "coastdown"}: need >= 2 runs for a mean and '
                          f'standard deviation, got {len(paths)}')
+    check_distinct(paths)
     if unloaded:
         runs = [fit_unloaded_run(p, params) for p in paths]
         tau, tau_std = _mean_std([r.tau_f_nm for r in runs])

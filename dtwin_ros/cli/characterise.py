@@ -12,6 +12,7 @@ import argparse
 import json
 import math
 import sys
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,6 +97,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     config_flag(p)
     p.add_argument('--mass-kg', type=float,
                    help='gross mass (default: the bag metadata gross_mass_kg, else --config)')
+    p.add_argument('--events', action='store_true',
+                   help='also print one line per braking and coasting event')
     common(p)
 
 
@@ -259,31 +262,79 @@ def _motor(args: argparse.Namespace) -> Outcome:
                    f'dtwin characterise motor {args.file} (eq. 48-50)', plot)
 
 
+def _value(x: float, fmt: str) -> str:
+    return format(x, fmt) if math.isfinite(x) else '-'
+
+
+def regen_event_table(res: regen.RegenResult) -> list[str]:
+    """One line per event (--events), '-' where a value was not measured."""
+    lines = ['bag  kind  onset_s  onset_kmh  soc_pct  window_kmh  torque_nm  charge_a  regen_pct  '
+             'cutoff_kmh  note']
+    for e in res.braking + res.coasting:
+        window = (f'{e.start_kmh:.1f}-{e.end_kmh:.1f}' if math.isfinite(e.start_kmh) else '-')
+        lines.append(f'{Path(e.source).name}  {e.kind}  {e.t_onset_s:.1f}  {e.onset_kmh:.1f}  '
+                     f'{_value(100.0 * e.soc, ".1f")}  {window}  {_value(e.torque_nm, ".2f")}  '
+                     f'{_value(e.charge_current_a, ".2f")}  {_value(e.regen_pct, ".0f")}  '
+                     f'{_value(e.cutoff_kmh, ".1f")}  {e.note or "-"}')
+    return lines
+
+
+def regen_summary(res: regen.RegenResult, events: bool = False) -> list[str]:
+    """What the bags showed and what they did not, in words (per-event table with --events)."""
+    measured = [e for e in res.braking if math.isfinite(e.torque_nm)]
+    regenerating = [e for e in measured if e.regen]
+    bags = len({e.source for e in res.braking + res.coasting})
+    lines = regen_event_table(res) + [''] if events else []
+    lines.append(f'{len(res.braking)} braking events in {bags} bag(s): {len(measured)} slowed '
+                 f'{regen.WINDOW_KMH:g} km/h with the brake held (measured), '
+                 f'{len(regenerating)} of them regenerated; {len(res.coasting)} coasting events')
+    lines.append('regenerative torque by initial speed (eq. 38, events with full regeneration):')
+    lines += [f'  {v:4.0f} km/h  {t:7.2f} N m  ({n} event{"s" if n != 1 else ""})'
+              for v, t, n in zip(res.speed_kmh, res.torque_nm, res.events_per_bin, strict=True)]
+    known = [e.soc for e in regenerating if math.isfinite(e.soc)]
+    if res.soc_threshold is not None and res.soc_threshold_bracket is not None:
+        low, high = res.soc_threshold_bracket
+        lines.append(f'SoC threshold: {100 * res.soc_threshold:.1f} % (regeneration up to '
+                     f'{100 * low:.1f} %, none from {100 * high:.1f} %)')
+    elif known:
+        lines.append(f'SoC threshold: not observed; every measured braking event regenerated, '
+                     f'up to SoC {100 * max(known):.1f} % (the threshold lies above)')
+    else:
+        lines.append('SoC threshold: not observed (no SoC known at the braking events)')
+    if res.full_regen_below_soc is not None:
+        lines.append(f'full regeneration: at and below SoC {100 * res.full_regen_below_soc:.1f} %')
+    else:
+        lines.append('full regeneration: not observed at any SoC')
+    if res.min_speed_kmh is None:
+        lines.append('minimum speed of regeneration: not observed (no event braked until '
+                     'regeneration stopped)')
+    elif res.min_speed_bracket_kmh is not None:
+        low, high = res.min_speed_bracket_kmh
+        lines.append(f'minimum speed of regeneration: {res.min_speed_kmh:.1f} km/h (stopped at '
+                     f'{low:.1f} km/h, still on at {high:.1f} km/h one rider period before)')
+    else:
+        lines.append(f'minimum speed of regeneration: {res.min_speed_kmh:.1f} km/h (highest '
+                     'cut-off speed)')
+    coasts = [e for e in res.coasting if e.regen]
+    if coasts:
+        peak = max(e.peak_charge_current_a for e in res.coasting)
+        lines.append(f'coasting: regeneration in {len(coasts)} of {len(res.coasting)} events '
+                     f'(charging up to {peak:.1f} A); the paper saw none without the brake')
+    else:
+        lines.append(f'coasting: no regeneration in {len(res.coasting)} events (as in the paper)')
+    skipped = Counter(e.note for e in res.braking if not math.isfinite(e.torque_nm) and e.note)
+    if skipped:
+        lines.append('not measured: ' + '; '.join(f'{n} braking events: {note}'
+                                                  for note, n in skipped.most_common()))
+    if not events:
+        lines.append('per event: --events (or regen_events.csv with --out)')
+    return lines
+
+
 def _regen(args: argparse.Namespace) -> Outcome:
     res = regen.characterise(args.bags, load_config(args.config), args.mass_kg)
     results = res.as_dict()
-    summary = ['bag  kind  t_onset_s  onset_kmh  soc  window_kmh  torque_nm  charge_a  regen_pct  '
-               'cutoff_kmh  note']
-    for e in res.braking + res.coasting:
-        summary.append(f'{e.source}  {e.kind}  {e.t_onset_s:.1f}  {e.onset_kmh:.1f}  {e.soc:.3f}  '
-                       f'{e.start_kmh:.1f}-{e.end_kmh:.1f}  {e.torque_nm:.2f}  '
-                       f'{e.charge_current_a:.2f}  {e.regen_pct:.0f}  {e.cutoff_kmh:.1f}  {e.note}')
-    summary += [f'{v:4.0f} km/h: {t:7.2f} N m (n={n})' for v, t, n in
-                zip(res.speed_kmh, res.torque_nm, res.events_per_bin, strict=True)]
-
-    def show(x: float | list[float] | None, fmt: str) -> str:
-        if x is None:
-            return 'not observed'
-        return '-'.join(format(v, fmt) for v in x) if isinstance(x, list) else format(x, fmt)
-
-    summary.append(f'SoC threshold {show(results["soc_threshold_pct"], ".2f")} % (between '
-                   f'{show(results["soc_threshold_bracket_pct"], ".2f")}), full regeneration at '
-                   f'and below {show(results["full_regen_below_soc_pct"], ".2f")} %, minimum '
-                   f'speed {show(res.min_speed_kmh, ".2f")} km/h (between '
-                   f'{show(results["min_speed_bracket_kmh"], ".2f")})')
-    summary.append(f'coasting: {len(res.coasting)} events, '
-                   + ('REGENERATION seen' if res.coasting_regen else 'no regeneration')
-                   + f' (max charge {show(results["coasting_max_charge_current_a"], ".2f")} A)')
+    summary = regen_summary(res, args.events)
     summary += [f'warning: {w}' for w in res.warnings]
     provenance = (f'dtwin characterise regen {" ".join(map(str, args.bags))} (Section 4.3, '
                   f'eq. 38, Figure 14; parameters from {args.config}: {res.params})')

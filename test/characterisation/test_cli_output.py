@@ -1,0 +1,74 @@
+"""`dtwin characterise regen` prints a short summary in words (no NaN walls); `characterise
+coastdown` rejects a run given twice (issue 11, section 7)."""
+
+from __future__ import annotations
+
+import gzip
+import re
+import shutil
+import sys
+from pathlib import Path
+
+from dtwin_ros.cli.main import main
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_coastdown import write_runs  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+BAGS = sorted(str(p) for p in (REPO / 'bags').glob('*.mcap'))
+
+
+def test_regen_summary_of_the_bundled_trips_is_short_and_plain(capsys) -> None:
+    assert len(BAGS) == 6
+    assert main(['characterise', 'regen', *BAGS]) == 0
+    out = capsys.readouterr().out
+    lines = out.strip().splitlines()
+    assert len(lines) <= 16, out  # was 82 lines, one per event
+    assert 'nan' not in out.lower()
+    # the bundled trips regenerate at every SoC they brake at: said in words, not "% (between"
+    assert any(line.startswith('SoC threshold: not observed; every measured braking event '
+                               'regenerated, up to SoC') for line in lines), out
+    assert 'not observed %' not in out and '(between not observed)' not in out
+    assert any(line.startswith('minimum speed of regeneration: 10.0 km/h') for line in lines)
+    assert any(line.startswith('not measured: ') for line in lines)
+    assert lines[0].startswith('57 braking events in 6 bag(s): 12 slowed 5 km/h')
+
+
+def test_regen_events_flag_prints_one_line_per_event(capsys) -> None:
+    assert main(['characterise', 'regen', *BAGS, '--events']) == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if '  brake  ' in line or '  coast  ' in line]
+    assert len(rows) == 57 + 18 and 'nan' not in out.lower()
+    assert rows[0].startswith('trip1_flat_high_speed.mcap  brake  13.0  76.7  88.0  -  -')
+
+
+def test_regen_summary_with_an_observed_threshold(regen_bags, capsys) -> None:
+    bags = [str(regen_bags[soc]) for soc in (0.7, 0.94, 0.96)]
+    assert main(['characterise', 'regen', *bags]) == 0
+    out = capsys.readouterr().out
+    threshold = next(line for line in out.splitlines() if line.startswith('SoC threshold: '))
+    found = re.fullmatch(r'SoC threshold: ([\d.]+) % \(regeneration up to ([\d.]+) %, none '
+                         r'from ([\d.]+) %\)', threshold)
+    assert found, threshold
+    value, low, high = map(float, found.groups())
+    assert 94.0 < value < 96.0 and low < value < high
+    assert 'coasting: no regeneration in' in out and 'nan' not in out.lower()
+
+
+def test_coastdown_rejects_a_file_given_twice(tmp_path: Path, capsys) -> None:
+    first, second = write_runs(tmp_path, unloaded=False, n_runs=2)
+    assert main(['characterise', 'coastdown', str(first), str(second)]) == 0
+    capsys.readouterr()
+    cases = {
+        'same path': [str(first), str(first)],
+        'same file, another spelling': [str(first), str(tmp_path / '.' / first.name)],
+        'a copy': [str(first), str(shutil.copy(first, tmp_path / 'copy.csv'))],
+    }
+    packed = tmp_path / 'packed.csv.gz'
+    packed.write_bytes(gzip.compress(first.read_bytes()))
+    cases['a compressed copy'] = [str(second), str(first), str(packed)]
+    for name, files in cases.items():
+        assert main(['characterise', 'coastdown', *files]) == 2, name
+        err = capsys.readouterr().err
+        assert err.count('\n') == 1 and err.startswith(f'dtwin: error: {files[-1]}: '), name
+        assert ('given twice' in err or 'the same data as' in err), name
