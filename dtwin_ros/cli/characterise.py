@@ -34,6 +34,15 @@ class Outcome:
     plot: Callable[[Path], None]  # draws fit vs data into a PNG
     yaml_name: str = ''  # default: <node>.yaml
 
+MOTOR_CSV_HELP = """\
+motor test CSV (one row per reading, repeats are rows, blank cells where a column does not
+apply, '#' lines are comments):
+  test,axis,v_rms_v,i_rms_a,r_line_ohm,freq_hz,v_emf_line_rms_v,speed_rpm,pole_pairs
+  dc,,,,0.0078,,,,                   line-to-line DC resistance (eq. 48)
+  locked_rotor,d,0.500,20.0,,50,,,   phase V and I RMS at the supply frequency (eq. 49)
+  back_emf,,,,,,38.5,3000,5          open-circuit line-to-line V RMS at a speed (eq. 50)
+"""
+
 OVERRIDE_FLAGS = {  # CLI flag -> (coastdown.CONFIG_KEYS key, what it is)
     'mass_kg': ('mass_kg', 'gross mass, kg'),
     'frontal_area_m2': ('frontal_area_m2', 'frontal area, m^2'),
@@ -83,8 +92,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help=f'{what} (default: {node}.{name} of --config)')
     common(p)
     p = sub.add_parser('motor', help='R_s, L_d, L_q, lambda_pm from DC/locked-rotor/back-EMF CSV '
-                       '(Section 4.2)')
-    p.add_argument('file', type=Path, help='motor test CSV (see characterisation/motor_tests)')
+                       '(Section 4.2)', epilog=MOTOR_CSV_HELP,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('file', type=Path, help='motor test CSV, one row per reading (below)')
     common(p)
     p = sub.add_parser('regen', help='regenerative torque envelope, SoC thresholds and minimum '
                        'speed from braking/coasting trip bags (Section 4.3, Figure 14)',

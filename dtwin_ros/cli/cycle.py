@@ -130,9 +130,9 @@ def _run_engine(engine: str, models: Any, drive: DriveInputs, dt_s: float, spr: 
     try:
         module = importlib.import_module(f'dtwin_ros.engines.{engine}')
         runner = getattr(module, f'run_{engine}')
-    except (ImportError, AttributeError):
-        raise DtwinError(f'--engine {engine}: dtwin_ros.engines.{engine}.run_{engine} is not '
-                         'available in this install; use --engine fused') from None
+    except (ImportError, AttributeError) as exc:
+        raise DtwinError(f'--engine {engine}: the {engine} engine is not available in this '
+                         f'install ({exc}); use --engine fused') from None
     # The node graph has no rider node: replay the fused rider's commands (identical inputs,
     # and the engines agree to the bit).
     replay = DriveInputs(result['throttle'][1:], result['brake'][1:], drive.grade_rad,

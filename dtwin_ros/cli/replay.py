@@ -1,19 +1,20 @@
 """`dtwin replay [BAG]`: replay a trip bag through an engine, score it and write the report.
 
-With BAG: prepare the trip (`trips/replay.py`), run the engine, score against the measurements
-(`trips/validation.py`), write OUT/report.json, report.md, predicted_vs_measured.png and
-outputs.mcap, and print the score tables (paper Tables 11-14 layout).
-Without BAG: the first bundled trip (sorted *.mcap in the repository's bags/ or the installed
-share/dtwin_ros/bags); if none is bundled, the built-in synthetic ride runs through the engine
-and a short summary is printed (no measurements to score against).
-Also OUT/report.html (plots, tables and map on one self-contained page).
-Ctrl-C: outputs.mcap is finished and report.json says complete: false (see trips/pipeline.py);
-the exit code is then 130.
---dashboard [PORT]: serve the run live to Foxglove on ws://127.0.0.1:PORT (default 8765; 0 picks
-a free port) while it runs (docs/DASHBOARD.md); the server stops when the replay ends. A port
-in use is an error naming it (exit 2).
-Progress (steps, sim time, real-time factor, ETA; `dtwin_ros.progress.Progress`) is drawn on
-stderr only when it is a terminal.
+With BAG: run the trip's rider inputs, road and wind through the twin, score the prediction
+against the bag's measurements, write OUT/report.json, report.md, report.html (plots, tables
+and map on one self-contained page), predicted_vs_measured.png and outputs.mcap, and print the
+score tables (paper Tables 11-14 layout). Without BAG: the first bundled trip (bags/ of the
+repository or of the installed package); if none is bundled, the built-in synthetic ride runs
+through the engine and a short summary is printed (no measurements to score against).
+Ctrl-C: outputs.mcap is finished and report.json says complete: false; the exit code is then
+130. --dashboard [PORT]: serve the run live to Foxglove on ws://127.0.0.1:PORT (default 8765;
+0 picks a free port) while it runs (docs/DASHBOARD.md); the server stops when the replay
+ends. A port in use is an error naming it (exit 2). Progress (steps, sim time, real-time
+factor, ETA) is drawn on stderr only when it is a terminal.
+
+Code: `trips/replay.py` prepares the trip, `trips/validation.py` scores it, `trips/pipeline.py`
+runs the engine and writes the files (Ctrl-C handling there), `dtwin_ros.progress.Progress`
+draws the progress line.
 """
 
 from __future__ import annotations
