@@ -51,15 +51,18 @@ MIN_TICKS, MAX_TICKS = 5, 8
 
 def nice_ticks(low: float, high: float) -> tuple[list[float], float]:
     """(ticks, step): the 1, 2, 2.5 or 5 x 10^k step giving MIN_TICKS-MAX_TICKS ticks inside
-    [low, high], the count nearest 6.5 (a larger step on a tie)."""
+    [low, high], the count nearest 6.5 (on a tie 1, 2 or 5 before 2.5, then the larger step)."""
     if not (high > low and math.isfinite(low) and math.isfinite(high)):
         return [low], 1.0
     power = 10.0 ** math.floor(math.log10((high - low) / 6.5))
     steps = [m * power * scale for scale in (0.1, 1.0, 10.0) for m in (1.0, 2.0, 2.5, 5.0)]
+
+    def m_of(step: float) -> float:
+        return round(step / 10.0 ** math.floor(math.log10(step) + 1e-9), 6)
     best = min(steps, key=lambda step: (
         not MIN_TICKS <= len(_ticks_at(low, high, step)) <= MAX_TICKS,
         len(_ticks_at(low, high, step)) > MAX_TICKS,  # else: fewer ticks, `nice_axis` widens
-        abs(len(_ticks_at(low, high, step)) - 6.5), -step))
+        abs(len(_ticks_at(low, high, step)) - 6.5), m_of(step) == 2.5, -step))
     return _ticks_at(low, high, best), best
 
 
