@@ -141,7 +141,9 @@ def test_validate_summarises_several_trips(tmp_path, bag, capsys):
             '--no-outputs', '--duration', '10']
     assert main(argv) == 0
     stdout = capsys.readouterr().out
-    assert stdout.count('synthetic twin trip') == 2 and 'r power' in stdout
+    rows = [line for line in stdout.splitlines() if line.startswith('synthetic twin trip')]
+    assert len(rows) == 2 and 'r power' in stdout
+    assert stdout.count('note: synthetic twin trip: only 10 s compared') == 2  # short spans
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['engine'] == 'fused' and len(summary['trips']) == 2
     assert summary['summary']['trips'] == 2 and summary['summary']['complete'] is True
