@@ -144,7 +144,7 @@ def characterise(paths: Sequence[Path | str], config: TwinConfig | None = None,
     if not paths:
         raise DtwinError('characterise regen: no bags given')
     if mass_kg is not None and not mass_kg > 0:
-        raise DtwinError(f'characterise regen: mass_kg must be > 0, got {mass_kg}')
+        raise DtwinError(f'characterise regen: --mass-kg must be > 0, got {mass_kg:g}')
     config = config if config is not None else load_config(DEFAULT_CONFIG)
     params = RegenParams.from_config(config)
     rider_period_s = 1.0 / config.node('controller')['rider_rate_hz']

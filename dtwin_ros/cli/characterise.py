@@ -21,6 +21,7 @@ from types import ModuleType
 import numpy as np
 
 from dtwin_ros.characterisation import coastdown, hppc, motor_tests, regen
+from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import DEFAULT_CONFIG, load_config
 
 
@@ -189,6 +190,9 @@ def _hppc(args: argparse.Namespace) -> Outcome:
 def _coastdown(args: argparse.Namespace) -> Outcome:
     overrides = {key: getattr(args, flag) for flag, (key, _) in OVERRIDE_FLAGS.items()
                  if getattr(args, flag) is not None}
+    for flag, (key, _) in OVERRIDE_FLAGS.items():
+        if key in overrides and not overrides[key] > 0:  # named by its flag, not its key
+            raise DtwinError(f'--{flag.replace("_", "-")} must be > 0, got {overrides[key]:g}')
     res = coastdown.fit_runs(args.files, args.unloaded, overrides, load_config(args.config))
     results = res.as_dict()
     if res.unloaded:

@@ -72,3 +72,12 @@ def test_coastdown_rejects_a_file_given_twice(tmp_path: Path, capsys) -> None:
         err = capsys.readouterr().err
         assert err.count('\n') == 1 and err.startswith(f'dtwin: error: {files[-1]}: '), name
         assert ('given twice' in err or 'the same data as' in err), name
+
+
+def test_bad_values_are_named_by_their_flag(tmp_path: Path, capsys) -> None:
+    runs = [str(p) for p in write_runs(tmp_path, unloaded=False, n_runs=2)]
+    assert main(['characterise', 'coastdown', *runs, '--air-density', '-1']) == 2
+    assert capsys.readouterr().err == 'dtwin: error: --air-density must be > 0, got -1\n'
+    assert main(['characterise', 'regen', BAGS[0], '--mass-kg', '0']) == 2
+    assert capsys.readouterr().err == \
+        'dtwin: error: characterise regen: --mass-kg must be > 0, got 0\n'

@@ -139,5 +139,5 @@ def test_no_bags_and_missing_bag_are_errors(tmp_path: Path) -> None:
         regen.characterise([])
     with pytest.raises(DtwinError, match='nope: no such bag'):
         regen.characterise([tmp_path / 'nope'])
-    with pytest.raises(DtwinError, match='mass_kg must be > 0'):
+    with pytest.raises(DtwinError, match='--mass-kg must be > 0'):
         regen.characterise([tmp_path / 'nope'], mass_kg=0.0)
