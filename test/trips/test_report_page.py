@@ -102,3 +102,18 @@ def test_every_plot_of_the_page_has_5_to_8_ticks_per_axis() -> None:
         assert 5 <= len(x_labels) <= 8 and 5 <= len(y_labels) <= 8, svg_id
         assert '(V)' in body or '(W)' in body or '(rpm)' in body  # a unit on the value axis
         assert 'time (s)' in body
+
+
+def test_headline_and_notes_render_in_headless_chromium(tmp_path: Path) -> None:
+    from test_html_report import load_browser
+
+    report = full_report(complete=False, interrupted=True)
+    report['compared_s'] = 30.0
+    report['span'] = {'note': 'only 30 s compared (of the 294 s trip; 30 rider steps)'}
+    page = tmp_path / 'report.html'
+    page.write_text(render_html(report, sample_series(), sample_track()), encoding='utf-8')
+    dom = load_browser().dump_dom(page)
+    for element_id in ('headline-wh-per-km', 'headline-energy', 'headline-distance',
+                       'headline-duration', 'incomplete', 'short-span'):
+        assert f'id="{element_id}"' in dom, element_id
+    assert 'interrupted by Ctrl-C after 30.0 s of 294.0 s' in dom
