@@ -55,9 +55,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--map', action='append', default=[], metavar='THEIRS=OURS',
                    help='rename a CSV column to one of ours (repeatable)')
     p.add_argument('--scale', action='append', default=[], metavar='OURS=FACTOR',
-                   help='multiply one of our columns by FACTOR (repeatable)')
+                   help='multiply one of our columns by FACTOR (repeatable), e.g. '
+                        '--scale throttle=0.01 for a throttle in percent')
     p.add_argument('--fill', action='store_true',
-                   help='interpolate gaps/NaNs and clip out-of-range values instead of failing')
+                   help='interpolate gaps/NaNs and clip out-of-range values instead of failing '
+                        '(a column in another unit still fails: convert it with --scale)')
     p.add_argument('--max-gap-s', type=float, default=1.0,
                    help='a longer step in time_s is a gap (default 1.0)')
     p.add_argument('--brake-levels', default='0,1', metavar='RELEASED,PRESSED',
