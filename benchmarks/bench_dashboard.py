@@ -36,7 +36,7 @@ from websockets.sync.client import connect
 
 from dtwin_ros.engines.composed import NODE_CLASSES, run_graph_in_process
 from dtwin_ros.engines.graph import prepare
-from dtwin_ros.nodes.dashboard import spawn_dashboard, start_dashboard
+from dtwin_ros.nodes.dashboard.node import spawn_dashboard, start_dashboard
 from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.rosenv import apply_ros_env_defaults
 from dtwin_ros.trips.pipeline import RECORD_EVERY

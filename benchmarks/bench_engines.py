@@ -52,7 +52,7 @@ def main() -> None:
     from dtwin_ros.engines.composed import run_composed
     from dtwin_ros.engines.distributed import run_distributed
     from dtwin_ros.engines.fused import run_fused
-    from dtwin_ros.models.warmup import compile_kernels
+    from dtwin_ros.engines.warmup import compile_kernels
     from dtwin_ros.params import build_models, load_config, rates
     from dtwin_ros.trips.synthetic import synthetic_ride
 

@@ -22,7 +22,7 @@ os.environ['ROS_DOMAIN_ID'] = str(120 + os.getpid() % 100)  # never the user's g
 def numba_kernels() -> float:
     """Compile (or load) the node kernels once per session, before any node or child process
     needs them; test/engines and test/nodes use it automatically. Returns the seconds it took."""
-    from dtwin_ros.models.warmup import compile_kernels
+    from dtwin_ros.engines.warmup import compile_kernels
 
     return compile_kernels()
 

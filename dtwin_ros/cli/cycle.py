@@ -27,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.engines.drive import DriveInputs, RunResult
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import BatteryParams
+from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, build_models, load_config, rates
 
 TIME_COLUMNS = ('cycSecs', 'time_s')

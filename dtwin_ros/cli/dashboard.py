@@ -11,7 +11,7 @@ import argparse
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from dtwin_ros.nodes.dashboard import add_arguments
+    from dtwin_ros.nodes.dashboard.node import add_arguments
 
     p = subparsers.add_parser('dashboard', help='serve the running graph to Foxglove (WebSocket)',
                               description=__doc__.split('\n\n')[1] if __doc__ else None)
@@ -20,6 +20,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dtwin_ros.nodes.dashboard import serve
+    from dtwin_ros.nodes.dashboard.node import serve
 
     return serve(args.port, args.host, args.rate_hz, args.domain_id)

@@ -1,8 +1,8 @@
-"""`python -m dtwin_ros.nodes.player BAG [options]`: the trip player as its own process, feeding a
+"""`python -m dtwin_ros.cli.player BAG [options]`: the trip player as its own process, feeding a
 graph started elsewhere (another process, another machine that opted in to wider discovery, or
-hardware). Options follow `ros2 bag play` where they mean the same; see nodes/player.py for the
-pacing rules. Exit codes: 0 played to the end, 2 bad arguments or bag, 3 the player failed (no
-subscribers within --wait-timeout), 130 stopped early (Ctrl-C).
+hardware). Options follow `ros2 bag play` where they mean the same; see nodes/harness/player.py
+for the pacing rules. Exit codes: 0 played to the end, 2 bad arguments or bag, 3 the player failed
+(no subscribers within --wait-timeout), 130 stopped early (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ FLUSH_S = 2.0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='python -m dtwin_ros.nodes.player',
+    p = argparse.ArgumentParser(prog='python -m dtwin_ros.cli.player',
                                 description='Play a trip bag as the twin\'s inputs (/rider/input, '
                                 '/road/grade, /environment/wind, /clock) and its measured '
                                 'telemetry (/telemetry/battery, /telemetry/motor, '
@@ -69,9 +69,9 @@ def run_player(argv: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 
-    from dtwin_ros.nodes.base import RunOptions
     from dtwin_ros.nodes.contract import ROLES
-    from dtwin_ros.nodes.player import TripPlayer, initial_state_at, played_span
+    from dtwin_ros.nodes.harness.player import TripPlayer, initial_state_at, played_span
+    from dtwin_ros.nodes.twin.base import RunOptions
     from dtwin_ros.params import rates
     from dtwin_ros.progress import Progress
     from dtwin_ros.trips.replay import prepare_trip
@@ -130,3 +130,7 @@ def run_player(argv: list[str] | None = None) -> int:
         print(f'dtwin player: error: {player.error}', file=sys.stderr)
         return EXIT_FAILED
     return 0
+
+
+if __name__ == '__main__':
+    sys.exit(run_player())

@@ -146,7 +146,7 @@ def dashboard(port: int | None) -> Iterator[Any]:
     if port is None:
         yield None
         return
-    from dtwin_ros.nodes.dashboard_live import start_dashboard
+    from dtwin_ros.nodes.dashboard.live import start_dashboard
     dash = start_dashboard(port)
     print(f'dtwin: dashboard on {dash.url} (Foxglove WebSocket; layout '
           'config/foxglove_layout.json)', file=sys.stderr)

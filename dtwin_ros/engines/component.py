@@ -24,9 +24,9 @@ from rclpy.experimental import EventsExecutor
 
 from dtwin_ros.engines.composed import NODE_CLASSES, SPIN_SLICE_S
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.base import RunOptions
-from dtwin_ros.nodes.component_player import ComponentPlayer
-from dtwin_ros.nodes.runner import node_values
+from dtwin_ros.nodes.harness.component_player import ComponentPlayer
+from dtwin_ros.nodes.twin.base import RunOptions
+from dtwin_ros.nodes.twin.runner import node_values
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, load_config, rates
 from dtwin_ros.rosenv import apply_ros_env_defaults
 

@@ -22,18 +22,18 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
-from dtwin_ros.engines.drive import DriveInputs
 from dtwin_ros.engines.graph import GraphRunResult, GraphSpec, RunAbortedError, check_roles, prepare
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.base import TwinNode
-from dtwin_ros.nodes.battery import BatteryNode
-from dtwin_ros.nodes.controller import ControllerNode
-from dtwin_ros.nodes.motor import MotorNode
-from dtwin_ros.nodes.realtime import Ticker, frozen_gc
-from dtwin_ros.nodes.recorder import Recorder
-from dtwin_ros.nodes.source import DriveSource
-from dtwin_ros.nodes.status import StatusListener
-from dtwin_ros.nodes.vehicle import VehicleNode
+from dtwin_ros.models.run import DriveInputs
+from dtwin_ros.nodes.harness.recorder import Recorder
+from dtwin_ros.nodes.harness.source import DriveSource
+from dtwin_ros.nodes.harness.status import StatusListener
+from dtwin_ros.nodes.twin.base import TwinNode
+from dtwin_ros.nodes.twin.battery import BatteryNode
+from dtwin_ros.nodes.twin.controller import ControllerNode
+from dtwin_ros.nodes.twin.motor import MotorNode
+from dtwin_ros.nodes.twin.realtime import Ticker, frozen_gc
+from dtwin_ros.nodes.twin.vehicle import VehicleNode
 from dtwin_ros.params import TwinConfig, TwinModels
 from dtwin_ros.rosenv import apply_ros_env_defaults
 

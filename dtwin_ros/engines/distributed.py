@@ -22,7 +22,6 @@ import yaml
 from rclpy.context import Context
 
 from dtwin_ros.engines.composed import Live, NodeFactory, Progress, run_graph_in_process
-from dtwin_ros.engines.drive import CHANNELS, DriveInputs
 from dtwin_ros.engines.graph import (
     GraphRunResult,
     GraphSpec,
@@ -31,9 +30,10 @@ from dtwin_ros.engines.graph import (
     prepare,
 )
 from dtwin_ros.engines.launcher import ChildDiedError, ProcessGroup
-from dtwin_ros.models.warmup import compile_kernels
+from dtwin_ros.engines.warmup import compile_kernels
+from dtwin_ros.models.run import CHANNELS, DriveInputs
 from dtwin_ros.nodes.contract import NODE_ROLES
-from dtwin_ros.nodes.status import StatusListener
+from dtwin_ros.nodes.harness.status import StatusListener
 from dtwin_ros.params import TwinConfig, TwinModels
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
@@ -108,7 +108,7 @@ def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: Dri
                 spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
             for role in NODE_ROLES:
                 if role not in external:
-                    group.start(role, f'dtwin_ros.nodes.{role}',
+                    group.start(role, f'dtwin_ros.nodes.twin.{role}',
                                 child_args(spec, role, params_file, domain_id, run_dir))
             # the source and recorder here wait longer than the children: these start later, and
             # a child whose readers never come must be the one to name the cause

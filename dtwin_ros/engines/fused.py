@@ -18,23 +18,15 @@ import time
 
 import numpy as np
 
-from dtwin_ros.engines.drive import CHANNELS, DriveInputs, RunResult
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import battery_step, terminal_voltage
 from dtwin_ros.models.controller import INITIAL_STATE, controller_step, torque_reference
 from dtwin_ros.models.jit import njit
 from dtwin_ros.models.motor import copper_loss_w, motor_step, phase_currents
 from dtwin_ros.models.rider import DEFAULT_RIDER, RiderParams, rider_step
+from dtwin_ros.models.run import CHANNELS, ENERGY_KEYS, DriveInputs, RunResult, _f32
 from dtwin_ros.models.vehicle import bike_speed_mps, road_load
 from dtwin_ros.params import TwinModels
-
-ENERGY_KEYS = ('battery', 'dc_bus', 'ac', 'copper', 'friction', 'road', 'slope', 'kinetic')
-
-
-@njit
-def _f32(x: float) -> float:
-    """Round to float32 (a message field) and back to float64 for the arithmetic after it."""
-    return np.float64(np.float32(x))
 
 
 @njit

@@ -7,11 +7,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from dtwin_ros.engines.drive import DriveInputs, RunResult
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.base import RunOptions
+from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.nodes.contract import NODE_ROLES, ROLES
-from dtwin_ros.nodes.runner import node_values
+from dtwin_ros.nodes.twin.base import RunOptions
+from dtwin_ros.nodes.twin.runner import node_values
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, TwinModels, build_models, load_config
 
 

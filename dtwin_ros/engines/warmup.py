@@ -37,7 +37,7 @@ def kernels() -> dict[str, Any]:
         'abc_to_dq': abc_to_dq, 'dq_to_abc': dq_to_abc,  # real time: commands held in dq
     }
     try:
-        from dtwin_ros.nodes.recorder import _f32, wire_power_w
+        from dtwin_ros.nodes.harness.recorder import _f32, wire_power_w
     except ImportError:  # pragma: no cover - no rclpy: no recorder either
         return found
     found['wire_power_w'] = wire_power_w

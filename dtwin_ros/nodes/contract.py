@@ -54,6 +54,13 @@ class Topic:
     STATUS = '/diagnostics'  # diagnostic_msgs/DiagnosticArray: per-node counters and errors
 
 
+# Measured signals of a trip (the player publishes them, the validator scores against them).
+TELEMETRY_BATTERY = '/telemetry/battery'
+TELEMETRY_MOTOR = '/telemetry/motor'
+TELEMETRY_RIDER = '/telemetry/rider'
+GPS_FIX = '/gps/fix'
+
+
 # Roles of a run: the four powertrain nodes, the exogenous-input source and the recorder.
 NODE_ROLES = ('battery', 'controller', 'motor', 'vehicle')
 ROLES = (*NODE_ROLES, 'source', 'recorder')

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.engines.drive import DriveInputs, RunResult
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.models.road import EARTH_RADIUS_M
+from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinConfig, build_models, load_config, rates
 from dtwin_ros.trips.bagfile import (
     BatteryLog,

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.engines.drive import RunResult
+from dtwin_ros.models.run import RunResult
 from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip
 from dtwin_ros.trips.report import TABLES
 from dtwin_ros.trips.svg import line_plot, track_map

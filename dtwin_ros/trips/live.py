@@ -12,8 +12,8 @@ import numpy as np
 from rclpy.context import Context
 
 from dtwin_ros.engines.graph import GraphSpec
-from dtwin_ros.nodes.player import Progress, TripPlayer
-from dtwin_ros.nodes.validator import Validator
+from dtwin_ros.nodes.harness.player import Progress, TripPlayer
+from dtwin_ros.nodes.validation.validator import Validator
 from dtwin_ros.params import battery_params
 from dtwin_ros.trips.replay import PreparedTrip
 

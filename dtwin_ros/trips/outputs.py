@@ -35,7 +35,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer
 
-from dtwin_ros.engines.drive import RunResult
+from dtwin_ros.models.run import RunResult
 from dtwin_ros.params import TwinConfig, load_config
 from dtwin_ros.trips.bagfile import TYPESTORE
 

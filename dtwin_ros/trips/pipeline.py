@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dtwin_ros.engines.drive import DriveInputs, RunResult
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.trips.html_report import gps_track_of, series_from_replay, write_html_report
 from dtwin_ros.trips.outputs import OutputsWriter
@@ -121,7 +121,7 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
     live = None
     accepted = inspect.signature(run).parameters
     if 'source_factory' in accepted:  # a graph engine: trip player, validator (nodes/live.py)
-        from dtwin_ros.nodes.live import LiveReplay
+        from dtwin_ros.trips.live import LiveReplay
         live = LiveReplay(prepared, None if progress is None or 'progress' in accepted else
                           lambda done, total: progress('engine', done, total))
     engine_hooks = {**(live.hooks() if live is not None else {}), **(hooks or {})}

@@ -37,10 +37,10 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.engines.drive import DriveInputs
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.models.battery import BatteryParams, ecm_parameters, soc_from_rest_voltage
+from dtwin_ros.models.battery_init import soc_matching_voltage, steady_polarisation_v
 from dtwin_ros.models.road import RoadProfile, headwind_mps, road_profile_from_gps, wind_at_times
+from dtwin_ros.models.run import DriveInputs
 from dtwin_ros.params import TwinConfig, battery_params, load_config
 from dtwin_ros.trips.bagfile import TripRecord, read_trip_bag
 
@@ -122,25 +122,6 @@ def _span(trip: TripRecord, period_s: float, source: str) -> tuple[float, int]:
         raise DtwinError(f'{source}: the logs overlap for {max(end_s - begin_s, 0.0):.2f} s only; '
                          f'need at least {2 * period_s:g} s of GPS, rider, battery and motor data')
     return start_s, steps
-
-
-def soc_matching_voltage(params: BatteryParams, voltage_v: float, current_a: float) -> float:
-    """SoC whose terminal voltage at current I, with the RC branch at its steady state for that
-    current (V_p = I R_p), equals `voltage_v`: V_oc = V_t + I (R_s + R_p) (eq. 1), inverted twice
-    (fixed point). At rest this is the plain OCV inversion, the paper's initialisation (Section
-    5.2); a trip that starts under load (cut from a longer ride) is taken to have carried that
-    current for several tau_p."""
-    soc = soc_from_rest_voltage(params, voltage_v)
-    for _ in range(2):
-        r_s_ohm, r_p_ohm, _ = ecm_parameters(params, soc, current_a)
-        soc = soc_from_rest_voltage(params, voltage_v + current_a * float(r_s_ohm + r_p_ohm))
-    return soc
-
-
-def steady_polarisation_v(params: BatteryParams, soc: float, current_a: float) -> float:
-    """V_p = I R_p: the RC branch after carrying I for several tau_p (fixed point of eq. 47)."""
-    _, r_p_ohm, _ = ecm_parameters(params, soc, current_a)
-    return current_a * float(r_p_ohm)
 
 
 def _initial_soc(trip: TripRecord, config: TwinConfig, start_s: float) -> tuple[float, str]:

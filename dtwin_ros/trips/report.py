@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.engines.drive import RunResult
+from dtwin_ros.models.run import RunResult
 from dtwin_ros.trips.outputs import OutputsWriter
 from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip
 from dtwin_ros.trips.validation import BatteryOnly

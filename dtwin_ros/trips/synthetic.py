@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from dtwin_ros.engines.drive import DriveInputs
+from dtwin_ros.models.run import DriveInputs
 
 PATTERN_S = 120
 

@@ -26,18 +26,14 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from dtwin_ros.engines.drive import RunResult
 from dtwin_ros.models import metrics
 from dtwin_ros.models.battery import battery_step, terminal_voltage
+from dtwin_ros.models.battery_init import soc_matching_voltage, steady_polarisation_v
 from dtwin_ros.models.jit import njit
+from dtwin_ros.models.run import RunResult
+from dtwin_ros.nodes.validation.scorer import RunningScore
 from dtwin_ros.params import TwinConfig, battery_params
-from dtwin_ros.trips.replay import (
-    RPM_PER_RAD_S,
-    PreparedTrip,
-    soc_matching_voltage,
-    steady_polarisation_v,
-)
-from dtwin_ros.trips.running import RunningScore
+from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip
 
 __all__ = ['BatteryOnly', 'RunningScore', 'battery_only_voltage', 'empty_report',
            'measured_soc_change', 'score_run']

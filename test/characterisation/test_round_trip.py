@@ -20,7 +20,7 @@ import yaml
 from twin_runs import BRAKING_RIDE, BRAKING_START_KMH, drive, write_bag
 
 from dtwin_ros.cli.main import main
-from dtwin_ros.engines.drive import RunResult
+from dtwin_ros.models.run import RunResult
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, load_config
 
 COAST_S = 70

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dtwin_ros.engines.drive import DriveInputs, RunResult
 from dtwin_ros.engines.fused import run_fused
+from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinConfig, build_models, rates
 from dtwin_ros.trips.bagfile import (
     BatteryLog,

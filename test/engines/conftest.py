@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dtwin_ros.engines.drive import DriveInputs
+from dtwin_ros.models.run import DriveInputs
 
 
 def brake_test_ride(seconds: int = 22) -> DriveInputs:

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from dtwin_ros.engines.drive import DriveInputs
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.run import DriveInputs
 from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.trips.synthetic import synthetic_ride
 

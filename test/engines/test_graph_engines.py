@@ -7,8 +7,8 @@ import pytest
 
 from dtwin_ros.engines.composed import run_composed
 from dtwin_ros.engines.distributed import run_distributed
-from dtwin_ros.engines.drive import CHANNELS
 from dtwin_ros.engines.fused import run_fused
+from dtwin_ros.models.run import CHANNELS
 from dtwin_ros.params import build_models, load_config, rates
 
 from .conftest import brake_test_ride

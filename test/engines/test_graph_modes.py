@@ -52,7 +52,7 @@ def test_realtime_mode_keeps_wall_clock_and_counts_overruns() -> None:
 
 
 def test_a_stalled_run_aborts_on_no_progress_not_on_a_total_limit() -> None:
-    from dtwin_ros.nodes.source import DriveSource
+    from dtwin_ros.nodes.harness.source import DriveSource
 
     config = load_config()
     dt_s, spr = rates(config)

@@ -54,7 +54,7 @@ def test_ctrl_c_stops_every_child_exits_130_and_keeps_partial_outputs(tmp_path) 
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert launcher.stdout.readline().strip() == 'running'  # the graph is stepping
-        nodes = [p for p in children_of(launcher.pid) if 'dtwin_ros.nodes.' in cmdline(p)]
+        nodes = [p for p in children_of(launcher.pid) if 'dtwin_ros.nodes.twin.' in cmdline(p)]
         assert len(nodes) == 4
         launcher.send_signal(signal.SIGINT)
         assert launcher.wait(timeout=15) == 130, launcher.stderr.read()
@@ -78,7 +78,8 @@ def test_a_killed_child_stops_the_run_within_2_s_naming_it_and_its_exit_code() -
 
     def progress(done: int, total: int) -> None:
         if done >= 1000 and not killed_at:
-            motor = [p for p in children_of(os.getpid()) if 'dtwin_ros.nodes.motor' in cmdline(p)]
+            motor = [p for p in children_of(os.getpid())
+                     if 'dtwin_ros.nodes.twin.motor' in cmdline(p)]
             os.kill(motor[0], signal.SIGKILL)
             killed_at.append(time.monotonic())
 

@@ -7,13 +7,13 @@ import importlib
 import pytest
 
 from dtwin_ros.engines.composed import run_composed
+from dtwin_ros.engines.warmup import compile_kernels, kernels
 from dtwin_ros.models.jit import JIT_ENABLED
-from dtwin_ros.models.warmup import compile_kernels, kernels
 from dtwin_ros.params import load_config, rates
 
 from .conftest import brake_test_ride
 
-NODE_MODULES = ('battery', 'controller', 'motor', 'vehicle', 'recorder')
+NODE_MODULES = ('twin.battery', 'twin.controller', 'twin.motor', 'twin.vehicle', 'harness.recorder')
 
 pytestmark = pytest.mark.skipif(not JIT_ENABLED, reason='numba disabled')
 
@@ -24,7 +24,7 @@ def test_warmup_covers_every_kernel_the_nodes_import() -> None:
         module = importlib.import_module(f'dtwin_ros.nodes.{name}')
         for attr, value in vars(module).items():
             if hasattr(value, 'signatures') and hasattr(value, 'py_func'):  # a numba dispatcher
-                assert value in warmed, f'nodes/{name}.py calls {attr}, not warmed up'
+                assert value in warmed, f'nodes.{name} calls {attr}, not warmed up'
 
 
 def test_a_graph_run_after_the_warmup_compiles_nothing_new() -> None:

@@ -29,17 +29,17 @@ from sensor_msgs.msg import BatteryState, NavSatFix
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
-from dtwin_ros.engines.drive import CH, CHANNELS
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.run import CH, CHANNELS
 from dtwin_ros.nodes import dashboard, dashboard_front, dashboard_layout
-from dtwin_ros.nodes.dashboard import DashboardNode, spawn_dashboard, start_dashboard
-from dtwin_ros.nodes.dashboard_feed import (
+from dtwin_ros.nodes.dashboard.feed import (
     FEEDS,
     Decimator,
     SimClock,
     cdr_stamp_ns,
     diagnostics_fields,
 )
+from dtwin_ros.nodes.dashboard.node import DashboardNode, spawn_dashboard, start_dashboard
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 LIVE_SCORE_NAMES = ('battery_power', 'motor_speed', 'terminal_voltage_twin')

@@ -11,9 +11,9 @@ import threading
 import numpy as np
 import pytest
 
-from dtwin_ros.engines.drive import CH, CHANNELS
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.dashboard_live import MAX_UNACKED, start_dashboard
+from dtwin_ros.models.run import CH, CHANNELS
+from dtwin_ros.nodes.dashboard.live import MAX_UNACKED, start_dashboard
 
 JOIN_S = 20.0  # generous: a blocked update would never return at all
 

@@ -8,8 +8,6 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import BatteryState
 
 from dtwin_ros.models.battery import battery_step, terminal_voltage
-from dtwin_ros.nodes.base import RunOptions
-from dtwin_ros.nodes.battery import BatteryNode
 from dtwin_ros.nodes.contract import (
     STREAM_QOS,
     Topic,
@@ -18,8 +16,10 @@ from dtwin_ros.nodes.contract import (
     parse_battery_state,
     raw_stamp_ns,
 )
-from dtwin_ros.nodes.controller import ControllerNode
-from dtwin_ros.nodes.runner import node_values
+from dtwin_ros.nodes.twin.base import RunOptions
+from dtwin_ros.nodes.twin.battery import BatteryNode
+from dtwin_ros.nodes.twin.controller import ControllerNode
+from dtwin_ros.nodes.twin.runner import node_values
 from dtwin_ros.params import load_config
 
 DT_S = 0.001

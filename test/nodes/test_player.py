@@ -17,9 +17,9 @@ from sensor_msgs.msg import BatteryState, JointState, Joy, NavSatFix
 from std_msgs.msg import String
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.base import RunOptions
 from dtwin_ros.nodes.contract import STREAM_QOS, Topic, battery_state_bytes, stamp_ns
-from dtwin_ros.nodes.player import TripPlayer, initial_state_at, played_span
+from dtwin_ros.nodes.harness.player import TripPlayer, initial_state_at, played_span
+from dtwin_ros.nodes.twin.base import RunOptions
 from dtwin_ros.params import rates
 
 NS = 1_000_000_000
@@ -204,7 +204,7 @@ def test_span_initial_state_and_bad_options(prepared_trip, ros_context):
 
 
 def test_cli_plays_a_bag_to_the_end_and_rejects_bad_arguments(trip_bag):
-    command = [sys.executable, '-m', 'dtwin_ros.nodes.player', str(trip_bag)]
+    command = [sys.executable, '-m', 'dtwin_ros.cli.player', str(trip_bag)]
     env = dict(os.environ)
     done = subprocess.run([*command, '--free-running', '--rate', '20', '--duration', '2',
                            '--wait-for', 'none'], capture_output=True, text=True, timeout=60,

@@ -7,7 +7,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from dtwin_ros.nodes.realtime import Ticker
+from dtwin_ros.nodes.twin.realtime import Ticker
 
 DT_NS = 1_000_000
 N_STEPS = 300

@@ -22,9 +22,9 @@ from dtwin_ros.nodes.contract import (
     ros_current_a,
     set_stamp,
 )
-from dtwin_ros.nodes.live import LiveReplay, trip_distance
-from dtwin_ros.nodes.validator import METRICS_TOPIC, SIGNALS, Validator
+from dtwin_ros.nodes.validation.validator import METRICS_TOPIC, SIGNALS, Validator
 from dtwin_ros.params import battery_params, rates
+from dtwin_ros.trips.live import LiveReplay, trip_distance
 from dtwin_ros.trips.pipeline import engine_function, replay_prepared, run_engine
 from dtwin_ros.trips.validation import score_run
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dtwin_ros.engines.drive import DriveInputs
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.models.road import haversine_m
+from dtwin_ros.models.run import DriveInputs
 from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.trips.bagfile import read_trip_bag, write_trip_bag
 from dtwin_ros.trips.generator import generate_trip

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from dtwin_ros.engines.drive import RunResult
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.models import metrics
+from dtwin_ros.models.run import RunResult
 from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.trips.bagfile import write_trip_bag
 from dtwin_ros.trips.from_run import synthetic_trip_record

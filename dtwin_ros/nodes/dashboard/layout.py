@@ -1,6 +1,6 @@
 """The Foxglove layout for the live dashboard: config/foxglove_layout.json is written from here.
 
-    python -m dtwin_ros.nodes.dashboard_layout          # rewrite config/foxglove_layout.json
+    python -m dtwin_ros.nodes.dashboard.layout          # rewrite config/foxglove_layout.json
 
 In Foxglove: Layouts -> Import from file. The file uses the layout format the app exports
 (`configById` + a `layout` split tree), which the Foxglove app and Lichtblick both import.
@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from dtwin_ros.nodes.dashboard_feed import GPS_TOPIC
+from dtwin_ros.nodes.dashboard.feed import GPS_TOPIC
 
 LAYOUT_PATH = Path(__file__).resolve().parents[2] / 'config' / 'foxglove_layout.json'
 FOLLOW_WIDTH_S = 120.0  # sim seconds a plot shows while it follows the clock

@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.engines.drive import RunResult
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.dashboard_feed import DEFAULT_RATE_HZ
-from dtwin_ros.nodes.dashboard_server import DEFAULT_HOST, DEFAULT_PORT, LiveDashboard, trip_feeds
+from dtwin_ros.models.run import RunResult
+from dtwin_ros.nodes.dashboard.feed import DEFAULT_RATE_HZ
+from dtwin_ros.nodes.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, LiveDashboard, trip_feeds
 
 MAX_UNACKED = 4  # batches in flight before update() holds columns back
 START_TIMEOUT_S = 30.0  # the child imports numpy and the SDK, then binds the port

@@ -1,6 +1,6 @@
 """Live dashboard: a node that joins any running twin graph and serves its topics to Foxglove.
 
-    python -m dtwin_ros.nodes.dashboard [--port 8765] [--host 127.0.0.1] [--rate-hz 50]
+    python -m dtwin_ros.nodes.dashboard.node [--port 8765] [--host 127.0.0.1] [--rate-hz 50]
 
 then open Foxglove, "Open connection" -> Foxglove WebSocket -> ws://127.0.0.1:8765, and import
 config/foxglove_layout.json. What is served, and in which time base: `dashboard_feed.py`.
@@ -49,7 +49,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.dashboard_feed import (
+from dtwin_ros.nodes.dashboard.feed import (
     CLOCK_TOPIC,
     DEFAULT_RATE_HZ,
     FEEDS,
@@ -57,8 +57,8 @@ from dtwin_ros.nodes.dashboard_feed import (
     Feed,
     cdr_stamp_ns,
 )
-from dtwin_ros.nodes.dashboard_live import start_dashboard
-from dtwin_ros.nodes.dashboard_server import (
+from dtwin_ros.nodes.dashboard.live import start_dashboard
+from dtwin_ros.nodes.dashboard.server import (
     DEFAULT_HOST,
     DEFAULT_PORT,
     MESSAGE_BACKLOG,
@@ -177,7 +177,7 @@ def spawn_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *,
     the port if it cannot (port in use). The child joins the ROS domain `domain_id` (default:
     this process's ROS_DOMAIN_ID). For a replay in this process, `start_dashboard` is cheaper."""
     env = apply_ros_env_defaults(dict(os.environ))
-    cmd = [sys.executable, '-m', 'dtwin_ros.nodes.dashboard', '--port', str(port),
+    cmd = [sys.executable, '-m', 'dtwin_ros.nodes.dashboard.node', '--port', str(port),
            '--host', host, '--rate-hz', repr(float(rate_hz))]
     if domain_id is not None:
         cmd += ['--domain-id', str(domain_id)]
@@ -210,7 +210,7 @@ def spawn_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *,
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='python -m dtwin_ros.nodes.dashboard',
+    p = argparse.ArgumentParser(prog='python -m dtwin_ros.nodes.dashboard.node',
                                 description='Serve a running twin graph to Foxglove (WebSocket).')
     add_arguments(p)
     return p

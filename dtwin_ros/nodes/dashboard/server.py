@@ -23,10 +23,10 @@ from foxglove.channels import LocationFixChannel
 from foxglove.messages import LocationFix, Timestamp
 from foxglove.websocket import Capability, WebSocketServer
 
-from dtwin_ros.engines.drive import CH, RunResult
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.run import CH, RunResult
 from dtwin_ros.nodes.contract import NS_PER_S
-from dtwin_ros.nodes.dashboard_feed import (
+from dtwin_ros.nodes.dashboard.feed import (
     DEFAULT_RATE_HZ,
     FAST_TOPICS,
     FEEDS,
@@ -43,8 +43,8 @@ from dtwin_ros.nodes.dashboard_feed import (
     rider_json,
     torque_json,
 )
-from dtwin_ros.nodes.dashboard_front import SubprotocolFront
-from dtwin_ros.trips.running import RunningScore
+from dtwin_ros.nodes.dashboard.front import SubprotocolFront
+from dtwin_ros.nodes.validation.scorer import RunningScore
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'

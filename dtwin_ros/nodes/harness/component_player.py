@@ -23,7 +23,6 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import BatteryState, JointState
 
-from dtwin_ros.nodes.base import POLL_S, RunOptions
 from dtwin_ros.nodes.contract import (
     STREAM_QOS,
     Topic,
@@ -36,6 +35,7 @@ from dtwin_ros.nodes.contract import (
     stamp_ns,
     step_ns,
 )
+from dtwin_ros.nodes.twin.base import POLL_S, RunOptions
 
 
 class ComponentPlayer(Node):

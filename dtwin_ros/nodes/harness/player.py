@@ -1,6 +1,6 @@
 """Trip player: a trip bag as the twin's inputs plus the measured telemetry, in sim time.
 
-    python -m dtwin_ros.nodes.player BAG [--rate R | --as-fast-as-possible] [--free-running]
+    python -m dtwin_ros.cli.player BAG [--rate R | --as-fast-as-possible] [--free-running]
         [--start-offset S] [--duration S] [--loop] [--remap FROM:=TO ...] [--start-paused]
 
 The bag goes through `trips.replay.prepare_trip` (road preprocessing, 1 Hz rider inputs, initial
@@ -35,7 +35,7 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -46,22 +46,24 @@ from sensor_msgs.msg import BatteryState, JointState, Joy, NavSatFix, NavSatStat
 from std_msgs.msg import String
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.base import RunOptions
 from dtwin_ros.nodes.contract import (
+    GPS_FIX,
     NS_PER_S,
     STREAM_QOS,
+    TELEMETRY_BATTERY,
+    TELEMETRY_MOTOR,
+    TELEMETRY_RIDER,
     battery_status,
     raw_stamp_ns,
     ros_current_a,
     set_stamp,
 )
-from dtwin_ros.nodes.source import DriveSource
-from dtwin_ros.trips.replay import PreparedTrip
+from dtwin_ros.nodes.harness.source import DriveSource
+from dtwin_ros.nodes.twin.base import RunOptions
 
-TELEMETRY_BATTERY = '/telemetry/battery'
-TELEMETRY_MOTOR = '/telemetry/motor'
-TELEMETRY_RIDER = '/telemetry/rider'
-GPS_FIX = '/gps/fix'
+if TYPE_CHECKING:  # the harness plays a trip prepared above it (trips/replay.py)
+    from dtwin_ros.trips.replay import PreparedTrip
+
 CONTROL_TOPIC = '~/control'  # /trip_player/control
 Progress = Callable[[int, int], None]  # (steps done, steps in total; 0 = open-ended)
 
@@ -390,12 +392,4 @@ def _fill_fix(msg: NavSatFix, row: tuple[float, ...]) -> None:
     msg.latitude, msg.longitude, msg.altitude = row
 
 
-def main(argv: list[str] | None = None) -> int:
-    from dtwin_ros.nodes.player_cli import run_player
-    return run_player(argv)
-
-
-__all__ = ['TripPlayer', 'initial_state_at', 'main', 'played_span']
-
-if __name__ == '__main__':
-    sys.exit(main())
+__all__ = ['TripPlayer', 'initial_state_at', 'played_span']

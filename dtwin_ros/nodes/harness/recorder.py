@@ -20,13 +20,11 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import BatteryState, JointState, Joy
 
-from dtwin_ros.engines.drive import CH, CHANNELS
-from dtwin_ros.engines.fused import ENERGY_KEYS, _f32
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.jit import njit
 from dtwin_ros.models.motor import MotorParams
+from dtwin_ros.models.run import CH, CHANNELS, ENERGY_KEYS, _f32
 from dtwin_ros.models.vehicle import VehicleParams, road_load
-from dtwin_ros.nodes.base import RunOptions
 from dtwin_ros.nodes.contract import (
     STREAM_QOS,
     Topic,
@@ -38,6 +36,7 @@ from dtwin_ros.nodes.contract import (
     stamp_ns,
     step_ns,
 )
+from dtwin_ros.nodes.twin.base import RunOptions
 
 
 @njit

@@ -20,7 +20,6 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import BatteryState, Joy
 
-from dtwin_ros.nodes.base import POLL_S, RunOptions
 from dtwin_ros.nodes.contract import (
     STREAM_QOS,
     Topic,
@@ -32,6 +31,7 @@ from dtwin_ros.nodes.contract import (
     set_stamp,
     step_ns,
 )
+from dtwin_ros.nodes.twin.base import POLL_S, RunOptions
 
 
 class DriveSource(Node):

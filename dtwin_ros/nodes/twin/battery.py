@@ -14,8 +14,8 @@ from typing import Any
 from sensor_msgs.msg import BatteryState
 
 from dtwin_ros.models.battery import BatteryParams, battery_step, terminal_voltage
-from dtwin_ros.nodes.base import RunOptions, TwinNode
 from dtwin_ros.nodes.contract import Topic, battery_state_bytes, parse_dc_bus
+from dtwin_ros.nodes.twin.base import RunOptions, TwinNode
 from dtwin_ros.params import TwinConfig, battery_params
 
 
@@ -52,7 +52,7 @@ class BatteryNode(TwinNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dtwin_ros.nodes.runner import node_main
+    from dtwin_ros.nodes.twin.runner import node_main
     return node_main(BatteryNode, argv)
 
 

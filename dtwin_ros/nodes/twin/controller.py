@@ -35,7 +35,6 @@ from dtwin_ros.models.controller import (
 )
 from dtwin_ros.models.motor import copper_loss_w
 from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
-from dtwin_ros.nodes.base import RunOptions, TwinNode
 from dtwin_ros.nodes.contract import (
     Topic,
     dc_bus_bytes,
@@ -45,6 +44,7 @@ from dtwin_ros.nodes.contract import (
     parse_vector,
     vector_bytes,
 )
+from dtwin_ros.nodes.twin.base import RunOptions, TwinNode
 from dtwin_ros.params import TwinConfig, controller_params
 
 
@@ -148,7 +148,7 @@ class ControllerNode(TwinNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dtwin_ros.nodes.runner import node_main
+    from dtwin_ros.nodes.twin.runner import node_main
     return node_main(ControllerNode, argv)
 
 

@@ -24,7 +24,6 @@ from sensor_msgs.msg import JointState
 
 from dtwin_ros.models.motor import MotorParams, motor_step, phase_currents
 from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
-from dtwin_ros.nodes.base import RunOptions, TwinNode
 from dtwin_ros.nodes.contract import (
     Topic,
     joint_state_bytes,
@@ -32,6 +31,7 @@ from dtwin_ros.nodes.contract import (
     raw_stamp_ns,
     vector_bytes,
 )
+from dtwin_ros.nodes.twin.base import RunOptions, TwinNode
 from dtwin_ros.params import TwinConfig, motor_params
 
 
@@ -109,7 +109,7 @@ class MotorNode(TwinNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dtwin_ros.nodes.runner import node_main
+    from dtwin_ros.nodes.twin.runner import node_main
     return node_main(MotorNode, argv)
 
 

@@ -34,7 +34,7 @@ def node_values(config: Any, role: str) -> dict[str, Any]:
 
 
 def build_parser(role: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=f'python -m dtwin_ros.nodes.{role}',
+    p = argparse.ArgumentParser(prog=f'python -m dtwin_ros.nodes.twin.{role}',
                                 description=f'dtwin_ros {role} node')
     p.add_argument('--params-file', type=Path, default=None,
                    help='ROS 2 parameter file (default: the bundled config/roam_air.yaml)')
@@ -66,8 +66,8 @@ def node_main(cls: Any, argv: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 
-    from dtwin_ros.nodes.base import RunOptions
     from dtwin_ros.nodes.contract import ROLES
+    from dtwin_ros.nodes.twin.base import RunOptions
     from dtwin_ros.params import DEFAULT_CONFIG, load_config, rates
 
     try:
@@ -96,7 +96,7 @@ def node_main(cls: Any, argv: list[str] | None = None) -> int:
             cleanup = ExitStack()
             ticker = None
             if options.realtime:
-                from dtwin_ros.nodes.realtime import Ticker, frozen_gc
+                from dtwin_ros.nodes.twin.realtime import Ticker, frozen_gc
                 ticker = Ticker([node])
                 cleanup.enter_context(frozen_gc())
             with cleanup:

@@ -17,8 +17,8 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from dtwin_ros.models.vehicle import VehicleParams, road_load
-from dtwin_ros.nodes.base import RunOptions, TwinNode
 from dtwin_ros.nodes.contract import Topic, fill_load, fill_odom, new_odom, parse_joint_state
+from dtwin_ros.nodes.twin.base import RunOptions, TwinNode
 from dtwin_ros.params import TwinConfig, vehicle_params
 
 
@@ -66,7 +66,7 @@ class VehicleNode(TwinNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dtwin_ros.nodes.runner import node_main
+    from dtwin_ros.nodes.twin.runner import node_main
     return node_main(VehicleNode, argv)
 
 

@@ -33,11 +33,16 @@ from rclpy.node import Node
 from sensor_msgs.msg import BatteryState, JointState, NavSatFix
 
 from dtwin_ros.models.battery import BatteryParams, battery_step, terminal_voltage
+from dtwin_ros.models.battery_init import soc_matching_voltage, steady_polarisation_v
 from dtwin_ros.models.road import haversine_m
+from dtwin_ros.models.run import RPM_PER_RAD_S
 from dtwin_ros.nodes.contract import (
+    GPS_FIX,
     LATCHED_QOS,
     NS_PER_S,
     STREAM_QOS,
+    TELEMETRY_BATTERY,
+    TELEMETRY_MOTOR,
     Topic,
     parse_battery_state,
     parse_joint_state,
@@ -45,9 +50,7 @@ from dtwin_ros.nodes.contract import (
     stamp_ns,
     step_ns,
 )
-from dtwin_ros.nodes.player import GPS_FIX, TELEMETRY_BATTERY, TELEMETRY_MOTOR
-from dtwin_ros.trips.replay import RPM_PER_RAD_S, soc_matching_voltage, steady_polarisation_v
-from dtwin_ros.trips.running import RunningScore
+from dtwin_ros.nodes.validation.scorer import RunningScore
 
 METRICS_TOPIC = '/validation/metrics'
 SIGNALS = ('battery_power', 'motor_speed', 'terminal_voltage', 'terminal_voltage_twin')
@@ -266,66 +269,3 @@ def _summary(name: str, numbers: dict[str, float]) -> str:
         return 'no samples yet'
     return f"r={numbers['r']:.3f} nrmse={numbers['nrmse']:.3f} over {numbers['n']} samples"
 
-
-def main(argv: list[str] | None = None) -> int:
-    """`python -m dtwin_ros.nodes.validator [--bag BAG]`: validate a graph and a player (or
-    hardware) running elsewhere until Ctrl-C, then print the final values as JSON."""
-    import argparse
-    import json
-    import sys
-    from pathlib import Path
-
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
-
-    from dtwin_ros.errors import DtwinError
-    from dtwin_ros.params import battery_params, load_config, rates
-
-    p = argparse.ArgumentParser(prog='python -m dtwin_ros.nodes.validator',
-                                description='Running validation metrics on /validation/metrics.')
-    p.add_argument('--bag', type=Path, help='the trip being played: Wh/km over its smoothed '
-                   'GPS path (default: the raw /gps/fix path)')
-    p.add_argument('--start-offset', type=float, default=0.0, metavar='S',
-                   help='the player\'s --start-offset (with --bag)')
-    p.add_argument('--config', type=Path, metavar='YAML', help='parameter file')
-    p.add_argument('--record-every', type=int, default=10, metavar='N',
-                   help='score every N-th fast step of the predicted topics (default 10)')
-    args = p.parse_args(argv)
-    from dtwin_ros.rosenv import apply_ros_env_defaults
-    apply_ros_env_defaults()
-    try:
-        distance = None
-        if args.bag is not None:
-            from dtwin_ros.nodes.live import trip_distance
-            from dtwin_ros.nodes.player import played_span
-            from dtwin_ros.trips.replay import prepare_trip
-            prepared = prepare_trip(args.bag, args.config)
-            config = prepared.config
-            first, _ = played_span(prepared, args.start_offset)
-            distance = trip_distance(prepared, first * prepared.rider_period_s)
-        else:
-            config = load_config(args.config) if args.config else load_config()
-        dt_s, _ = rates(config)
-        battery = battery_params(config)
-    except DtwinError as exc:
-        print(f'dtwin validator: error: {exc}', file=sys.stderr)
-        return 2
-    rclpy.init()
-    node = Validator(dt_s, record_every=args.record_every, battery=battery,
-                     distance_m_at=distance)
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    print(json.dumps(node.snapshot(), indent=1))
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.try_shutdown()
-    return 0
-
-
-if __name__ == '__main__':
-    raise SystemExit(main())

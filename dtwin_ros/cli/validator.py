@@ -1,0 +1,70 @@
+"""`python -m dtwin_ros.cli.validator [--bag BAG]`: the validator node (nodes/validation/) as its
+own process, scoring a graph and a player running elsewhere; prints the final values as JSON."""
+
+from __future__ import annotations
+
+from dtwin_ros.nodes.validation.validator import Validator
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Validate a graph and a player (or hardware) running elsewhere until Ctrl-C, then print the
+    final values as JSON."""
+    import argparse
+    import json
+    import sys
+    from pathlib import Path
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    from dtwin_ros.errors import DtwinError
+    from dtwin_ros.params import battery_params, load_config, rates
+
+    p = argparse.ArgumentParser(prog='python -m dtwin_ros.cli.validator',
+                                description='Running validation metrics on /validation/metrics.')
+    p.add_argument('--bag', type=Path, help='the trip being played: Wh/km over its smoothed '
+                   'GPS path (default: the raw /gps/fix path)')
+    p.add_argument('--start-offset', type=float, default=0.0, metavar='S',
+                   help='the player\'s --start-offset (with --bag)')
+    p.add_argument('--config', type=Path, metavar='YAML', help='parameter file')
+    p.add_argument('--record-every', type=int, default=10, metavar='N',
+                   help='score every N-th fast step of the predicted topics (default 10)')
+    args = p.parse_args(argv)
+    from dtwin_ros.rosenv import apply_ros_env_defaults
+    apply_ros_env_defaults()
+    try:
+        distance = None
+        if args.bag is not None:
+            from dtwin_ros.nodes.harness.player import played_span
+            from dtwin_ros.trips.live import trip_distance
+            from dtwin_ros.trips.replay import prepare_trip
+            prepared = prepare_trip(args.bag, args.config)
+            config = prepared.config
+            first, _ = played_span(prepared, args.start_offset)
+            distance = trip_distance(prepared, first * prepared.rider_period_s)
+        else:
+            config = load_config(args.config) if args.config else load_config()
+        dt_s, _ = rates(config)
+        battery = battery_params(config)
+    except DtwinError as exc:
+        print(f'dtwin validator: error: {exc}', file=sys.stderr)
+        return 2
+    rclpy.init()
+    node = Validator(dt_s, record_every=args.record_every, battery=battery,
+                     distance_m_at=distance)
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    print(json.dumps(node.snapshot(), indent=1))
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
