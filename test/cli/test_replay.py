@@ -10,7 +10,8 @@ from mcap_ros2.writer import Writer as McapRos2Writer
 from dtwin_ros.cli import replay as replay_cli
 from dtwin_ros.cli.main import main
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes import dashboard_live, dashboard_server
+from dtwin_ros.nodes.dashboard import live as dashboard_live
+from dtwin_ros.nodes.dashboard import server as dashboard_server
 from dtwin_ros.progress import Progress
 from dtwin_ros.trips import pipeline
 from dtwin_ros.trips.bagfile import write_trip_bag

@@ -31,7 +31,9 @@ from websockets.sync.client import ClientConnection, connect
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import CH, CHANNELS
-from dtwin_ros.nodes import dashboard, dashboard_front, dashboard_layout
+from dtwin_ros.nodes.dashboard import front as dashboard_front
+from dtwin_ros.nodes.dashboard import layout as dashboard_layout
+from dtwin_ros.nodes.dashboard import node as dashboard
 from dtwin_ros.nodes.dashboard.feed import (
     FEEDS,
     Decimator,
@@ -346,7 +348,7 @@ def test_stamp_is_read_from_the_serialized_message() -> None:
 
 def test_layout_file_plots_only_what_the_dashboard_serves() -> None:
     committed = json.loads(dashboard_layout.LAYOUT_PATH.read_text())
-    assert committed == dashboard_layout.layout()  # regenerate: python -m ...dashboard_layout
+    assert committed == dashboard_layout.layout()  # regenerate: python -m ...dashboard.layout
     fields = {feed.topic: feed.fields for feed in FEEDS}
     panels = committed['configById']
     plots = [p for pid, p in panels.items() if pid.startswith('Plot!')]
@@ -385,8 +387,11 @@ def test_live_dashboard_serves_a_replay_as_it_records() -> None:
         motor_time_s=np.arange(0.0, 5.0, 0.02), motor_speed_rpm=np.full(250, 1990.0))
     gps = SimpleNamespace(t_s=10.0 + np.arange(0.0, 5.0, 0.1), lat_deg=np.full(50, -33.9),
                           lon_deg=np.full(50, 18.8), alt_m=np.full(50, 110.0))
-    prepared = SimpleNamespace(measured=measured, trip=SimpleNamespace(gps=gps),
-                               sim_start_s=10.0)
+    rider = SimpleNamespace(t_s=10.0 + np.arange(0.0, 5.0, 0.02), throttle=np.full(250, 0.3),
+                            brake=np.zeros(250))
+    prepared = SimpleNamespace(measured=measured, trip=SimpleNamespace(gps=gps, rider=rider),
+                               sim_start_s=10.0, drive=SimpleNamespace(grade_rad=np.zeros(5)),
+                               rider_period_s=1.0)
     dash = start_dashboard(0)
     try:
         dash.new_run(prepared)
@@ -419,7 +424,7 @@ def test_live_dashboard_serves_a_replay_as_it_records() -> None:
     assert predicted[10]['current_a'] == pytest.approx(20.0)
     measured_msgs = [json.loads(p) for _, p in got[2]]
     assert len(measured_msgs) == 250 and measured_msgs[0]['voltage_v'] == 74.0
-    assert measured_msgs[0]['soc'] is None  # not logged: null, not NaN
+    assert 'soc' not in measured_msgs[0]  # not logged: left out (the schema says number)
     assert [t for t, _ in got[3]][:2] == [0, 100 * MS]  # GPS on the sim time base
     assert times[-1] == 4990 * MS  # the clock reached the last record
     assert [t for t, _ in got[4]] == [k * 1000 * MS for k in range(1, 5)]  # once a sim second

@@ -25,17 +25,23 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from dtwin_ros.models.run import RPM_PER_RAD_S
 from dtwin_ros.nodes.contract import NS_PER_S, paper_current_a
 
-RPM_PER_RAD_S = 30.0 / math.pi
 RESTART_NS = NS_PER_S  # a topic's stamps going back by more than this: a new run began
 DEFAULT_RATE_HZ = 50.0
 
 
 def _num(x: float) -> float | None:
-    """JSON has no NaN: a NaN or infinite value becomes null."""
+    """JSON has no NaN: a NaN or infinite value becomes None (left out of the message)."""
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+def present(fields: dict[str, Any]) -> dict[str, Any]:
+    """The fields that have a value: a null (NaN, not logged) is left out, so every message
+    holds its channel's JSON schema (numbers are numbers) and a plot shows a gap."""
+    return {k: v for k, v in fields.items() if v is not None}
 
 
 def header(t_ns: int) -> dict[str, Any]:
@@ -103,9 +109,13 @@ def load_fields(msg: Any) -> dict[str, Any]:
     return load_json(msg.wrench.torque.z, msg.wrench.force.x)
 
 
-def grade_fields(msg: Any) -> dict[str, Any]:
-    grade_rad = float(msg.vector.x)
+def grade_json(grade_rad: float) -> dict[str, Any]:
+    grade_rad = float(grade_rad)
     return {'grade_rad': _num(grade_rad), 'grade_pct': _num(100.0 * math.tan(grade_rad))}
+
+
+def grade_fields(msg: Any) -> dict[str, Any]:
+    return grade_json(msg.vector.x)
 
 
 def rider_fields(msg: Any) -> dict[str, Any]:
@@ -163,17 +173,17 @@ class Feed:
         return {'type': 'object', 'title': self.title, 'properties': props}
 
     def message(self, t_ns: int, msg: Any) -> dict[str, Any]:
-        return {**header(t_ns), **self.convert(msg)}
+        return {**header(t_ns), **present(self.convert(msg))}
 
 
 BATTERY_FIELDS = {'voltage_v': 'terminal voltage V_t, V',
                   'current_a': 'battery current, A (+ = discharging, paper sign)',
                   'power_w': 'battery power V_t * I, W (+ = discharging)',
-                  'soc': 'state of charge, fraction 0-1 (null when not logged)',
+                  'soc': 'state of charge, fraction 0-1 (absent when not logged)',
                   'soc_pct': 'state of charge, %'}
 MOTOR_FIELDS = {'speed_rad_s': 'mechanical motor speed, rad/s',
                 'speed_rpm': 'mechanical motor speed, rpm',
-                'torque_nm': 'electromagnetic torque tau_e, N m (null when not logged)'}
+                'torque_nm': 'electromagnetic torque tau_e, N m (absent when not logged)'}
 RIDER_FIELDS = {'throttle': 'throttle 0-1', 'brake': '1 = electrical brake pressed'}
 
 FEEDS: tuple[Feed, ...] = (

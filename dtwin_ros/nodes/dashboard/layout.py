@@ -19,7 +19,7 @@ from typing import Any
 
 from dtwin_ros.nodes.dashboard.feed import GPS_TOPIC
 
-LAYOUT_PATH = Path(__file__).resolve().parents[2] / 'config' / 'foxglove_layout.json'
+LAYOUT_PATH = Path(__file__).resolve().parents[3] / 'config' / 'foxglove_layout.json'
 FOLLOW_WIDTH_S = 120.0  # sim seconds a plot shows while it follows the clock
 MEASURED = '#7f7f7f'
 COLOURS = ('#1f77b4', '#d62728', '#2ca02c', '#9467bd')

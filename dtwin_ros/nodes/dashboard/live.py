@@ -27,7 +27,13 @@ import numpy as np
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.nodes.dashboard.feed import DEFAULT_RATE_HZ
-from dtwin_ros.nodes.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, LiveDashboard, trip_feeds
+from dtwin_ros.nodes.dashboard.server import (
+    DEFAULT_HOST,
+    DEFAULT_PORT,
+    LiveDashboard,
+    held_ready,
+    trip_feeds,
+)
 
 MAX_UNACKED = 4  # batches in flight before update() holds columns back
 START_TIMEOUT_S = 30.0  # the child imports numpy and the SDK, then binds the port
@@ -68,6 +74,8 @@ class LiveDashboardProcess:
         """Send columns [sent so far, complete_columns) unless MAX_UNACKED batches are out."""
         self._take_acks()
         complete_columns = min(complete_columns, channels.shape[1])
+        if not held:  # only columns whose held inputs have arrived: a column goes once
+            complete_columns = held_ready(channels, self._sent, complete_columns)
         if complete_columns <= self._sent or (self._unacked >= MAX_UNACKED and not held):
             return
         block = np.array(channels[:, self._sent:complete_columns])

@@ -36,10 +36,12 @@ from dtwin_ros.nodes.dashboard.feed import (
     SimClock,
     battery_json,
     dq_json,
+    grade_json,
     header,
     load_json,
     motor_json,
     odom_json,
+    present,
     rider_json,
     torque_json,
 )
@@ -114,7 +116,7 @@ class DashboardServer:
         return decimator.keep(t_ns)
 
     def log(self, topic: str, t_ns: int, fields: dict[str, Any]) -> None:
-        self.channels[topic].log({**header(t_ns), **fields}, log_time=t_ns)
+        self.channels[topic].log({**header(t_ns), **present(fields)}, log_time=t_ns)
 
     def log_fix(self, t_ns: int, lat_deg: float, lon_deg: float, alt_m: float) -> None:
         sec, nsec = divmod(t_ns, NS_PER_S)
@@ -158,7 +160,7 @@ class DashboardServer:
         self.server.stop()
 
 
-# Recorded channels (engines/drive.CHANNELS) -> served topic and its JSON builder.
+# Recorded channels (models/run.CHANNELS) -> served topic and its JSON builder.
 RECORD_FEEDS: tuple[tuple[str, Callable[[np.ndarray], dict[str, Any]]], ...] = (
     ('/battery/state', lambda c: battery_json(c[CH['battery_voltage_v']],
                                               c[CH['battery_current_a']], c[CH['soc']])),
@@ -168,12 +170,20 @@ RECORD_FEEDS: tuple[tuple[str, Callable[[np.ndarray], dict[str, Any]]], ...] = (
     ('/controller/torque', lambda c: torque_json(c[CH['torque_ref_nm']],
                                                  c[CH['torque_cmd_nm']])),
     ('/vehicle/odom', lambda c: odom_json(c[CH['vehicle_speed_mps']], c[CH['distance_m']])),
-    # held inputs: the recorder fills them in at the end (or in a partial result)
+    # held inputs: the recorder's array has them once their message arrived (see held_ready)
     ('/vehicle/load', lambda c: load_json(c[CH['load_torque_nm']])),
     ('/rider/input', lambda c: rider_json(c[CH['throttle']], c[CH['brake']])),
 )
+HELD_ROWS = tuple(CH[name] for name in ('load_torque_nm', 'throttle', 'brake'))
 
-LIVE_FEEDS = 5  # the first five are in the recorder's array as soon as their step is recorded
+
+def held_ready(channels: np.ndarray, start: int, stop: int) -> int:
+    """The end of the columns from `start` (up to `stop`) whose held inputs (load torque, rider
+    input) the recorder already has: a live recorder's array is NaN where they are not known yet
+    (harness/recorder.py), a finished run's has them everywhere."""
+    unknown = np.isnan(channels[HELD_ROWS, start:stop]).any(axis=0)
+    return start + int(np.argmax(unknown)) if unknown.any() else max(start, stop)
+
 METRICS_TOPIC = '/validation/metrics'
 METRICS_PERIOD_S = 1.0  # running scores once a sim second, as the validator publishes them
 
@@ -226,17 +236,27 @@ def _finite(x: float) -> float | None:
 
 
 Fixes = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # sim time s, lat, lon, alt
+# Sampled series to serve in sim time: {'grade': (t_s, grade_rad), 'rider': (t_s, thr, brake)}
+Inputs = dict[str, tuple[np.ndarray, ...]]
 
 
-def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None]:
-    """What the live dashboard serves of a PreparedTrip (or None): measured series, GPS fixes."""
+def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None, Inputs | None]:
+    """What the live dashboard serves of a PreparedTrip (or None): measured series, GPS fixes,
+    and the series no engine records: the grade input (one value per rider period, stamped at
+    its start as the source publishes it) and the measured rider input (/telemetry/rider)."""
     if prepared is None:
-        return None, None
+        return None, None, None
     fixes = None
+    grade = np.asarray(prepared.drive.grade_rad, dtype=np.float64)
+    inputs: Inputs = {'grade': (np.arange(grade.size) * prepared.rider_period_s, grade)}
     if prepared.trip is not None:
         g = prepared.trip.gps
         fixes = (g.t_s - prepared.sim_start_s, g.lat_deg, g.lon_deg, g.alt_m)
-    return prepared.measured, fixes
+        r = prepared.trip.rider
+        inputs['rider'] = (np.asarray(r.t_s) - prepared.sim_start_s,
+                           np.asarray(r.throttle, dtype=np.float64),
+                           np.asarray(r.brake, dtype=np.float64))
+    return prepared.measured, fixes, inputs
 
 
 class LiveDashboard(DashboardServer):
@@ -258,42 +278,53 @@ class LiveDashboard(DashboardServer):
         measured telemetry and GPS track along with the run."""
         self.start_run(*trip_feeds(prepared))
 
-    def start_run(self, measured: Any = None, fixes: Fixes | None = None) -> None:
-        """new_run from what it takes of the trip: its MeasuredSeries and GPS fixes."""
+    def start_run(self, measured: Any = None, fixes: Fixes | None = None,
+                  inputs: Inputs | None = None) -> None:
+        """new_run from what it takes of the trip: its MeasuredSeries, GPS fixes and Inputs."""
         self._next_column = 0
         self._measured, self._measured_next, self._fixes, self._fix_next = [], [], None, 0
         self._scores, self._metrics_due_s = None, METRICS_PERIOD_S
-        if measured is None:
-            return
-        m = measured
-        self._scores = LiveScores(m)
-        self._measured = [
-            ('/telemetry/battery', m.battery_time_s, lambda i: battery_json(
-                m.terminal_voltage_v[i], m.battery_current_a[i], m.soc[i])),
-            ('/telemetry/motor', m.motor_time_s,
-             lambda i: motor_json(m.motor_speed_rpm[i] / RPM_PER_RAD_S)),
-        ]
+        if inputs and 'grade' in inputs:
+            t_grade, grade = inputs['grade']
+            self._measured.append(('/road/grade', t_grade, lambda i: grade_json(grade[i])))
+        if inputs and 'rider' in inputs:
+            t_rider, throttle, brake = inputs['rider']
+            self._measured.append(('/telemetry/rider', t_rider,
+                                   lambda i: rider_json(throttle[i], brake[i])))
+        if measured is not None:
+            m = measured
+            self._scores = LiveScores(m)
+            self._measured += [
+                ('/telemetry/battery', m.battery_time_s, lambda i: battery_json(
+                    m.terminal_voltage_v[i], m.battery_current_a[i], m.soc[i])),
+                ('/telemetry/motor', m.motor_time_s,
+                 lambda i: motor_json(m.motor_speed_rpm[i] / RPM_PER_RAD_S)),
+            ]
         self._measured_next = [0] * len(self._measured)
         self._fixes = fixes
 
     def update(self, channels: np.ndarray, complete_columns: int, held: bool = False) -> None:
         """Serve recorded columns [served so far, complete_columns) and the measured samples up
         to the newest of them. `channels` is the recorder's (len(CHANNELS), n) array; `held`:
-        its held inputs (load torque, rider input) are filled in, as in a partial result."""
+        its held inputs (load torque, rider input) are filled in, as in a partial result; else
+        the columns wait until the recorder has them (held_ready)."""
         time_row = channels[CH['time_s']]
-        for j in range(self._next_column, min(complete_columns, channels.shape[1])):
+        stop = min(complete_columns, channels.shape[1])
+        if not held:
+            stop = held_ready(channels, self._next_column, stop)
+        for j in range(self._next_column, stop):
             t_s = float(time_row[j])
             if not np.isfinite(t_s):
                 continue
             t_ns = int(round(t_s * NS_PER_S))
             column = channels[:, j]
-            for topic, build in RECORD_FEEDS if held else RECORD_FEEDS[:LIVE_FEEDS]:
+            for topic, build in RECORD_FEEDS:
                 if self.admit(topic, t_ns, drives_clock=True) and self.wants(topic):
                     self.log(topic, t_ns, build(column))
             self._serve_measured(t_s)
             if self._scores is not None and t_s >= self._metrics_due_s:
                 self._serve_scores(channels, j + 1, t_ns)
-        self._next_column = max(self._next_column, complete_columns)
+        self._next_column = max(self._next_column, stop)
 
     def poll(self, partial: Callable[[], RunResult], *_: Any) -> None:
         """The composed/distributed engines' `poll(partial, ...)` hook: serve what is recorded."""

@@ -2,7 +2,9 @@
 (dtwin_ros.engines.drive.CHANNELS) and energy totals exactly as the fused engine computes them.
 
 Every `record_every`-th step is kept (the initial state first). Held quantities (tau_l, rider
-input) are filled from their latest stamp <= the recorded step at the end. Energy (J) is
+input) are filled from their latest stamp <= the recorded step at the end; while the run goes,
+`out` holds each one over the rider period after its stamp (NaN beyond: not known yet), so a
+live reader (the dashboard) serves them as they arrive. Energy (J) is
 accumulated step by step in step order from the same values the fused engine uses.
 """
 
@@ -46,6 +48,7 @@ def wire_power_w(voltage_v: float, current_a: float) -> float:
 
 
 HELD = ('torque_ref_nm', 'torque_cmd_nm', 'load_torque_nm', 'throttle', 'brake')
+ARRIVING = ('load_torque_nm', 'throttle', 'brake')  # held from messages at rider steps
 
 
 class Recorder(Node):
@@ -67,7 +70,7 @@ class Recorder(Node):
         self.every = int(record_every)
         self.out = np.full((len(CHANNELS), self.n // self.every + 1), np.nan)
         for name in HELD:
-            if name in CH:
+            if name in CH and name not in ARRIVING:
                 self.out[CH[name]] = 0.0
         self.loads: list[tuple[int, float, float]] = []  # (step, tau_l, F_slope)
         self.riders: list[tuple[int, float, float]] = []  # (first step it applies, thr, brake)
@@ -217,6 +220,7 @@ class Recorder(Node):
             if step < max(older):
                 del self.grades[step]
         f_slope = road_load(self.vp, 0.0, grade, 0.0)[3]  # as the vehicle computed it
+        self._hold('load_torque_nm', k, msg.wrench.torque.z, not self.loads)
         self.loads.append((k, msg.wrench.torque.z, f_slope))
         self._drain()
 
@@ -224,12 +228,25 @@ class Recorder(Node):
         k = self._step_of(Topic.RIDER, msg)
         if k >= 0:
             throttle, brake = parse_joy(msg)
+            self._hold('throttle', k + 1, throttle, not self.riders)
+            self._hold('brake', k + 1, brake, not self.riders)
             self.riders.append((k + 1, throttle, brake))
 
     def _on_grade(self, msg: Vector3Stamped) -> None:
         k = self._step_of(Topic.GRADE, msg)
         if k >= 0:
             self.grades[k] = msg.vector.x
+
+    def _hold(self, name: str, k: int, value: float, first: bool) -> None:
+        """Live view of a held channel: `value` over the records of steps [k, k + one rider
+        period), 0 before the first value (as _fill_held); channels() refills the whole row."""
+        if name not in CH:
+            return
+        row = self.out[CH[name]]
+        start = -(-k // self.every)
+        if first:
+            row[:start] = 0.0
+        row[start:-(-(k + self.spr) // self.every)] = value
 
     # ---- energy, in step order --------------------------------------------------------------
 
@@ -296,6 +313,9 @@ class Recorder(Node):
         if 'throttle' in CH:
             self._fill_held(out, steps, self.riders, 'throttle', 1)
             self._fill_held(out, steps, self.riders, 'brake', 2)
+        for name in ARRIVING:  # none arrived: 0, as _fill_held holds before the first value
+            if name in CH:
+                out[CH[name], np.isnan(out[CH[name]])] = 0.0
         if self.options.realtime:  # zero-order hold over steps a node did not publish
             for row in out:
                 valid = ~np.isnan(row)
