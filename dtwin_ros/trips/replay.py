@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.models.battery_init import soc_matching_voltage, steady_polarisation_v
+from dtwin_ros.models.battery_alone import soc_matching_voltage, steady_polarisation_v
 from dtwin_ros.models.road import RoadProfile, headwind_mps, road_profile_from_gps, wind_at_times
 from dtwin_ros.models.run import DriveInputs
 from dtwin_ros.params import TwinConfig, battery_params, load_config

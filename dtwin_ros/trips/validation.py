@@ -1,7 +1,8 @@
 """Score a replay against the trip's measurements: the report of paper Section 5 (Tables 11-14).
 
 Choices (all on the MEASURED time base: the predicted records are interpolated at the measured
-stamps inside the span both cover, `metrics.align`):
+stamps inside the span both cover; the scores and Wh come from the one scorer that the validator
+node and the live dashboard use too, nodes/validation/scorer.py, fed the whole series):
 - terminal_voltage (Table 11): the battery model alone, fed the measured current and initialised
   with the measured voltage at the first stamp (Section 5.2), `battery_only_voltage`. The full
   twin's voltage is scored too, under `terminal_voltage_twin`.
@@ -27,16 +28,14 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from dtwin_ros.models import metrics
-from dtwin_ros.models.battery import battery_step, terminal_voltage
-from dtwin_ros.models.battery_init import soc_matching_voltage, steady_polarisation_v
-from dtwin_ros.models.jit import njit
+from dtwin_ros.models.battery_alone import BatteryAlone
 from dtwin_ros.models.run import RunResult
-from dtwin_ros.nodes.validation.scorer import RunningScore
+from dtwin_ros.nodes.validation.scorer import Scorer
 from dtwin_ros.params import TwinConfig, battery_params
 from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip
 
-__all__ = ['BatteryOnly', 'RunningScore', 'battery_only_voltage', 'empty_report',
-           'measured_soc_change', 'score_run']
+__all__ = ['BatteryOnly', 'battery_only_voltage', 'empty_report', 'measured_soc_change',
+           'score_run']
 
 SCORE_KEYS = ('mae', 'rmse', 'range', 'nrmse', 'r')
 SIGNALS = ('battery_power', 'motor_speed', 'terminal_voltage')
@@ -53,39 +52,15 @@ class BatteryOnly(NamedTuple):
     soc: np.ndarray
 
 
-@njit
-def _battery_loop(bp, time_s, current_a, soc0, v_p0, out_v, out_soc):
-    soc = soc0
-    v_p = v_p0
-    out_v[0] = terminal_voltage(bp, soc, v_p, current_a[0])
-    out_soc[0] = soc
-    for n in range(1, time_s.size):
-        # I[n] held over (t[n-1], t[n]]; the RC step of eq. 47 is exact for any step length.
-        v_t, soc, v_p = battery_step(bp, soc, v_p, current_a[n], time_s[n] - time_s[n - 1])
-        out_v[n] = v_t
-        out_soc[n] = soc
-
-
 def battery_only_voltage(prepared: PreparedTrip, config: TwinConfig | None = None) -> BatteryOnly:
     """Section 5.2: the battery model initialised with the measured terminal voltage at the first
     stamp (soc_matching_voltage, V_p at its steady state for the first current) and driven by
     the measured battery current."""
-    params = battery_params(config or prepared.config)
     m = prepared.measured
     time_s = np.ascontiguousarray(m.battery_time_s, dtype=np.float64)
-    current_a = np.ascontiguousarray(m.battery_current_a, dtype=np.float64)
-    soc0 = soc_matching_voltage(params, float(m.terminal_voltage_v[0]), float(current_a[0]))
-    v_p0 = steady_polarisation_v(params, soc0, float(current_a[0]))
-    out_v = np.empty(time_s.size)
-    out_soc = np.empty(time_s.size)
-    _battery_loop(params, time_s, current_a, soc0, v_p0, out_v, out_soc)
-    return BatteryOnly(time_s, out_v, out_soc)
-
-
-def _score(pred_t: np.ndarray, pred: np.ndarray, meas_t: np.ndarray,
-           meas: np.ndarray) -> dict[str, float]:
-    _, p, m = metrics.align(pred_t, pred, meas_t, meas)
-    return metrics.score(p, m)
+    voltage_v, soc = BatteryAlone(battery_params(config or prepared.config)).step(
+        time_s, m.battery_current_a, m.terminal_voltage_v)
+    return BatteryOnly(time_s, voltage_v, soc)
 
 
 def _window(t_s: np.ndarray, start_s: float, stop_s: float) -> np.ndarray:
@@ -126,22 +101,21 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
     if battery_only is None:
         battery_only = battery_only_voltage(prepared)
     keep_b = _window(m.battery_time_s, 0.0, stop_s)
+    scorer = Scorer(battery_params(prepared.config))
+    scorer.predicted_battery(pred_t, result['battery_power_w'], result['battery_voltage_v'])
+    scorer.predicted_motor(pred_t, result['motor_speed_rad_s'] * RPM_PER_RAD_S)
+    scorer.measured_battery(m.battery_time_s[keep_b], m.terminal_voltage_v[keep_b],
+                            m.battery_current_a[keep_b])
+    scorer.measured_motor(m.motor_time_s, m.motor_speed_rpm)
+    scores = {name: {key: values[key] for key in SCORE_KEYS}
+              for name, values in scorer.scores().items()}
     report: dict[str, Any] = {
         'trip': prepared.name,
         'engine': result.engine,
         'sim': {'steps': int(result.steps), 'wall_s': float(result.wall_s),
                 'realtime_factor': float(result.realtime_factor)},
-        'battery_power': _score(pred_t, result['battery_power_w'], m.battery_time_s,
-                                m.battery_power_w),
-        'motor_speed': _score(pred_t, result['motor_speed_rad_s'] * RPM_PER_RAD_S,
-                              m.motor_time_s, m.motor_speed_rpm),
-        'terminal_voltage': metrics.score(battery_only.voltage_v[keep_b],
-                                          m.terminal_voltage_v[keep_b]),
-        'terminal_voltage_twin': _score(pred_t, result['battery_voltage_v'], m.battery_time_s,
-                                        m.terminal_voltage_v),
+        **scores,
     }
-    predicted_wh = _trapz_wh(result['battery_power_w'], pred_t)
-    measured_wh = _trapz_wh(m.battery_power_w[keep_b], m.battery_time_s[keep_b])
     predicted_m = float(result['distance_m'][-1] - result['distance_m'][0])
     road = prepared.road
     gps_m = float(np.diff(np.interp(prepared.sim_start_s + np.array([0.0, stop_s]),
@@ -150,15 +124,10 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
     keep_m = _window(m.motor_time_s, 0.0, stop_s)
     motor_m = _trapz_wh(m.motor_speed_rpm[keep_m] / RPM_PER_RAD_S, m.motor_time_s[keep_m]) \
         * 3600.0 * vehicle['wheel_radius_m'] / vehicle['sprocket_ratio']
-    predicted_per_km = _wh_per_km(predicted_wh, gps_m)
-    measured_per_km = _wh_per_km(measured_wh, gps_m)
-    error = predicted_per_km - measured_per_km
+    energy = scorer.energy(gps_m)
     report['energy'] = {
-        'predicted_wh': predicted_wh, 'measured_wh': measured_wh,
-        'predicted_wh_per_km': predicted_per_km, 'measured_wh_per_km': measured_per_km,
-        'error_wh_per_km': error,
-        'error_pct': 100.0 * error / measured_per_km if measured_per_km else math.nan,
-        'predicted_wh_per_km_twin_distance': _wh_per_km(predicted_wh, predicted_m),
+        **{key: energy[key] for key in ENERGY_KEYS},
+        'predicted_wh_per_km_twin_distance': _wh_per_km(energy['predicted_wh'], predicted_m),
     }
     report['distance'] = {'predicted_m': predicted_m, 'measured_m': gps_m,
                           'measured_source': 'gps', 'measured_motor_m': motor_m}

@@ -42,6 +42,7 @@ from dtwin_ros.nodes.dashboard.feed import (
     diagnostics_fields,
 )
 from dtwin_ros.nodes.dashboard.node import DashboardNode, spawn_dashboard, start_dashboard
+from dtwin_ros.params import load_config
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 LIVE_SCORE_NAMES = ('battery_power', 'motor_speed', 'terminal_voltage_twin')
@@ -391,7 +392,9 @@ def test_live_dashboard_serves_a_replay_as_it_records() -> None:
                             brake=np.zeros(250))
     prepared = SimpleNamespace(measured=measured, trip=SimpleNamespace(gps=gps, rider=rider),
                                sim_start_s=10.0, drive=SimpleNamespace(grade_rad=np.zeros(5)),
-                               rider_period_s=1.0)
+                               rider_period_s=1.0, config=load_config(),
+                               road=SimpleNamespace(time_s=np.array([0.0, 20.0]),
+                                                    distance_m=np.array([0.0, 200.0])))
     dash = start_dashboard(0)
     try:
         dash.new_run(prepared)
@@ -432,3 +435,5 @@ def test_live_dashboard_serves_a_replay_as_it_records() -> None:
     assert scores['battery_power']['mae'] == pytest.approx(74.0 * 21.0 - 1500.0)
     assert scores['motor_speed']['mae'] == pytest.approx(10.0)
     assert scores['battery_power']['n'] == 201  # measured stamps 0..4.00 s
+    assert scores['terminal_voltage']['n'] == 201  # the battery model alone, as the validator
+    assert scores['energy']['distance_m'] == pytest.approx(40.0)  # 10 m/s GPS path, at 4 s

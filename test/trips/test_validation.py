@@ -9,13 +9,13 @@ import pytest
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.models import metrics
 from dtwin_ros.models.run import RunResult
+from dtwin_ros.nodes.validation.scorer import RunningScore
 from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.trips.bagfile import write_trip_bag
 from dtwin_ros.trips.from_run import synthetic_trip_record
 from dtwin_ros.trips.replay import prepare_trip
 from dtwin_ros.trips.validation import (
     REPORT_KEYS,
-    RunningScore,
     battery_only_voltage,
     empty_report,
     measured_soc_change,

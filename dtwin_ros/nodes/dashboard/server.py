@@ -12,6 +12,7 @@ reader each: about a third of the composed engine's speed (benchmarks/bench_dash
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -46,7 +47,8 @@ from dtwin_ros.nodes.dashboard.feed import (
     torque_json,
 )
 from dtwin_ros.nodes.dashboard.front import SubprotocolFront
-from dtwin_ros.nodes.validation.scorer import RunningScore
+from dtwin_ros.nodes.validation.scorer import Scorer
+from dtwin_ros.params import battery_params
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
@@ -189,41 +191,47 @@ METRICS_PERIOD_S = 1.0  # running scores once a sim second, as the validator pub
 
 
 class LiveScores:
-    """Running MAE/RMSE/range/NRMSE/r (trips.running.RunningScore) of the recorded channels
-    against the measured series, on the measured stamps the run has reached."""
+    """The validator's scores (validation/scorer.py, fed the recorded channels) against the
+    measured series, on the measured stamps the run has reached."""
 
-    def __init__(self, measured: Any) -> None:
-        m = measured
-        # (name, recorded channel, scale to the measured unit, measured time, measured values)
-        self.signals = (
-            ('battery_power', CH['battery_power_w'], 1.0, m.battery_time_s, m.battery_power_w),
-            ('motor_speed', CH['motor_speed_rad_s'], RPM_PER_RAD_S, m.motor_time_s,
-             m.motor_speed_rpm),
-            ('terminal_voltage_twin', CH['battery_voltage_v'], 1.0, m.battery_time_s,
-             m.terminal_voltage_v))
-        self.scores = {name: RunningScore() for name, *_ in self.signals}
-        self.next = dict.fromkeys(self.scores, 0)
+    def __init__(self, measured: Any, battery: Any = None,
+                 distance: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        self.measured = measured
+        self.scorer = Scorer(battery)
+        self.distance = distance  # (sim time s, measured distance so far m), or None
+        self.columns = 0  # recorded columns fed so far
+        self.next = {'battery': 0, 'motor': 0}  # measured samples fed so far
 
     def update(self, channels: np.ndarray, columns: int) -> None:
-        t_pred = channels[CH['time_s'], :columns]
-        if columns < 2 or not np.isfinite(t_pred[-1]):
+        c = channels[:, self.columns:columns]
+        t_pred = c[CH['time_s']]
+        if not t_pred.size or not np.isfinite(t_pred[-1]):
             return
-        for name, row, scale, t_meas, meas in self.signals:
+        self.columns = columns
+        self.scorer.predicted_battery(t_pred, c[CH['battery_power_w']], c[CH['battery_voltage_v']])
+        self.scorer.predicted_motor(t_pred, c[CH['motor_speed_rad_s']] * RPM_PER_RAD_S)
+        m = self.measured
+        for name, time_s in (('battery', m.battery_time_s), ('motor', m.motor_time_s)):
             i0 = self.next[name]
-            i1 = int(np.searchsorted(t_meas, t_pred[-1], side='right'))
+            i1 = int(np.searchsorted(time_s, t_pred[-1], side='right'))
             if i1 <= i0:
                 continue
-            first = max(int(np.searchsorted(t_pred, t_meas[i0])) - 1, 0)
-            pred = np.interp(t_meas[i0:i1], t_pred[first:], channels[row, first:columns] * scale)
-            ok = np.isfinite(pred) & np.isfinite(meas[i0:i1])
-            self.scores[name].update(t_meas[i0:i1][ok], pred[ok], meas[i0:i1][ok])
+            if name == 'battery':
+                self.scorer.measured_battery(time_s[i0:i1], m.terminal_voltage_v[i0:i1],
+                                             m.battery_current_a[i0:i1])
+            else:
+                self.scorer.measured_motor(time_s[i0:i1], m.motor_speed_rpm[i0:i1])
             self.next[name] = i1
 
+    def distance_m(self) -> float:
+        t_s = self.scorer.predicted_t_s
+        if self.distance is None or not t_s >= 0:
+            return 0.0 if self.distance is not None else math.nan
+        return float(np.interp(t_s, *self.distance))
+
     def message(self) -> dict[str, Any]:
-        metrics = {name: {**score.as_dict(), 'n': score.count}  # the validator's keys
-                   for name, score in self.scores.items()}
-        metrics['battery_power'].update(predicted_wh=self.scores['battery_power'].predicted_wh,
-                                        measured_wh=self.scores['battery_power'].measured_wh)
+        metrics: dict[str, dict[str, Any]] = self.scorer.scores()  # the validator's names, keys
+        metrics['energy'] = self.scorer.energy(self.distance_m())
         metrics = {name: {k: _finite(v) for k, v in values.items()}
                    for name, values in metrics.items()}
         status = [{'name': name, 'level': 0, 'message': 'running', 'values': values}
@@ -236,8 +244,10 @@ def _finite(x: float) -> float | None:
 
 
 Fixes = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # sim time s, lat, lon, alt
-# Sampled series to serve in sim time: {'grade': (t_s, grade_rad), 'rider': (t_s, thr, brake)}
-Inputs = dict[str, tuple[np.ndarray, ...]]
+# What a trip adds to its measured series: sampled series to serve in sim time ('grade': (t_s,
+# grade_rad), 'rider': (t_s, throttle, brake)), the measured distance so far ('distance': (t_s,
+# m)) and the battery parameters ('battery') the scores need.
+Inputs = dict[str, Any]
 
 
 def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None, Inputs | None]:
@@ -249,6 +259,10 @@ def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None, Inputs | None]:
     fixes = None
     grade = np.asarray(prepared.drive.grade_rad, dtype=np.float64)
     inputs: Inputs = {'grade': (np.arange(grade.size) * prepared.rider_period_s, grade)}
+    road = prepared.road  # the smoothed GPS path, as the validator's Wh/km (trips/live.py)
+    x0_m = float(np.interp(prepared.sim_start_s, road.time_s, road.distance_m))
+    inputs['distance'] = (road.time_s - prepared.sim_start_s, road.distance_m - x0_m)
+    inputs['battery'] = battery_params(prepared.config)  # the battery model alone
     if prepared.trip is not None:
         g = prepared.trip.gps
         fixes = (g.t_s - prepared.sim_start_s, g.lat_deg, g.lon_deg, g.alt_m)
@@ -293,7 +307,8 @@ class LiveDashboard(DashboardServer):
                                    lambda i: rider_json(throttle[i], brake[i])))
         if measured is not None:
             m = measured
-            self._scores = LiveScores(m)
+            self._scores = LiveScores(m, (inputs or {}).get('battery'),
+                                      (inputs or {}).get('distance'))
             self._measured += [
                 ('/telemetry/battery', m.battery_time_s, lambda i: battery_json(
                     m.terminal_voltage_v[i], m.battery_current_a[i], m.soc[i])),
