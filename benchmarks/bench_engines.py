@@ -1,6 +1,6 @@
 """Steps/s and real-time factor of the fused, composed and distributed engines on the same ride,
 and the real-time mode's deadline overruns (a step that starts more than one period after its
-release, nodes/realtime.py).
+release, nodes/twin/realtime.py).
 
     .venv/bin/python benchmarks/bench_engines.py [--duration-s 60] [--realtime-s 60]
         [--skip-distributed] [--realtime-engines composed,distributed] [--floor-s 60]

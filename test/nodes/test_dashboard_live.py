@@ -1,4 +1,4 @@
-"""The replay's live dashboard in a child process (nodes/dashboard_live.py): it never holds the
+"""The replay's live dashboard in a child process (nodes/dashboard/live.py): it never holds the
 replay up, whatever its process or its clients do."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The real-time ticker (nodes/realtime.py) on stand-in nodes and executor: every step is run,
+"""The real-time ticker (nodes/twin/realtime.py) on stand-in nodes and executor: every step is run,
 in order, never before its release; a stall is counted as overruns, and the steps it delayed are
 caught up rather than skipped."""
 
