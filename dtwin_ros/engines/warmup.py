@@ -15,7 +15,10 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING, Any
 
-from dtwin_ros.models.battery import battery_step, terminal_voltage
+import numpy as np
+
+from dtwin_ros.models.battery import battery_step, ecm_parameters, terminal_voltage
+from dtwin_ros.models.battery_alone import BatteryAlone, run_battery_alone
 from dtwin_ros.models.controller import INITIAL_STATE, controller_step, torque_reference
 from dtwin_ros.models.motor import copper_loss_w, motor_step, phase_currents
 from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
@@ -35,6 +38,8 @@ def kernels() -> dict[str, Any]:
         'motor_step': motor_step, 'phase_currents': phase_currents, 'road_load': road_load,
         'copper_loss_w': copper_loss_w,  # controller node, with the controller's parameters
         'abc_to_dq': abc_to_dq, 'dq_to_abc': dq_to_abc,  # real time: commands held in dq
+        # the validator's battery model alone (nodes/validation/scorer.py)
+        'run_battery_alone': run_battery_alone, 'ecm_parameters': ecm_parameters,
     }
     try:
         from dtwin_ros.nodes.harness.recorder import _f32, wire_power_w
@@ -65,6 +70,8 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     road_load(m.vehicle, 10.0, 0.0, 0.0)  # vehicle node and recorder
     abc_to_dq(1.0, -0.5, -0.5, 0.5)  # controller and motor nodes, real time
     dq_to_abc(1.0, 0.0, 0.5)
+    BatteryAlone(m.battery).step(np.array([0.0, 0.02]), np.array([1.0, 1.0]),  # validator
+                                 np.array([78.0, 78.0]))
     found = kernels()
     if 'wire_power_w' in found:  # recorder
         found['wire_power_w'](72.0, 1.0)

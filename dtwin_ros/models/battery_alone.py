@@ -37,7 +37,7 @@ def steady_polarisation_v(params: BatteryParams, soc: float, current_a: float) -
 
 
 @njit
-def _run(bp, t0_s, soc, v_p, time_s, current_a, out_v, out_soc):
+def run_battery_alone(bp, t0_s, soc, v_p, time_s, current_a, out_v, out_soc):
     for n in range(time_s.size):
         # I[n] held over (t[n-1], t[n]]; the RC step of eq. 47 is exact for any step length.
         v_t, soc, v_p = battery_step(bp, soc, v_p, current_a[n], time_s[n] - t0_s)
@@ -76,7 +76,7 @@ class BatteryAlone:
             self.state = (float(time_s[0]), soc, v_p)
             first = 1
         t0_s, soc, v_p = self.state
-        soc, v_p = _run(bp, t0_s, soc, v_p, time_s[first:], current_a[first:], out_v[first:],
-                        out_soc[first:])
+        soc, v_p = run_battery_alone(bp, t0_s, soc, v_p, time_s[first:], current_a[first:],
+                                     out_v[first:], out_soc[first:])
         self.state = (float(time_s[-1]), float(soc), float(v_p))
         return out_v, out_soc
