@@ -4,9 +4,9 @@
 
 In Foxglove: Layouts -> Import from file. The file uses the layout format the app exports
 (`configById` + a `layout` split tree), which the Foxglove app and Lichtblick both import.
-Every Plot path names a channel and a field of `dashboard_feed.FEEDS`, checked by the tests, so
-the layout cannot drift from what the dashboard serves; /validation/metrics paths name the
-status names and keys of `dashboard_server.LiveScores` (a validator node should use the same).
+Every Plot path names a channel and a field of `feed.FEEDS`, checked by the tests, so the layout
+cannot drift from what the dashboard serves; /validation/metrics paths name the signals and keys
+of the one scorer (nodes/validation/scorer.py), which the validator node publishes too.
 Measured series are drawn in grey, predicted in colour, as in the report's plots.
 """
 
