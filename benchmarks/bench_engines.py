@@ -1,6 +1,6 @@
 """Steps/s and real-time factor of the fused, composed and distributed engines on the same ride,
 and the real-time mode's deadline overruns (a step that starts more than one period after its
-release, nodes/realtime.py).
+release, nodes/twin/realtime.py).
 
     .venv/bin/python benchmarks/bench_engines.py [--duration-s 60] [--realtime-s 60]
         [--skip-distributed] [--realtime-engines composed,distributed] [--floor-s 60]
@@ -52,7 +52,7 @@ def main() -> None:
     from dtwin_ros.engines.composed import run_composed
     from dtwin_ros.engines.distributed import run_distributed
     from dtwin_ros.engines.fused import run_fused
-    from dtwin_ros.models.warmup import compile_kernels
+    from dtwin_ros.engines.warmup import compile_kernels
     from dtwin_ros.params import build_models, load_config, rates
     from dtwin_ros.trips.synthetic import synthetic_ride
 

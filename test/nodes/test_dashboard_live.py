@@ -1,4 +1,4 @@
-"""The replay's live dashboard in a child process (nodes/dashboard_live.py): it never holds the
+"""The replay's live dashboard in a child process (nodes/dashboard/live.py): it never holds the
 replay up, whatever its process or its clients do."""
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import threading
 import numpy as np
 import pytest
 
-from dtwin_ros.engines.drive import CH, CHANNELS
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.dashboard_live import MAX_UNACKED, start_dashboard
+from dtwin_ros.models.run import CH, CHANNELS
+from dtwin_ros.nodes.dashboard.live import MAX_UNACKED, start_dashboard
 
 JOIN_S = 20.0  # generous: a blocked update would never return at all
 

@@ -12,6 +12,7 @@ reader each: about a third of the composed engine's speed (benchmarks/bench_dash
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -23,10 +24,10 @@ from foxglove.channels import LocationFixChannel
 from foxglove.messages import LocationFix, Timestamp
 from foxglove.websocket import Capability, WebSocketServer
 
-from dtwin_ros.engines.drive import CH, RunResult
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.run import CH, RunResult
 from dtwin_ros.nodes.contract import NS_PER_S
-from dtwin_ros.nodes.dashboard_feed import (
+from dtwin_ros.nodes.dashboard.feed import (
     DEFAULT_RATE_HZ,
     FAST_TOPICS,
     FEEDS,
@@ -36,15 +37,18 @@ from dtwin_ros.nodes.dashboard_feed import (
     SimClock,
     battery_json,
     dq_json,
+    grade_json,
     header,
     load_json,
     motor_json,
     odom_json,
+    present,
     rider_json,
     torque_json,
 )
-from dtwin_ros.nodes.dashboard_front import SubprotocolFront
-from dtwin_ros.trips.running import RunningScore
+from dtwin_ros.nodes.dashboard.front import SubprotocolFront
+from dtwin_ros.nodes.validation.scorer import Scorer
+from dtwin_ros.params import battery_params
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
@@ -114,7 +118,7 @@ class DashboardServer:
         return decimator.keep(t_ns)
 
     def log(self, topic: str, t_ns: int, fields: dict[str, Any]) -> None:
-        self.channels[topic].log({**header(t_ns), **fields}, log_time=t_ns)
+        self.channels[topic].log({**header(t_ns), **present(fields)}, log_time=t_ns)
 
     def log_fix(self, t_ns: int, lat_deg: float, lon_deg: float, alt_m: float) -> None:
         sec, nsec = divmod(t_ns, NS_PER_S)
@@ -158,7 +162,7 @@ class DashboardServer:
         self.server.stop()
 
 
-# Recorded channels (engines/drive.CHANNELS) -> served topic and its JSON builder.
+# Recorded channels (models/run.CHANNELS) -> served topic and its JSON builder.
 RECORD_FEEDS: tuple[tuple[str, Callable[[np.ndarray], dict[str, Any]]], ...] = (
     ('/battery/state', lambda c: battery_json(c[CH['battery_voltage_v']],
                                               c[CH['battery_current_a']], c[CH['soc']])),
@@ -168,52 +172,66 @@ RECORD_FEEDS: tuple[tuple[str, Callable[[np.ndarray], dict[str, Any]]], ...] = (
     ('/controller/torque', lambda c: torque_json(c[CH['torque_ref_nm']],
                                                  c[CH['torque_cmd_nm']])),
     ('/vehicle/odom', lambda c: odom_json(c[CH['vehicle_speed_mps']], c[CH['distance_m']])),
-    # held inputs: the recorder fills them in at the end (or in a partial result)
+    # held inputs: the recorder's array has them once their message arrived (see held_ready)
     ('/vehicle/load', lambda c: load_json(c[CH['load_torque_nm']])),
     ('/rider/input', lambda c: rider_json(c[CH['throttle']], c[CH['brake']])),
 )
+HELD_ROWS = tuple(CH[name] for name in ('load_torque_nm', 'throttle', 'brake'))
 
-LIVE_FEEDS = 5  # the first five are in the recorder's array as soon as their step is recorded
+
+def held_ready(channels: np.ndarray, start: int, stop: int) -> int:
+    """The end of the columns from `start` (up to `stop`) whose held inputs (load torque, rider
+    input) the recorder already has: a live recorder's array is NaN where they are not known yet
+    (harness/recorder.py), a finished run's has them everywhere."""
+    unknown = np.isnan(channels[HELD_ROWS, start:stop]).any(axis=0)
+    return start + int(np.argmax(unknown)) if unknown.any() else max(start, stop)
+
 METRICS_TOPIC = '/validation/metrics'
 METRICS_PERIOD_S = 1.0  # running scores once a sim second, as the validator publishes them
 
 
 class LiveScores:
-    """Running MAE/RMSE/range/NRMSE/r (trips.running.RunningScore) of the recorded channels
-    against the measured series, on the measured stamps the run has reached."""
+    """The validator's scores (validation/scorer.py, fed the recorded channels) against the
+    measured series, on the measured stamps the run has reached."""
 
-    def __init__(self, measured: Any) -> None:
-        m = measured
-        # (name, recorded channel, scale to the measured unit, measured time, measured values)
-        self.signals = (
-            ('battery_power', CH['battery_power_w'], 1.0, m.battery_time_s, m.battery_power_w),
-            ('motor_speed', CH['motor_speed_rad_s'], RPM_PER_RAD_S, m.motor_time_s,
-             m.motor_speed_rpm),
-            ('terminal_voltage_twin', CH['battery_voltage_v'], 1.0, m.battery_time_s,
-             m.terminal_voltage_v))
-        self.scores = {name: RunningScore() for name, *_ in self.signals}
-        self.next = dict.fromkeys(self.scores, 0)
+    def __init__(self, measured: Any, battery: Any = None,
+                 distance: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        self.measured = measured
+        self.scorer = Scorer(battery)
+        self.distance = distance  # (sim time s, measured distance so far m), or None
+        self.columns = 0  # recorded columns fed so far
+        self.next = {'battery': 0, 'motor': 0}  # measured samples fed so far
 
     def update(self, channels: np.ndarray, columns: int) -> None:
-        t_pred = channels[CH['time_s'], :columns]
-        if columns < 2 or not np.isfinite(t_pred[-1]):
+        c = channels[:, self.columns:columns]
+        t_pred = c[CH['time_s']]
+        if not t_pred.size or not np.isfinite(t_pred[-1]):
             return
-        for name, row, scale, t_meas, meas in self.signals:
+        self.columns = columns
+        self.scorer.predicted_battery(t_pred, c[CH['battery_power_w']], c[CH['battery_voltage_v']])
+        self.scorer.predicted_motor(t_pred, c[CH['motor_speed_rad_s']] * RPM_PER_RAD_S)
+        m = self.measured
+        for name, time_s in (('battery', m.battery_time_s), ('motor', m.motor_time_s)):
             i0 = self.next[name]
-            i1 = int(np.searchsorted(t_meas, t_pred[-1], side='right'))
+            i1 = int(np.searchsorted(time_s, t_pred[-1], side='right'))
             if i1 <= i0:
                 continue
-            first = max(int(np.searchsorted(t_pred, t_meas[i0])) - 1, 0)
-            pred = np.interp(t_meas[i0:i1], t_pred[first:], channels[row, first:columns] * scale)
-            ok = np.isfinite(pred) & np.isfinite(meas[i0:i1])
-            self.scores[name].update(t_meas[i0:i1][ok], pred[ok], meas[i0:i1][ok])
+            if name == 'battery':
+                self.scorer.measured_battery(time_s[i0:i1], m.terminal_voltage_v[i0:i1],
+                                             m.battery_current_a[i0:i1])
+            else:
+                self.scorer.measured_motor(time_s[i0:i1], m.motor_speed_rpm[i0:i1])
             self.next[name] = i1
 
+    def distance_m(self) -> float:
+        t_s = self.scorer.predicted_t_s
+        if self.distance is None or not t_s >= 0:
+            return 0.0 if self.distance is not None else math.nan
+        return float(np.interp(t_s, *self.distance))
+
     def message(self) -> dict[str, Any]:
-        metrics = {name: {**score.as_dict(), 'n': score.count}  # the validator's keys
-                   for name, score in self.scores.items()}
-        metrics['battery_power'].update(predicted_wh=self.scores['battery_power'].predicted_wh,
-                                        measured_wh=self.scores['battery_power'].measured_wh)
+        metrics: dict[str, dict[str, Any]] = self.scorer.scores()  # the validator's names, keys
+        metrics['energy'] = self.scorer.energy(self.distance_m())
         metrics = {name: {k: _finite(v) for k, v in values.items()}
                    for name, values in metrics.items()}
         status = [{'name': name, 'level': 0, 'message': 'running', 'values': values}
@@ -226,17 +244,33 @@ def _finite(x: float) -> float | None:
 
 
 Fixes = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # sim time s, lat, lon, alt
+# What a trip adds to its measured series: sampled series to serve in sim time ('grade': (t_s,
+# grade_rad), 'rider': (t_s, throttle, brake)), the measured distance so far ('distance': (t_s,
+# m)) and the battery parameters ('battery') the scores need.
+Inputs = dict[str, Any]
 
 
-def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None]:
-    """What the live dashboard serves of a PreparedTrip (or None): measured series, GPS fixes."""
+def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None, Inputs | None]:
+    """What the live dashboard serves of a PreparedTrip (or None): measured series, GPS fixes,
+    and the series no engine records: the grade input (one value per rider period, stamped at
+    its start as the source publishes it) and the measured rider input (/telemetry/rider)."""
     if prepared is None:
-        return None, None
+        return None, None, None
     fixes = None
+    grade = np.asarray(prepared.drive.grade_rad, dtype=np.float64)
+    inputs: Inputs = {'grade': (np.arange(grade.size) * prepared.rider_period_s, grade)}
+    road = prepared.road  # the smoothed GPS path, as the validator's Wh/km (trips/live.py)
+    x0_m = float(np.interp(prepared.sim_start_s, road.time_s, road.distance_m))
+    inputs['distance'] = (road.time_s - prepared.sim_start_s, road.distance_m - x0_m)
+    inputs['battery'] = battery_params(prepared.config)  # the battery model alone
     if prepared.trip is not None:
         g = prepared.trip.gps
         fixes = (g.t_s - prepared.sim_start_s, g.lat_deg, g.lon_deg, g.alt_m)
-    return prepared.measured, fixes
+        r = prepared.trip.rider
+        inputs['rider'] = (np.asarray(r.t_s) - prepared.sim_start_s,
+                           np.asarray(r.throttle, dtype=np.float64),
+                           np.asarray(r.brake, dtype=np.float64))
+    return prepared.measured, fixes, inputs
 
 
 class LiveDashboard(DashboardServer):
@@ -258,42 +292,54 @@ class LiveDashboard(DashboardServer):
         measured telemetry and GPS track along with the run."""
         self.start_run(*trip_feeds(prepared))
 
-    def start_run(self, measured: Any = None, fixes: Fixes | None = None) -> None:
-        """new_run from what it takes of the trip: its MeasuredSeries and GPS fixes."""
+    def start_run(self, measured: Any = None, fixes: Fixes | None = None,
+                  inputs: Inputs | None = None) -> None:
+        """new_run from what it takes of the trip: its MeasuredSeries, GPS fixes and Inputs."""
         self._next_column = 0
         self._measured, self._measured_next, self._fixes, self._fix_next = [], [], None, 0
         self._scores, self._metrics_due_s = None, METRICS_PERIOD_S
-        if measured is None:
-            return
-        m = measured
-        self._scores = LiveScores(m)
-        self._measured = [
-            ('/telemetry/battery', m.battery_time_s, lambda i: battery_json(
-                m.terminal_voltage_v[i], m.battery_current_a[i], m.soc[i])),
-            ('/telemetry/motor', m.motor_time_s,
-             lambda i: motor_json(m.motor_speed_rpm[i] / RPM_PER_RAD_S)),
-        ]
+        if inputs and 'grade' in inputs:
+            t_grade, grade = inputs['grade']
+            self._measured.append(('/road/grade', t_grade, lambda i: grade_json(grade[i])))
+        if inputs and 'rider' in inputs:
+            t_rider, throttle, brake = inputs['rider']
+            self._measured.append(('/telemetry/rider', t_rider,
+                                   lambda i: rider_json(throttle[i], brake[i])))
+        if measured is not None:
+            m = measured
+            self._scores = LiveScores(m, (inputs or {}).get('battery'),
+                                      (inputs or {}).get('distance'))
+            self._measured += [
+                ('/telemetry/battery', m.battery_time_s, lambda i: battery_json(
+                    m.terminal_voltage_v[i], m.battery_current_a[i], m.soc[i])),
+                ('/telemetry/motor', m.motor_time_s,
+                 lambda i: motor_json(m.motor_speed_rpm[i] / RPM_PER_RAD_S)),
+            ]
         self._measured_next = [0] * len(self._measured)
         self._fixes = fixes
 
     def update(self, channels: np.ndarray, complete_columns: int, held: bool = False) -> None:
         """Serve recorded columns [served so far, complete_columns) and the measured samples up
         to the newest of them. `channels` is the recorder's (len(CHANNELS), n) array; `held`:
-        its held inputs (load torque, rider input) are filled in, as in a partial result."""
+        its held inputs (load torque, rider input) are filled in, as in a partial result; else
+        the columns wait until the recorder has them (held_ready)."""
         time_row = channels[CH['time_s']]
-        for j in range(self._next_column, min(complete_columns, channels.shape[1])):
+        stop = min(complete_columns, channels.shape[1])
+        if not held:
+            stop = held_ready(channels, self._next_column, stop)
+        for j in range(self._next_column, stop):
             t_s = float(time_row[j])
             if not np.isfinite(t_s):
                 continue
             t_ns = int(round(t_s * NS_PER_S))
             column = channels[:, j]
-            for topic, build in RECORD_FEEDS if held else RECORD_FEEDS[:LIVE_FEEDS]:
+            for topic, build in RECORD_FEEDS:
                 if self.admit(topic, t_ns, drives_clock=True) and self.wants(topic):
                     self.log(topic, t_ns, build(column))
             self._serve_measured(t_s)
             if self._scores is not None and t_s >= self._metrics_due_s:
                 self._serve_scores(channels, j + 1, t_ns)
-        self._next_column = max(self._next_column, complete_columns)
+        self._next_column = max(self._next_column, stop)
 
     def poll(self, partial: Callable[[], RunResult], *_: Any) -> None:
         """The composed/distributed engines' `poll(partial, ...)` hook: serve what is recorded."""

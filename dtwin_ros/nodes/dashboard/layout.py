@@ -1,12 +1,12 @@
 """The Foxglove layout for the live dashboard: config/foxglove_layout.json is written from here.
 
-    python -m dtwin_ros.nodes.dashboard_layout          # rewrite config/foxglove_layout.json
+    python -m dtwin_ros.nodes.dashboard.layout          # rewrite config/foxglove_layout.json
 
 In Foxglove: Layouts -> Import from file. The file uses the layout format the app exports
 (`configById` + a `layout` split tree), which the Foxglove app and Lichtblick both import.
-Every Plot path names a channel and a field of `dashboard_feed.FEEDS`, checked by the tests, so
-the layout cannot drift from what the dashboard serves; /validation/metrics paths name the
-status names and keys of `dashboard_server.LiveScores` (a validator node should use the same).
+Every Plot path names a channel and a field of `feed.FEEDS`, checked by the tests, so the layout
+cannot drift from what the dashboard serves; /validation/metrics paths name the signals and keys
+of the one scorer (nodes/validation/scorer.py), which the validator node publishes too.
 Measured series are drawn in grey, predicted in colour, as in the report's plots.
 """
 
@@ -17,9 +17,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from dtwin_ros.nodes.dashboard_feed import GPS_TOPIC
+from dtwin_ros.nodes.dashboard.feed import GPS_TOPIC
 
-LAYOUT_PATH = Path(__file__).resolve().parents[2] / 'config' / 'foxglove_layout.json'
+LAYOUT_PATH = Path(__file__).resolve().parents[3] / 'config' / 'foxglove_layout.json'
 FOLLOW_WIDTH_S = 120.0  # sim seconds a plot shows while it follows the clock
 MEASURED = '#7f7f7f'
 COLOURS = ('#1f77b4', '#d62728', '#2ca02c', '#9467bd')
