@@ -1,7 +1,8 @@
 """HPPC pulse fitting: OCV-SoC map and Thevenin ECM parameters (paper Section 4.1).
 
-Input: one CSV per test, `hppc_socNNN[_tag].csv[.gz]` (NNN = SoC in %), columns
-`time_s,current_a,voltage_v`, uniformly sampled (1 kHz), current positive = discharge.
+Input (per-SoC path; a continuous cycler test goes to hppc_continuous.py): one CSV per test,
+`hppc_socNNN[_tag].csv[.gz]` (NNN = SoC in %), columns `time_s,current_a,voltage_v`, uniformly
+sampled (1 kHz), current positive = discharge; files for at least two SoC values.
 Several files for one SoC (e.g. `hppc_soc050_r2.csv.gz`) and several pulses per file are
 repeats: their fits are averaged after outlier removal (median/MAD).
 
@@ -265,6 +266,10 @@ def fit_directory(directory: Path | str) -> HppcResult:
                                      float(np.mean([f.tau_p_s for f in kept]))])
         socs.append(soc)
         ocvs.append(float(np.mean(file_ocvs)))
+    if len(socs) < 2:
+        raise DtwinError(f'{directory}: HPPC files for one SoC only ({round(100 * socs[0])} %): '
+                         'an OCV map needs >= 2 SoC points (add files, or give one continuous '
+                         'test file)')
     ecm = {d: EcmArrays(*np.array(rows).T) for d, rows in table.items()}
     return HppcResult(np.array(socs), np.array(ocvs), ecm, pulses)
 

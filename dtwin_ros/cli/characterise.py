@@ -17,9 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
-import numpy as np
-
-from dtwin_ros.characterisation import coastdown, hppc, motor_tests, regen
+from dtwin_ros.characterisation import coastdown, motor_tests, regen
+from dtwin_ros.cli import characterise_hppc
 from dtwin_ros.params import DEFAULT_CONFIG, load_config
 
 
@@ -66,8 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        'config/roam_air.yaml)')
 
     p = sub.add_parser('hppc', help='OCV map and Thevenin ECM from hppc_socNNN.csv[.gz] files '
-                       '(Section 4.1)')
-    p.add_argument('dir', type=Path, help='directory of HPPC files')
+                       'or one continuous cycler test per temperature (Section 4.1)')
+    characterise_hppc.add_arguments(p)
     common(p)
     p = sub.add_parser('coastdown', help='tau_f (--unloaded) or C_d and C_rr from coast-downs '
                        '(Section 4.4, eq. 51-54)',
@@ -134,43 +133,19 @@ def _agg_pyplot() -> ModuleType:
 
 
 def _hppc(args: argparse.Namespace) -> Outcome:
-    res = hppc.fit_directory(args.dir)
-    ecm = {d: {'r_s_ohm': res[d].r_s_ohm.tolist(), 'r_p_ohm': res[d].r_p_ohm.tolist(),
-               'tau_p_s': res[d].tau_p_s.tolist()} for d in hppc.DIRECTIONS}
-    results = {'soc': res.soc.tolist(), 'ocv_v': res.ocv_v.tolist(), **ecm}
-    summary = ['  soc  ocv_v  dir        I_a   r_s_mohm r_p_mohm tau_p_s rmse_mv']
-    for f in res.pulses:
-        summary.append(f'{f.soc:5.2f} {float(np.interp(f.soc, res.soc, res.ocv_v)):6.2f}  '
-                       f'{f.direction:9s} {f.current_a:6.1f} {f.r_s_ohm * 1e3:8.2f} '
-                       f'{f.r_p_ohm * 1e3:8.2f} {f.tau_p_s:7.2f} {f.rmse_v * 1e3:7.2f}'
-                       + ('  outlier' if f.outlier else ''))
+    fits = characterise_hppc.fit_paths(args)
+    summary = characterise_hppc.summary_lines(fits)
+    provenance = (f'dtwin characterise hppc {" ".join(map(str, args.paths))} (paper Section 4.1 '
+                  'method, dtwin_ros.characterisation.hppc/hppc_continuous)')
     # as in config/roam_air.yaml: map files relative to the YAML file (both written to --out)
-    params = {'ocv_map_file': 'battery_ocv.csv', 'ecm_map_file': 'battery_ecm.csv'}
+    params = characterise_hppc.fragment_params(fits[0])
+    yaml_name = f'battery{fits[0].tag}.yaml'
     if args.out:
-        for path in hppc.write_config_csvs(
-                res, args.out, f'dtwin characterise hppc {args.dir} (paper Section 4.1 method, '
-                'dtwin_ros.characterisation.hppc)'):
-            summary.append(f'wrote {path}')
-
-    def plot(png: Path) -> None:
-        plt = _agg_pyplot()
-        socs = sorted({f.soc for f in res.pulses})
-        fig, axes = plt.subplots(len(socs), 2, figsize=(10, 1.8 * len(socs)), squeeze=False)
-        for f in res.pulses:
-            ax = axes[socs.index(f.soc), hppc.DIRECTIONS.index(f.direction)]
-            step = max(1, len(f.time_s) // 400)
-            ax.plot(f.time_s[::step], f.v_filtered_v[::step], '.', ms=2, color='0.5')
-            ax.plot(f.time_s, f.v_model_v, 'r-', lw=1)
-            ax.set_title(f'SoC {f.soc:.0%} {f.direction} {abs(f.current_a):.0f} A', fontsize=8)
-        axes[-1, 0].set_xlabel('time_s')
-        axes[-1, 1].set_xlabel('time_s')
-        fig.supylabel('terminal voltage V (grey: filtered data, red: eq. 1 + eq. 47 fit)')
-        fig.tight_layout()
-        fig.savefig(png, dpi=80)
-        plt.close(fig)
-
-    return Outcome(results, summary, 'battery', params,
-                   f'dtwin characterise hppc {args.dir} (paper Section 4.1)', plot)
+        args.out.mkdir(parents=True, exist_ok=True)
+        written, params = characterise_hppc.write_outputs(fits, args.out, provenance)
+        summary += [f'wrote {path}' for path in written]
+    return Outcome(characterise_hppc.results_json(fits), summary, 'battery', params, provenance,
+                   lambda png: characterise_hppc.plot(fits, png, _agg_pyplot()), yaml_name)
 
 
 def _coastdown(args: argparse.Namespace) -> Outcome:
