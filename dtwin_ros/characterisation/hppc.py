@@ -293,6 +293,6 @@ def write_config_csvs(result: HppcResult, out_dir: Path | str,
             vals = [f'{soc:.2f}']
             for d in DIRECTIONS:
                 e = result.ecm[d]
-                vals += [f'{e.r_s_ohm[i]:.6f}', f'{e.r_p_ohm[i]:.6f}', f'{e.tau_p_s[i]:.4f}']
+                vals += [f'{e.r_s_ohm[i]:.6g}', f'{e.r_p_ohm[i]:.6g}', f'{e.tau_p_s[i]:.6g}']
             fh.write(','.join(vals) + '\n')
     return ocv_path, ecm_path

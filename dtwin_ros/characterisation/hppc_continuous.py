@@ -5,7 +5,8 @@ voltage_v, optional Ah counter), sampled as the cycler logged it (uneven, any ra
 `HppcResult` (hppc.py) with the OCV-SoC map, R_s/R_p/tau_p per SoC and direction, every pulse
 fit and per SoC step the RMS voltage residual and fit time. All windows are in seconds.
 
-Segmentation: rest = |I| <= the rest threshold; an event = a run of one current sign above it;
+Segmentation: rest = |I| <= the rest threshold; an event = a run of one current sign above it
+(split where the current jumps by a quarter of the peak);
 a pulse = an event no longer than `max_pulse_s`. A pulse after a rest of at least `ocv_rest_s`
 starts an SoC step (that rest's last voltage is the step's OCV); later pulses before the next
 long event join it. SoC = 1 at the fullest point of the Ah counter, falling with the discharged
@@ -62,15 +63,27 @@ class SocStep:
     fit_s: float = 0.0
 
 
-def _events(current_a: np.ndarray, threshold_a: float) -> list[tuple[int, int]]:
-    """[start, stop) runs of one sign with |I| above the threshold."""
+def _events(time_s: np.ndarray, current_a: np.ndarray, threshold_a: float, min_s: float
+            ) -> list[tuple[int, int]]:
+    """[start, stop) runs of one sign with |I| above the threshold, split where the current
+    jumps by a quarter of the peak and both parts last >= min_s (a pulse straight after another
+    or after a move; a current that ramps or tapers stays one event)."""
     sign = np.where(current_a > threshold_a, 1, np.where(current_a < -threshold_a, -1, 0))
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], sign, [0])))) + 0
-    runs = []
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], sign, [0]))) != 0)
+    jumps = set((np.flatnonzero(np.abs(np.diff(current_a))
+                                > 0.25 * float(np.max(np.abs(current_a)))) + 1).tolist())
+    out = []
     for a, b in zip(edges[:-1], edges[1:], strict=True):
-        if sign[a] != 0:
-            runs.append((int(a), int(b)))
-    return runs
+        if sign[a] == 0:
+            continue
+        start = int(a)
+        for cut in sorted(j for j in jumps if a < j < b):
+            if (_duration_s(time_s, start, cut) >= min_s
+                    and _duration_s(time_s, cut, int(b)) >= min_s):
+                out.append((start, cut))
+                start = cut
+        out.append((start, int(b)))
+    return out
 
 
 def _duration_s(t: np.ndarray, start: int, stop: int) -> float:
@@ -117,7 +130,7 @@ def segment(log: CyclerLog, opts: Options) -> tuple[list[SocStep], float, list[s
     if not capacity > 0:
         raise DtwinError(f'{src}: no discharge after the fullest point; pass --capacity-ah')
     soc = 1.0 - (q_ah - q_ah[full]) / capacity
-    events = [e for e in _events(i_a, thr) if e[1] > full + 1]
+    events = [e for e in _events(t, i_a, thr, opts.min_pulse_s) if e[1] > full + 1]
     steps: list[SocStep] = []
     prev_stop, prev_long, current = full + 1, True, None
     for n, (a, b) in enumerate(events):
@@ -169,6 +182,19 @@ def _simulate(dt_s: np.ndarray, current_a: np.ndarray, v_p0: float, r_p_ohm: flo
         prev_rp = a * prev_rp + (1.0 - a) * current_a[i]
         v_p[i], d_rp[i], d_tau[i] = prev, prev_rp, prev_tau
     return v_p, d_rp, d_tau
+
+
+def ocv_extrapolated(soc: np.ndarray, ocv_soc: np.ndarray, ocv_v: np.ndarray) -> np.ndarray:
+    """V_oc(SoC) from the rest points, extended linearly past the lowest and highest one (the
+    pulses of the lowest step reach below its SoC)."""
+    if len(ocv_soc) < 2:
+        return np.full(len(soc), float(ocv_v[0]))
+    out = np.interp(soc, ocv_soc, ocv_v)
+    lo, hi = soc < ocv_soc[0], soc > ocv_soc[-1]
+    out[lo] = ocv_v[0] + (soc[lo] - ocv_soc[0]) * (ocv_v[1] - ocv_v[0]) / (ocv_soc[1] - ocv_soc[0])
+    out[hi] = ocv_v[-1] + (soc[hi] - ocv_soc[-1]) * (ocv_v[-1] - ocv_v[-2]) / (
+        ocv_soc[-1] - ocv_soc[-2])
+    return out
 
 
 def window_mean(time_s: np.ndarray, window_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -235,11 +261,11 @@ def fit_step(log: CyclerLog, step: SocStep, soc: np.ndarray, ocv_soc: np.ndarray
     started = time.perf_counter()
     v_p0 = 0.0
     residuals = []
-    ocv_ref = float(np.interp(step.soc, ocv_soc, ocv_v))
+    ocv_ref = float(ocv_extrapolated(np.array([step.soc]), ocv_soc, ocv_v)[0])
     for k, (a, b) in enumerate(step.pulses):
         end = step.pulses[k + 1][0] if k + 1 < len(step.pulses) else step.stop
         i_w, v_w = i_all[a:end], v_all[a:end]
-        v_oc = step.ocv_v + np.interp(soc[a:end], ocv_soc, ocv_v) - ocv_ref
+        v_oc = step.ocv_v + ocv_extrapolated(soc[a:end], ocv_soc, ocv_v) - ocv_ref
         n_fit = int(np.searchsorted(t[a:end], t[b - 1] + opts.relax_s, side='right'))
         n_fit = max(n_fit, b - a)
         bounds = window_mean(t[a:a + n_fit], opts.filter_s)
