@@ -16,6 +16,7 @@ battery:
     ocv_map_file: battery_ocv.csv # fitted from shared/data/hppc by tools/fit_hppc.py (Section 4.1 method)
     ecm_map_file: battery_ecm.csv # R_s, R_p, tau_p per SoC and direction, same fit (eq. 26-29)
     initial_soc: 0.8              # estimate; trips give their own (eq. 30 initial condition)
+    temperature_c: 25.0           # pack temperature; used only by maps with a temperature_c column
 
 controller:
   ros__parameters:

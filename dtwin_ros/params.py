@@ -55,6 +55,8 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'capacity_ah': _p('aged capacity C_aged, A h'),
         'ocv_map_file': Spec(str, 'file', 'CSV soc,ocv_v'),
         'ecm_map_file': Spec(str, 'file', 'CSV soc + R_s, R_p, tau_p per direction'),
+        'temperature_c': Spec(float, 'any', 'pack temperature, deg C: picks the maps when they '
+                              'have a temperature_c column (interpolated), else unused'),
         'initial_soc': Spec(float, 'fraction', 'initial state of charge, 0-1'),
     },
     'controller': {
@@ -229,18 +231,47 @@ ECM_COLUMNS = ('r_s_discharge_ohm', 'r_p_discharge_ohm', 'tau_p_discharge_s',
                'r_s_charge_ohm', 'r_p_charge_ohm', 'tau_p_charge_s')
 
 
+def _by_temperature(path: Path, table: dict[str, np.ndarray], columns: tuple[str, ...]
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(temperatures, soc axis, values[column, temperature, soc]) of a map; a map without a
+    temperature_c column is one temperature (NaN). Every temperature has the same soc axis."""
+    temps = table.get('temperature_c', np.full(len(table['soc']), np.nan))
+    axis = np.unique(temps) if 'temperature_c' in table else np.array([np.nan])
+    rows = [np.flatnonzero(temps == t) if 'temperature_c' in table else
+            np.arange(len(temps)) for t in axis]
+    soc = _axis(path, 'soc', table['soc'][rows[0]])
+    for t, r in zip(axis, rows, strict=True):
+        if not np.array_equal(table['soc'][r], soc):
+            raise DtwinError(f'{path}: the soc column at temperature_c {t:g} must match the one '
+                             f'at {axis[0]:g}')
+    return axis, soc, np.array([[table[c][r] for r in rows] for c in columns])
+
+
 def battery_params(config: TwinConfig) -> BatteryParams:
     b = config.node('battery')
     ocv_path = config.map_path('battery', 'ocv_map_file')
     ecm_path = config.map_path('battery', 'ecm_map_file')
-    ocv = read_csv_map(ocv_path, ('soc', 'ocv_v'))
-    ecm = read_csv_map(ecm_path, ('soc', *ECM_COLUMNS))
-    soc = _axis(ocv_path, 'soc', ocv['soc'])
-    if not np.array_equal(soc, ecm['soc']):
+    ocv_t, soc, ocv = _by_temperature(ocv_path, read_csv_map(ocv_path, ('soc', 'ocv_v')),
+                                      ('ocv_v',))
+    ecm_t, ecm_soc, ecm = _by_temperature(
+        ecm_path, read_csv_map(ecm_path, ('soc', *ECM_COLUMNS)), ECM_COLUMNS)
+    if not np.array_equal(soc, ecm_soc):
         raise DtwinError(f'{ecm_path}: column soc must match {ocv_path.name}')
-    _axis(ocv_path, 'ocv_v', ocv['ocv_v'])
-    maps = [_positive(ecm_path, c, ecm[c]) for c in ECM_COLUMNS]
-    return BatteryParams(b['capacity_ah'], soc, _positive(ocv_path, 'ocv_v', ocv['ocv_v']), *maps)
+    if not np.array_equal(ocv_t, ecm_t, equal_nan=True):
+        raise DtwinError(f'{ecm_path}: temperature_c values must match {ocv_path.name}')
+    for row in ocv[0]:
+        _axis(ocv_path, 'ocv_v', row)
+        _positive(ocv_path, 'ocv_v', row)
+    for name, rows in zip(ECM_COLUMNS, ecm, strict=True):
+        _positive(ecm_path, name, rows)
+    temperature_c = b['temperature_c']
+    if len(ocv_t) == 1:  # one temperature: the 1-D maps are the model (as before)
+        return BatteryParams(b['capacity_ah'], soc, ocv[0, 0], *ecm[:, 0], temperature_c)
+    j = int(np.clip(np.searchsorted(ocv_t, temperature_c) - 1, 0, len(ocv_t) - 2))
+    w = float(np.clip((temperature_c - ocv_t[j]) / (ocv_t[j + 1] - ocv_t[j]), 0.0, 1.0))
+    at_t = [(1.0 - w) * m[j] + w * m[j + 1] for m in (ocv[0], *ecm)]  # for table readers
+    return BatteryParams(b['capacity_ah'], soc, *at_t, temperature_c, ocv_t,
+                         np.ascontiguousarray(ocv[0]), np.ascontiguousarray(ecm.transpose(1, 0, 2)))
 
 
 def _envelope(path: Path, sign: float) -> tuple[np.ndarray, np.ndarray]:

@@ -139,7 +139,7 @@ def _hppc(args: argparse.Namespace) -> Outcome:
                   'method, dtwin_ros.characterisation.hppc/hppc_continuous)')
     # as in config/roam_air.yaml: map files relative to the YAML file (both written to --out)
     params = characterise_hppc.fragment_params(fits[0])
-    yaml_name = f'battery{fits[0].tag}.yaml'
+    yaml_name = 'battery.yaml' if len(fits) > 1 else f'battery{fits[0].tag}.yaml'
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         written, params = characterise_hppc.write_outputs(fits, args.out, provenance)

@@ -3,7 +3,10 @@
 Each PATH is a directory of per-SoC files (hppc_socNNN.csv[.gz]) or one continuous cycler
 test (any CSV/.csv.gz, vendor columns through --map). One map per PATH; with --temperature-c
 (one per PATH) the files carry the temperature in their names (battery_ocv_25C.csv, ...),
-each with its own battery_<T>C.yaml that lays over a config as a --config layer.
+each with its own battery_<T>C.yaml; with several temperatures battery_ocv.csv and
+battery_ecm.csv hold all of them (a temperature_c column) and battery.yaml names them with the
+capacity and temperature of the test nearest 25 C. Every fragment is a `battery:` /
+`ros__parameters:` block that lays over a config as a --config layer.
 """
 
 from __future__ import annotations
@@ -177,23 +180,67 @@ def _rs_vs_current(pulses: list[hppc.PulseFit]) -> str:
 
 
 def write_outputs(fits: list[Fitted], out: Path, provenance: str) -> tuple[list[Path], dict]:
-    """Map CSVs (and per-temperature fragments beyond the first); the first test's params."""
+    """Map CSVs per test (and its fragment, battery<tag>.yaml); with several temperatures also
+    battery_ocv.csv / battery_ecm.csv with a temperature_c column. Returns the params of the
+    fragment that `characterise --out` writes as battery.yaml."""
     from dtwin_ros.cli.characterise import yaml_fragment
-    written, first = [], {}
-    for n, f in enumerate(fits):
+    written = []
+    for f in fits:
         ocv, ecm = hppc.write_config_csvs(f.result, out, f'{provenance} on {f.path}')
         if f.tag:
             ocv = ocv.rename(out / f'battery_ocv{f.tag}.csv')
             ecm = ecm.rename(out / f'battery_ecm{f.tag}.csv')
-        written += [ocv, ecm]
-        params = fragment_params(f, ocv.name, ecm.name)
-        if n == 0:
-            first = params
-        else:
             path = out / f'battery{f.tag}.yaml'
-            path.write_text(yaml_fragment('battery', params, f'{provenance} on {f.path}'))
-            written.append(path)
-    return written, first
+            path.write_text(yaml_fragment('battery', fragment_params(f, ocv.name, ecm.name),
+                                          f'{provenance} on {f.path}'))
+            written += [ocv, ecm, path]
+        else:
+            written += [ocv, ecm]
+    if len(fits) == 1:
+        return written, fragment_params(fits[0])
+    written += write_temperature_maps(fits, out, provenance)
+    ref = reference(fits)
+    params = {**fragment_params(ref), 'temperature_c': ref.temperature_c}
+    return written, params
+
+
+def reference(fits: list[Fitted]) -> Fitted:
+    """The test nearest 25 deg C: its capacity and temperature go into battery.yaml."""
+    return min(fits, key=lambda f: abs((f.temperature_c or 0.0) - 25.0))
+
+
+def common_soc_axis(fits: list[Fitted]) -> np.ndarray:
+    """One SoC axis for every temperature: the mean of the axes when they have the same length
+    (else the first), clipped to the range every test covers."""
+    axes = [f.result.soc for f in fits]
+    axis = np.mean(axes, axis=0) if len({len(a) for a in axes}) == 1 else axes[0].copy()
+    lo, hi = max(a[0] for a in axes), min(a[-1] for a in axes)
+    return np.unique(np.round(np.clip(axis, lo, hi), 2))
+
+
+def write_temperature_maps(fits: list[Fitted], out: Path, provenance: str) -> list[Path]:
+    """battery_ocv.csv and battery_ecm.csv with a temperature_c column (config/params.py)."""
+    axis = common_soc_axis(fits)
+    order = sorted(fits, key=lambda f: f.temperature_c)
+    head = (f'# provenance: {provenance}; each temperature resampled onto one SoC axis '
+            f'({", ".join(f"{s:.2f}" for s in axis)})\n')
+    ocv_lines, ecm_lines = ['temperature_c,soc,ocv_v'], [
+        'temperature_c,soc,' + ','.join(f'{p}_{d}_{u}' for d in hppc.DIRECTIONS
+                                        for p, u in (('r_s', 'ohm'), ('r_p', 'ohm'),
+                                                     ('tau_p', 's')))]
+    for f in order:
+        r = f.result
+        ocv = np.interp(axis, r.soc, r.ocv_v)
+        ecm = [np.interp(axis, r.soc, getattr(r.ecm[d], k)) for d in hppc.DIRECTIONS
+               for k in ('r_s_ohm', 'r_p_ohm', 'tau_p_s')]
+        for i, soc in enumerate(axis):
+            ocv_lines.append(f'{f.temperature_c:g},{soc:.2f},{ocv[i]:.4f}')
+            ecm_lines.append(f'{f.temperature_c:g},{soc:.2f},'
+                             + ','.join(f'{m[i]:.6g}' for m in ecm))
+    paths = [out / 'battery_ocv.csv', out / 'battery_ecm.csv']
+    for path, lines in zip(paths, (ocv_lines, ecm_lines), strict=True):
+        path.write_text(head + '\n'.join(lines) + '\n')
+    return paths
 
 
 def fragment_params(f: Fitted, ocv_name: str = 'battery_ocv.csv',

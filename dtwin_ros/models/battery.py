@@ -17,9 +17,19 @@ import numpy as np
 
 from dtwin_ros.models.jit import njit
 
+NO_TEMPERATURE_AXIS = np.zeros(0)
+NO_OCV_TABLE = np.zeros((0, 0))
+NO_ECM_TABLE = np.zeros((0, 6, 0))
+
 
 class BatteryParams(NamedTuple):
-    """Pack-level parameters; maps are tabulated over `soc_axis` (fraction 0-1, ascending)."""
+    """Pack-level parameters; maps are tabulated over `soc_axis` (fraction 0-1, ascending).
+
+    With one temperature (the default) the 1-D maps are the model. With maps at several
+    temperatures, `temperature_axis_c` (ascending, >= 2 entries) and the tables hold them and the
+    lookups interpolate linearly in temperature at `temperature_c` (clamped at the axis ends);
+    the 1-D maps then hold the maps at `temperature_c`, for readers of the tables.
+    """
 
     capacity_ah: float  # aged capacity C_aged (eq. 30), A h
     soc_axis: np.ndarray  # SoC breakpoints, fraction 0-1
@@ -30,17 +40,54 @@ class BatteryParams(NamedTuple):
     r_s_charge_ohm: np.ndarray
     r_p_charge_ohm: np.ndarray
     tau_p_charge_s: np.ndarray
+    temperature_c: float = 25.0  # pack temperature, deg C (a parameter; no thermal model)
+    temperature_axis_c: np.ndarray = NO_TEMPERATURE_AXIS  # empty: one temperature
+    ocv_table_v: np.ndarray = NO_OCV_TABLE  # (n_T, n_SoC)
+    ecm_table: np.ndarray = NO_ECM_TABLE  # (n_T, 6, n_SoC): R_s, R_p, tau_p discharge, charge
+
+
+@njit
+def _temperature_weight(p: BatteryParams) -> tuple[int, float]:
+    """Lower bracket index and weight of the upper one for p.temperature_c (clamped)."""
+    axis = p.temperature_axis_c
+    n = axis.shape[0]
+    if p.temperature_c <= axis[0]:
+        return 0, 0.0
+    if p.temperature_c >= axis[n - 1]:
+        return n - 2, 1.0
+    j = 0
+    while axis[j + 1] < p.temperature_c:
+        j += 1
+    return j, (p.temperature_c - axis[j]) / (axis[j + 1] - axis[j])
+
+
+@njit
+def _table_interp(p: BatteryParams, soc: float, table: np.ndarray) -> float:
+    """table (n_T, n_SoC) at (p.temperature_c, soc): linear in SoC, then in temperature."""
+    j, w = _temperature_weight(p)
+    lo = np.interp(soc, p.soc_axis, table[j])
+    hi = np.interp(soc, p.soc_axis, table[j + 1])
+    return (1.0 - w) * lo + w * hi
 
 
 @njit
 def open_circuit_voltage(p: BatteryParams, soc: float) -> float:
     """V_oc(SoC) by linear interpolation, clamped at the table ends (eq. 26)."""
+    if p.temperature_axis_c.shape[0] > 1:
+        return _table_interp(p, soc, p.ocv_table_v)
     return np.interp(soc, p.soc_axis, p.ocv_v)
 
 
 @njit
 def ecm_parameters(p: BatteryParams, soc: float, current_a: float) -> tuple[float, float, float]:
     """(R_s, R_p, tau_p) for this SoC and current direction (eq. 27-29)."""
+    if p.temperature_axis_c.shape[0] > 1:
+        k = 0 if current_a >= 0.0 else 3
+        return (
+            _table_interp(p, soc, p.ecm_table[:, k]),
+            _table_interp(p, soc, p.ecm_table[:, k + 1]),
+            _table_interp(p, soc, p.ecm_table[:, k + 2]),
+        )
     if current_a >= 0.0:
         return (
             np.interp(soc, p.soc_axis, p.r_s_discharge_ohm),
