@@ -82,9 +82,14 @@ class HppcResult:
     ocv_v: np.ndarray
     ecm: dict[str, EcmArrays]  # keyed by 'discharge' / 'charge'
     pulses: list[PulseFit]
+    notes: list[str] = field(default_factory=list)  # what was handled, said plainly
 
     def __getitem__(self, direction: str) -> EcmArrays:
         return self.ecm[direction]
+
+
+class NonUniformSamplingError(DtwinError):
+    """read_hppc_csv: the file is not uniformly sampled (fit_file then fits it in seconds)."""
 
 
 def read_hppc_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -107,7 +112,8 @@ def read_hppc_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     time_s, current_a, voltage_v = data.T
     dt = np.diff(time_s)
     if np.any(dt <= 0) or np.ptp(dt) > 0.01 * np.median(dt):
-        raise DtwinError(f'{path}: time_s must be strictly increasing and uniformly sampled')
+        raise NonUniformSamplingError(f'{path}: time_s must be strictly increasing and uniformly '
+                                 'sampled')
     return time_s, current_a, voltage_v
 
 
@@ -207,9 +213,17 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
                     time_s[lo + k // 2:pulse.stop - k // 2], v_f, model_f)
 
 
-def fit_file(path: Path, soc: float) -> tuple[float, list[PulseFit]]:
-    """OCV (mean voltage before the first pulse) and the fits of every pulse in one file."""
-    time_s, current_a, voltage_v = read_hppc_csv(path)
+def fit_file(path: Path, soc: float, notes: list[str] | None = None
+             ) -> tuple[float, list[PulseFit]]:
+    """OCV (mean voltage before the first pulse) and the fits of every pulse in one file.
+
+    A file with uneven sampling or repeated stamps is fitted sample by sample with windows in
+    seconds (hppc_continuous.fit_single_file); what was handled goes to `notes`."""
+    try:
+        time_s, current_a, voltage_v = read_hppc_csv(path)
+    except NonUniformSamplingError:
+        from dtwin_ros.characterisation.hppc_continuous import fit_single_file
+        return fit_single_file(path, soc, notes if notes is not None else [])
     dt_s = float(np.median(np.diff(time_s)))
     pulses = detect_pulses(current_a, str(path), dt_s)
     ocv_v = float(np.mean(voltage_v[:pulses[0].start]))
@@ -247,18 +261,26 @@ def hppc_files(directory: Path) -> dict[int, list[Path]]:
 def fit_directory(directory: Path | str) -> HppcResult:
     """Fit every HPPC file of a directory; one row per SoC, both current directions."""
     directory = Path(directory)
-    socs, ocvs, pulses = [], [], []
+    socs, ocvs, pulses, notes = [], [], [], []
     table: dict[str, list[list[float]]] = {d: [] for d in DIRECTIONS}
-    for soc_pct, paths in sorted(hppc_files(directory).items()):
-        soc = soc_pct / 100.0
+    groups = sorted(hppc_files(directory).items())
+    fitted = []
+    for soc_pct, paths in groups:
         file_ocvs, soc_fits = [], []
         for path in paths:
-            ocv_v, fits = fit_file(path, soc)
+            ocv_v, fits = fit_file(path, soc_pct / 100.0, notes)
             file_ocvs.append(ocv_v)
             soc_fits.extend(fits)
+        fitted.append((soc_pct, paths, file_ocvs, soc_fits))
+    charge_from_discharge = not any(f.direction == 'charge' for *_, fs in fitted for f in fs)
+    if charge_from_discharge:
+        notes.append('DISCHARGE-ONLY test: the charge map is a copy of the discharge fit')
+    for soc_pct, paths, file_ocvs, soc_fits in fitted:
+        soc = soc_pct / 100.0
         pulses.extend(soc_fits)
         for direction in DIRECTIONS:
-            kept = reject_outliers([f for f in soc_fits if f.direction == direction])
+            wanted = 'discharge' if charge_from_discharge else direction
+            kept = reject_outliers([f for f in soc_fits if f.direction == wanted])
             if not kept:
                 raise DtwinError(f'{paths[0]}: no {direction} pulse at SoC {soc_pct} %')
             table[direction].append([float(np.mean([f.r_s_ohm for f in kept])),
@@ -271,7 +293,7 @@ def fit_directory(directory: Path | str) -> HppcResult:
                          'an OCV map needs >= 2 SoC points (add files, or give one continuous '
                          'test file)')
     ecm = {d: EcmArrays(*np.array(rows).T) for d, rows in table.items()}
-    return HppcResult(np.array(socs), np.array(ocvs), ecm, pulses)
+    return HppcResult(np.array(socs), np.array(ocvs), ecm, pulses, notes)
 
 
 def write_config_csvs(result: HppcResult, out_dir: Path | str,

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -336,3 +337,34 @@ def fit_continuous(log: CyclerLog, opts: Options | None = None) -> ContinuousRes
     pulses = [f for s in steps for f in s.fits]
     return ContinuousResult(HppcResult(ocv_soc, ocv_v, ecm, pulses), steps, capacity, notes,
                             charge_from_discharge)
+
+
+def fit_single_file(path: str | Path, soc: float, notes: list[str],
+                    opts: Options | None = None) -> tuple[float, list[PulseFit]]:
+    """One per-SoC file (time_s,current_a,voltage_v, current + = discharge) logged unevenly or
+    with repeated stamps: OCV = mean voltage before the first pulse, every pulse fitted as in a
+    continuous test (V_p carried), durations in seconds. Returns (OCV, fits)."""
+    from dtwin_ros.characterisation.cycler import read_cycler_csv
+    from dtwin_ros.characterisation.hppc import MIN_PULSE_S, PRE_PULSE_REST_S
+    opts = opts or Options(min_pulse_s=MIN_PULSE_S)
+    log = read_cycler_csv(path, current_sign='discharge-positive')
+    notes += [f'{Path(path).name}: {n}' for n in log.notes]
+    t, i_a = log.time_s, log.current_a
+    peak = float(np.max(np.abs(i_a)))
+    events = _events(t, i_a, max(0.5, 0.1 * peak), opts.min_pulse_s)
+    if not events:
+        raise DtwinError(f'{path}: no current pulse found (peak |I| {peak:.3g} A)')
+    for a, b in events:
+        dur = _duration_s(t, a, b)
+        if dur < max(opts.min_pulse_s, 3 * opts.filter_s) or b - a < 3:
+            raise DtwinError(f'{path}: pulse at t = {t[a]:.3f} s lasts {dur:.3f} s in {b - a} '
+                             f'samples, too short to fit (need >= {opts.min_pulse_s:g} s, '
+                             f'3 x the {opts.filter_s:g} s filter and 3 samples)')
+    a0 = events[0][0]
+    if a0 == 0 or t[a0 - 1] - t[0] < PRE_PULSE_REST_S:
+        raise DtwinError(f'{path}: less than {PRE_PULSE_REST_S:g} s of rest before the first '
+                         'pulse, no OCV')
+    ocv_v = float(np.mean(log.voltage_v[:a0]))
+    step = SocStep(soc, ocv_v, a0 - 1, events, len(t))
+    fit_step(log, step, np.full(len(t), soc), np.array([soc]), np.array([ocv_v]), opts)
+    return ocv_v, step.fits

@@ -115,13 +115,13 @@ def results_json(fits: list[Fitted]) -> dict:
     docs = []
     for f in fits:
         doc: dict = {'soc': f.result.soc.tolist(), 'ocv_v': f.result.ocv_v.tolist(),
-                     **ecm_dict(f.result)}
+                     **ecm_dict(f.result), 'notes': f.result.notes}
         if f.temperature_c is not None or f.continuous is not None:
             doc = {'file': str(f.path), 'temperature_c': f.temperature_c, **doc}
         if f.continuous is not None:
             c = f.continuous
             doc.update(capacity_ah=c.capacity_ah, charge_from_discharge=c.charge_from_discharge,
-                       notes=c.notes, rms_mv=float(np.sqrt(np.mean(
+                       notes=c.notes + f.result.notes, rms_mv=float(np.sqrt(np.mean(
                            [s.rms_v ** 2 for s in c.steps]))) * 1e3,
                        steps=[{'soc': s.soc, 'ocv_v': s.ocv_v, 'rms_mv': s.rms_v * 1e3,
                                'fit_s': s.fit_s, 'pulses': [pulse_json(p) for p in s.fits]}
@@ -156,6 +156,7 @@ def summary_lines(fits: list[Fitted]) -> list[str]:
             lines.append(f'RMS voltage residual over all steps: {rms * 1e3:.2f} mV; capacity '
                          f'{f.continuous.capacity_ah:.3f} A h')
         else:
+            lines += [f'note: {n}' for n in res.notes]
             lines.append('  soc  ocv_v  dir        I_a   r_s_mohm r_p_mohm tau_p_s rmse_mv')
             for p in res.pulses:
                 lines.append(f'{p.soc:5.2f} {float(np.interp(p.soc, res.soc, res.ocv_v)):6.2f}  '

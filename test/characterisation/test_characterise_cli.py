@@ -33,10 +33,10 @@ def test_hppc_json_and_outputs(tmp_path: Path, capsys: pytest.CaptureFixture[str
     write_log(data / 'hppc_soc060.csv', thevenin_log(np.random.default_rng(5)))
     out = tmp_path / 'out'
     res = run_json(capsys, ['hppc', str(data), '--out', str(out)])
-    assert set(res) == {'soc', 'ocv_v', 'discharge', 'charge'}
+    assert set(res) == {'soc', 'ocv_v', 'discharge', 'charge', 'notes'}
     for direction in ('discharge', 'charge'):
         assert set(res[direction]) == {'r_s_ohm', 'r_p_ohm', 'tau_p_s'}
-    assert res['soc'] == [0.5, 0.6]
+    assert res['soc'] == [0.5, 0.6] and res['notes'] == []
     params = yaml.safe_load((out / 'battery.yaml').read_text())['battery']['ros__parameters']
     assert params == {'ocv_map_file': 'battery_ocv.csv', 'ecm_map_file': 'battery_ecm.csv'}
     ecm = np.loadtxt(out / 'battery_ecm.csv', delimiter=',', skiprows=2)

@@ -122,6 +122,30 @@ def test_non_uniform_time_raises(tmp_path: Path) -> None:
         read_hppc_csv(path)
 
 
+def test_uneven_discharge_only_files_with_a_repeated_stamp(tmp_path: Path) -> None:
+    """The issue's cycler export: 0.1 s in pulses, 1 s at rest, one repeated stamp, no charge
+    pulse: fitted in seconds, the charge map copied from the discharge fit, all said in notes."""
+    rng = np.random.default_rng(11)
+    for soc_pct in (30, 60):
+        data = thevenin_log(rng)
+        data = data[data[:, 0] < 74.999]  # rest, discharge pulse, relaxation: no charge pulse
+        on = np.abs(data[:, 1]) > 5.0
+        keep = (np.arange(len(data)) % np.where(on, 100, 1000)) == 0
+        data = data[keep]
+        data = np.insert(data, 40, data[40], axis=0)  # one repeated stamp
+        write_log(tmp_path / f'hppc_soc{soc_pct:03d}.csv', data)
+    res = fit_directory(tmp_path)
+    assert res.soc.tolist() == [0.3, 0.6]
+    assert any('DISCHARGE-ONLY' in n for n in res.notes)
+    assert any('1 repeated time stamps' in n for n in res.notes)
+    assert any('uneven sampling' in n for n in res.notes)
+    r_s, r_p, tau = TRUTH['discharge']
+    assert res['discharge'].r_s_ohm == pytest.approx([r_s, r_s], rel=0.05)
+    assert res['discharge'].r_p_ohm == pytest.approx([r_p, r_p], rel=0.3)
+    assert res['discharge'].tau_p_s == pytest.approx([tau, tau], rel=0.3)
+    assert np.array_equal(res['charge'].r_s_ohm, res['discharge'].r_s_ohm)
+
+
 def read_config_csv(path: Path) -> tuple[str, list[str], np.ndarray]:
     lines = path.read_text().splitlines()
     rows = list(csv.reader(lines[1:]))
