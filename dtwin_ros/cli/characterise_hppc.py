@@ -260,6 +260,7 @@ def plot(fits: list[Fitted], png: Path, plt) -> None:  # noqa: ANN001 - a pyplot
                              squeeze=False)
     for c, f in enumerate(fits):
         socs = sorted({p.soc for p in f.result.pulses}, reverse=True)
+        rms = {s.soc: s.rms_v for s in f.continuous.steps} if f.continuous else {}
         for p in f.result.pulses:
             ax = axes[socs.index(p.soc), c]
             step = max(1, len(p.time_s) // 400)
@@ -267,7 +268,8 @@ def plot(fits: list[Fitted], png: Path, plt) -> None:  # noqa: ANN001 - a pyplot
             ax.plot(p.time_s, p.v_model_v, '-', lw=1,
                     color='r' if p.direction == 'discharge' else 'b')
             temp = '' if f.temperature_c is None else f' {f.temperature_c:g} C'
-            ax.set_title(f'{f.path.name[:28]}{temp} SoC {p.soc:.0%}', fontsize=7)
+            step_rms = f', RMS {rms[p.soc] * 1e3:.2f} mV' if p.soc in rms else ''
+            ax.set_title(f'{f.path.name[:28]}{temp} SoC {p.soc:.0%}{step_rms}', fontsize=7)
             ax.tick_params(labelsize=6)
         ax = axes[rows, c]
         for d, mark in (('discharge', 'r^'), ('charge', 'bv')):
