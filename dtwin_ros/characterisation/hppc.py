@@ -9,11 +9,12 @@ repeats: their fits are averaged after outlier removal (median/MAD).
 Method (paper Section 4.1):
 - OCV = mean terminal voltage from the file start to just before the first pulse.
 - Each pulse (|I| above a threshold, contiguous, >= 2 s) is fitted separately. The voltage is
-  smoothed with a 37-sample moving average; the model (eq. 1 with eq. 47) is smoothed with the
-  same kernel, so the step at the pulse start is fitted, not cut away. V_oc is the rest voltage
-  just before the pulse and V_p = 0 at the pulse start (rest before it); R_s, R_p and tau_p come
-  from one scipy.optimize.least_squares fit. A rest shorter than ~3 tau_p before a pulse leaves
-  some V_p and biases that pulse's R_p / tau_p (the 60 s rests of the protocol are enough).
+  smoothed with a 0.037 s moving average (the paper's 37 samples at 1 kHz); the model (eq. 1
+  with eq. 47) is smoothed with the same kernel, so the step at the pulse start is fitted, not
+  cut away. V_oc is the rest voltage just before the pulse and V_p = 0 at the pulse start (rest
+  before it); R_s, R_p and tau_p come from one scipy.optimize.least_squares fit. A rest shorter
+  than ~3 tau_p before a pulse leaves some V_p and biases that pulse's R_p / tau_p (the 60 s
+  rests of the protocol are enough).
 - Pulses of different magnitudes in one direction are averaged alike: put only the pulses meant
   for the map (the paper used 40 A, 20 A where 40 A distorted) in the directory.
 """
@@ -35,7 +36,7 @@ from dtwin_ros.errors import DtwinError
 COLUMNS = ('time_s', 'current_a', 'voltage_v')
 FILE_PATTERN = re.compile(r'^hppc_soc(\d{3})(?:_[A-Za-z0-9-]+)?\.csv(?:\.gz)?$')
 DIRECTIONS = ('discharge', 'charge')
-FILTER_KERNEL_SAMPLES = 37  # paper Section 4.1
+FILTER_WINDOW_S = 0.037  # paper Section 4.1: a 37-sample moving average at 1 kHz
 MIN_PULSE_S = 2.0
 PRE_PULSE_REST_S = 1.0  # rest window before a pulse that gives its V_oc
 MAD_OUTLIER_K = 3.0  # reject repeats further than K robust sigmas from the median
@@ -117,6 +118,11 @@ def read_hppc_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return time_s, current_a, voltage_v
 
 
+def filter_kernel(dt_s: float) -> int:
+    """Samples in the FILTER_WINDOW_S moving average at this sampling interval (37 at 1 kHz)."""
+    return max(1, int(round(FILTER_WINDOW_S / dt_s)))
+
+
 def detect_pulses(current_a: np.ndarray, source: str, dt_s: float) -> list[Pulse]:
     """Contiguous runs of |I| above max(0.5 A, 10 % of the peak |I|), in time order."""
     peak_a = float(np.max(np.abs(current_a)))
@@ -127,7 +133,7 @@ def detect_pulses(current_a: np.ndarray, source: str, dt_s: float) -> list[Pulse
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
         duration_s = (stop - start) * dt_s
         if duration_s < MIN_PULSE_S:
-            raise DtwinError(f'{source}: pulse at sample {start} lasts {duration_s:.3f} s '
+            raise DtwinError(f'{source}: pulse at {start * dt_s:.3f} s lasts {duration_s:.3f} s '
                              f'(< {MIN_PULSE_S} s)')
         mean_a = float(np.mean(current_a[start:stop]))
         pulses.append(Pulse(int(start), int(stop), 'discharge' if mean_a > 0 else 'charge',
@@ -135,18 +141,21 @@ def detect_pulses(current_a: np.ndarray, source: str, dt_s: float) -> list[Pulse
     if not pulses:
         raise DtwinError(f'{source}: no current pulse found (peak |I| {peak_a:.3g} A)')
     # each pulse needs a rest before it: V_oc (PRE_PULSE_REST_S) and the filter's lead-in
-    rest_n = max(int(round(PRE_PULSE_REST_S / dt_s)), FILTER_KERNEL_SAMPLES)
+    kernel = filter_kernel(dt_s)
+    rest_n = max(int(round(PRE_PULSE_REST_S / dt_s)), kernel)
     for prev_stop, p in zip([0] + [q.stop for q in pulses[:-1]], pulses, strict=True):
         if p.start - prev_stop < rest_n:
-            what = 'the first pulse, no OCV' if prev_stop == 0 else f'the pulse at sample {p.start}'
+            what = ('the first pulse, no OCV' if prev_stop == 0
+                    else f'the pulse at {p.start * dt_s:.3f} s')
             raise DtwinError(f'{source}: less than {rest_n * dt_s:g} s of rest before {what}')
-        if p.stop - p.start < 3 * FILTER_KERNEL_SAMPLES:
-            raise DtwinError(f'{source}: pulse at sample {p.start} has only {p.stop - p.start} '
-                             f'samples (< 3 x the {FILTER_KERNEL_SAMPLES}-sample filter)')
+        if p.stop - p.start < 3 * kernel:
+            raise DtwinError(f'{source}: pulse at {p.start * dt_s:.3f} s lasts '
+                             f'{(p.stop - p.start) * dt_s:.3f} s (< 3 x the {kernel * dt_s:g} s '
+                             'filter)')
     return pulses
 
 
-def moving_average(x: np.ndarray, kernel: int = FILTER_KERNEL_SAMPLES) -> np.ndarray:
+def moving_average(x: np.ndarray, kernel: int) -> np.ndarray:
     """'valid' moving average: output i averages x[i:i+kernel] (len(x) - kernel + 1 values)."""
     c = np.cumsum(np.concatenate(([0.0], x)))
     return (c[kernel:] - c[:-kernel]) / kernel
@@ -165,12 +174,12 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
               source: str, soc: float) -> PulseFit:
     """Least-squares fit of R_s, R_p, tau_p to one pulse (eq. 1, eq. 47)."""
     dt_s = float(np.median(np.diff(time_s)))
-    k = FILTER_KERNEL_SAMPLES
+    k = filter_kernel(dt_s)
     rest_n = int(round(PRE_PULSE_REST_S / dt_s))
     v_oc_v = float(np.mean(voltage_v[pulse.start - rest_n:pulse.start]))
     lo = pulse.start - (k - 1)  # window = (k-1) rest samples + the pulse
     i_w = current_a[lo:pulse.stop]
-    v_f = moving_average(voltage_v[lo:pulse.stop])
+    v_f = moving_average(voltage_v[lo:pulse.stop], k)
     i_mean = pulse.current_a
 
     # initial guess: instantaneous step for R_s, end of pulse for R_s + R_p
@@ -183,9 +192,9 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
 
     def residual(x: np.ndarray) -> np.ndarray:
         model = thevenin_voltage(v_oc_v, i_w, x[0], x[1], x[2], dt_s)
-        return moving_average(model) - v_f
+        return moving_average(model, k) - v_f
 
-    ma_i = moving_average(i_w)
+    ma_i = moving_average(i_w, k)
 
     def jacobian(x: np.ndarray) -> np.ndarray:
         """Exact derivatives of the filtered eq. 1 + eq. 47 model (the filter is linear)."""
@@ -194,8 +203,8 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
         # d V_p[i] / da = a dV_p[i-1]/da + V_p[i-1] - R_p I[i-1]
         dv_p_da = lfilter([0.0, 1.0], [1.0, -a], x[1] * (g - i_w))
         da_dtau = a * dt_s / x[2] ** 2
-        return np.column_stack([-ma_i, -moving_average(g),
-                                -moving_average(dv_p_da) * da_dtau])
+        return np.column_stack([-ma_i, -moving_average(g, k),
+                                -moving_average(dv_p_da, k) * da_dtau])
 
     best = None
     for tau0_s in (duration_s / 10.0, duration_s / 3.0, duration_s):
@@ -207,7 +216,7 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
             best = sol
     assert best is not None
     r_s_ohm, r_p_ohm, tau_p_s = (float(v) for v in best.x)
-    model_f = moving_average(thevenin_voltage(v_oc_v, i_w, r_s_ohm, r_p_ohm, tau_p_s, dt_s))
+    model_f = moving_average(thevenin_voltage(v_oc_v, i_w, r_s_ohm, r_p_ohm, tau_p_s, dt_s), k)
     return PulseFit(source, soc, pulse.direction, i_mean, r_s_ohm, r_p_ohm, tau_p_s,
                     float(np.sqrt(np.mean(best.fun ** 2))),
                     time_s[lo + k // 2:pulse.stop - k // 2], v_f, model_f)
@@ -254,7 +263,8 @@ def hppc_files(directory: Path) -> dict[int, list[Path]]:
         if m:
             groups.setdefault(int(m.group(1)), []).append(path)
     if not groups:
-        raise DtwinError(f'{directory}: no hppc_socNNN.csv or .csv.gz files')
+        raise DtwinError(f'{directory}: no hppc_socNNN.csv or .csv.gz files (a continuous '
+                         'cycler test: give the file itself, or a folder holding only it)')
     return groups
 
 

@@ -314,7 +314,8 @@ def fit_continuous(log: CyclerLog, opts: Options | None = None) -> ContinuousRes
         raise DtwinError(f'{log.source}: two SoC steps within 0.5 % SoC '
                          f'({", ".join(f"{s:.3f}" for s in ocv_soc)})')
     if len(steps) < 2:
-        notes.append('one SoC step only: the maps are flat in SoC')
+        raise DtwinError(f'{log.source}: one SoC step only ({100 * steps[0].soc:.0f} %): an OCV '
+                         'map needs >= 2 SoC points (check --ocv-rest-s, --max-pulse-s)')
     for s in steps:
         fit_step(log, s, soc, ocv_soc, ocv_v, opts)
     have = {d: any(f.direction == d for s in steps for f in s.fits) for d in DIRECTIONS}

@@ -92,6 +92,7 @@ def fit_paths(args: argparse.Namespace) -> list[Fitted]:
     out = []
     for n, path in enumerate(args.paths):
         temp = temps[n] if temps else None
+        path = _lone_test_file(path)
         if path.is_dir():
             out.append(Fitted(path, temp, hppc.fit_directory(path), None))
             continue
@@ -103,6 +104,16 @@ def fit_paths(args: argparse.Namespace) -> list[Fitted]:
         cont.notes[:0] = log.notes
         out.append(Fitted(path, temp, cont.result, cont))
     return out
+
+
+def _lone_test_file(path: Path) -> Path:
+    """A folder with no hppc_socNNN files and exactly one CSV: that CSV, a continuous test."""
+    if not path.is_dir():
+        return path
+    names = [p for p in sorted(path.iterdir()) if p.name.endswith(('.csv', '.csv.gz'))]
+    if len(names) == 1 and not hppc.FILE_PATTERN.match(names[0].name):
+        return names[0]
+    return path
 
 
 def ecm_dict(res: hppc.HppcResult) -> dict:

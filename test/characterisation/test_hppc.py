@@ -84,7 +84,7 @@ def test_recovers_known_thevenin_parameters_with_repeats(tmp_path: Path) -> None
     ('columns', 'expected columns'),
     ('nan', 'NaN'),
     ('no_rest', 'rest before the first pulse'),
-    ('close', 'rest before the pulse at sample'),
+    ('close', 'rest before the pulse at 15.500 s'),
 ])
 def test_degenerate_files_raise(tmp_path: Path, defect: str, message: str) -> None:
     rng = np.random.default_rng(3)

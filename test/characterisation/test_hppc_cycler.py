@@ -296,3 +296,25 @@ def test_one_soc_directory_is_refused(tmp_path: Path) -> None:
     write_log(tmp_path / 'hppc_soc050.csv', thevenin_log(np.random.default_rng(6)))
     with pytest.raises(DtwinError, match=r'one SoC only \(50 %\).*>= 2 SoC points'):
         fit_directory(tmp_path)
+
+
+def test_folder_with_one_continuous_test_is_fine(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    folder = tmp_path / 'one'
+    folder.mkdir()
+    path = write_vendor(folder / 'test.csv.gz', synthetic_test(np.random.default_rng(7), steps=2))
+    argv = ['characterise', 'hppc', str(folder), '--current-unit', 'mA', '--capacity-ah', '10',
+            '--json']
+    for theirs, ours in VENDOR['map'].items():
+        argv += ['--map', f'{theirs}={ours}']
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc['file'] == str(path) and len(doc['soc']) == 2
+
+
+def test_continuous_test_with_one_soc_step_is_refused(tmp_path: Path) -> None:
+    data = synthetic_test(np.random.default_rng(8), steps=1)
+    log = read_cycler_csv(write_vendor(tmp_path / 'one.csv.gz', data), VENDOR['map'],
+                          current_unit='mA')
+    with pytest.raises(DtwinError, match='one SoC step only .* >= 2 SoC points'):
+        fit_continuous(log, Options(capacity_ah=CAPACITY_AH))
