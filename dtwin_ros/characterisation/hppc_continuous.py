@@ -243,8 +243,9 @@ def _solve(w: _Window, r_s0: float, r_p0: float, duration_s: float):  # noqa: AN
     """Best of a few tau_p starts (the cost surface in tau_p has local minima)."""
     best = None
     min_tau = max(float(np.min(w.dt_s)) / 2, 1e-3)
+    r_s0, r_p0 = min(r_s0, 5.0), min(r_p0, 5.0)  # starts inside the bounds, whatever the data
     for tau0 in (duration_s / 10, duration_s / 3, duration_s, 3 * duration_s):
-        tau0 = max(tau0, 2 * min_tau)
+        tau0 = min(max(tau0, 2 * min_tau), 5e4)
         sol = least_squares(w.residual, [r_s0, r_p0, tau0], jac=w.jacobian,
                             bounds=([0.0, R_P_FLOOR_OHM, min_tau], [10.0, 10.0, 1e5]),
                             x_scale=[r_s0, r_p0, tau0], method='trf',
@@ -316,6 +317,12 @@ def fit_continuous(log: CyclerLog, opts: Options | None = None) -> ContinuousRes
     if len(steps) < 2:
         raise DtwinError(f'{log.source}: one SoC step only ({100 * steps[0].soc:.0f} %): an OCV '
                          'map needs >= 2 SoC points (check --ocv-rest-s, --max-pulse-s)')
+    falling = np.flatnonzero(np.diff(ocv_v) <= 0)
+    if falling.size:
+        k = int(falling[0])
+        notes.append(f'OCV does not rise from SoC {ocv_soc[k]:.3f} to {ocv_soc[k + 1]:.3f} '
+                     f'({ocv_v[k]:.4f} -> {ocv_v[k + 1]:.4f} V): the battery config needs a '
+                     'rising OCV map (longer rests, or drop that step)')
     for s in steps:
         fit_step(log, s, soc, ocv_soc, ocv_v, opts)
     have = {d: any(f.direction == d for s in steps for f in s.fits) for d in DIRECTIONS}

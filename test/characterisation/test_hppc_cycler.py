@@ -318,3 +318,12 @@ def test_continuous_test_with_one_soc_step_is_refused(tmp_path: Path) -> None:
                           current_unit='mA')
     with pytest.raises(DtwinError, match='one SoC step only .* >= 2 SoC points'):
         fit_continuous(log, Options(capacity_ah=CAPACITY_AH))
+
+
+def test_out_of_order_rows_are_sorted_and_counted(tmp_path: Path) -> None:
+    path = tmp_path / 'shuffled.csv'
+    path.write_text('time_s,current_a,voltage_v\n0,0,3.9\n2,5,3.8\n1,0,3.9\n3,5,3.8\n3,5,3.79\n')
+    log = read_cycler_csv(path, current_sign='discharge-positive')
+    assert log.time_s.tolist() == [0, 1, 2, 3] and log.voltage_v[-1] == 3.79
+    assert any('1 out-of-order time stamps: rows sorted' in n for n in log.notes)
+    assert any('1 repeated time stamps: kept the last row' in n for n in log.notes)
