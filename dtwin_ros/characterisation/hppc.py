@@ -1,18 +1,20 @@
 """HPPC pulse fitting: OCV-SoC map and Thevenin ECM parameters (paper Section 4.1).
 
-Input: one CSV per test, `hppc_socNNN[_tag].csv[.gz]` (NNN = SoC in %), columns
-`time_s,current_a,voltage_v`, uniformly sampled (1 kHz), current positive = discharge.
+Input (per-SoC path; a continuous cycler test goes to hppc_continuous.py): one CSV per test,
+`hppc_socNNN[_tag].csv[.gz]` (NNN = SoC in %), columns `time_s,current_a,voltage_v`, uniformly
+sampled (1 kHz), current positive = discharge; files for at least two SoC values.
 Several files for one SoC (e.g. `hppc_soc050_r2.csv.gz`) and several pulses per file are
 repeats: their fits are averaged after outlier removal (median/MAD).
 
 Method (paper Section 4.1):
 - OCV = mean terminal voltage from the file start to just before the first pulse.
 - Each pulse (|I| above a threshold, contiguous, >= 2 s) is fitted separately. The voltage is
-  smoothed with a 37-sample moving average; the model (eq. 1 with eq. 47) is smoothed with the
-  same kernel, so the step at the pulse start is fitted, not cut away. V_oc is the rest voltage
-  just before the pulse and V_p = 0 at the pulse start (rest before it); R_s, R_p and tau_p come
-  from one scipy.optimize.least_squares fit. A rest shorter than ~3 tau_p before a pulse leaves
-  some V_p and biases that pulse's R_p / tau_p (the 60 s rests of the protocol are enough).
+  smoothed with a 0.037 s moving average (the paper's 37 samples at 1 kHz); the model (eq. 1
+  with eq. 47) is smoothed with the same kernel, so the step at the pulse start is fitted, not
+  cut away. V_oc is the rest voltage just before the pulse and V_p = 0 at the pulse start (rest
+  before it); R_s, R_p and tau_p come from one scipy.optimize.least_squares fit. A rest shorter
+  than ~3 tau_p before a pulse leaves some V_p and biases that pulse's R_p / tau_p (the 60 s
+  rests of the protocol are enough).
 - Pulses of different magnitudes in one direction are averaged alike: put only the pulses meant
   for the map (the paper used 40 A, 20 A where 40 A distorted) in the directory.
 """
@@ -21,23 +23,27 @@ from __future__ import annotations
 
 import gzip
 import re
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
+from dtwin_ros.characterisation.ecm_result import (
+    DIRECTIONS,
+    MIN_PULSE_S,
+    PRE_PULSE_REST_S,
+    EcmArrays,
+    HppcResult,
+    PulseFit,
+    reject_outliers,
+)
 from dtwin_ros.errors import DtwinError
 
 COLUMNS = ('time_s', 'current_a', 'voltage_v')
 FILE_PATTERN = re.compile(r'^hppc_soc(\d{3})(?:_[A-Za-z0-9-]+)?\.csv(?:\.gz)?$')
-DIRECTIONS = ('discharge', 'charge')
-FILTER_KERNEL_SAMPLES = 37  # paper Section 4.1
-MIN_PULSE_S = 2.0
-PRE_PULSE_REST_S = 1.0  # rest window before a pulse that gives its V_oc
-MAD_OUTLIER_K = 3.0  # reject repeats further than K robust sigmas from the median
+FILTER_WINDOW_S = 0.037  # paper Section 4.1: a 37-sample moving average at 1 kHz
 
 
 @dataclass(frozen=True)
@@ -50,40 +56,8 @@ class Pulse:
     current_a: float  # mean current during the pulse, paper sign
 
 
-@dataclass
-class PulseFit:
-    """The fit of one pulse; t/v arrays are the (filtered) window, for plots and residuals."""
-
-    source: str
-    soc: float
-    direction: str
-    current_a: float
-    r_s_ohm: float
-    r_p_ohm: float
-    tau_p_s: float
-    rmse_v: float
-    time_s: np.ndarray = field(repr=False)
-    v_filtered_v: np.ndarray = field(repr=False)
-    v_model_v: np.ndarray = field(repr=False)
-    outlier: bool = False
-
-
-@dataclass
-class EcmArrays:
-    r_s_ohm: np.ndarray
-    r_p_ohm: np.ndarray
-    tau_p_s: np.ndarray
-
-
-@dataclass
-class HppcResult:
-    soc: np.ndarray  # fraction 0-1, ascending
-    ocv_v: np.ndarray
-    ecm: dict[str, EcmArrays]  # keyed by 'discharge' / 'charge'
-    pulses: list[PulseFit]
-
-    def __getitem__(self, direction: str) -> EcmArrays:
-        return self.ecm[direction]
+class NonUniformSamplingError(DtwinError):
+    """read_hppc_csv: the file is not uniformly sampled (fit_file then fits it in seconds)."""
 
 
 def read_hppc_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -106,8 +80,14 @@ def read_hppc_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     time_s, current_a, voltage_v = data.T
     dt = np.diff(time_s)
     if np.any(dt <= 0) or np.ptp(dt) > 0.01 * np.median(dt):
-        raise DtwinError(f'{path}: time_s must be strictly increasing and uniformly sampled')
+        raise NonUniformSamplingError(f'{path}: time_s must be strictly increasing and uniformly '
+                                 'sampled')
     return time_s, current_a, voltage_v
+
+
+def filter_kernel(dt_s: float) -> int:
+    """Samples in the FILTER_WINDOW_S moving average at this sampling interval (37 at 1 kHz)."""
+    return max(1, int(round(FILTER_WINDOW_S / dt_s)))
 
 
 def detect_pulses(current_a: np.ndarray, source: str, dt_s: float) -> list[Pulse]:
@@ -120,7 +100,7 @@ def detect_pulses(current_a: np.ndarray, source: str, dt_s: float) -> list[Pulse
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
         duration_s = (stop - start) * dt_s
         if duration_s < MIN_PULSE_S:
-            raise DtwinError(f'{source}: pulse at sample {start} lasts {duration_s:.3f} s '
+            raise DtwinError(f'{source}: pulse at {start * dt_s:.3f} s lasts {duration_s:.3f} s '
                              f'(< {MIN_PULSE_S} s)')
         mean_a = float(np.mean(current_a[start:stop]))
         pulses.append(Pulse(int(start), int(stop), 'discharge' if mean_a > 0 else 'charge',
@@ -128,18 +108,21 @@ def detect_pulses(current_a: np.ndarray, source: str, dt_s: float) -> list[Pulse
     if not pulses:
         raise DtwinError(f'{source}: no current pulse found (peak |I| {peak_a:.3g} A)')
     # each pulse needs a rest before it: V_oc (PRE_PULSE_REST_S) and the filter's lead-in
-    rest_n = max(int(round(PRE_PULSE_REST_S / dt_s)), FILTER_KERNEL_SAMPLES)
+    kernel = filter_kernel(dt_s)
+    rest_n = max(int(round(PRE_PULSE_REST_S / dt_s)), kernel)
     for prev_stop, p in zip([0] + [q.stop for q in pulses[:-1]], pulses, strict=True):
         if p.start - prev_stop < rest_n:
-            what = 'the first pulse, no OCV' if prev_stop == 0 else f'the pulse at sample {p.start}'
+            what = ('the first pulse, no OCV' if prev_stop == 0
+                    else f'the pulse at {p.start * dt_s:.3f} s')
             raise DtwinError(f'{source}: less than {rest_n * dt_s:g} s of rest before {what}')
-        if p.stop - p.start < 3 * FILTER_KERNEL_SAMPLES:
-            raise DtwinError(f'{source}: pulse at sample {p.start} has only {p.stop - p.start} '
-                             f'samples (< 3 x the {FILTER_KERNEL_SAMPLES}-sample filter)')
+        if p.stop - p.start < 3 * kernel:
+            raise DtwinError(f'{source}: pulse at {p.start * dt_s:.3f} s lasts '
+                             f'{(p.stop - p.start) * dt_s:.3f} s (< 3 x the {kernel * dt_s:g} s '
+                             'filter)')
     return pulses
 
 
-def moving_average(x: np.ndarray, kernel: int = FILTER_KERNEL_SAMPLES) -> np.ndarray:
+def moving_average(x: np.ndarray, kernel: int) -> np.ndarray:
     """'valid' moving average: output i averages x[i:i+kernel] (len(x) - kernel + 1 values)."""
     c = np.cumsum(np.concatenate(([0.0], x)))
     return (c[kernel:] - c[:-kernel]) / kernel
@@ -158,12 +141,12 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
               source: str, soc: float) -> PulseFit:
     """Least-squares fit of R_s, R_p, tau_p to one pulse (eq. 1, eq. 47)."""
     dt_s = float(np.median(np.diff(time_s)))
-    k = FILTER_KERNEL_SAMPLES
+    k = filter_kernel(dt_s)
     rest_n = int(round(PRE_PULSE_REST_S / dt_s))
     v_oc_v = float(np.mean(voltage_v[pulse.start - rest_n:pulse.start]))
     lo = pulse.start - (k - 1)  # window = (k-1) rest samples + the pulse
     i_w = current_a[lo:pulse.stop]
-    v_f = moving_average(voltage_v[lo:pulse.stop])
+    v_f = moving_average(voltage_v[lo:pulse.stop], k)
     i_mean = pulse.current_a
 
     # initial guess: instantaneous step for R_s, end of pulse for R_s + R_p
@@ -176,9 +159,9 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
 
     def residual(x: np.ndarray) -> np.ndarray:
         model = thevenin_voltage(v_oc_v, i_w, x[0], x[1], x[2], dt_s)
-        return moving_average(model) - v_f
+        return moving_average(model, k) - v_f
 
-    ma_i = moving_average(i_w)
+    ma_i = moving_average(i_w, k)
 
     def jacobian(x: np.ndarray) -> np.ndarray:
         """Exact derivatives of the filtered eq. 1 + eq. 47 model (the filter is linear)."""
@@ -187,8 +170,8 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
         # d V_p[i] / da = a dV_p[i-1]/da + V_p[i-1] - R_p I[i-1]
         dv_p_da = lfilter([0.0, 1.0], [1.0, -a], x[1] * (g - i_w))
         da_dtau = a * dt_s / x[2] ** 2
-        return np.column_stack([-ma_i, -moving_average(g),
-                                -moving_average(dv_p_da) * da_dtau])
+        return np.column_stack([-ma_i, -moving_average(g, k),
+                                -moving_average(dv_p_da, k) * da_dtau])
 
     best = None
     for tau0_s in (duration_s / 10.0, duration_s / 3.0, duration_s):
@@ -200,33 +183,28 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
             best = sol
     assert best is not None
     r_s_ohm, r_p_ohm, tau_p_s = (float(v) for v in best.x)
-    model_f = moving_average(thevenin_voltage(v_oc_v, i_w, r_s_ohm, r_p_ohm, tau_p_s, dt_s))
+    model_f = moving_average(thevenin_voltage(v_oc_v, i_w, r_s_ohm, r_p_ohm, tau_p_s, dt_s), k)
     return PulseFit(source, soc, pulse.direction, i_mean, r_s_ohm, r_p_ohm, tau_p_s,
                     float(np.sqrt(np.mean(best.fun ** 2))),
                     time_s[lo + k // 2:pulse.stop - k // 2], v_f, model_f)
 
 
-def fit_file(path: Path, soc: float) -> tuple[float, list[PulseFit]]:
-    """OCV (mean voltage before the first pulse) and the fits of every pulse in one file."""
-    time_s, current_a, voltage_v = read_hppc_csv(path)
+def fit_file(path: Path, soc: float, notes: list[str] | None = None
+             ) -> tuple[float, list[PulseFit]]:
+    """OCV (mean voltage before the first pulse) and the fits of every pulse in one file.
+
+    A file with uneven sampling or repeated stamps is fitted sample by sample with windows in
+    seconds (hppc_continuous.fit_single_file); what was handled goes to `notes`."""
+    try:
+        time_s, current_a, voltage_v = read_hppc_csv(path)
+    except NonUniformSamplingError:
+        from dtwin_ros.characterisation.hppc_continuous import fit_single_file
+        return fit_single_file(path, soc, notes if notes is not None else [])
     dt_s = float(np.median(np.diff(time_s)))
     pulses = detect_pulses(current_a, str(path), dt_s)
     ocv_v = float(np.mean(voltage_v[:pulses[0].start]))
     return ocv_v, [fit_pulse(time_s, current_a, voltage_v, p, str(path), soc) for p in pulses]
 
-
-def reject_outliers(fits: Sequence[PulseFit]) -> list[PulseFit]:
-    """Mark repeats with any parameter beyond MAD_OUTLIER_K robust sigmas; return the kept ones."""
-    if len(fits) < 3:
-        return list(fits)
-    params = np.array([[f.r_s_ohm, f.r_p_ohm, f.tau_p_s] for f in fits])
-    median = np.median(params, axis=0)
-    sigma = 1.4826 * np.median(np.abs(params - median), axis=0)
-    sigma = np.maximum(sigma, 1e-3 * np.abs(median))  # identical repeats: no division by 0
-    bad = np.any(np.abs(params - median) > MAD_OUTLIER_K * sigma, axis=1)
-    for f, b in zip(fits, bad, strict=True):
-        f.outlier = bool(b)
-    return [f for f, b in zip(fits, bad, strict=True) if not b]
 
 
 def hppc_files(directory: Path) -> dict[int, list[Path]]:
@@ -239,25 +217,34 @@ def hppc_files(directory: Path) -> dict[int, list[Path]]:
         if m:
             groups.setdefault(int(m.group(1)), []).append(path)
     if not groups:
-        raise DtwinError(f'{directory}: no hppc_socNNN.csv or .csv.gz files')
+        raise DtwinError(f'{directory}: no hppc_socNNN.csv or .csv.gz files (a continuous '
+                         'cycler test: give the file itself, or a folder holding only it)')
     return groups
 
 
 def fit_directory(directory: Path | str) -> HppcResult:
     """Fit every HPPC file of a directory; one row per SoC, both current directions."""
     directory = Path(directory)
-    socs, ocvs, pulses = [], [], []
+    socs, ocvs, pulses, notes = [], [], [], []
     table: dict[str, list[list[float]]] = {d: [] for d in DIRECTIONS}
-    for soc_pct, paths in sorted(hppc_files(directory).items()):
-        soc = soc_pct / 100.0
+    groups = sorted(hppc_files(directory).items())
+    fitted = []
+    for soc_pct, paths in groups:
         file_ocvs, soc_fits = [], []
         for path in paths:
-            ocv_v, fits = fit_file(path, soc)
+            ocv_v, fits = fit_file(path, soc_pct / 100.0, notes)
             file_ocvs.append(ocv_v)
             soc_fits.extend(fits)
+        fitted.append((soc_pct, paths, file_ocvs, soc_fits))
+    charge_from_discharge = not any(f.direction == 'charge' for *_, fs in fitted for f in fs)
+    if charge_from_discharge:
+        notes.append('DISCHARGE-ONLY test: the charge map is a copy of the discharge fit')
+    for soc_pct, paths, file_ocvs, soc_fits in fitted:
+        soc = soc_pct / 100.0
         pulses.extend(soc_fits)
         for direction in DIRECTIONS:
-            kept = reject_outliers([f for f in soc_fits if f.direction == direction])
+            wanted = 'discharge' if charge_from_discharge else direction
+            kept = reject_outliers([f for f in soc_fits if f.direction == wanted])
             if not kept:
                 raise DtwinError(f'{paths[0]}: no {direction} pulse at SoC {soc_pct} %')
             table[direction].append([float(np.mean([f.r_s_ohm for f in kept])),
@@ -265,8 +252,12 @@ def fit_directory(directory: Path | str) -> HppcResult:
                                      float(np.mean([f.tau_p_s for f in kept]))])
         socs.append(soc)
         ocvs.append(float(np.mean(file_ocvs)))
+    if len(socs) < 2:
+        raise DtwinError(f'{directory}: HPPC files for one SoC only ({round(100 * socs[0])} %): '
+                         'an OCV map needs >= 2 SoC points (add files, or give one continuous '
+                         'test file)')
     ecm = {d: EcmArrays(*np.array(rows).T) for d, rows in table.items()}
-    return HppcResult(np.array(socs), np.array(ocvs), ecm, pulses)
+    return HppcResult(np.array(socs), np.array(ocvs), ecm, pulses, notes)
 
 
 def write_config_csvs(result: HppcResult, out_dir: Path | str,
@@ -288,6 +279,6 @@ def write_config_csvs(result: HppcResult, out_dir: Path | str,
             vals = [f'{soc:.2f}']
             for d in DIRECTIONS:
                 e = result.ecm[d]
-                vals += [f'{e.r_s_ohm[i]:.6f}', f'{e.r_p_ohm[i]:.6f}', f'{e.tau_p_s[i]:.4f}']
+                vals += [f'{e.r_s_ohm[i]:.6g}', f'{e.r_p_ohm[i]:.6g}', f'{e.tau_p_s[i]:.6g}']
             fh.write(','.join(vals) + '\n')
     return ocv_path, ecm_path
