@@ -1,7 +1,9 @@
 """Load and validate the twin's parameter file (ROS 2 form) and its CSV lookup maps.
 
-`load_config(path)` returns a `TwinConfig`: the flat per-node parameter dicts (with the shared
-`/**` block merged into every node) after checking every key against `SCHEMA`. `build_models()`
+`load_config(path, *more)` returns a `TwinConfig`: the flat per-node parameter dicts (with the
+shared `/**` block merged into every node) after checking every key against `SCHEMA`; several
+files are layered, later over earlier (`config_layers` gives a --config flag's files: the bundled
+defaults first). Map files are found relative to the file that names them. `build_models()`
 turns it into the models' parameter tuples. Every problem raises `DtwinError` naming the file and
 the key or column.
 """
@@ -9,6 +11,7 @@ the key or column.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -116,10 +119,17 @@ def check_value(where: str, spec: Spec, value: Any) -> Any:
 
 @dataclass
 class TwinConfig:
-    """Validated per-node parameters; `path` is where relative map files are resolved."""
+    """Validated per-node parameters.
+
+    `path` is the last parameter file loaded (relative map files of overrides resolve from its
+    folder); `map_files` holds each map file resolved from the file that named it; `layers` all
+    the files loaded, first to last.
+    """
 
     path: Path
     nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
+    map_files: dict[tuple[str, str], Path] = field(default_factory=dict)
+    layers: tuple[Path, ...] = ()
 
     def node(self, name: str) -> dict[str, Any]:
         return self.nodes[name]
@@ -127,6 +137,7 @@ class TwinConfig:
     def with_overrides(self, overrides: dict[str, dict[str, Any]]) -> TwinConfig:
         """A copy with `{node: {key: value}}` applied (key '*' node = every node that has it)."""
         nodes = {n: dict(v) for n, v in self.nodes.items()}
+        map_files = dict(self.map_files)
         for node_name, values in overrides.items():
             targets = NODES if node_name == '*' else (node_name,)
             for key, value in values.items():
@@ -136,21 +147,27 @@ class TwinConfig:
                     if key in specs:
                         nodes[target][key] = check_value(
                             f'override {target}.{key}', specs[key], value)
+                        map_files.pop((target, key), None)
                         hit = True
                 if not hit:
                     raise DtwinError(f'override {node_name}.{key}: unknown parameter')
-        return TwinConfig(self.path, nodes)
+        return TwinConfig(self.path, nodes, map_files, self.layers)
 
     def map_path(self, node: str, key: str) -> Path:
+        found = self.map_files.get((node, key))
+        if found is not None:
+            return found
         return (self.path.parent / self.nodes[node][key]).resolve()
 
 
-def load_config(path: str | Path = DEFAULT_CONFIG) -> TwinConfig:
-    path = Path(path)
+def _read_layer(path: Path) -> dict[str, dict[str, Any]]:
+    """One parameter file as {node: values} with its `/**` block merged into every node."""
     try:
         raw = yaml.safe_load(path.read_text())
     except FileNotFoundError:
         raise DtwinError(f'{path}: parameter file not found') from None
+    except IsADirectoryError:
+        raise DtwinError(f'{path}: is a directory, expected a parameter file') from None
     except yaml.YAMLError as exc:
         raise DtwinError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
     if not isinstance(raw, dict):
@@ -169,21 +186,58 @@ def load_config(path: str | Path = DEFAULT_CONFIG) -> TwinConfig:
             raise DtwinError(f'{path}: unknown node block {name!r} (expected /**, '
                              + ', '.join(NODES) + ')')
     shared = block('/**')
-    nodes: dict[str, dict[str, Any]] = {}
+    unknown_shared = sorted(set(shared) - set(SHARED))
+    if unknown_shared:
+        raise DtwinError(f'{path}: /**.{unknown_shared[0]}: unknown parameter')
+    layer: dict[str, dict[str, Any]] = {}
     for node in NODES:
-        values = {**shared, **block(node)}
         specs = {**SHARED, **SCHEMA[node]}
         unknown = sorted(set(block(node)) - set(specs))
         if unknown:
             raise DtwinError(f'{path}: {node}.{unknown[0]}: unknown parameter')
-        missing = [k for k in specs if k not in values]
+        values = {k: v for k, v in shared.items() if k in specs}
+        values.update(block(node))
+        layer[node] = {k: check_value(f'{path}: {node}.{k}', specs[k], v)
+                       for k, v in values.items()}
+    return layer
+
+
+def _resolve_map(name: str, named_in: Path, earlier: list[Path]) -> Path:
+    """A map file named in `named_in`: next to that file, else next to an earlier layer (so a
+    copied or partial parameter file still finds the bundled maps it does not replace)."""
+    first = (named_in.parent / name).resolve()
+    for folder in (named_in.parent, *(p.parent for p in reversed(earlier))):
+        candidate = (folder / name).resolve()
+        if candidate.is_file():
+            return candidate
+    return first  # read_csv_map reports it as not found
+
+
+def config_layers(extra: Sequence[str | Path] | None = None) -> list[Path]:
+    """The parameter files of a `--config` flag: the bundled defaults, then each given file."""
+    return [DEFAULT_CONFIG, *(Path(p) for p in extra or ())]
+
+
+def load_config(path: str | Path = DEFAULT_CONFIG, *more: str | Path) -> TwinConfig:
+    """Load one parameter file, or several layered in order: later files override earlier ones
+    (as ROS 2 does with several --params-file), key by key, `/**` values included. Each map
+    file is resolved relative to the file that names it (`_resolve_map`)."""
+    paths = [Path(p) for p in (path, *more)]
+    where = str(paths[0]) if len(paths) == 1 else ' + '.join(str(p) for p in paths)
+    nodes: dict[str, dict[str, Any]] = {node: {} for node in NODES}
+    map_files: dict[tuple[str, str], Path] = {}
+    for i, layer_path in enumerate(paths):
+        for node, values in _read_layer(layer_path).items():
+            nodes[node].update(values)
+            for key, value in values.items():
+                spec = SCHEMA[node].get(key)
+                if spec is not None and spec.check == 'file':
+                    map_files[(node, key)] = _resolve_map(value, layer_path, paths[:i])
+    for node in NODES:
+        missing = [k for k in {**SHARED, **SCHEMA[node]} if k not in nodes[node]]
         if missing:
-            raise DtwinError(f'{path}: {node}.{missing[0]}: missing parameter')
-        nodes[node] = {k: check_value(f'{path}: {node}.{k}', specs[k], values[k]) for k in specs}
-    unknown_shared = sorted(set(shared) - set(SHARED))
-    if unknown_shared:
-        raise DtwinError(f'{path}: /**.{unknown_shared[0]}: unknown parameter')
-    config = TwinConfig(path, nodes)
+            raise DtwinError(f'{where}: {node}.{missing[0]}: missing parameter')
+    config = TwinConfig(paths[-1], nodes, map_files, tuple(paths))
     build_models(config)  # validates the maps too
     return config
 

@@ -3,11 +3,12 @@
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.params import DEFAULT_CONFIG, build_models, load_config, rates
+from dtwin_ros.params import DEFAULT_CONFIG, build_models, config_layers, load_config, rates
 
 
 @pytest.fixture
@@ -99,3 +100,56 @@ def test_overrides_are_validated_too():
     assert build_models(heavier).motor.inertia_kgm2 > build_models(config).motor.inertia_kgm2
     with pytest.raises(DtwinError, match='vehicle.frontal_area_m2: must be > 0'):
         config.with_overrides({'vehicle': {'frontal_area_m2': 0.0}})
+
+
+def test_layers_override_key_by_key_and_a_fragment_alone_layers_over_defaults(tmp_path):
+    fragment = tmp_path / 'fitted' / 'battery.yaml'
+    fragment.parent.mkdir()
+    fragment.write_text('battery:\n  ros__parameters:\n    capacity_ah: 40.0\n'
+                        '/**:\n  ros__parameters:\n    gross_mass_kg: 300.0\n')
+    with pytest.raises(DtwinError, match=r'battery.yaml: battery.fast_rate_hz: missing'):
+        load_config(fragment)  # alone it is not a whole parameter set
+    config = load_config(*config_layers([fragment]))
+    assert config.node('battery')['capacity_ah'] == 40.0
+    assert config.node('battery')['initial_soc'] == 0.8  # from the defaults
+    assert all(config.node(n)['gross_mass_kg'] == 300.0 for n in ('motor', 'vehicle'))
+    assert config.layers == (DEFAULT_CONFIG, fragment)
+    later = tmp_path / 'later.yaml'
+    later.write_text('battery:\n  ros__parameters:\n    capacity_ah: 41.0\n')
+    assert load_config(*config_layers([fragment, later])).node('battery')['capacity_ah'] == 41.0
+    assert load_config(*config_layers([later, fragment])).node('battery')['capacity_ah'] == 40.0
+
+
+def test_map_files_resolve_from_the_file_that_names_them(tmp_path):
+    # a copied roam_air.yaml without its maps finds the bundled ones (an earlier layer)
+    copy = tmp_path / 'copy' / 'roam_air.yaml'
+    copy.parent.mkdir()
+    shutil.copy(DEFAULT_CONFIG, copy)
+    config = load_config(*config_layers([copy]))
+    assert config.map_path('battery', 'ocv_map_file') == DEFAULT_CONFIG.parent / 'battery_ocv.csv'
+    # a fragment naming its own fitted map finds it next to itself, not next to the defaults
+    fitted = tmp_path / 'fitted'
+    fitted.mkdir()
+    ocv = (DEFAULT_CONFIG.parent / 'battery_ocv.csv').read_text().splitlines()
+    shifted = [ln if not ln[:1].isdigit() else
+               f'{ln.split(",")[0]},{float(ln.split(",")[1]) + 1.0}' for ln in ocv]
+    (fitted / 'battery_ocv.csv').write_text('\n'.join(shifted) + '\n')
+    (fitted / 'battery.yaml').write_text('battery:\n  ros__parameters:\n'
+                                         '    ocv_map_file: battery_ocv.csv\n')
+    layered = load_config(*config_layers([copy, fitted / 'battery.yaml']))
+    assert layered.map_path('battery', 'ocv_map_file') == fitted / 'battery_ocv.csv'
+    base, moved = build_models(config).battery, build_models(layered).battery
+    assert np.allclose(moved.ocv_v, base.ocv_v + 1.0)
+    # the ECM map is still the bundled one, named by the copy
+    assert layered.map_path('battery', 'ecm_map_file') == DEFAULT_CONFIG.parent / 'battery_ecm.csv'
+    (fitted / 'battery.yaml').write_text('battery:\n  ros__parameters:\n'
+                                         '    ocv_map_file: nowhere.csv\n')
+    with pytest.raises(DtwinError, match=r'fitted/nowhere.csv: map file not found'):
+        load_config(*config_layers([fitted / 'battery.yaml']))
+
+
+def test_a_bad_value_in_a_later_layer_names_that_file(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('motor:\n  ros__parameters:\n    r_s_ohm: -1.0\n')
+    with pytest.raises(DtwinError, match=r'bad.yaml: motor.r_s_ohm: must be > 0'):
+        load_config(*config_layers([bad]))

@@ -20,7 +20,7 @@ from types import ModuleType
 import numpy as np
 
 from dtwin_ros.characterisation import coastdown, hppc, motor_tests, regen
-from dtwin_ros.params import DEFAULT_CONFIG, load_config
+from dtwin_ros.params import config_layers, load_config
 
 
 @dataclass
@@ -61,9 +61,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p.set_defaults(func=run)
 
     def config_flag(p: argparse.ArgumentParser) -> None:
-        p.add_argument('--config', type=Path, default=DEFAULT_CONFIG,
-                       help='parameter file giving the vehicle parameters (default: '
-                       'config/roam_air.yaml)')
+        p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
+                       help='parameter file giving the vehicle parameters, layered over '
+                       'config/roam_air.yaml (repeatable: later files override earlier ones)')
 
     p = sub.add_parser('hppc', help='OCV map and Thevenin ECM from hppc_socNNN.csv[.gz] files '
                        '(Section 4.1)')
@@ -126,6 +126,10 @@ def yaml_fragment(node: str, params: dict, provenance: str) -> str:
     return '\n'.join(lines) + '\n'
 
 
+def _layers(paths: list[Path]) -> str:
+    return ' + '.join(str(p) for p in config_layers(paths))
+
+
 def _agg_pyplot() -> ModuleType:
     import matplotlib
     matplotlib.use('Agg')
@@ -176,7 +180,8 @@ def _hppc(args: argparse.Namespace) -> Outcome:
 def _coastdown(args: argparse.Namespace) -> Outcome:
     overrides = {key: getattr(args, flag) for flag, (key, _) in OVERRIDE_FLAGS.items()
                  if getattr(args, flag) is not None}
-    res = coastdown.fit_runs(args.files, args.unloaded, overrides, load_config(args.config))
+    config = load_config(*config_layers(args.config))
+    res = coastdown.fit_runs(args.files, args.unloaded, overrides, config)
     results = res.as_dict()
     if res.unloaded:
         params = {'coulomb_friction_nm': res.tau_f_nm}
@@ -219,7 +224,7 @@ def _coastdown(args: argparse.Namespace) -> Outcome:
     # node names as in config/roam_air.yaml: tau_f belongs to the motor, C_d and C_rr to vehicle
     provenance = (f'dtwin characterise coastdown{" --unloaded" if res.unloaded else ""} '
                   f'{" ".join(map(str, args.files))} (eq. {"51" if res.unloaded else "52-54"}, '
-                  f'parameters {res.params} from {args.config} and flags)')
+                  f'parameters {res.params} from {_layers(args.config)} and flags)')
     if res.unloaded:
         return Outcome(results, summary, 'motor', params, provenance, plot, 'motor_friction.yaml')
     return Outcome(results, summary, 'vehicle', params, provenance, plot)
@@ -260,7 +265,7 @@ def _motor(args: argparse.Namespace) -> Outcome:
 
 
 def _regen(args: argparse.Namespace) -> Outcome:
-    res = regen.characterise(args.bags, load_config(args.config), args.mass_kg)
+    res = regen.characterise(args.bags, load_config(*config_layers(args.config)), args.mass_kg)
     results = res.as_dict()
     summary = ['bag  kind  t_onset_s  onset_kmh  soc  window_kmh  torque_nm  charge_a  regen_pct  '
                'cutoff_kmh  note']
@@ -286,7 +291,7 @@ def _regen(args: argparse.Namespace) -> Outcome:
                    + f' (max charge {show(results["coasting_max_charge_current_a"], ".2f")} A)')
     summary += [f'warning: {w}' for w in res.warnings]
     provenance = (f'dtwin characterise regen {" ".join(map(str, args.bags))} (Section 4.3, '
-                  f'eq. 38, Figure 14; parameters from {args.config}: {res.params})')
+                  f'eq. 38, Figure 14; parameters from {_layers(args.config)}: {res.params})')
     params: dict[str, float | str] = {'regen_envelope_file': 'torque_envelope_regen.csv'}
     if res.soc_threshold is not None:
         params['soc_threshold'] = res.soc_threshold

@@ -31,7 +31,7 @@ from dtwin_ros.engines.drive import DriveInputs, RunResult
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import BatteryParams
-from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, build_models, load_config, rates
+from dtwin_ros.params import TwinConfig, build_models, config_layers, load_config, rates
 
 TIME_COLUMNS = ('cycSecs', 'time_s')
 SPEED_COLUMNS = {'cycMps': 1.0, 'speed_mps': 1.0, 'speed_kmh': 1.0 / 3.6}  # -> m/s
@@ -53,8 +53,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='fused (default); composed/distributed replay the rider commands of a '
                    'fused run through the node graph')
     p.add_argument('--out', type=Path, help='output directory (default out/cycle_<name>)')
-    p.add_argument('--config', type=Path, default=DEFAULT_CONFIG, metavar='YAML',
-                   help='twin parameter file (default config/roam_air.yaml)')
+    p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
+                   help='parameter file layered over config/roam_air.yaml (repeatable: later '
+                        'files override earlier ones)')
     p.add_argument('--mass-kg', type=float, help='gross mass: bike + rider(s), kg')
     p.add_argument('--initial-soc', type=float, help='initial state of charge, 0-1 '
                    '(default: the parameter file)')
@@ -142,7 +143,7 @@ def _run_engine(engine: str, models: Any, drive: DriveInputs, dt_s: float, spr: 
 
 def run(args: argparse.Namespace) -> int:
     time_s, speed_mps, grade = read_cycle(args.csv)
-    config: TwinConfig = load_config(args.config)
+    config: TwinConfig = load_config(*config_layers(args.config))
     if args.mass_kg is not None:
         config = config.with_overrides({'*': {'gross_mass_kg': args.mass_kg}})
     soc0 = config.node('battery')['initial_soc'] if args.initial_soc is None else args.initial_soc

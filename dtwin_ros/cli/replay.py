@@ -29,7 +29,7 @@ import numpy as np
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models import metrics
-from dtwin_ros.params import TwinConfig, load_config, rates
+from dtwin_ros.params import TwinConfig, config_layers, load_config, rates
 from dtwin_ros.progress import Progress
 from dtwin_ros.trips.outputs import OutputsWriter
 from dtwin_ros.trips.pipeline import (
@@ -75,8 +75,9 @@ def add_common_arguments(p: argparse.ArgumentParser) -> None:
                         'is not installed)')
     p.add_argument('--duration', type=float, metavar='S',
                    help='replay only the first S seconds of each trip')
-    p.add_argument('--config', type=Path, metavar='YAML',
-                   help='parameter file (default: config/roam_air.yaml)')
+    p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
+                   help='parameter file layered over config/roam_air.yaml (repeatable: later '
+                        'files override earlier ones)')
     p.add_argument('--dashboard', nargs='?', type=int, const=DASHBOARD_PORT, metavar='PORT',
                    help='serve the run live to Foxglove on ws://127.0.0.1:PORT '
                         f'(default port {DASHBOARD_PORT}; 0: any free port; give BAG before '
@@ -128,8 +129,9 @@ def choose_engine(requested: str | None) -> str:
         return 'fused'
 
 
-def load(path: Path | None) -> TwinConfig:
-    return load_config(path) if path is not None else load_config()
+def load(paths: list[Path] | None) -> TwinConfig:
+    """The --config layers over the bundled defaults."""
+    return load_config(*config_layers(paths))
 
 
 def progress_printer(config: TwinConfig, overall_steps: int = 0) -> Progress:
