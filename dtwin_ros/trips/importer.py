@@ -27,8 +27,9 @@ from __future__ import annotations
 
 import csv
 import difflib
+import gzip
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -67,9 +68,21 @@ def _limits(column: str) -> tuple[float, float]:
     return low * factor, high * factor
 
 
-def _closest(name: str) -> str:
-    close = difflib.get_close_matches(name, COLUMNS, n=1)
+def _closest(name: str, known: Sequence[str] = COLUMNS) -> str:
+    close = difflib.get_close_matches(name, known, n=1)
     return f" (did you mean '{close[0]}'?)" if close else ''
+
+
+def _map_hint(name: str, header: list[str]) -> str:
+    """The --map that would most likely supply our column `name` from this header."""
+    words = [w for w in name.split('_')[:-1] if len(w) > 2] or [name]
+    scored = [(sum(w in h.lower() for w in words), h) for h in header if h]
+    best = max(scored, key=lambda pair: pair[0], default=(0, ''))
+    if best[0] == 0:
+        close = difflib.get_close_matches(name, header, n=1, cutoff=0.3)
+        best = (1, close[0]) if close else best
+    theirs = best[1] if best[0] else 'THEIRS'
+    return f"--map '{theirs}={name}'"
 
 
 def _to_float(cells: list[str]) -> np.ndarray:
@@ -86,23 +99,26 @@ def _to_float(cells: list[str]) -> np.ndarray:
 
 
 def read_csv_columns(
-    path: str | Path, column_map: Mapping[str, str] | None = None
+    path: str | Path, column_map: Mapping[str, str] | None = None, *,
+    required: Sequence[str] = REQUIRED_COLUMNS, known: Sequence[str] = COLUMNS,
 ) -> dict[str, np.ndarray]:
-    """Our columns of a CSV as float arrays (NaN for blank/non-numeric cells).
+    """Our columns of a CSV (or .csv.gz) as float arrays (NaN for blank/non-numeric cells).
 
-    `column_map` maps their header names to ours. Raises DtwinError naming the file and the
-    first missing required column.
+    `column_map` maps their header names to ours; `required` and `known` are our column names
+    (default: the trip CSV's). Raises DtwinError naming the file, the first missing required
+    column and the --map that would supply it. Unknown and repeated header names are ignored.
     """
     path = Path(path)
     column_map = dict(column_map or {})
     for theirs, ours in column_map.items():
-        if ours not in COLUMNS:
-            raise DtwinError(f'--map {theirs}={ours}: unknown column {ours!r}{_closest(ours)}; '
-                             f'known: {", ".join(COLUMNS)}')
+        if ours not in known:
+            raise DtwinError(f'--map {theirs}={ours}: unknown column {ours!r}'
+                             f'{_closest(ours, known)}; known: {", ".join(known)}')
+    opener: Any = gzip.open if path.suffix == '.gz' else open
     try:
-        with open(path, newline='', encoding='utf-8-sig') as stream:
+        with opener(path, 'rt', newline='', encoding='utf-8-sig') as stream:
             lines = [line for line in stream if line.strip() and not line.startswith('#')]
-    except (OSError, UnicodeDecodeError) as exc:
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
         raise DtwinError(f'{path}: cannot read CSV ({exc.__class__.__name__}: {exc})') from None
     if not lines:
         raise DtwinError(f'{path}: empty CSV (expected a header row and data rows)')
@@ -112,16 +128,17 @@ def read_csv_columns(
         dialect = csv.excel
     rows = list(csv.reader(lines, dialect))
     header = [column_map.get(name.strip(), name.strip()) for name in rows[0]]
-    for name in REQUIRED_COLUMNS:
+    for name in required:
         if name not in header:
             raise DtwinError(f'{path}: missing required column {name!r} '
-                             f'(header: {", ".join(rows[0])}; rename with --map THEIRS={name})')
+                             f'(header: {", ".join(rows[0])}; rename with '
+                             f'{_map_hint(name, [h.strip() for h in rows[0]])})')
     if len(rows) < 3:
         raise DtwinError(f'{path}: needs at least 2 data rows, got {len(rows) - 1}')
     data = rows[1:]
     columns: dict[str, np.ndarray] = {}
     for index, name in enumerate(header):
-        if name in COLUMNS and name not in columns:
+        if name in known and name not in columns:
             columns[name] = _to_float([row[index].strip() if index < len(row) else ''
                                        for row in data])
     return columns
