@@ -1,0 +1,163 @@
+"""`dtwin component battery|vehicle CSV`: measured signals in, Table 11 scores out."""
+
+from __future__ import annotations
+
+import gzip
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dtwin_ros.cli.main import main
+from dtwin_ros.models.battery import Battery
+from dtwin_ros.params import DEFAULT_CONFIG, build_models, load_config
+
+REAL = Path('/work/shared/data/real/nissan_leaf_cell')
+if not REAL.is_dir():
+    REAL = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'real' / 'nissan_leaf_cell'
+CELL = Path(__file__).resolve().parents[1] / 'data' / 'nissan_leaf_cell' / 'cell.yaml'
+BITRODE = 'Exclude,Time(s),Cycle,Loop,Loop,Loop,Step,StepTime(s),Current(A),Voltage(V),Power(W)'
+BITRODE_MAP = ['--map', 'Time(s)=time_s', '--map', 'Current(A)=current_a',
+               '--map', 'Voltage(V)=voltage_v', '--current-positive', 'charge']
+
+
+def pack_log(soc0: float = 0.8, seconds: float = 12.0) -> tuple[np.ndarray, np.ndarray,
+                                                                 np.ndarray]:
+    """A 10 Hz log of the default pack (the Battery model stepped at 1 ms by hand): 2 s rest,
+    then a varying discharge and a regen burst; the logged current is held until the next
+    sample, and the step ending at a sample's stamp already draws it (engines/component.py)."""
+    p = build_models(load_config()).battery
+    time_s = np.round(np.arange(0.0, seconds, 0.1), 1)
+    current_a = np.where(time_s < 2.0, 0.0, 40.0 + 20.0 * np.sin(time_s))
+    current_a[(time_s > 8.0) & (time_s < 9.0)] = -25.0
+    current_a = np.round(current_a, 2)
+    battery = Battery(p, soc0)
+    voltage_v = [battery.v_t_v]
+    for k in range(1, time_s.size):
+        for _ in range(99):
+            battery.step(current_a[k - 1], 0.001)
+        voltage_v.append(battery.step(current_a[k], 0.001))
+    return time_s, current_a, np.round(np.array(voltage_v), 5)
+
+
+def write_bitrode(path: Path, time_s, current_a, voltage_v, repeat_row: int | None = None) -> Path:
+    """As a Bitrode exports: vendor names, a duplicate 'Loop', current + = charge, gzip."""
+    rows = [BITRODE]
+    for i, (t, a, v) in enumerate(zip(time_s, current_a, voltage_v, strict=True)):
+        rows.append(f'No,{t:.1f},1,1,1,1,4,{t:.1f},{-a:.2f},{v:.5f},{-a * v:.1f}')
+        if i == repeat_row:  # a repeated stamp, the earlier reading garbled
+            rows[-1:] = [f'No,{t:.1f},1,1,1,1,4,{t:.1f},0.00,1.0,0', rows[-1]]
+    with gzip.open(path, 'wt') as fh:
+        fh.write('\n'.join(rows) + '\n')
+    return path
+
+
+def run_json(capsys, argv: list[str]) -> tuple[dict, str]:
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    return json.loads(captured.out), captured.err
+
+
+def test_a_bitrode_export_through_map_and_sign(tmp_path, capsys):
+    log = pack_log()
+    path = write_bitrode(tmp_path / 'pack.csv.gz', *log, repeat_row=50)
+    result, err = run_json(capsys, ['component', 'battery', str(path), *BITRODE_MAP, '--json'])
+    assert {'mae_mv', 'rmse_mv', 'max_mv', 'r', 'soc_end', 'steps'} <= set(result)
+    assert result['steps'] == 11_900 and result['samples'] == 120
+    assert result['rmse_mv'] < 0.01 and result['max_mv'] < 0.02 and result['r'] > 0.99999
+    assert result['soc_start'] == pytest.approx(0.8, abs=1e-4)  # from the rested voltage
+    assert 'OCV map at the rested voltage' in result['initial_soc_from']
+    charge_ah = np.sum(log[1][:-1] * 0.1) / 3600.0
+    assert result['soc_end'] == pytest.approx(0.8 - charge_ah / 45.0, abs=2e-4)
+    assert '1 repeated time stamp(s), the last row of each kept' in err
+    # the sign option matters: read as discharge-positive, the pack charges instead
+    flipped, _ = run_json(capsys, ['component', 'battery', str(path), *BITRODE_MAP[:-2],
+                                   '--json', '--initial-soc', '0.8'])
+    assert flipped['soc_end'] > 0.8 and flipped['rmse_mv'] > 100.0
+
+
+def test_the_composed_engine_scores_the_same(tmp_path, capfd):  # capfd: rclpy wants fileno
+    path = write_bitrode(tmp_path / 'pack.csv.gz', *pack_log(seconds=4.0))
+    fused, _ = run_json(capfd, ['component', 'battery', str(path), *BITRODE_MAP, '--json'])
+    graph, _ = run_json(capfd, ['component', 'battery', str(path), *BITRODE_MAP, '--json',
+                                 '--engine', 'composed'])
+    assert graph['engine'] == 'composed' and graph['steps'] == fused['steps']
+    assert graph['rmse_mv'] == pytest.approx(fused['rmse_mv'], abs=0.01)  # float32 V_t
+    assert graph['soc_end'] == pytest.approx(fused['soc_end'], abs=1e-6)
+
+
+def test_out_writes_the_plot_and_the_predicted_series(tmp_path, capsys):
+    path = write_bitrode(tmp_path / 'pack.csv.gz', *pack_log(seconds=4.0))
+    out = tmp_path / 'out'
+    assert main(['component', 'battery', str(path), *BITRODE_MAP, '--out', str(out)]) == 0
+    assert 'RMSE' in capsys.readouterr().out
+    assert sorted(p.name for p in out.iterdir()) == ['component_battery.png', 'predicted.csv',
+                                                     'score.json']
+    assert (out / 'component_battery.png').read_bytes()[:4] == b'\x89PNG'
+    table = np.genfromtxt(out / 'predicted.csv', delimiter=',', names=True)
+    assert table.dtype.names == ('time_s', 'current_a', 'measured_voltage_v',
+                                 'predicted_voltage_v', 'error_mv', 'predicted_soc')
+    assert table.size == 40 and np.max(np.abs(table['error_mv'])) < 0.02
+    assert json.loads((out / 'score.json').read_text())['steps'] == 3900
+
+
+def test_a_fitted_fragment_lays_over_the_defaults(tmp_path, capsys):
+    path = write_bitrode(tmp_path / 'pack.csv.gz', *pack_log())
+    fragment = tmp_path / 'fit' / 'battery.yaml'
+    fragment.parent.mkdir()
+    fragment.write_text('battery:\n  ros__parameters:\n    capacity_ah: 22.5\n')
+    base, _ = run_json(capsys, ['component', 'battery', str(path), *BITRODE_MAP, '--json'])
+    half, _ = run_json(capsys, ['component', 'battery', str(path), *BITRODE_MAP, '--json',
+                                '--config', str(fragment)])
+    assert half['capacity_ah'] == 22.5
+    assert 0.8 - half['soc_end'] == pytest.approx(2.0 * (0.8 - base['soc_end']), rel=1e-3)
+    again, _ = run_json(capsys, ['component', 'battery', str(path), *BITRODE_MAP, '--json',
+                                 '--config', str(fragment), '--capacity-ah', '45'])
+    assert again['soc_end'] == pytest.approx(base['soc_end'], abs=1e-9)
+
+
+@pytest.mark.parametrize('edit, argv, message', [
+    (None, [], "missing required column 'time_s' (header: Exclude, Time(s), Cycle"),
+    (None, ['--map', 'Time(s)=time_s'], "rename with --map 'Current(A)=current_a'"),
+    (None, BITRODE_MAP[:6] + ['--map', 'Power(W)=watts'], "--map Power(W)=watts: unknown"),
+    ('nan', BITRODE_MAP, 'column current_a: 1 blank, NaN or non-numeric value(s), first at t='),
+    ('backwards', BITRODE_MAP, 'column time_s goes backwards at row'),
+    ('moving', BITRODE_MAP, '--initial-soc is needed: the log does not start at rest'),
+    (None, BITRODE_MAP + ['--initial-soc', '1.5'], '--initial-soc 1.5: must be within 0-1'),
+    (None, BITRODE_MAP + ['--config', 'nowhere.yaml'], 'nowhere.yaml: parameter file not found'),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, edit, argv, message):
+    time_s, current_a, voltage_v = pack_log(seconds=4.0)
+    if edit == 'backwards':
+        time_s = time_s.copy()
+        time_s[10] = 0.5
+    if edit == 'moving':
+        current_a = current_a + 10.0
+    path = write_bitrode(tmp_path / 'log.csv.gz', time_s, current_a, voltage_v)
+    if edit == 'nan':
+        lines = gzip.open(path, 'rt').read().splitlines()
+        lines[5] = lines[5].replace(',-0.00,', ',,').replace(',0.00,', ',,')
+        path.write_bytes(gzip.compress(('\n'.join(lines) + '\n').encode()))
+    assert main(['component', 'battery', str(path), *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('dtwin: error: ') and message in err, err
+    assert err.count('\n') == 1
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason='shared real data not on this machine')
+def test_the_real_nissan_leaf_cell_through_its_cycler_export(capsys):
+    # three SoC steps of the 25 C HPPC test (discharge and regen pulses, 0.1-60 s sampling),
+    # starting on the 1 h rest after the second step; the cell fragment is a stand-in (C/15 OCV)
+    path = REAL / 'NissanLeaf-cell-Low-Current-HPPC-25C-2.csv.gz'
+    result, err = run_json(capsys, ['component', 'battery', str(path), *BITRODE_MAP,
+                                    '--config', str(CELL), '--start-s', '21430',
+                                    '--duration-s', '8000', '--json'])
+    assert result['capacity_ah'] == 33.1 and result['steps'] > 7_900_000
+    assert 'rested voltage 4.0480 V' in result['initial_soc_from']
+    assert result['rmse_mv'] < 25.0 and result['r'] > 0.9  # measured: 16.6 mV, r 0.960
+    assert result['soc_end'] < result['soc_start'] - 0.05
+
+
+def test_default_config_is_the_first_layer():
+    assert load_config().path == DEFAULT_CONFIG
