@@ -86,6 +86,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         epilog=__doc__.split('\n\n')[2] if __doc__ else None)
     common(p)
     p.add_argument('--mass-kg', type=float, help='gross mass, kg (default: from --config)')
+    p.add_argument('--coastdown', action='store_true',
+                   help='the log is a coast-down (no drive, no brake): score the road load '
+                   'against the measured one, -m_eff dv/dt - tau_f N / r_wheel')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,8 +96,8 @@ def run(args: argparse.Namespace) -> int:
     column_map = _pairs(args.map, '--map')
     if args.role == 'battery':
         return _battery(args, config, column_map)
-    from dtwin_ros.cli.component_vehicle import run_vehicle
-    return run_vehicle(args, config, column_map)
+    from dtwin_ros.cli.component_vehicle import vehicle
+    return vehicle(args, config, column_map)
 
 
 def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]) -> int:
@@ -160,6 +163,10 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
 
 def _fmt(value: float | None) -> str:
     return 'n/a' if value is None else f'{value:.4f}'
+
+
+def fmt_r(value: float | None) -> str:
+    return _fmt(value)
 
 
 def report(args: argparse.Namespace, result: dict[str, Any], notes: list[str], line: str) -> None:

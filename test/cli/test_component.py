@@ -161,3 +161,49 @@ def test_the_real_nissan_leaf_cell_through_its_cycler_export(capsys):
 
 def test_default_config_is_the_first_layer():
     assert load_config().path == DEFAULT_CONFIG
+
+
+def coastdown_log(path: Path, seconds: float = 40.0) -> Path:
+    """A coast-down of the default bike from 60 km/h (no drive, no brake), 2 Hz GPS speed:
+    m_eff dv/dt = -(F_l(v) + tau_f N / r), integrated at 1 ms (eq. 41-46, 51)."""
+    from dtwin_ros.models.vehicle import road_load
+    models = build_models(load_config())
+    vp, mp = models.vehicle, models.motor
+    gear_m = vp.wheel_radius_m / vp.sprocket_ratio
+    m_eff_kg = mp.inertia_kgm2 / gear_m ** 2
+    v, rows = 60.0 / 3.6, []
+    for k in range(int(seconds * 1000) + 1):
+        if k % 500 == 0:
+            rows.append(f'{k / 1000:.1f},{v * 3.6:.5f}')
+        force_n = road_load(vp, v / gear_m, 0.0, 0.0)[1]
+        v = max(0.0, v - (force_n + mp.coulomb_friction_nm / gear_m) / m_eff_kg * 0.001)
+    path.write_text('secs,kmh\n' + '\n'.join(rows) + '\n')
+    return path
+
+
+def test_vehicle_scores_the_road_load_of_a_coastdown(tmp_path, capsys):
+    path = coastdown_log(tmp_path / 'coast.csv')
+    argv = ['component', 'vehicle', str(path), '--map', 'secs=time_s', '--map', 'kmh=speed_kmh',
+            '--json', '--coastdown']
+    fused, _ = run_json(capsys, argv)
+    assert fused['steps'] == 41 and fused['reference'].startswith('coast-down')
+    assert {'mae_n', 'rmse_n', 'max_n', 'r', 'distance_m', 'road_load_work_wh'} <= set(fused)
+    assert fused['rmse_n'] < 1.0 and fused['r'] > 0.999  # a road load of 22-110 N
+    assert 40.0 < fused['mean_load_force_n'] < 70.0
+    assert fused['distance_m'] == pytest.approx(350.0, rel=0.05)
+    heavier, _ = run_json(capsys, argv + ['--mass-kg', '300'])
+    assert heavier['rmse_n'] > 5.0  # the log is of the 229.2 kg bike: a wrong mass shows
+    out = tmp_path / 'out'
+    _, err = run_json(capsys, argv[:-2] + ['--json', '--out', str(out)])
+    assert 'not scored' in err and (out / 'component_vehicle.png').is_file()
+
+
+def test_vehicle_engines_agree(tmp_path, capfd):
+    path = coastdown_log(tmp_path / 'coast.csv', seconds=6.0)
+    argv = ['component', 'vehicle', str(path), '--map', 'secs=time_s', '--map', 'kmh=speed_kmh',
+            '--json', '--coastdown']
+    fused, _ = run_json(capfd, argv)
+    graph, _ = run_json(capfd, argv + ['--engine', 'composed'])
+    assert graph['steps'] == fused['steps'] == 7
+    for key in ('rmse_n', 'mae_n', 'max_n', 'road_load_work_wh', 'mean_load_force_n'):
+        assert graph[key] == fused[key], key
