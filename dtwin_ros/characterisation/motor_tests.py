@@ -17,6 +17,11 @@ not apply; lines starting with `#` are comments):
   (electrical) or `speed_rpm` with `pole_pairs`; lambda_pm = sqrt(2) V / (sqrt(3) omega_e)
   (eq. 50).
 Repeats are averaged; the sample standard deviation is reported when there are >= 2.
+
+`config_blocks(result)`: the parameter-file blocks the fit updates - the motor node AND the
+controller's own model of the motor (its r_s_ohm, l_d_h, l_q_h, lambda_pm_wb, which drive the MTPA
+tables and the voltage model of the field-oriented control), with the same values, so a fitted
+motor never runs under a controller that assumes the old one.
 """
 
 from __future__ import annotations
@@ -52,6 +57,16 @@ class MotorResult:
     def as_dict(self) -> dict[str, float]:
         return {'r_s_ohm': self.r_s.mean, 'l_d_h': self.l_d.mean, 'l_q_h': self.l_q.mean,
                 'lambda_pm_wb': self.lambda_pm.mean}
+
+
+FITTED_KEYS = ('r_s_ohm', 'l_d_h', 'l_q_h', 'lambda_pm_wb')
+UPDATED_NODES = ('motor', 'controller')
+
+
+def config_blocks(result: MotorResult) -> dict[str, dict[str, float]]:
+    """{node: ros__parameters} for config/roam_air.yaml: the motor and the controller's model."""
+    values = result.as_dict()
+    return {node: {k: values[k] for k in FITTED_KEYS} for node in UPDATED_NODES}
 
 
 def _estimate(values: list[float]) -> Estimate:

@@ -32,6 +32,7 @@ class Outcome:
     provenance: str
     plot: Callable[[Path], None]  # draws fit vs data into a PNG
     yaml_name: str = ''  # default: <node>.yaml
+    more_nodes: dict | None = None  # further YAML blocks {node: ros__parameters}
 
 OVERRIDE_FLAGS = {  # CLI flag -> (coastdown.CONFIG_KEYS key, what it is)
     'mass_kg': ('mass_kg', 'gross mass, kg'),
@@ -105,7 +106,10 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         path = args.out / (out.yaml_name or f'{out.node}.yaml')
-        path.write_text(yaml_fragment(out.node, out.params, out.provenance))
+        text = yaml_fragment(out.node, out.params, out.provenance)
+        for node, params in (out.more_nodes or {}).items():
+            text += '\n'.join(yaml_fragment(node, params, '').splitlines()[1:]) + '\n'
+        path.write_text(text)
         out.summary.append(f'wrote {path}')
     png = args.plot or (args.out / f'{args.what}_fit.png' if args.out else None)
     if png:
@@ -237,6 +241,9 @@ def _motor(args: argparse.Namespace) -> Outcome:
                  'lambda_pm_wb': res.lambda_pm}
     summary = ['parameter  mean  std  n  (spread of repeats)']
     summary += [f'{k}  {e.mean:.6g}  {e.std:.3g}  {len(e.values)}' for k, e in estimates.items()]
+    blocks = motor_tests.config_blocks(res)
+    summary.append('updates the motor node and the controller\'s own model of the motor '
+                   '(controller.' + ', '.join(blocks['controller']) + ') with the same values')
     if args.out:
         path = args.out / 'motor_params.csv'
         args.out.mkdir(parents=True, exist_ok=True)
@@ -260,8 +267,9 @@ def _motor(args: argparse.Namespace) -> Outcome:
         fig.savefig(png, dpi=80)
         plt.close(fig)
 
-    return Outcome(results, summary, 'motor', dict(results),
-                   f'dtwin characterise motor {args.file} (eq. 48-50)', plot)
+    return Outcome(results, summary, 'motor', blocks['motor'],
+                   f'dtwin characterise motor {args.file} (eq. 48-50; motor and controller)', plot,
+                   more_nodes={'controller': blocks['controller']})
 
 
 def _regen(args: argparse.Namespace) -> Outcome:

@@ -142,3 +142,21 @@ def test_help(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
         assert '--config' in text and 'vehicle.gross_mass_kg' in text
     if argv == ['regen']:
         assert 'BAG' in text and '--config' in text and '--mass-kg' in text
+
+
+def test_motor_fit_updates_the_controllers_model_too(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    from dtwin_ros.params import build_models, config_layers, load_config
+    path = write(tmp_path, readings(np.random.default_rng(4)))
+    out = tmp_path / 'o'
+    assert main(['characterise', 'motor', str(path), '--out', str(out)]) == 0
+    assert "controller's own model of the motor" in capsys.readouterr().out
+    fragment = yaml.safe_load((out / 'motor.yaml').read_text())
+    assert fragment['motor']['ros__parameters'] == fragment['controller']['ros__parameters']
+    # laid over the defaults, both nodes take the fit; the controller's MTPA tables follow
+    fitted = load_config(*config_layers([out / 'motor.yaml']))
+    for node in ('motor', 'controller'):
+        assert fitted.node(node)['l_q_h'] == pytest.approx(
+            fragment['motor']['ros__parameters']['l_q_h'])
+    base = build_models(load_config())
+    assert build_models(fitted).controller.lambda_pm_wb != base.controller.lambda_pm_wb
