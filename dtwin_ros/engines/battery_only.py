@@ -22,7 +22,7 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import BatteryParams, battery_step, terminal_voltage
 from dtwin_ros.models.jit import njit
 
-CHUNK_STEPS = 20_000_000  # steps per compiled call between progress reports
+CHUNK_STEPS = 2_000_000  # steps per compiled call between progress reports
 HOLD_EPS_S = 1e-12  # as hold_at in engines/component.py
 
 

@@ -85,6 +85,14 @@ def _map_hint(name: str, header: list[str]) -> str:
     return f"--map '{theirs}={name}'"
 
 
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
 def _to_float(cells: list[str]) -> np.ndarray:
     try:
         return np.array(cells, dtype=np.float64)
@@ -128,11 +136,18 @@ def read_csv_columns(
         dialect = csv.excel
     rows = list(csv.reader(lines, dialect))
     header = [column_map.get(name.strip(), name.strip()) for name in rows[0]]
-    for name in required:
-        if name not in header:
-            raise DtwinError(f'{path}: missing required column {name!r} '
-                             f'(header: {", ".join(rows[0])}; rename with '
-                             f'{_map_hint(name, [h.strip() for h in rows[0]])})')
+    missing = [name for name in required if name not in header]
+    if missing:
+        if sum(_is_number(cell) for cell in rows[0]) > len(rows[0]) // 2:
+            raise DtwinError(f'{path}: no header row (the first row is numbers: '
+                             f'{",".join(rows[0][:4])}...); add a header row naming the '
+                             f'columns, then --map THEIRS={missing[0]}')
+        names = [h.strip() for h in rows[0]]
+        raise DtwinError(f'{path}: missing required column {missing[0]!r}'
+                         + (f' (and {", ".join(repr(m) for m in missing[1:])})'
+                            if missing[1:] else '')
+                         + f' (header: {", ".join(rows[0])}; rename with '
+                         + ' '.join(_map_hint(m, names) for m in missing) + ')')
     if len(rows) < 3:
         raise DtwinError(f'{path}: needs at least 2 data rows, got {len(rows) - 1}')
     data = rows[1:]

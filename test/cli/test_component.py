@@ -118,7 +118,11 @@ def test_a_fitted_fragment_lays_over_the_defaults(tmp_path, capsys):
 
 
 @pytest.mark.parametrize('edit, argv, message', [
-    (None, [], "missing required column 'time_s' (header: Exclude, Time(s), Cycle"),
+    (None, [], "missing required column 'time_s' (and 'current_a', 'voltage_v') (header: "
+               "Exclude, Time(s), Cycle"),
+    (None, [], "rename with --map 'Time(s)=time_s' --map 'Current(A)=current_a' "
+               "--map 'Voltage(V)=voltage_v')"),
+    ('headerless', BITRODE_MAP, 'no header row (the first row is numbers: No,0.0,1,1...)'),
     (None, ['--map', 'Time(s)=time_s'], "rename with --map 'Current(A)=current_a'"),
     (None, BITRODE_MAP[:6] + ['--map', 'Power(W)=watts'], "--map Power(W)=watts: unknown"),
     ('nan', BITRODE_MAP, 'column current_a: 1 blank, NaN or non-numeric value(s), first at t='),
@@ -135,6 +139,9 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, edit, argv, message)
     if edit == 'moving':
         current_a = current_a + 10.0
     path = write_bitrode(tmp_path / 'log.csv.gz', time_s, current_a, voltage_v)
+    if edit == 'headerless':
+        lines = gzip.open(path, 'rt').read().splitlines()[1:]
+        path.write_bytes(gzip.compress(('\n'.join(lines) + '\n').encode()))
     if edit == 'nan':
         lines = gzip.open(path, 'rt').read().splitlines()
         lines[5] = lines[5].replace(',-0.00,', ',,').replace(',0.00,', ',,')
