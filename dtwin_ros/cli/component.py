@@ -125,6 +125,9 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
                                         REST_C_RATE * params.capacity_ah)
         soc_from = f'OCV map at the rested voltage {v_rest:.4f} V (t={t_rest:.1f} s)'
     notes.append(f'initial SoC {soc0:.4f} from {soc_from}')
+    for text in notes:  # before a run that may take a while
+        note(text)
+    notes = []
     record = np.minimum(np.round((t_s - t_s[0]) / dt_s), np.floor((t_s[-1] - t_s[0]) / dt_s
                                                                   + 1e-9)).astype(np.int64)
     progress = Progress(dt_s=dt_s, label=f'component battery {args.csv.name}')
@@ -135,7 +138,8 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
     else:
         from dtwin_ros.engines.component import run_component
         out = run_component('battery', config, {'current_a': i_a}, t_s, initial_soc=soc0)
-        v_pred, soc_pred, steps = out['voltage_v'][record], out['soc'][record], record[-1]
+        v_pred, soc_pred = out['voltage_v'][record], out['soc'][record]
+        steps = out['voltage_v'].size - 1
     progress.finish()
     result: dict[str, Any] = {
         'component': 'battery', 'engine': args.engine, 'csv': str(args.csv),
@@ -155,23 +159,23 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
         files = write_outputs(args.out, result, series, battery_plot)
         notes += [f'wrote {f}' for f in files]
     report(args, result, notes, f"V_t: MAE {result['mae_mv']:.1f} mV, RMSE "
-           f"{result['rmse_mv']:.1f} mV, max {result['max_mv']:.1f} mV, r {_fmt(result['r'])}; "
+           f"{result['rmse_mv']:.1f} mV, max {result['max_mv']:.1f} mV, r {fmt_r(result['r'])}; "
            f"SoC {soc0:.3f} -> {result['soc_end']:.3f} ({result['steps']:,} steps, "
            f"{args.engine})")
     return 0
 
 
-def _fmt(value: float | None) -> str:
+def fmt_r(value: float | None) -> str:
     return 'n/a' if value is None else f'{value:.4f}'
 
 
-def fmt_r(value: float | None) -> str:
-    return _fmt(value)
+def note(text: str) -> None:
+    print(f'dtwin component: {text}', file=sys.stderr, flush=True)
 
 
 def report(args: argparse.Namespace, result: dict[str, Any], notes: list[str], line: str) -> None:
-    for note in notes:
-        print(f'dtwin component: {note}', file=sys.stderr)
+    for text in notes:
+        note(text)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -198,21 +202,21 @@ def write_outputs(out: Path, result: dict[str, Any], series: dict[str, np.ndarra
     return [out / n for n in names]
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     return plt
 
 
-def _thin(series: dict[str, np.ndarray], most: int = 20000) -> dict[str, np.ndarray]:
+def thin(series: dict[str, np.ndarray], most: int = 20000) -> dict[str, np.ndarray]:
     step = max(1, math.ceil(next(iter(series.values())).size / most))
     return {k: v[::step] for k, v in series.items()}
 
 
 def battery_plot(png: Path, series: dict[str, np.ndarray], result: dict[str, Any]) -> None:
-    plt = _pyplot()
-    s = _thin(series)
+    plt = pyplot()
+    s = thin(series)
     t_h = (s['time_s'] - s['time_s'][0]) / 3600.0
     fig, (ax_v, ax_e, ax_i) = plt.subplots(3, 1, figsize=(10, 7), sharex=True,
                                            gridspec_kw={'height_ratios': [3, 2, 1.4]})
@@ -222,7 +226,7 @@ def battery_plot(png: Path, series: dict[str, np.ndarray], result: dict[str, Any
     ax_v.legend(fontsize=8)
     ax_v.set_title(f"{Path(result['csv']).name}: RMSE {result['rmse_mv']:.1f} mV, MAE "
                    f"{result['mae_mv']:.1f} mV, max {result['max_mv']:.1f} mV, r "
-                   f"{_fmt(result['r'])} ({result['engine']})", fontsize=9)
+                   f"{fmt_r(result['r'])} ({result['engine']})", fontsize=9)
     ax_e.plot(t_h, s['error_mv'], color='tab:blue', lw=0.8)
     ax_e.axhline(0.0, color='0.6', lw=0.6)
     ax_e.set_ylabel('predicted - measured mV')

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.component import _pyplot, _thin, fmt_r, report, write_outputs
+from dtwin_ros.cli.component import fmt_r, pyplot, report, thin, write_outputs
 from dtwin_ros.engines.component import hold_at
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import TwinConfig, build_models, rates
@@ -111,8 +111,8 @@ def measured_force(args: argparse.Namespace, cols: dict[str, np.ndarray], t_s: n
 
 
 def vehicle_plot(png: Path, series: dict[str, np.ndarray], result: dict[str, Any]) -> None:
-    plt = _pyplot()
-    s = _thin(series)
+    plt = pyplot()
+    s = thin(series)
     t_min = (s['time_s'] - s['time_s'][0]) / 60.0
     fig, (ax_f, ax_v) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     if 'measured_load_force_n' in s:
