@@ -150,7 +150,7 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
         'capacity_ah': params.capacity_ah, 'initial_soc_from': soc_from,
     }
     if 'soc' in measured.columns:
-        soc_m = measured.columns['soc']
+        soc_m = measured.columns['soc'][np.isfinite(measured.columns['soc'])]
         result['measured_soc_change_pct'] = 100.0 * float(soc_m[-1] - soc_m[0])
     series = {'time_s': t_s, 'current_a': i_a, 'measured_voltage_v': v_meas,
               'predicted_voltage_v': v_pred, 'error_mv': (v_pred - v_meas) * 1e3,

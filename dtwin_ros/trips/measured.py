@@ -11,7 +11,8 @@ A CSV (or .csv.gz) with a header row; our column names, or theirs through `colum
 `current_sign=-1` flips a cycler's sign (current + = charge); `current_scale`, `voltage_scale`
 convert units (mA: 0.001). Rows stay in file order: time must not go backwards (DtwinError);
 repeated stamps keep the last row at that stamp (the latest reading) and are counted in the notes.
-NaN/blank cells in a used column are an error naming the column and the first row.
+NaN/blank cells in a used column are an error naming the column and the first time (blank soc
+cells: not logged there).
 """
 
 from __future__ import annotations
@@ -82,7 +83,8 @@ def read_measured(path: str | Path, role: str, column_map: dict[str, str] | None
     for name, values in raw.items():
         if name in ('soc', 'load_force_n') and np.all(np.isnan(values[window])):
             continue  # not logged
-        _finite(path, name, values[window], t_s[window])
+        if name != 'soc':  # blank SoC cells = not logged at that sample (as dtwin import)
+            _finite(path, name, values[window], t_s[window])
         columns[name] = values[window]
     if 'current_a' in columns:
         columns['current_a'] = columns['current_a'] * current_sign * current_scale

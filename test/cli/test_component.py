@@ -214,3 +214,17 @@ def test_vehicle_engines_agree(tmp_path, capfd):
     assert graph['steps'] == fused['steps'] == 7
     for key in ('rmse_n', 'mae_n', 'max_n', 'road_load_work_wh', 'mean_load_force_n'):
         assert graph[key] == fused[key], key
+
+
+def test_our_column_names_units_and_a_logged_soc(tmp_path, capsys):
+    time_s, current_a, voltage_v = pack_log(seconds=4.0)
+    rows = ['time_s,current_a,voltage_v,soc']
+    for i, (t, a, v) in enumerate(zip(time_s, current_a, voltage_v, strict=True)):
+        soc = '' if 0 < i < time_s.size - 1 else ('0.8' if i == 0 else '0.79')  # sparse SoC
+        rows.append(f'{t:.1f},{a * 1000:.0f},{v * 1000:.2f},{soc}')
+    path = tmp_path / 'log.csv'
+    path.write_text('\n'.join(rows) + '\n')
+    result, _ = run_json(capsys, ['component', 'battery', str(path), '--current-unit', 'mA',
+                                  '--voltage-unit', 'mV', '--json'])
+    assert result['rmse_mv'] < 0.02
+    assert result['measured_soc_change_pct'] == pytest.approx(-1.0)
