@@ -13,10 +13,8 @@ from dtwin_ros.cli.main import main
 from dtwin_ros.models.battery import Battery
 from dtwin_ros.params import DEFAULT_CONFIG, build_models, load_config
 
-REAL = Path('/work/shared/data/real/nissan_leaf_cell')
-if not REAL.is_dir():
-    REAL = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'real' / 'nissan_leaf_cell'
-CELL = Path(__file__).resolve().parents[1] / 'data' / 'nissan_leaf_cell' / 'cell.yaml'
+LEAF = Path(__file__).resolve().parents[1] / 'data' / 'nissan_leaf_cell'  # test/data/README.md
+CELL = LEAF / 'cell.yaml'
 BITRODE = 'Exclude,Time(s),Cycle,Loop,Loop,Loop,Step,StepTime(s),Current(A),Voltage(V),Power(W)'
 BITRODE_MAP = ['--map', 'Time(s)=time_s', '--map', 'Current(A)=current_a',
                '--map', 'Voltage(V)=voltage_v', '--current-positive', 'charge']
@@ -152,11 +150,10 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, edit, argv, message)
     assert err.count('\n') == 1
 
 
-@pytest.mark.skipif(not REAL.is_dir(), reason='shared real data not on this machine')
 def test_the_real_nissan_leaf_cell_through_its_cycler_export(capsys):
     # three SoC steps of the 25 C HPPC test (discharge and regen pulses, 0.1-60 s sampling),
     # starting on the 1 h rest after the second step; the cell fragment is a stand-in (C/15 OCV)
-    path = REAL / 'NissanLeaf-cell-Low-Current-HPPC-25C-2.csv.gz'
+    path = LEAF / 'NissanLeaf-cell-Low-Current-HPPC-25C-2_21000-29500s.csv.gz'
     result, err = run_json(capsys, ['component', 'battery', str(path), *BITRODE_MAP,
                                     '--config', str(CELL), '--start-s', '21430',
                                     '--duration-s', '8000', '--json'])
