@@ -21,7 +21,7 @@ from types import ModuleType
 from dtwin_ros.characterisation import coastdown, motor_tests, regen
 from dtwin_ros.cli import characterise_hppc
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.params import DEFAULT_CONFIG, load_config, yaml_fragment
+from dtwin_ros.params import config_layers, load_config, yaml_fragment
 
 
 @dataclass
@@ -33,6 +33,7 @@ class Outcome:
     provenance: str
     plot: Callable[[Path], None]  # draws fit vs data into a PNG
     yaml_name: str = ''  # default: <node>.yaml
+    more_nodes: dict | None = None  # further YAML blocks {node: ros__parameters}
 
 MOTOR_CSV_HELP = """\
 motor test CSV (one row per reading, repeats are rows, blank cells where a column does not
@@ -71,9 +72,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p.set_defaults(func=run)
 
     def config_flag(p: argparse.ArgumentParser) -> None:
-        p.add_argument('--config', type=Path, default=DEFAULT_CONFIG,
-                       help='parameter file giving the vehicle parameters (default: '
-                       'config/roam_air.yaml)')
+        p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
+                       help='parameter file giving the vehicle parameters, layered over '
+                       'config/roam_air.yaml (repeatable: later files override earlier ones)')
 
     p = sub.add_parser('hppc', help='OCV map and Thevenin ECM from hppc_socNNN.csv[.gz] files '
                        'or one continuous cycler test per temperature (Section 4.1)')
@@ -118,7 +119,10 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         path = args.out / (out.yaml_name or f'{out.node}.yaml')
-        path.write_text(yaml_fragment(out.node, out.params, out.provenance))
+        text = yaml_fragment(out.node, out.params, out.provenance)
+        for node, params in (out.more_nodes or {}).items():
+            text += '\n'.join(yaml_fragment(node, params, '').splitlines()[1:]) + '\n'
+        path.write_text(text)
         out.summary.append(f'wrote {path}')
     png = args.plot or (args.out / f'{args.what}_fit.png' if args.out else None)
     if png:
@@ -128,6 +132,10 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(out.results, indent=2))
     print('\n'.join(out.summary), file=sys.stderr if args.json else sys.stdout)
     return 0
+
+
+def _layers(paths: list[Path]) -> str:
+    return ' + '.join(str(p) for p in config_layers(paths))
 
 
 def _agg_pyplot() -> ModuleType:
@@ -159,7 +167,8 @@ def _coastdown(args: argparse.Namespace) -> Outcome:
     for flag, (key, _) in OVERRIDE_FLAGS.items():
         if key in overrides and not overrides[key] > 0:  # named by its flag, not its key
             raise DtwinError(f'--{flag.replace("_", "-")} must be > 0, got {overrides[key]:g}')
-    res = coastdown.fit_runs(args.files, args.unloaded, overrides, load_config(args.config))
+    config = load_config(*config_layers(args.config))
+    res = coastdown.fit_runs(args.files, args.unloaded, overrides, config)
     results = res.as_dict()
     if res.unloaded:
         params = {'coulomb_friction_nm': res.tau_f_nm}
@@ -202,7 +211,7 @@ def _coastdown(args: argparse.Namespace) -> Outcome:
     # node names as in config/roam_air.yaml: tau_f belongs to the motor, C_d and C_rr to vehicle
     provenance = (f'dtwin characterise coastdown{" --unloaded" if res.unloaded else ""} '
                   f'{" ".join(map(str, args.files))} (eq. {"51" if res.unloaded else "52-54"}, '
-                  f'parameters {res.params} from {args.config} and flags)')
+                  f'parameters {res.params} from {_layers(args.config)} and flags)')
     if res.unloaded:
         return Outcome(results, summary, 'motor', params, provenance, plot, 'motor_friction.yaml')
     return Outcome(results, summary, 'vehicle', params, provenance, plot)
@@ -215,6 +224,9 @@ def _motor(args: argparse.Namespace) -> Outcome:
                  'lambda_pm_wb': res.lambda_pm}
     summary = ['parameter  mean  std  n  (spread of repeats)']
     summary += [f'{k}  {e.mean:.6g}  {e.std:.3g}  {len(e.values)}' for k, e in estimates.items()]
+    blocks = motor_tests.config_blocks(res)
+    summary.append('updates the motor node and the controller\'s own model of the motor '
+                   '(controller.' + ', '.join(blocks['controller']) + ') with the same values')
     if args.out:
         path = args.out / 'motor_params.csv'
         args.out.mkdir(parents=True, exist_ok=True)
@@ -238,8 +250,9 @@ def _motor(args: argparse.Namespace) -> Outcome:
         fig.savefig(png, dpi=80)
         plt.close(fig)
 
-    return Outcome(results, summary, 'motor', dict(results),
-                   f'dtwin characterise motor {args.file} (eq. 48-50)', plot)
+    return Outcome(results, summary, 'motor', blocks['motor'],
+                   f'dtwin characterise motor {args.file} (eq. 48-50; motor and controller)', plot,
+                   more_nodes={'controller': blocks['controller']})
 
 
 def _value(x: float, fmt: str) -> str:
@@ -312,12 +325,12 @@ def regen_summary(res: regen.RegenResult, events: bool = False) -> list[str]:
 
 
 def _regen(args: argparse.Namespace) -> Outcome:
-    res = regen.characterise(args.bags, load_config(args.config), args.mass_kg)
+    res = regen.characterise(args.bags, load_config(*config_layers(args.config)), args.mass_kg)
     results = res.as_dict()
     summary = regen_summary(res, args.events)
     summary += [f'warning: {w}' for w in res.warnings]
     provenance = (f'dtwin characterise regen {" ".join(map(str, args.bags))} (Section 4.3, '
-                  f'eq. 38, Figure 14; parameters from {args.config}: {res.params})')
+                  f'eq. 38, Figure 14; parameters from {_layers(args.config)}: {res.params})')
     params: dict[str, float | str] = {'regen_envelope_file': 'torque_envelope_regen.csv'}
     if res.soc_threshold is not None:
         params['soc_threshold'] = res.soc_threshold
