@@ -14,7 +14,8 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 # Sub-command modules, in the order `dtwin --help` lists them.
-SUBCOMMAND_MODULES = ('replay', 'validate', 'cycle', 'import_csv', 'characterise', 'dashboard')
+SUBCOMMAND_MODULES = ('replay', 'validate', 'cycle', 'route', 'import_csv', 'characterise',
+                      'dashboard')
 
 
 def build_parser() -> argparse.ArgumentParser:
