@@ -41,7 +41,7 @@ FUSE_REL = 1.0
 FUSE_ABS_M = 2.0  # estimate: ... plus a consumer GPS fix's error, m
 FUSE_BLOCK_S = 5  # GPS and recorded speed compared over 5 s blocks (GPS lags by 1-3 s)
 JUMP_M = 10.0  # estimate: a single GPS step this much beyond the recorded speed's is a jump
-STOP_WINDOW_S = 5  # without a recorded speed: GPS speed averaged over 5 s decides "stopped"
+STOP_WINDOW_S = 10  # without a recorded speed: net motion over 10 s decides "stopped"
 CRUISE_KMH = 40.0  # Table 10: the flat low-speed trips 2, 5, 6 average 36-40 km/h
 
 
@@ -103,6 +103,19 @@ def disagreeing_blocks(dx_m: np.ndarray, expected_m: np.ndarray,
     return np.repeat(bad, np.diff(np.append(starts, dx_m.size)))
 
 
+def net_speed_mps(lat1: np.ndarray, lon1: np.ndarray, window: int = STOP_WINDOW_S) -> np.ndarray:
+    """Net speed at 1 Hz: distance between the mean positions of the `window` s before and
+    after each sample, over `window` s. GPS wander averages out; a path-length sum would not."""
+    kernel = np.ones(window)
+
+    def mean_before(x: np.ndarray) -> np.ndarray:  # mean of x[n-window+1 .. n], shrinking at 0
+        return np.convolve(x, kernel)[:x.size] / np.minimum(np.arange(1, x.size + 1), window)
+
+    lat_b, lon_b = mean_before(lat1), mean_before(lon1)
+    lat_a, lon_a = mean_before(lat1[::-1])[::-1], mean_before(lon1[::-1])[::-1]
+    return road.haversine_m(lat_b, lon_b, lat_a, lon_a) / (window * PERIOD_S)
+
+
 def _gap_mask(t_raw: np.ndarray, grid_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(grid samples strictly inside a > GAP_S logging gap, index of the fix before each)."""
     before = np.clip(np.searchsorted(t_raw, grid_s, side='right') - 1, 0, t_raw.size - 1)
@@ -135,10 +148,13 @@ def profile_route(fixes: RouteFixes, cruise_kmh: float = CRUISE_KMH,
         notes.append(f'{int((~keep).sum())} GPS jump(s) left out (> {MAX_FIX_SPEED_MPS:g} m/s '
                      'from the last good fix)')
     t_k = t_raw[keep]
+    # Section 3 down-sampling: the mean per second of a logger's fixes; a planned route's points
+    # (any spacing, pseudo-times) are interpolated at each second instead.
+    downsample = road.downsample_mean if fixes.time_s is not None else road.downsample_sample
     try:
-        grid_s, lat1 = road.downsample_mean(t_k, lat[keep], PERIOD_S)
-        _, lon1 = road.downsample_mean(t_k, lon[keep], PERIOD_S)
-        _, alt1 = road.downsample_mean(t_k, alt[keep], PERIOD_S)
+        grid_s, lat1 = downsample(t_k, lat[keep], PERIOD_S)
+        _, lon1 = downsample(t_k, lon[keep], PERIOD_S)
+        _, alt1 = downsample(t_k, alt[keep], PERIOD_S)
     except ValueError as exc:
         raise DtwinError(f'{src}: {exc}') from None
     if grid_s.size < 3:
@@ -167,8 +183,7 @@ def profile_route(fixes: RouteFixes, cruise_kmh: float = CRUISE_KMH,
     else:
         stopped_gap = in_gap & (dx < STOP_SPEED_MPS * PERIOD_S)  # straight line: constant speed
         if fixes.time_s is not None:
-            window = np.ones(STOP_WINDOW_S) / STOP_WINDOW_S
-            still = ~in_gap & (np.convolve(dx, window, mode='same') < STOP_SPEED_MPS * PERIOD_S)
+            still = ~in_gap & (net_speed_mps(lat1, lon1) < STOP_SPEED_MPS)
             if np.any(still & (dx > 0)):
                 notes.append(f'{int(np.sum(still & (dx > 0)))} s of GPS wander while stopped '
                              'not counted as distance')

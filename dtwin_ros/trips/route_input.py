@@ -14,7 +14,8 @@ CSV columns (ours; `--map THEIRS=OURS` renames theirs, and the common names belo
 | odometer_m, soc_pct (optional, reported only) | m, % | distance (m) / soc (%) |
 
 Blank or non-numeric cells: a fix without lat/lon (or at 0,0) or time is a dropout and is left
-out; a missing altitude, speed or wind is interpolated in time. Every such repair is counted in
+out; a missing altitude, speed or wind (or a negative speed: iOS logs -1 m/s for "none") is
+interpolated in time. Every such repair is counted in
 `notes`. Separators ',', ';' or tab (decimal commas with ';'). Time must not run backwards;
 repeated stamps are kept (the 1 Hz down-sampling averages them).
 """
@@ -316,8 +317,12 @@ def _finish(path: Path, time_s: np.ndarray | None, columns: dict[str, np.ndarray
     axis = t if t is not None else np.arange(index.size, dtype=float)
     for name, values in columns.items():
         v = values[index]
-        good = np.isfinite(v)
         label = names.get(name, name)
+        if name in TO_SI and np.any(v < 0):  # iOS logs -1 m/s for "no speed"
+            notes.append(f'column {label}: {int(np.sum(v < 0))} negative value(s) taken as '
+                         'missing')
+            v = np.where(v < 0, np.nan, v)
+        good = np.isfinite(v)
         if not np.any(good):
             if name == 'alt_m':
                 raise DtwinError(f'{path}: column {label}: no altitude values')
@@ -331,10 +336,6 @@ def _finish(path: Path, time_s: np.ndarray | None, columns: dict[str, np.ndarray
         out[name] = v
     speed = _si(out, 'speed_kmh', 'speed_mps')
     wind = _si(out, 'wind_speed_kmh', 'wind_speed_mps')
-    for name in ('speed_kmh', 'speed_mps', 'wind_speed_kmh', 'wind_speed_mps'):
-        values = out.get(name)
-        if values is not None and np.any(values < 0):
-            raise DtwinError(f'{path}: column {names.get(name, name)}: negative {name}')
     wind_from = out.get('wind_from')
     if (wind is None) != (wind_from is None) and (wind is not None or wind_from is not None):
         missing = 'wind_from' if wind is not None else 'wind_speed_kmh'
