@@ -12,7 +12,8 @@ runs on real GPS faults first:
    and wherever the recorded speed is below STOP_SPEED_MPS, the GPS wander is not distance; with a
    recorded speed, a GPS step that disagrees with it by more than FUSE_ABS_M and a factor
    1 + FUSE_REL (a jump, a frozen fix) is replaced by the recorded speed's step;
-4. Table 2 smoothing of Δx and h, eq. 25 grade with the 5 m and maximum-slope rules.
+4. Table 2 smoothing of Δx and h; eq. 25 grade over a baseline of at least 5 m (the 5 m rule,
+   made to work for slow riders) and the maximum-slope rule.
 
 The speed followed is the recorded speed, else the GPS speed; a file without timestamps is ridden
 at the rider's cruise speed (CRUISE_KMH) and `speed_source` says so.
@@ -116,6 +117,31 @@ def net_speed_mps(lat1: np.ndarray, lon1: np.ndarray, window: int = STOP_WINDOW_
     return road.haversine_m(lat_b, lon_b, lat_a, lon_a) / (window * PERIOD_S)
 
 
+def grade_over_baseline(distance_m: np.ndarray, altitude_m: np.ndarray,
+                        min_step_m: float = road.MIN_STEP_FOR_GRADE_M,
+                        max_abs_grade_rad: float = road.MAX_ABS_GRADE_RAD) -> np.ndarray:
+    """Eq. 25 over a baseline of at least `min_step_m`: θ[n] = arctan((h[n] − h[m]) /
+    (x[n] − x[m])), m the latest sample at least min_step_m behind n. Where every 1 Hz step is
+    5 m or more (the paper's motorcycle) m = n − 1 and this is eq. 25 with its 5 m rule; a bike at
+    15 km/h (4 m/s) gets a 2-sample baseline instead of a slope copied from a few long steps.
+    Samples without a baseline, then slopes beyond max_abs_grade_rad, take the nearest valid."""
+    x, h = distance_m, altitude_m
+    m = np.searchsorted(x, x - min_step_m, side='right') - 1
+    has_base = m >= 0
+    theta = np.zeros(x.size)
+    n = np.flatnonzero(has_base)
+    theta[n] = np.arctan((h[n] - h[m[n]]) / (x[n] - x[m[n]]))
+    valid = has_base & (np.abs(theta) <= max_abs_grade_rad)
+    if not np.any(valid):
+        return np.zeros(x.size)
+    index = np.flatnonzero(valid)
+    nearest = index[np.clip(np.searchsorted(index, np.arange(x.size)), 0, index.size - 1)]
+    before = index[np.clip(np.searchsorted(index, np.arange(x.size)) - 1, 0, index.size - 1)]
+    pick = np.where(np.abs(before - np.arange(x.size)) <= np.abs(nearest - np.arange(x.size)),
+                    before, nearest)
+    return np.where(valid, theta, theta[pick])
+
+
 def _gap_mask(t_raw: np.ndarray, grid_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(grid samples strictly inside a > GAP_S logging gap, index of the fix before each)."""
     before = np.clip(np.searchsorted(t_raw, grid_s, side='right') - 1, 0, t_raw.size - 1)
@@ -140,6 +166,8 @@ def profile_route(fixes: RouteFixes, cruise_kmh: float = CRUISE_KMH,
         if t_raw[-1] < 2.0 * PERIOD_S:
             raise DtwinError(f'{src}: route of {path_m[-1]:.1f} m: too short to ride')
         source = f'rider cruise speed {cruise_kmh:g} km/h (the file has no timestamps)'
+        notes.append(f'no timestamps: ridden at the rider\'s cruise speed, {cruise_kmh:g} km/h '
+                     '(--cruise-kmh)')
     else:
         t_raw = fixes.time_s
         source = 'recorded speed' if fixes.speed_mps is not None else 'GPS speed'
@@ -196,10 +224,7 @@ def profile_route(fixes: RouteFixes, cruise_kmh: float = CRUISE_KMH,
     distance_m = np.cumsum(dx)
     if distance_m[-1] <= 0.0:
         raise DtwinError(f'{src}: the rider never moves: no route to ride')
-    try:
-        grade = road.grade_rad(dx, h, road.MIN_STEP_FOR_GRADE_M, max_grade_rad)
-    except ValueError as exc:
-        raise DtwinError(f'{src}: {exc}') from None
+    grade = grade_over_baseline(distance_m, h, road.MIN_STEP_FOR_GRADE_M, max_grade_rad)
     heading = road.heading_deg(lat1, lon1)
     if fixes.time_s is None:
         speed = np.full(grid_s.size, cruise_kmh / 3.6)

@@ -209,3 +209,15 @@ def test_gpx_with_and_without_times(tmp_path):
     assert planned.time_s[-1] == pytest.approx(1000.0 / (CRUISE_KMH / 3.6), abs=1.0)
     assert np.all(planned.speed_mps == pytest.approx(CRUISE_KMH / 3.6))
     assert np.median(planned.grade_rad) == pytest.approx(math.atan(0.02), rel=0.05)
+
+
+def test_grade_baseline_is_eq_25_when_every_step_is_5_m_or_more():
+    from dtwin_ros.models.road import grade_rad
+    from dtwin_ros.trips.route import grade_over_baseline
+    rng = np.random.default_rng(0)
+    dx = np.r_[0.0, rng.uniform(5.0, 20.0, 300)]  # a motorcycle at 18-72 km/h, 1 Hz
+    h = 50.0 + np.cumsum(rng.normal(0.0, 0.3, 301))
+    assert np.allclose(grade_over_baseline(np.cumsum(dx), h), grade_rad(dx, h), atol=1e-12)
+    # a bike at 4 m/s: the 2-sample baseline sees the true 3 % slope at every sample
+    x = 4.0 * np.arange(100.0)
+    assert np.allclose(grade_over_baseline(x, 0.03 * x)[2:], math.atan(0.03))
