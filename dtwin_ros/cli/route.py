@@ -43,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         epilog='CSV columns (ours): ' + ', '.join(OURS) + '. Recognised without --map: '
         'time/timestamp, lat/latitude/position_lat, lon/longitude/position_long, '
         'alt/altitude/elevation/ele, speed (km/h), wind_direction, weather, distance '
-        '(odometer, m), soc (%%). A wind speed needs its unit: --map "Wind speed=wind_speed_kmh".')
+        '(odometer, m), soc (%). A wind speed needs its unit: --map "Wind speed=wind_speed_kmh".')
     p.add_argument('file', type=Path, metavar='FILE', help='route: .gpx or .csv')
     p.add_argument('--map', action='append', default=[], metavar='THEIRS=OURS',
                    help='name a CSV column as one of ours (repeatable), e.g. '
@@ -51,12 +51,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--config', type=Path, action='append', metavar='YAML',
                    help='twin parameter file (default config/roam_air.yaml); repeatable, later '
                    'files override earlier ones')
-    p.add_argument('--mass-kg', type=float, help='gross mass: vehicle + rider(s), kg')
-    p.add_argument('--initial-soc', type=float, help='initial state of charge, 0-1 '
+    p.add_argument('--mass-kg', type=float, metavar='M', help='gross mass: vehicle + rider(s), kg')
+    p.add_argument('--initial-soc', type=float, metavar='S', help='initial state of charge, 0-1 '
                    '(default: the parameter file)')
-    p.add_argument('--cruise-kmh', type=float, default=CRUISE_KMH,
+    p.add_argument('--cruise-kmh', type=float, default=CRUISE_KMH, metavar='KMH',
                    help=f'rider speed on a route without timestamps (default {CRUISE_KMH:g})')
-    p.add_argument('--out', type=Path, help='write report.html, report.json, route.csv here')
+    p.add_argument('--out', type=Path, metavar='DIR',
+                   help='write report.html, report.json, route.csv here')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')
     p.set_defaults(func=run)
 

@@ -64,6 +64,7 @@ class RouteProfile:
     gps_distance_m: float  # path length of the GPS fixes alone (jumps left out, no fusion)
     speed_source: str
     notes: list[str] = field(default_factory=list)
+    timed: bool = True  # False: the file had no timestamps (ridden at the cruise speed)
 
     @property
     def ascent_m(self) -> float:
@@ -240,7 +241,7 @@ def profile_route(fixes: RouteFixes, cruise_kmh: float = CRUISE_KMH,
         headwind = road.headwind_mps(wind_mps, from_deg, heading)
     return RouteProfile(grid_s - grid_s[0], lat1, lon1, distance_m, alt1, h, grade, heading,
                         np.clip(speed, 0.0, None), recorded, headwind, gps_distance_m, source,
-                        notes)
+                        notes, fixes.time_s is not None)
 
 
 def drive_inputs(profile: RouteProfile, rider_dt_s: float, initial_soc: float,
@@ -255,9 +256,8 @@ def drive_inputs(profile: RouteProfile, rider_dt_s: float, initial_soc: float,
     grade = np.interp(grid_s, t, profile.grade_rad)
     wind = np.interp(grid_s, t, profile.headwind_mps)
     n = grid_s.size - 1
-    timed = profile.recorded_speed_mps is not None or 'cruise' not in profile.speed_source
     return DriveInputs(np.zeros(n), np.zeros(n), grade[:-1], wind[:-1], initial_soc, name=name,
-                       initial_speed_mps=float(target[0]) if timed else 0.0,
+                       initial_speed_mps=float(target[0]) if profile.timed else 0.0,
                        target_speed_mps=target[1:])
 
 

@@ -231,3 +231,17 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
     assert 'unknown column' in _one_line_error(capsys, str(trip), '--map', 'x=latitude')
     assert not out.exists()  # nothing half-written
     assert main(['route', str(renamed), '--map', 'gps_latitude=lat_deg']) == 0
+
+
+def test_config_fragments_layer_over_the_defaults(tmp_path, capsys):
+    trip = str(real_dir() / 'e-bike' / 'trip_3.csv')
+    fragment = tmp_path / 'heavy.yaml'
+    fragment.write_text("'/**':\n  ros__parameters:\n    gross_mass_kg: 300.0\n")
+    default = REPO / 'config' / 'roam_air.yaml'
+    layered = route_json(capsys, trip, '--config', str(default), '--config', str(fragment))
+    by_option = route_json(capsys, trip, '--mass-kg', '300')
+    assert layered['gross_mass_kg'] == 300.0
+    assert layered['energy_wh'] == pytest.approx(by_option['energy_wh'], rel=1e-9)
+    fragment.write_text('vehicle:\n  ros__parameters:\n    no_such_key: 1\n')
+    err = _one_line_error(capsys, trip, '--config', str(default), '--config', str(fragment))
+    assert 'heavy.yaml' in err and 'no_such_key' in err
