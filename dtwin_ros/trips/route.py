@@ -10,13 +10,14 @@ runs on real GPS faults first:
 2. 1 Hz down-sampling (mean per second; seconds without fixes interpolated in a straight line);
 3. a stopped rider: in a logging gap (> GAP_S without fixes) with the rider stopped at both ends,
    and wherever the recorded speed is below STOP_SPEED_MPS, the GPS wander is not distance; with a
-   recorded speed, a GPS step that disagrees with it by more than FUSE_ABS_M and a factor
-   1 + FUSE_REL (a jump, a frozen fix) is replaced by the recorded speed's step;
+   recorded speed, FUSE_BLOCK_S blocks whose GPS path disagrees with it by more than FUSE_ABS_M
+   and a factor 1 + FUSE_REL (a frozen fix, wander), and single steps beyond JUMP_M more, take
+   the recorded speed's steps; without one, the net motion over STOP_WINDOW_S decides "stopped";
 4. Table 2 smoothing of Δx and h; eq. 25 grade over a baseline of at least 5 m (the 5 m rule,
    made to work for slow riders) and the maximum-slope rule.
 
 The speed followed is the recorded speed, else the GPS speed; a file without timestamps is ridden
-at the rider's cruise speed (CRUISE_KMH) and `speed_source` says so.
+at the rider's cruise speed (CRUISE_KMH) and `speed_source` says so. docs/ROUTE.md: why.
 """
 
 from __future__ import annotations
