@@ -43,8 +43,8 @@ def render_route_html(report: Mapping[str, Any], profile: RouteProfile,
     if profile.recorded_speed_mps is not None:
         speed_lines.insert(0, ('recorded', profile.time_s, profile.recorded_speed_mps * 3.6))
     else:
-        speed_lines.insert(0, (f'target ({report.get("speed_source")})', profile.time_s,
-                               profile.speed_mps * 3.6))
+        label = 'GPS speed' if profile.timed else 'cruise speed (no timestamps)'
+        speed_lines.insert(0, (label, profile.time_s, profile.speed_mps * 3.6))
     notes = ''.join(f'<li>{escape(n)}</li>' for n in report.get('notes', []))
     body = [
         f'<h1>Route prediction: {name}</h1>',
