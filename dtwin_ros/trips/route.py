@@ -44,6 +44,7 @@ FUSE_ABS_M = 2.0  # estimate: ... plus a consumer GPS fix's error, m
 FUSE_BLOCK_S = 5  # GPS and recorded speed compared over 5 s blocks (GPS lags by 1-3 s)
 JUMP_M = 10.0  # estimate: a single GPS step this much beyond the recorded speed's is a jump
 STOP_WINDOW_S = 10  # without a recorded speed: net motion over 10 s decides "stopped"
+SPEED_UNIT_FACTOR = 2.0  # recorded vs GPS path over a ride: beyond 2x is a unit mistake (3.6x)
 CRUISE_KMH = 40.0  # Table 10: the flat low-speed trips 2, 5, 6 average 36-40 km/h
 
 
@@ -144,6 +145,23 @@ def grade_over_baseline(distance_m: np.ndarray, altitude_m: np.ndarray,
     return np.where(valid, theta, theta[pick])
 
 
+def check_speed_unit(fixes: RouteFixes, recorded_mps: np.ndarray, dx_m: np.ndarray,
+                     in_gap: np.ndarray) -> None:
+    """DtwinError when the recorded speed's path is off the GPS path by more than a factor
+    SPEED_UNIT_FACTOR over the whole ride: a unit mistake (m/s read as km/h, or the reverse)."""
+    gps_m = float(np.sum(dx_m[~in_gap]))
+    rec_m = float(np.sum(recorded_mps[~in_gap])) * PERIOD_S
+    if gps_m < 100.0 or rec_m <= 0.0:
+        return
+    ratio = rec_m / gps_m
+    if not 1.0 / SPEED_UNIT_FACTOR <= ratio <= SPEED_UNIT_FACTOR:
+        hint = 'speed_mps' if ratio < 1 else 'speed_kmh'
+        column = fixes.speed_column.split(' (as ')[0]
+        raise DtwinError(f'{fixes.source}: column {fixes.speed_column}: the recorded speed '
+                         f'covers {ratio:.2f}x the GPS path; wrong unit? try '
+                         f"--map '{column}={hint}'")
+
+
 def _gap_mask(t_raw: np.ndarray, grid_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(grid samples strictly inside a > GAP_S logging gap, index of the fix before each)."""
     before = np.clip(np.searchsorted(t_raw, grid_s, side='right') - 1, 0, t_raw.size - 1)
@@ -196,6 +214,7 @@ def profile_route(fixes: RouteFixes, cruise_kmh: float = CRUISE_KMH,
     if fixes.speed_mps is not None:
         speed_grid_s, recorded = road.downsample_mean(t_raw, fixes.speed_mps, PERIOD_S)
         recorded = np.interp(grid_s, speed_grid_s, recorded)
+        check_speed_unit(fixes, recorded, dx, in_gap)
         after = np.clip(before + 1, 0, t_k.size - 1)
         v_raw = np.interp(t_k, t_raw, fixes.speed_mps)
         stopped_gap = in_gap & (v_raw[before] < STOP_SPEED_MPS) & (v_raw[after] < STOP_SPEED_MPS)

@@ -78,6 +78,7 @@ class RouteFixes:
     soc_pct: np.ndarray | None = None
     weather: list[str] = field(default_factory=list)  # distinct values, in order of appearance
     notes: list[str] = field(default_factory=list)
+    speed_column: str = ''  # e.g. "speed (as speed_kmh)", for messages
 
 
 def normalise(name: str) -> str:
@@ -341,8 +342,11 @@ def _finish(path: Path, time_s: np.ndarray | None, columns: dict[str, np.ndarray
         missing = 'wind_from' if wind is not None else 'wind_speed_kmh'
         notes.append(f'wind left out: no {missing} column')
         wind, wind_from = None, None
+    ours_speed = next((n for n in ('speed_kmh', 'speed_mps') if out.get(n) is not None), '')
+    speed_column = f'{names.get(ours_speed, ours_speed)} (as {ours_speed})' if ours_speed else ''
     return RouteFixes(path, t, out['lat_deg'], out['lon_deg'], out['alt_m'], speed, wind,
-                      wind_from, out.get('odometer_m'), out.get('soc_pct'), weather, notes)
+                      wind_from, out.get('odometer_m'), out.get('soc_pct'), weather, notes,
+                      speed_column)
 
 
 def _si(out: dict[str, np.ndarray | None], *names: str) -> np.ndarray | None:

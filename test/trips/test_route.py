@@ -221,3 +221,13 @@ def test_grade_baseline_is_eq_25_when_every_step_is_5_m_or_more():
     # a bike at 4 m/s: the 2-sample baseline sees the true 3 % slope at every sample
     x = 4.0 * np.arange(100.0)
     assert np.allclose(grade_over_baseline(x, 0.03 * x)[2:], math.atan(0.03))
+
+
+def test_a_speed_in_the_wrong_unit_is_an_error_naming_the_map(tmp_path):
+    ride = straight_ride()
+    ride['speed'] = ride.pop('speed_kmh') / 3.6  # m/s under a name read as km/h
+    with pytest.raises(DtwinError, match=r"column speed \(as speed_kmh\).*0\.28x.*"
+                                         r"--map 'speed=speed_mps'"):
+        profile_route(read_route(write_csv(tmp_path / 'r.csv', ride)))
+    fixed = profile_route(read_route(tmp_path / 'r.csv', parse_map(['speed=speed_mps'])))
+    assert fixed.distance_m[-1] == pytest.approx(1000.0, rel=0.005)
