@@ -44,7 +44,8 @@ FUSE_ABS_M = 2.0  # estimate: ... plus a consumer GPS fix's error, m
 FUSE_BLOCK_S = 5  # GPS and recorded speed compared over 5 s blocks (GPS lags by 1-3 s)
 JUMP_M = 10.0  # estimate: a single GPS step this much beyond the recorded speed's is a jump
 STOP_WINDOW_S = 10  # without a recorded speed: net motion over 10 s decides "stopped"
-SPEED_UNIT_FACTOR = 2.0  # recorded vs GPS path over a ride: beyond 2x is a unit mistake (3.6x)
+SPEED_DISAGREE = 1.5  # estimate: recorded vs GPS path over a ride beyond 1.5x: noted
+SPEED_UNIT_FACTOR = 1.25  # ... within 3.6 / 1.25 to 3.6 x 1.25: a km/h-m/s mistake, an error
 CRUISE_KMH = 40.0  # Table 10: the flat low-speed trips 2, 5, 6 average 36-40 km/h
 
 
@@ -146,20 +147,26 @@ def grade_over_baseline(distance_m: np.ndarray, altitude_m: np.ndarray,
 
 
 def check_speed_unit(fixes: RouteFixes, recorded_mps: np.ndarray, dx_m: np.ndarray,
-                     in_gap: np.ndarray) -> None:
-    """DtwinError when the recorded speed's path is off the GPS path by more than a factor
-    SPEED_UNIT_FACTOR over the whole ride: a unit mistake (m/s read as km/h, or the reverse)."""
+                     in_gap: np.ndarray, notes: list[str]) -> None:
+    """DtwinError when the recorded speed's path is 3.6x off the GPS path (within a factor
+    SPEED_UNIT_FACTOR) over the whole ride: m/s read as km/h, or the reverse. Other
+    disagreements beyond SPEED_DISAGREE are a note."""
     gps_m = float(np.sum(dx_m[~in_gap]))
     rec_m = float(np.sum(recorded_mps[~in_gap])) * PERIOD_S
     if gps_m < 100.0 or rec_m <= 0.0:
         return
     ratio = rec_m / gps_m
-    if not 1.0 / SPEED_UNIT_FACTOR <= ratio <= SPEED_UNIT_FACTOR:
-        hint = 'speed_mps' if ratio < 1 else 'speed_kmh'
-        column = fixes.speed_column.split(' (as ')[0]
-        raise DtwinError(f'{fixes.source}: column {fixes.speed_column}: the recorded speed '
-                         f'covers {ratio:.2f}x the GPS path; wrong unit? try '
-                         f"--map '{column}={hint}'")
+    if 1.0 / SPEED_DISAGREE <= ratio <= SPEED_DISAGREE:
+        return
+    if not 3.6 / SPEED_UNIT_FACTOR <= max(ratio, 1.0 / ratio) <= 3.6 * SPEED_UNIT_FACTOR:
+        notes.append(f'column {fixes.speed_column}: the recorded speed covers {ratio:.2f}x the '
+                     'GPS path; one of them is unreliable')
+        return
+    hint = 'speed_mps' if ratio < 1 else 'speed_kmh'
+    column = fixes.speed_column.split(' (as ')[0]
+    raise DtwinError(f'{fixes.source}: column {fixes.speed_column}: the recorded speed '
+                     f'covers {ratio:.2f}x the GPS path, a km/h-m/s factor; try '
+                     f"--map '{column}={hint}'")
 
 
 def _gap_mask(t_raw: np.ndarray, grid_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -214,7 +221,7 @@ def profile_route(fixes: RouteFixes, cruise_kmh: float = CRUISE_KMH,
     if fixes.speed_mps is not None:
         speed_grid_s, recorded = road.downsample_mean(t_raw, fixes.speed_mps, PERIOD_S)
         recorded = np.interp(grid_s, speed_grid_s, recorded)
-        check_speed_unit(fixes, recorded, dx, in_gap)
+        check_speed_unit(fixes, recorded, dx, in_gap, notes)
         after = np.clip(before + 1, 0, t_k.size - 1)
         v_raw = np.interp(t_k, t_raw, fixes.speed_mps)
         stopped_gap = in_gap & (v_raw[before] < STOP_SPEED_MPS) & (v_raw[after] < STOP_SPEED_MPS)

@@ -14,10 +14,10 @@ CSV columns (ours; `--map THEIRS=OURS` renames theirs, and the common names belo
 | odometer_m, soc_pct (optional, reported only) | m, % | distance (m) / soc (%) |
 
 Blank or non-numeric cells: a fix without lat/lon (or at 0,0) or time is a dropout and is left
-out; a missing altitude, speed or wind (or a negative speed: iOS logs -1 m/s for "none") is
-interpolated in time. Every such repair is counted in
-`notes`. Separators ',', ';' or tab (decimal commas with ';'). Time must not run backwards;
-repeated stamps are kept (the 1 Hz down-sampling averages them).
+out; a missing altitude, speed or wind (or a negative speed: iOS logs -1 m/s for "none"; an
+altitude of exactly 0 on a route well above sea level) is interpolated in time. Every such
+repair is counted in `notes`. Separators ',', ';' or tab (decimal commas with ';'). Time must
+not run backwards; repeated stamps are kept (the 1 Hz down-sampling averages them).
 """
 
 from __future__ import annotations
@@ -57,6 +57,7 @@ ALIASES = {
     'soc': 'soc_pct', 'soc_pct': 'soc_pct',
 }
 UNITLESS_WIND = ('wind_speed', 'windspeed', 'wind')
+ZERO_ALT_M = 20.0  # an altitude of exactly 0 on a route this far from sea level is a dropout
 COMPASS = ('N', 'NNE', 'NE', 'ENE', 'E', 'ESE', 'SE', 'SSE',
            'S', 'SSW', 'SW', 'WSW', 'W', 'WNW', 'NW', 'NNW')
 COMPASS_DEG = {name: 22.5 * i for i, name in enumerate(COMPASS)}
@@ -319,6 +320,12 @@ def _finish(path: Path, time_s: np.ndarray | None, columns: dict[str, np.ndarray
     for name, values in columns.items():
         v = values[index]
         label = names.get(name, name)
+        if name == 'alt_m' and np.any(v == 0.0):  # 0.0 for "no altitude" (phone apps)
+            zero = v == 0.0
+            if np.any(~zero & np.isfinite(v)) and abs(np.nanmedian(v[~zero])) > ZERO_ALT_M:
+                notes.append(f'column {label}: {int(zero.sum())} altitude(s) of exactly 0 on a '
+                             f'route at {np.nanmedian(v[~zero]):.0f} m taken as missing')
+                v = np.where(zero, np.nan, v)
         if name in TO_SI and np.any(v < 0):  # iOS logs -1 m/s for "no speed"
             notes.append(f'column {label}: {int(np.sum(v < 0))} negative value(s) taken as '
                          'missing')

@@ -227,7 +227,16 @@ def test_a_speed_in_the_wrong_unit_is_an_error_naming_the_map(tmp_path):
     ride = straight_ride()
     ride['speed'] = ride.pop('speed_kmh') / 3.6  # m/s under a name read as km/h
     with pytest.raises(DtwinError, match=r"column speed \(as speed_kmh\).*0\.28x.*"
-                                         r"--map 'speed=speed_mps'"):
+                                         r"km/h-m/s.*--map 'speed=speed_mps'"):
         profile_route(read_route(write_csv(tmp_path / 'r.csv', ride)))
     fixed = profile_route(read_route(tmp_path / 'r.csv', parse_map(['speed=speed_mps'])))
     assert fixed.distance_m[-1] == pytest.approx(1000.0, rel=0.005)
+
+
+def test_an_altitude_of_exactly_zero_is_a_dropout(tmp_path):
+    ride = straight_ride()
+    ride['alt_m'][0] = 0.0  # a phone app's first fix before the altitude is known
+    fixes = read_route(write_csv(tmp_path / 'r.csv', ride))
+    assert fixes.alt_m[0] == pytest.approx(50.0, abs=0.2)
+    assert profile_route(fixes).ascent_m == pytest.approx(20.0, rel=0.05)
+    assert any('exactly 0' in n for n in fixes.notes)
