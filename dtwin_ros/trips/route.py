@@ -178,6 +178,44 @@ def _gap_mask(t_raw: np.ndarray, grid_s: np.ndarray) -> tuple[np.ndarray, np.nda
     return inside, before
 
 
+def _fused_steps(fixes: RouteFixes, t_raw: np.ndarray, t_k: np.ndarray, grid_s: np.ndarray,
+                 lat1: np.ndarray, lon1: np.ndarray, dx: np.ndarray, in_gap: np.ndarray,
+                 before: np.ndarray, notes: list[str]) -> tuple[np.ndarray, np.ndarray | None]:
+    """Rule 3: the 1 Hz path steps with stops, wander and frozen fixes taken out (using the
+    recorded speed where there is one); (steps m, recorded speed on the grid or None)."""
+    recorded = None
+    if fixes.speed_mps is not None:
+        speed_grid_s, recorded = road.downsample_mean(t_raw, fixes.speed_mps, PERIOD_S)
+        recorded = np.interp(grid_s, speed_grid_s, recorded)
+        check_speed_unit(fixes, recorded, dx, in_gap, notes)
+        after = np.clip(before + 1, 0, t_k.size - 1)
+        v_raw = np.interp(t_k, t_raw, fixes.speed_mps)
+        stopped_gap = in_gap & (v_raw[before] < STOP_SPEED_MPS) & (v_raw[after] < STOP_SPEED_MPS)
+        expected = np.zeros(dx.size)
+        expected[1:] = 0.5 * (recorded[1:] + recorded[:-1]) * PERIOD_S
+        bad = ~in_gap & ((expected < STOP_SPEED_MPS * PERIOD_S)
+                         | (dx > expected * (1 + FUSE_REL) + JUMP_M)
+                         | disagreeing_blocks(dx, expected))
+        bad[0] = False
+        moved = int(np.sum(bad & (np.abs(dx - expected) > 0.05)))
+        dx = np.where(bad, expected, dx)
+        if moved:
+            notes.append(f'{moved} s of GPS steps replaced by the recorded speed (stopped '
+                         'rider, jumps, frozen fixes)')
+    else:
+        stopped_gap = in_gap & (dx < STOP_SPEED_MPS * PERIOD_S)  # straight line: constant speed
+        if fixes.time_s is not None:
+            still = ~in_gap & (net_speed_mps(lat1, lon1) < STOP_SPEED_MPS)
+            if np.any(still & (dx > 0)):
+                notes.append(f'{int(np.sum(still & (dx > 0)))} s of GPS wander while stopped '
+                             'not counted as distance')
+                dx = np.where(still, 0.0, dx)
+    if np.any(stopped_gap):
+        notes.append(f'{int(stopped_gap.sum())} s of logging gaps with the rider stopped')
+        dx = np.where(stopped_gap, 0.0, dx)
+    return dx, recorded
+
+
 def profile_route(fixes: RouteFixes, cruise_kmh: float = CRUISE_KMH,
                   max_grade_rad: float = road.MAX_ABS_GRADE_RAD) -> RouteProfile:
     """The RouteProfile of a route file's fixes; DtwinError when there is nothing to ride."""
@@ -217,36 +255,7 @@ def profile_route(fixes: RouteFixes, cruise_kmh: float = CRUISE_KMH,
     dx = road.step_distance_m(lat1, lon1)
     gps_distance_m = float(dx.sum())
     in_gap, before = _gap_mask(t_k, grid_s)
-    recorded = None
-    if fixes.speed_mps is not None:
-        speed_grid_s, recorded = road.downsample_mean(t_raw, fixes.speed_mps, PERIOD_S)
-        recorded = np.interp(grid_s, speed_grid_s, recorded)
-        check_speed_unit(fixes, recorded, dx, in_gap, notes)
-        after = np.clip(before + 1, 0, t_k.size - 1)
-        v_raw = np.interp(t_k, t_raw, fixes.speed_mps)
-        stopped_gap = in_gap & (v_raw[before] < STOP_SPEED_MPS) & (v_raw[after] < STOP_SPEED_MPS)
-        expected = np.zeros(dx.size)
-        expected[1:] = 0.5 * (recorded[1:] + recorded[:-1]) * PERIOD_S
-        bad = ~in_gap & ((expected < STOP_SPEED_MPS * PERIOD_S)
-                         | (dx > expected * (1 + FUSE_REL) + JUMP_M)
-                         | disagreeing_blocks(dx, expected))
-        bad[0] = False
-        moved = int(np.sum(bad & (np.abs(dx - expected) > 0.05)))
-        dx = np.where(bad, expected, dx)
-        if moved:
-            notes.append(f'{moved} s of GPS steps replaced by the recorded speed (stopped '
-                         'rider, jumps, frozen fixes)')
-    else:
-        stopped_gap = in_gap & (dx < STOP_SPEED_MPS * PERIOD_S)  # straight line: constant speed
-        if fixes.time_s is not None:
-            still = ~in_gap & (net_speed_mps(lat1, lon1) < STOP_SPEED_MPS)
-            if np.any(still & (dx > 0)):
-                notes.append(f'{int(np.sum(still & (dx > 0)))} s of GPS wander while stopped '
-                             'not counted as distance')
-                dx = np.where(still, 0.0, dx)
-    if np.any(stopped_gap):
-        notes.append(f'{int(stopped_gap.sum())} s of logging gaps with the rider stopped')
-        dx = np.where(stopped_gap, 0.0, dx)
+    dx, recorded = _fused_steps(fixes, t_raw, t_k, grid_s, lat1, lon1, dx, in_gap, before, notes)
     dx[1:] = road.gaussian_smooth(dx[1:], road.PATH_SIGMA_SAMPLES, road.PATH_KERNEL_SAMPLES)
     h = road.gaussian_smooth(alt1, road.ALTITUDE_SIGMA_SAMPLES, road.ALTITUDE_KERNEL_SAMPLES)
     distance_m = np.cumsum(dx)
@@ -262,9 +271,8 @@ def profile_route(fixes: RouteFixes, cruise_kmh: float = CRUISE_KMH,
         speed = dx / PERIOD_S
     headwind = np.zeros(grid_s.size)
     if fixes.wind_speed_mps is not None and fixes.wind_from_deg is not None:
-        t_all = t_raw
-        wind_mps = road.wind_at_times(grid_s, t_all, fixes.wind_speed_mps)
-        from_deg = road.wind_at_times(grid_s, t_all, fixes.wind_from_deg)
+        wind_mps = road.wind_at_times(grid_s, t_raw, fixes.wind_speed_mps)
+        from_deg = road.wind_at_times(grid_s, t_raw, fixes.wind_from_deg)
         headwind = road.headwind_mps(wind_mps, from_deg, heading)
     return RouteProfile(grid_s - grid_s[0], lat1, lon1, distance_m, alt1, h, grade, heading,
                         np.clip(speed, 0.0, None), recorded, headwind, gps_distance_m, source,
