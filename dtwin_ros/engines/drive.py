@@ -8,27 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.recording import CH, CHANNELS
 
-# Output channels recorded by every engine, in this order (units in the names).
-CHANNELS = (
-    'time_s',
-    'battery_voltage_v',
-    'battery_current_a',  # paper sign: + = discharge
-    'battery_power_w',  # V_t * I, + = discharge
-    'soc',
-    'motor_speed_rad_s',
-    'motor_torque_nm',  # electromagnetic torque tau_e
-    'i_d_a',
-    'i_q_a',
-    'vehicle_speed_mps',
-    'distance_m',
-    'torque_ref_nm',  # Algorithm 1 output
-    'torque_cmd_nm',  # after battery limiting (Algorithms 3-4)
-    'load_torque_nm',
-    'throttle',  # rider input in force (0-1)
-    'brake',  # 1 = electrical brake pressed
-)
-CH = {name: i for i, name in enumerate(CHANNELS)}
+# CHANNELS and CH live with the recording kernel (models/recording.py), re-exported here.
+__all__ = ['CH', 'CHANNELS', 'DriveInputs', 'RunResult']
 
 
 @dataclass

@@ -6,6 +6,9 @@ Reason: eq. 47 is the form the HPPC fit uses (Section 4.1), so a fitted tau_p me
 in the fit and in the twin; at dt = 1 ms and tau_p = 10-27 s both forms differ by < 1e-7 relative.
 Parameter lookups (eq. 26-29) use the SoC at the start of the step and the sign of I[n].
 Current sign: paper convention, I > 0 while discharging.
+
+Interface: `initial_state(p, soc, v_p)`; `step(p, state, I[n], dt_s) -> (BatteryState, V_t[n])`;
+`terminal_voltage` for a state without advancing time (step 0).
 """
 
 from __future__ import annotations
@@ -30,6 +33,16 @@ class BatteryParams(NamedTuple):
     r_s_charge_ohm: np.ndarray
     r_p_charge_ohm: np.ndarray
     tau_p_charge_s: np.ndarray
+
+
+class BatteryState(NamedTuple):
+    soc: float  # state of charge, fraction 0-1 (eq. 30)
+    v_p_v: float  # RC-branch voltage V_p, V (eq. 47)
+
+
+def initial_state(p: BatteryParams, soc: float, v_p_v: float = 0.0) -> BatteryState:
+    """A pack at `soc` with `v_p_v` across the RC branch (0: rested)."""
+    return BatteryState(float(soc), float(v_p_v))
 
 
 @njit
@@ -68,6 +81,15 @@ def battery_step(
 
 
 @njit
+def step(
+    p: BatteryParams, s: BatteryState, current_a: float, dt_s: float
+) -> tuple[BatteryState, float]:
+    """Draw `current_a` (+ = discharge) over the step; returns (state[n], V_t[n])."""
+    v_t, soc, v_p = battery_step(p, s.soc, s.v_p_v, current_a, dt_s)
+    return BatteryState(soc, v_p), v_t
+
+
+@njit
 def terminal_voltage(p: BatteryParams, soc: float, v_p_v: float, current_a: float) -> float:
     """V_t for a given state and current without advancing time (eq. 1)."""
     r_s_ohm, _, _ = ecm_parameters(p, soc, current_a)
@@ -80,22 +102,3 @@ def soc_from_rest_voltage(p: BatteryParams, voltage_v: float) -> float:
     if np.any(np.diff(ocv) <= 0):
         raise ValueError('OCV map must increase with SoC to be inverted')
     return float(np.interp(voltage_v, ocv, p.soc_axis))
-
-
-class Battery:
-    """Thevenin pack with explicit state (SoC, V_p), stepped at the fast rate."""
-
-    def __init__(self, params: BatteryParams, soc: float, v_p_v: float = 0.0) -> None:
-        self.params = params
-        self.soc = float(soc)
-        self.v_p_v = float(v_p_v)
-        self.current_a = 0.0
-        self.v_t_v = float(terminal_voltage(params, self.soc, self.v_p_v, 0.0))
-
-    def step(self, current_a: float, dt_s: float) -> float:
-        """Draw `current_a` (positive = discharge) for `dt_s`; returns the terminal voltage."""
-        self.current_a = float(current_a)
-        self.v_t_v, self.soc, self.v_p_v = battery_step(
-            self.params, self.soc, self.v_p_v, self.current_a, dt_s
-        )
-        return self.v_t_v

@@ -6,6 +6,9 @@ Current loop: the model-based PI of eq. 23-24 (closed loop = first-order lag of 
 constant T_i * K_i). Eq. 15-17 write the same gains with a 2*pi factor, i.e. a bandwidth of
 1/T_i Hz; `pi_gains_eq15_17` gives them for reference, while the loop uses the eq. 23-24 form that
 Table 4's "desired lag T_i = 0.5 s" describes.
+
+Interface: `initial_state(p)`; `reference(p, state, throttle, brake, omega_m, soc)` at rider steps;
+`step(p, state, ControllerInputs, dt_s) -> (ControllerState, ControllerOutput)` at the fast rate.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from dtwin_ros.models.jit import njit
+from dtwin_ros.models.motor import copper_loss_w
 from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 
 SQRT3 = math.sqrt(3.0)
@@ -64,6 +68,23 @@ class ControllerState(NamedTuple):
     integ_q_as: float  # integral of (i_q* - K_i i_q), A s (eq. 24)
     integ_ilim_nm: float  # current-limit PI integrator, N m (<= 0)
     integ_vlim_nm: float  # voltage-limit PI integrator, N m (<= 0)
+    torque_ref_nm: float  # tau_ref of Algorithm 1, held between rider steps
+
+
+class ControllerInputs(NamedTuple):
+    """The previous step's feedback: the pack state as carried and the motor's angle, speed and
+    phase currents. In real time the motor feedback may be older than step k - 1."""
+
+    bus_voltage_v: float
+    bus_current_a: float  # paper sign (+ = discharge)
+    soc: float
+    i_a_a: float
+    i_b_a: float
+    i_c_a: float
+    theta_m_rad: float  # rotor angle the currents were measured at
+    omega_m_rad_s: float
+    feedback_age_steps: int  # steps the motor feedback is older than k - 1 (0 in lockstep)
+    new_feedback: bool  # False: the same feedback as last step (integrators hold)
 
 
 class ControllerOutput(NamedTuple):
@@ -80,9 +101,15 @@ class ControllerOutput(NamedTuple):
     v_q_v: float
     ac_power_w: float  # 3/2 (v_d i_d + v_q i_q), into the motor
     dc_power_w: float  # drawn from the DC bus
+    copper_loss_w: float  # eq. 39 from the controller's R_s and feedback (its estimate only)
 
 
-INITIAL_STATE = ControllerState(0.0, 0.0, 0.0, 0.0)
+INITIAL_STATE = ControllerState(0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def initial_state(p: ControllerParams) -> ControllerState:
+    """Integrators empty, no torque requested."""
+    return INITIAL_STATE
 
 
 def pi_gains_eq15_17(
@@ -203,27 +230,36 @@ def current_references(
 
 
 @njit
-def controller_step(
-    p: ControllerParams,
-    s: ControllerState,
-    torque_ref_nm: float,
-    bus_voltage_v: float,
-    bus_current_a: float,
+def reference(
+    p: ControllerParams, s: ControllerState, throttle: float, brake: float, omega_m_rad_s: float,
     soc: float,
-    i_a_a: float,
-    i_b_a: float,
-    i_c_a: float,
-    theta_m_rad: float,
-    omega_m_rad_s: float,
-    dt_s: float,
+) -> ControllerState:
+    """The state with a new torque reference (Algorithm 1), at a rider step."""
+    return ControllerState(s.integ_d_as, s.integ_q_as, s.integ_ilim_nm, s.integ_vlim_nm,
+                           torque_reference(p, throttle, brake, omega_m_rad_s, soc))
+
+
+@njit
+def step(
+    p: ControllerParams, s: ControllerState, u: ControllerInputs, dt_s: float
 ) -> tuple[ControllerState, ControllerOutput]:
-    """One fast-loop step from the previous step's battery and motor feedback."""
-    omega_e = p.pole_pairs * omega_m_rad_s  # eq. 36
-    theta_e = p.pole_pairs * theta_m_rad
-    i_d, i_q = abc_to_dq(i_a_a, i_b_a, i_c_a, theta_e)  # eq. 11-14
+    """One fast-loop step from the previous step's battery and motor feedback.
+
+    Feedback older than step k - 1 (real time, across processes): the currents are taken at the
+    angle they were measured at and the voltages set at the angle extrapolated to k - 1
+    (theta + age omega dt), since a stale angle (omega_e dt is up to 2 rad per step at top speed)
+    turns the voltage vector against the back-EMF. Without new feedback the current-loop
+    integrators hold (the same error is not integrated twice). In lockstep neither applies.
+    """
+    omega_e = p.pole_pairs * u.omega_m_rad_s  # eq. 36
+    theta_e = p.pole_pairs * u.theta_m_rad
+    i_d, i_q = abc_to_dq(u.i_a_a, u.i_b_a, u.i_c_a, theta_e)  # eq. 11-14
+    if u.feedback_age_steps > 0:
+        theta_e = p.pole_pairs * (u.theta_m_rad + u.feedback_age_steps * u.omega_m_rad_s * dt_s)
+    bus_voltage_v = u.bus_voltage_v
     torque_cmd, integ_ilim, integ_vlim = limit_torque(
-        p, torque_ref_nm, bus_current_a, bus_voltage_v, soc, s.integ_ilim_nm, s.integ_vlim_nm,
-        dt_s,
+        p, s.torque_ref_nm, u.bus_current_a, bus_voltage_v, u.soc, s.integ_ilim_nm,
+        s.integ_vlim_nm, dt_s,
     )
     v_s_max = bus_voltage_v / SQRT3  # space-vector modulation limit
     i_d_ref, i_q_ref = current_references(p, torque_cmd, omega_e, v_s_max)
@@ -231,8 +267,12 @@ def controller_step(
     ti_ki = p.current_lag_s * p.current_feedback_gain
     e_d = i_d_ref - p.current_feedback_gain * i_d
     e_q = i_q_ref - p.current_feedback_gain * i_q
-    integ_d = s.integ_d_as + e_d * dt_s
-    integ_q = s.integ_q_as + e_q * dt_s
+    if u.new_feedback:
+        integ_d = s.integ_d_as + e_d * dt_s
+        integ_q = s.integ_q_as + e_q * dt_s
+    else:
+        integ_d = s.integ_d_as
+        integ_q = s.integ_q_as
     v_d = (p.r_s_ohm / ti_ki * integ_d + p.l_d_h / ti_ki * e_d - omega_e * p.l_q_h * i_q)
     v_q = (p.r_s_ohm / ti_ki * integ_q + p.l_q_h / ti_ki * e_q
            + omega_e * (p.lambda_pm_wb + p.l_d_h * i_d))
@@ -249,41 +289,13 @@ def controller_step(
     # DC bus from the power balance with the inverter efficiency map (Figure 6).
     ac_power = 1.5 * (v_d * i_d + v_q * i_q)
     torque_est = 1.5 * p.pole_pairs * (p.lambda_pm_wb * i_q + (p.l_d_h - p.l_q_h) * i_d * i_q)
-    eff = inverter_efficiency(p, torque_est, omega_m_rad_s * 30.0 / math.pi)
+    eff = inverter_efficiency(p, torque_est, u.omega_m_rad_s * 30.0 / math.pi)
     dc_power = ac_power / eff if ac_power >= 0.0 else ac_power * eff
     i_bus = dc_power / bus_voltage_v
-    state = ControllerState(integ_d, integ_q, integ_ilim, integ_vlim)
+    copper_w = copper_loss_w(p, i_d, i_q)  # eq. 39 with the controller's R_s
+    state = ControllerState(integ_d, integ_q, integ_ilim, integ_vlim, s.torque_ref_nm)
     out = ControllerOutput(
-        v_a, v_b, v_c, i_bus, torque_cmd, i_d_ref, i_q_ref, i_d, i_q, v_d, v_q, ac_power, dc_power
+        v_a, v_b, v_c, i_bus, torque_cmd, i_d_ref, i_q_ref, i_d, i_q, v_d, v_q, ac_power, dc_power,
+        copper_w,
     )
     return state, out
-
-
-class Controller:
-    """FOC controller with explicit state; the torque reference is refreshed at the rider rate."""
-
-    def __init__(self, params: ControllerParams) -> None:
-        self.params = params
-        self.state = INITIAL_STATE
-        self.torque_ref_nm = 0.0
-        self.output: ControllerOutput | None = None
-
-    def update_reference(
-        self, throttle: float, brake: float, omega_m_rad_s: float, soc: float
-    ) -> float:
-        self.torque_ref_nm = float(torque_reference(
-            self.params, float(throttle), float(brake), float(omega_m_rad_s), float(soc)
-        ))
-        return self.torque_ref_nm
-
-    def step(
-        self, bus_voltage_v: float, bus_current_a: float, soc: float,
-        i_abc_a: tuple[float, float, float], theta_m_rad: float, omega_m_rad_s: float,
-        dt_s: float,
-    ) -> ControllerOutput:
-        self.state, self.output = controller_step(
-            self.params, self.state, self.torque_ref_nm, float(bus_voltage_v),
-            float(bus_current_a), float(soc), float(i_abc_a[0]), float(i_abc_a[1]),
-            float(i_abc_a[2]), float(theta_m_rad), float(omega_m_rad_s), dt_s,
-        )
-        return self.output

@@ -6,6 +6,11 @@ same step's feedback the cross-coupling cancels exactly, so the closed current l
 discrete first-order lag of eq. 18. Speed uses the new torque (semi-implicit Euler) and the angle
 the new speed. The rotor angle is kept unwrapped (it doubles as the odometer: distance =
 r_wheel / N_sprocket * theta_m).
+
+Interface: `initial_state(p, omega_m)`; `with_load(state, tau_l)` when the vehicle's load changes;
+`step(p, state, MotorInputs, dt_s) -> (MotorState, MotorOutput)`; `output(p, state)` for step 0.
+A command computed for another rotor angle than the present one (real time: a late command) is
+held in the rotor frame, i.e. re-projected to the present angle.
 """
 
 from __future__ import annotations
@@ -26,6 +31,33 @@ class MotorParams(NamedTuple):
     inertia_kgm2: float  # J of the loaded motorcycle at the motor shaft (eq. 38)
     coulomb_friction_nm: float  # tau_f (Table 9)
     viscous_friction_nms: float  # B (Section 4.4: negligible)
+
+
+class MotorState(NamedTuple):
+    i_d_a: float
+    i_q_a: float
+    omega_m_rad_s: float
+    theta_m_rad: float  # unwrapped
+    load_torque_nm: float  # tau_l at the shaft in force (held between the vehicle's updates)
+
+
+class MotorInputs(NamedTuple):
+    v_a_v: float  # phase voltages commanded for this step
+    v_b_v: float
+    v_c_v: float
+    command_theta_m_rad: float  # rotor angle the command was computed for
+
+
+class MotorOutput(NamedTuple):
+    torque_e_nm: float  # tau_e (eq. 37)
+    i_a_a: float  # phase currents fed back to the controller
+    i_b_a: float
+    i_c_a: float
+
+
+def initial_state(p: MotorParams, omega_m_rad_s: float = 0.0) -> MotorState:
+    """No current, at the rotor angle 0, no load yet."""
+    return MotorState(0.0, 0.0, float(omega_m_rad_s), 0.0, 0.0)
 
 
 @njit
@@ -64,39 +96,47 @@ def shaft_acceleration(
 
 
 @njit
-def motor_step(
-    p: MotorParams,
-    i_d_a: float,
-    i_q_a: float,
-    omega_m_rad_s: float,
-    theta_m_rad: float,
-    v_a_v: float,
-    v_b_v: float,
-    v_c_v: float,
-    load_torque_nm: float,
-    dt_s: float,
-) -> tuple[float, float, float, float, float]:
-    """One step with phase voltages v_abc[n] and load torque; returns
-    (i_d[n], i_q[n], omega_m[n], theta_m[n], tau_e[n])."""
-    omega_e = p.pole_pairs * omega_m_rad_s  # eq. 36
-    v_d, v_q = abc_to_dq(v_a_v, v_b_v, v_c_v, p.pole_pairs * theta_m_rad)
-    di_d = v_d / p.l_d_h - p.r_s_ohm / p.l_d_h * i_d_a + p.l_q_h / p.l_d_h * omega_e * i_q_a  # 34
+def with_load(s: MotorState, load_torque_nm: float) -> MotorState:
+    """The state with a new load torque at the shaft (the vehicle's, at rider steps)."""
+    return MotorState(s.i_d_a, s.i_q_a, s.omega_m_rad_s, s.theta_m_rad, load_torque_nm)
+
+
+@njit
+def step(
+    p: MotorParams, s: MotorState, u: MotorInputs, dt_s: float
+) -> tuple[MotorState, MotorOutput]:
+    """One step with phase voltages v_abc[n] and the load torque in force."""
+    v_a, v_b, v_c = u.v_a_v, u.v_b_v, u.v_c_v
+    if u.command_theta_m_rad != s.theta_m_rad:  # hold the command in the rotor frame
+        v_d, v_q = abc_to_dq(v_a, v_b, v_c, p.pole_pairs * u.command_theta_m_rad)
+        v_a, v_b, v_c = dq_to_abc(v_d, v_q, p.pole_pairs * s.theta_m_rad)
+    omega = s.omega_m_rad_s
+    omega_e = p.pole_pairs * omega  # eq. 36
+    v_d, v_q = abc_to_dq(v_a, v_b, v_c, p.pole_pairs * s.theta_m_rad)
+    di_d = v_d / p.l_d_h - p.r_s_ohm / p.l_d_h * s.i_d_a + p.l_q_h / p.l_d_h * omega_e * s.i_q_a
     di_q = (
         v_q / p.l_q_h
-        - p.r_s_ohm / p.l_q_h * i_q_a
-        - p.l_d_h / p.l_q_h * omega_e * i_d_a
+        - p.r_s_ohm / p.l_q_h * s.i_q_a
+        - p.l_d_h / p.l_q_h * omega_e * s.i_d_a
         - p.lambda_pm_wb * omega_e / p.l_q_h
-    )  # eq. 35
-    i_d_new = i_d_a + dt_s * di_d
-    i_q_new = i_q_a + dt_s * di_q
+    )  # eq. 34-35
+    i_d_new = s.i_d_a + dt_s * di_d
+    i_q_new = s.i_q_a + dt_s * di_q
     torque_e_nm = electromagnetic_torque(p, i_d_new, i_q_new)
-    omega_new = omega_m_rad_s + dt_s * shaft_acceleration(
-        p, torque_e_nm, omega_m_rad_s, load_torque_nm
-    )
-    if omega_m_rad_s * omega_new < 0.0:  # friction cannot reverse the shaft: it stops
+    omega_new = omega + dt_s * shaft_acceleration(p, torque_e_nm, omega, s.load_torque_nm)
+    if omega * omega_new < 0.0:  # friction cannot reverse the shaft: it stops
         omega_new = 0.0
-    theta_new = theta_m_rad + dt_s * omega_new
-    return i_d_new, i_q_new, omega_new, theta_new, torque_e_nm
+    theta_new = s.theta_m_rad + dt_s * omega_new
+    i_a, i_b, i_c = phase_currents(p, i_d_new, i_q_new, theta_new)
+    return (MotorState(i_d_new, i_q_new, omega_new, theta_new, s.load_torque_nm),
+            MotorOutput(torque_e_nm, i_a, i_b, i_c))
+
+
+@njit
+def output(p: MotorParams, s: MotorState) -> MotorOutput:
+    """Torque and phase currents of a state (step 0)."""
+    i_a, i_b, i_c = phase_currents(p, s.i_d_a, s.i_q_a, s.theta_m_rad)
+    return MotorOutput(electromagnetic_torque(p, s.i_d_a, s.i_q_a), i_a, i_b, i_c)
 
 
 @njit
@@ -105,26 +145,3 @@ def phase_currents(
 ) -> tuple[float, float, float]:
     """Stator-frame currents fed back to the controller (inverse of eq. 11-14)."""
     return dq_to_abc(i_d_a, i_q_a, p.pole_pairs * theta_m_rad)
-
-
-class Motor:
-    """IPMSM with explicit state (i_d, i_q, omega_m, theta_m)."""
-
-    def __init__(self, params: MotorParams, omega_m_rad_s: float = 0.0) -> None:
-        self.params = params
-        self.i_d_a = 0.0
-        self.i_q_a = 0.0
-        self.omega_m_rad_s = float(omega_m_rad_s)
-        self.theta_m_rad = 0.0
-        self.torque_e_nm = 0.0
-
-    def step(
-        self, v_abc_v: tuple[float, float, float], load_torque_nm: float, dt_s: float
-    ) -> tuple[float, float, float]:
-        """Apply phase voltages for one step; returns the phase currents i_abc[n]."""
-        (self.i_d_a, self.i_q_a, self.omega_m_rad_s, self.theta_m_rad,
-         self.torque_e_nm) = motor_step(
-            self.params, self.i_d_a, self.i_q_a, self.omega_m_rad_s, self.theta_m_rad,
-            float(v_abc_v[0]), float(v_abc_v[1]), float(v_abc_v[2]), float(load_torque_nm), dt_s,
-        )
-        return phase_currents(self.params, self.i_d_a, self.i_q_a, self.theta_m_rad)

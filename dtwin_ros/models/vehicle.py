@@ -1,4 +1,9 @@
-"""Longitudinal vehicle dynamics: road loads at the motor shaft (paper eq. 41-46)."""
+"""Longitudinal vehicle dynamics: road loads at the motor shaft (paper eq. 41-46).
+
+Interface: `initial_state(p)`; `step(p, state, VehicleInputs, dt_s) -> (VehicleState,
+VehicleOutput)` at the rider rate. The loads are algebraic in the motor speed; the state is the
+road (grade, wind) in force, held between samples.
+"""
 
 from __future__ import annotations
 
@@ -19,10 +24,42 @@ class VehicleParams(NamedTuple):
     sprocket_ratio: float  # N_sprocket (Table 5)
 
 
+class VehicleState(NamedTuple):
+    grade_rad: float  # road grade in force
+    headwind_mps: float  # + opposes motion
+
+
+class VehicleInputs(NamedTuple):
+    omega_m_rad_s: float  # motor speed of the previous step
+    grade_rad: float
+    headwind_mps: float
+
+
+class VehicleOutput(NamedTuple):
+    load_torque_nm: float  # tau_l at the motor shaft (eq. 46)
+    load_force_n: float  # F_l at the wheel (eq. 44)
+    speed_mps: float  # v_bike (eq. 45)
+    slope_force_n: float  # F_slope (eq. 42)
+
+
+NO_LOAD = VehicleOutput(0.0, 0.0, 0.0, 0.0)
+
+
+def initial_state(p: VehicleParams) -> VehicleState:
+    """Flat road, still air."""
+    return VehicleState(0.0, 0.0)
+
+
 @njit
 def bike_speed_mps(p: VehicleParams, omega_m_rad_s: float) -> float:
     """v_bike = r_wheel / N_sprocket * omega_m (eq. 45)."""
     return p.wheel_radius_m / p.sprocket_ratio * omega_m_rad_s
+
+
+@njit
+def distance_m(p: VehicleParams, theta_m_rad: float) -> float:
+    """Distance ridden, r_wheel / N_sprocket * theta_m (the unwrapped rotor angle)."""
+    return p.wheel_radius_m / p.sprocket_ratio * theta_m_rad
 
 
 @njit
@@ -45,22 +82,15 @@ def road_load(
     return 0.0, f_load, v_mps, f_slope
 
 
+@njit
+def step(
+    p: VehicleParams, s: VehicleState, u: VehicleInputs, dt_s: float
+) -> tuple[VehicleState, VehicleOutput]:
+    """Road loads for this rider step's speed, grade and wind (dt_s: the rider period, unused)."""
+    tau_l, f_l, v_mps, f_slope = road_load(p, u.omega_m_rad_s, u.grade_rad, u.headwind_mps)
+    return VehicleState(u.grade_rad, u.headwind_mps), VehicleOutput(tau_l, f_l, v_mps, f_slope)
+
+
 def motor_inertia_kgm2(p: VehicleParams, drivetrain_inertia_kgm2: float) -> float:
     """J at the motor shaft of the loaded motorcycle: m (r/N)^2 + rotating parts (DESIGN.md §4)."""
     return p.mass_kg * (p.wheel_radius_m / p.sprocket_ratio) ** 2 + drivetrain_inertia_kgm2
-
-
-class Vehicle:
-    """Vehicle dynamics at the rider rate; state is the last load it computed."""
-
-    def __init__(self, params: VehicleParams) -> None:
-        self.params = params
-        self.load_torque_nm = 0.0
-        self.load_force_n = 0.0
-        self.speed_mps = 0.0
-
-    def step(self, omega_m_rad_s: float, grade_rad: float, headwind_mps: float) -> float:
-        self.load_torque_nm, self.load_force_n, self.speed_mps, _ = road_load(
-            self.params, float(omega_m_rad_s), float(grade_rad), float(headwind_mps)
-        )
-        return self.load_torque_nm

@@ -5,9 +5,10 @@ kernels at the same time (10-20 s each on 2 cores), long enough to trip startup 
 parent calls `compile_kernels()` before it spawns the children, so they only load the cache.
 
 Every kernel is called with the argument types the nodes pass (model parameter tuples built from
-the config as the nodes build them, Python floats for every scalar), so the specialisations that
-land in the cache are the ones the nodes look up. test/engines/test_warmup.py checks that a node
-graph run adds no new specialisation after the warm-up.
+the config as the nodes build them, the models' state and input tuples, Python floats for every
+scalar), so the specialisations that land in the cache are the ones the nodes look up.
+test/engines/test_warmup.py checks that a node graph run adds no new specialisation after the
+warm-up.
 """
 
 from __future__ import annotations
@@ -15,34 +16,26 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING, Any
 
-from dtwin_ros.models.battery import battery_step, terminal_voltage
-from dtwin_ros.models.controller import INITIAL_STATE, controller_step, torque_reference
-from dtwin_ros.models.motor import copper_loss_w, motor_step, phase_currents
-from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
-from dtwin_ros.models.vehicle import road_load
+import numpy as np
+
+from dtwin_ros.models import battery, controller, motor, recording, vehicle
 
 if TYPE_CHECKING:
     from dtwin_ros.params import TwinModels
 
 
 def kernels() -> dict[str, Any]:
-    """The compiled functions the nodes and the recorder call, by name. The recorder's
-    wire_power_w lives next to rclpy code, so it is imported here (lazily) and left out when
-    rclpy is not installed."""
-    found: dict[str, Any] = {
-        'battery_step': battery_step, 'terminal_voltage': terminal_voltage,
-        'controller_step': controller_step, 'torque_reference': torque_reference,
-        'motor_step': motor_step, 'phase_currents': phase_currents, 'road_load': road_load,
-        'copper_loss_w': copper_loss_w,  # controller node, with the controller's parameters
-        'abc_to_dq': abc_to_dq, 'dq_to_abc': dq_to_abc,  # real time: commands held in dq
+    """The compiled functions the nodes and the recorder call, by name."""
+    return {
+        'battery.step': battery.step, 'battery.terminal_voltage': battery.terminal_voltage,
+        'controller.reference': controller.reference, 'controller.step': controller.step,
+        'motor.step': motor.step, 'motor.output': motor.output, 'motor.with_load': motor.with_load,
+        'vehicle.step': vehicle.step, 'vehicle.distance_m': vehicle.distance_m,
+        'vehicle.road_load': vehicle.road_load,  # recorder: the slope force
+        **{f'recording.{name}': getattr(recording, name) for name in (
+            'battery_power_w', 'record_battery', 'record_motor', 'record_currents',
+            'record_torques', 'add_energy_steps', 'set_kinetic_energy')},
     }
-    try:
-        from dtwin_ros.nodes.recorder import _f32, wire_power_w
-    except ImportError:  # pragma: no cover - no rclpy: no recorder either
-        return found
-    found['wire_power_w'] = wire_power_w
-    found['_f32'] = _f32  # the float32 rounding wire_power_w calls
-    return found
 
 
 def compile_kernels(models: TwinModels | None = None) -> float:
@@ -54,19 +47,29 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     start_s = time.perf_counter()
     m = models if models is not None else build_models(load_config(DEFAULT_CONFIG))
     dt_s = 0.001
-    terminal_voltage(m.battery, 0.8, 0.0, 0.0)  # battery node, step 0
-    battery_step(m.battery, 0.8, 0.0, 1.0, dt_s)
-    torque_reference(m.controller, 0.5, 0.0, 10.0, 0.8)  # controller node
-    controller_step(m.controller, INITIAL_STATE, 1.0, 72.0, 1.0, 0.8, 0.0, 0.0, 0.0, 0.0, 10.0,
-                    dt_s)
-    copper_loss_w(m.controller, 1.0, 1.0)
-    motor_step(m.motor, 0.0, 0.0, 10.0, 0.0, 1.0, -0.5, -0.5, 1.0, dt_s)  # motor node
-    phase_currents(m.motor, 0.0, 0.0, 0.0)
-    road_load(m.vehicle, 10.0, 0.0, 0.0)  # vehicle node and recorder
-    abc_to_dq(1.0, -0.5, -0.5, 0.5)  # controller and motor nodes, real time
-    dq_to_abc(1.0, 0.0, 0.5)
-    found = kernels()
-    if 'wire_power_w' in found:  # recorder
-        found['wire_power_w'](72.0, 1.0)
-        found['_f32'](72.0)
+    bs = battery.initial_state(m.battery, 0.8)  # battery node
+    battery.terminal_voltage(m.battery, bs.soc, bs.v_p_v, 0.0)
+    battery.step(m.battery, bs, 1.0, dt_s)
+    cs = controller.initial_state(m.controller)  # controller node
+    cs = controller.reference(m.controller, cs, 0.5, 0.0, 10.0, 0.8)
+    controller.step(m.controller, cs, controller.ControllerInputs(
+        72.0, 1.0, 0.8, 0.0, 0.0, 0.0, 0.0, 10.0, 0, True), dt_s)
+    ms = motor.initial_state(m.motor, 10.0)  # motor node
+    motor.output(m.motor, ms)
+    ms = motor.with_load(ms, 1.0)
+    motor.step(m.motor, ms, motor.MotorInputs(1.0, -0.5, -0.5, 0.0), dt_s)
+    vs = vehicle.initial_state(m.vehicle)  # vehicle node
+    vehicle.step(m.vehicle, vs, vehicle.VehicleInputs(10.0, 0.0, 0.0), 1.0)
+    vehicle.distance_m(m.vehicle, 1.0)
+    vehicle.road_load(m.vehicle, 0.0, 0.0, 0.0)  # recorder
+    out = np.zeros((len(recording.CHANNELS), 1))
+    recording.battery_power_w(72.0, 1.0)
+    recording.record_battery(out, 0, 0.0, 72.0, 1.0, 0.8)
+    recording.record_motor(out, 0, 0.07, 1.0, 10.0, 1.0)
+    recording.record_currents(out, 0, 0.0, 1.0)
+    recording.record_torques(out, 0, 1.0, 1.0)
+    energy = np.zeros(len(recording.ENERGY_KEYS))
+    recording.add_energy_steps(energy, m.motor, m.vehicle, dt_s,
+                               np.zeros((1, len(recording.STEP_TERMS))), 1)
+    recording.set_kinetic_energy(energy, m.motor, 0.0, 10.0)
     return time.perf_counter() - start_s

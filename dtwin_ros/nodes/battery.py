@@ -1,7 +1,7 @@
 """Battery node: Thevenin pack (dtwin_ros.models.battery) between the controller's DC-bus draw and
 the pack state it reports.
 
-Step k: /controller/dc_bus stamped k (I_bus[k]) -> battery_step -> /battery/state stamped k.
+Step k: /controller/dc_bus stamped k (I_bus[k]) -> step -> /battery/state stamped k.
 Step 0 (published at start): V_t of the rested pack at the initial SoC and V_p, current 0.
 """
 
@@ -13,7 +13,9 @@ from typing import Any
 
 from sensor_msgs.msg import BatteryState
 
-from dtwin_ros.models.battery import BatteryParams, battery_step, terminal_voltage
+from dtwin_ros.models.battery import BatteryParams, terminal_voltage
+from dtwin_ros.models.battery import initial_state as model_initial_state
+from dtwin_ros.models.battery import step as model_step
 from dtwin_ros.nodes.base import RunOptions, TwinNode
 from dtwin_ros.nodes.contract import Topic, battery_state_bytes, parse_dc_bus
 from dtwin_ros.params import TwinConfig, battery_params
@@ -25,8 +27,7 @@ class BatteryNode(TwinNode):
     def __init__(self, values: dict[str, Any] | None, options: RunOptions, *,
                  initial_v_p_v: float = 0.0, **kwargs: Any) -> None:
         super().__init__(values, options, **kwargs)
-        self.soc = float(self.values['initial_soc'])
-        self.v_p_v = float(initial_v_p_v)
+        self.state = model_initial_state(self.model, self.values['initial_soc'], initial_v_p_v)
         self.dc_bus = self.add_input(Topic.DC_BUS, BatteryState)
         self.state_pub = self.add_output(Topic.BATTERY, BatteryState)
 
@@ -34,20 +35,19 @@ class BatteryNode(TwinNode):
         return battery_params(TwinConfig(Path('/'), {'battery': values}))
 
     def publish_initial(self) -> None:
-        v_t = terminal_voltage(self.model, self.soc, self.v_p_v, 0.0)
-        self._publish(0, v_t, 0.0)
+        s = self.state
+        self._publish(0, terminal_voltage(self.model, s.soc, s.v_p_v, 0.0), 0.0)
 
     def missing(self, k: int) -> str | None:
         return None if k in self.dc_bus.msgs else Topic.DC_BUS
 
     def step(self, k: int) -> None:
         current_a = parse_dc_bus(self.take(self.dc_bus, k))
-        v_t, self.soc, self.v_p_v = battery_step(self.model, self.soc, self.v_p_v, current_a,
-                                                 self.dt_s)
+        self.state, v_t = model_step(self.model, self.state, current_a, self.dt_s)
         self._publish(k, v_t, current_a)
 
     def _publish(self, k: int, v_t: float, current_a: float) -> None:
-        self.state_pub.publish(battery_state_bytes(k * self.dt_ns, v_t, current_a, self.soc,
+        self.state_pub.publish(battery_state_bytes(k * self.dt_ns, v_t, current_a, self.state.soc,
                                                    self.model.capacity_ah))
 
 

@@ -10,12 +10,9 @@ z = P_copper W, the controller's estimates).
 Real time: the battery state is the latest (zero-order hold). The motor feedback is the newest
 step s for which both /motor/joint_state and /motor/phase_currents have arrived (an angle and
 currents of different steps would give a wrong dq transform). In one process s = k - 1 always
-(nodes/realtime.py). Across processes s may be older: then the rotor angle is extrapolated to
-k - 1 (theta_s + (k - 1 - s) omega_s dt) and the measured currents re-expressed at that angle
-(the dq currents of step s are kept), so the command is in the right frame; and when no new
-feedback has arrived since the last step, the PI integrators are held (the same error is not
-integrated twice). Without this a stale angle (omega_e dt is up to 2 rad per step at top speed)
-turns the voltage vector against the back-EMF and the current loop diverges.
+(nodes/realtime.py). Across processes s may be older: the model is told its age k - 1 - s and
+whether it is new since the last step, and extrapolates the angle / holds its integrators
+(models/controller.py `step`).
 """
 
 from __future__ import annotations
@@ -27,14 +24,9 @@ from typing import Any
 from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import BatteryState, JointState, Joy
 
-from dtwin_ros.models.controller import (
-    INITIAL_STATE,
-    ControllerParams,
-    controller_step,
-    torque_reference,
-)
-from dtwin_ros.models.motor import copper_loss_w
-from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
+from dtwin_ros.models.controller import ControllerInputs, ControllerParams, reference
+from dtwin_ros.models.controller import initial_state as model_initial_state
+from dtwin_ros.models.controller import step as model_step
 from dtwin_ros.nodes.base import RunOptions, TwinNode
 from dtwin_ros.nodes.contract import (
     Topic,
@@ -54,8 +46,7 @@ class ControllerNode(TwinNode):
 
     def __init__(self, values: dict[str, Any] | None, options: RunOptions, **kwargs: Any) -> None:
         super().__init__(values, options, **kwargs)
-        self.state = INITIAL_STATE
-        self.torque_ref_nm = 0.0
+        self.state = model_initial_state(self.model)
         self.battery = self.add_input(Topic.BATTERY, BatteryState)
         self.joint = self.add_input(Topic.JOINT, JointState)
         self.currents = self.add_input(Topic.PHASE_CURRENTS, Vector3Stamped)
@@ -86,9 +77,9 @@ class ControllerNode(TwinNode):
     def ready_realtime(self) -> bool:
         return self.feedback_step >= 0 or bool(self.joint.msgs.keys() & self.currents.msgs.keys())
 
-    def _realtime_feedback(self, k: int) -> tuple[float, float, float, float, float, bool]:
-        """(theta, omega, i_a, i_b, i_c) for step k - 1 from the newest consistent feedback,
-        and whether it is new since the last step."""
+    def _realtime_feedback(self, k: int) -> tuple[float, float, float, float, float, int, bool]:
+        """(theta, omega, i_a, i_b, i_c) of the newest consistent feedback, how many steps it is
+        older than k - 1, and whether it is new since the last step."""
         joint, currents = self.joint.msgs, self.currents.msgs
         common = joint.keys() & currents.keys()
         s = max(common) if common else self.feedback_step
@@ -96,48 +87,37 @@ class ControllerNode(TwinNode):
             for old in [step for step in box if step < s]:
                 del box[old]
         theta, omega, _ = parse_joint_state(joint[s])
-        i_a, i_b, i_c = parse_vector(currents[s])
-        lag = k - 1 - s
-        if lag > 0:
+        age = k - 1 - s
+        if age > 0:
             self.stale_feedback += 1
-            pole_pairs = self.model.pole_pairs
-            i_d, i_q = abc_to_dq(i_a, i_b, i_c, pole_pairs * theta)
-            theta = theta + lag * omega * self.dt_s
-            i_a, i_b, i_c = dq_to_abc(i_d, i_q, pole_pairs * theta)
         fresh = s > self.feedback_step
+        if not fresh:
+            self.held_integrators += 1
         self.feedback_step = s
-        return theta, omega, i_a, i_b, i_c, fresh
+        return (theta, omega, *parse_vector(currents[s]), age, fresh)
 
     def step(self, k: int) -> None:
         j = k - 1
         v_bus, i_bus, soc = parse_battery_state(self.take(self.battery, j))
-        fresh = True
         if self.options.realtime:
-            theta, omega, i_a, i_b, i_c, fresh = self._realtime_feedback(k)
+            theta, omega, i_a, i_b, i_c, age, fresh = self._realtime_feedback(k)
+            rider = self.rider.take_latest() if self.rider.fresh else None
         else:
             theta, omega, _ = parse_joint_state(self.take(self.joint, j))
             i_a, i_b, i_c = parse_vector(self.take(self.currents, j))
+            age, fresh = 0, True
+            rider = self.take(self.rider, j) if j % self.spr == 0 else None
         p = self.model
-        if self.options.realtime:
-            if self.rider.fresh:
-                throttle, brake = parse_joy(self.rider.take_latest())
-                self.torque_ref_nm = torque_reference(p, throttle, brake, omega, soc)
-        elif j % self.spr == 0:
-            throttle, brake = parse_joy(self.take(self.rider, j))
-            self.torque_ref_nm = torque_reference(p, throttle, brake, omega, soc)
-        held = self.state
-        self.state, co = controller_step(p, self.state, self.torque_ref_nm, v_bus, i_bus, soc,
-                                         i_a, i_b, i_c, theta, omega, self.dt_s)
-        if not fresh:  # no new feedback: hold the current-loop integrators
-            self.held_integrators += 1
-            self.state = self.state._replace(integ_d_as=held.integ_d_as,
-                                             integ_q_as=held.integ_q_as)
+        if rider is not None:  # Algorithm 1 at the rider rate
+            self.state = reference(p, self.state, *parse_joy(rider), omega, soc)
+        self.state, co = model_step(p, self.state, ControllerInputs(
+            v_bus, i_bus, soc, i_a, i_b, i_c, theta, omega, age, fresh), self.dt_s)
         t_ns = k * self.dt_ns
         self.voltage_pub.publish(vector_bytes(t_ns, co.v_a_v, co.v_b_v, co.v_c_v))
         self.dc_bus_pub.publish(dc_bus_bytes(t_ns, v_bus, co.bus_current_a))
-        self.torque_pub.publish(vector_bytes(t_ns, self.torque_ref_nm, co.torque_cmd_nm, 0.0))
-        copper_w = copper_loss_w(p, co.i_d_a, co.i_q_a)  # eq. 39 with the controller's R_s
-        self.power_pub.publish(vector_bytes(t_ns, co.dc_power_w, co.ac_power_w, copper_w))
+        self.torque_pub.publish(vector_bytes(t_ns, self.state.torque_ref_nm, co.torque_cmd_nm,
+                                             0.0))
+        self.power_pub.publish(vector_bytes(t_ns, co.dc_power_w, co.ac_power_w, co.copper_loss_w))
 
     def counters(self) -> dict[str, int]:
         counts = super().counters()

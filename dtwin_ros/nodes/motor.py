@@ -7,9 +7,9 @@ theta_m rad unwrapped, velocity omega_m rad/s, effort tau_e N m), /motor/phase_c
 (i_a, i_b, i_c A) and /motor/dq_currents (x = i_d, y = i_q A). Step 0 is published at start.
 
 Real time: the phase voltages are the latest command (zero-order hold). A command stamped j < k
-(late, from another process) was computed for the rotor angle theta[j - 1]; it is held in the
-rotor frame, i.e. re-projected to the present angle theta[k - 1], since holding abc voltages while
-the rotor turns (up to 2 rad electrical per step) would apply a wrong voltage vector.
+(late, from another process) was computed for the rotor angle theta[j - 1]; the model holds it in
+the rotor frame (models/motor.py), since holding abc voltages while the rotor turns (up to 2 rad
+electrical per step) would apply a wrong voltage vector.
 """
 
 from __future__ import annotations
@@ -22,8 +22,9 @@ from typing import Any
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from sensor_msgs.msg import JointState
 
-from dtwin_ros.models.motor import MotorParams, motor_step, phase_currents
-from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
+from dtwin_ros.models.motor import MotorInputs, MotorOutput, MotorParams, output, with_load
+from dtwin_ros.models.motor import initial_state as model_initial_state
+from dtwin_ros.models.motor import step as model_step
 from dtwin_ros.nodes.base import RunOptions, TwinNode
 from dtwin_ros.nodes.contract import (
     Topic,
@@ -43,12 +44,7 @@ class MotorNode(TwinNode):
         super().__init__(values, options, **kwargs)
         if initial_speed_rad_s is None:
             initial_speed_rad_s = self.values['initial_speed_rpm'] * math.pi / 30.0
-        self.i_d_a = 0.0
-        self.i_q_a = 0.0
-        self.omega_rad_s = float(initial_speed_rad_s)
-        self.theta_rad = 0.0
-        self.torque_e_nm = 0.0
-        self.load_torque_nm = 0.0
+        self.state = model_initial_state(self.model, initial_speed_rad_s)
         self.voltages = self.add_input(Topic.PHASE_VOLTAGES, Vector3Stamped)
         self.load = self.add_input(Topic.LOAD, WrenchStamped, required=False, raw=False)
         self.joint_pub = self.add_output(Topic.JOINT, JointState)
@@ -61,7 +57,7 @@ class MotorNode(TwinNode):
         return motor_params(TwinConfig(Path('/'), {'motor': values}))
 
     def publish_initial(self) -> None:
-        self._publish(0, 0.0, 0.0, 0.0)
+        self._publish(0, output(self.model, self.state))
 
     def missing(self, k: int) -> str | None:
         if k not in self.voltages.msgs:
@@ -72,34 +68,31 @@ class MotorNode(TwinNode):
 
     def step(self, k: int) -> None:
         msg = self.take(self.voltages, k)
-        v_a, v_b, v_c = parse_vector(msg)
+        theta_now = self.state.theta_m_rad
+        command_theta = theta_now  # lockstep: computed for theta[k - 1]
         if self.options.realtime:
             j = raw_stamp_ns(msg) // self.dt_ns
             theta_then = self.theta_at.get(j - 1)
-            if j < k and theta_then is not None:  # hold the late command in the rotor frame
+            if j < k and theta_then is not None:  # late: computed for theta[j - 1]
                 self.held_commands += 1
-                pole_pairs = self.model.pole_pairs
-                v_d, v_q = abc_to_dq(v_a, v_b, v_c, pole_pairs * theta_then)
-                v_a, v_b, v_c = dq_to_abc(v_d, v_q, pole_pairs * self.theta_rad)
-            self.theta_at[k - 1] = self.theta_rad
+                command_theta = theta_then
+            self.theta_at[k - 1] = theta_now
             self.theta_at.pop(k - 64, None)
             if self.load.fresh:
-                self.load_torque_nm = self.load.take_latest().wrench.torque.z
+                self.state = with_load(self.state, self.load.take_latest().wrench.torque.z)
         elif (k - 1) % self.spr == 0:
-            self.load_torque_nm = self.take(self.load, k).wrench.torque.z
-        p = self.model
-        (self.i_d_a, self.i_q_a, self.omega_rad_s, self.theta_rad,
-         self.torque_e_nm) = motor_step(p, self.i_d_a, self.i_q_a, self.omega_rad_s,
-                                        self.theta_rad, v_a, v_b, v_c, self.load_torque_nm,
-                                        self.dt_s)
-        self._publish(k, *phase_currents(p, self.i_d_a, self.i_q_a, self.theta_rad))
+            self.state = with_load(self.state, self.take(self.load, k).wrench.torque.z)
+        self.state, out = model_step(self.model, self.state,
+                                     MotorInputs(*parse_vector(msg), command_theta), self.dt_s)
+        self._publish(k, out)
 
-    def _publish(self, k: int, i_a: float, i_b: float, i_c: float) -> None:
+    def _publish(self, k: int, out: MotorOutput) -> None:
         t_ns = k * self.dt_ns
-        self.joint_pub.publish(joint_state_bytes(t_ns, self.theta_rad, self.omega_rad_s,
-                                                 self.torque_e_nm))
-        self.currents_pub.publish(vector_bytes(t_ns, i_a, i_b, i_c))
-        self.dq_pub.publish(vector_bytes(t_ns, self.i_d_a, self.i_q_a, 0.0))
+        s = self.state
+        self.joint_pub.publish(joint_state_bytes(t_ns, s.theta_m_rad, s.omega_m_rad_s,
+                                                 out.torque_e_nm))
+        self.currents_pub.publish(vector_bytes(t_ns, out.i_a_a, out.i_b_a, out.i_c_a))
+        self.dq_pub.publish(vector_bytes(t_ns, s.i_d_a, s.i_q_a, 0.0))
 
     def counters(self) -> dict[str, int]:
         counts = super().counters()

@@ -1,9 +1,10 @@
-"""Recorder: subscribes to the predicted topics and fills the engines' output channels
-(dtwin_ros.engines.drive.CHANNELS) and energy totals exactly as the fused engine computes them.
+"""Recorder: subscribes to the predicted topics and fills the engines' output channels and energy
+totals with the fused engine's own kernels (models/recording.py).
 
 Every `record_every`-th step is kept (the initial state first). Held quantities (tau_l, rider
 input) are filled from their latest stamp <= the recorded step at the end. Energy (J) is
-accumulated step by step in step order from the same values the fused engine uses.
+accumulated in step order from the values the fused engine uses: the pack's V_t I as carried,
+the controller's P_dc and P_ac (/controller/power), and the motor's speed and dq currents.
 """
 
 from __future__ import annotations
@@ -20,11 +21,22 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import BatteryState, JointState, Joy
 
-from dtwin_ros.engines.drive import CH, CHANNELS
-from dtwin_ros.engines.fused import ENERGY_KEYS, _f32
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.models.jit import njit
 from dtwin_ros.models.motor import MotorParams
+from dtwin_ros.models.recording import (
+    CH,
+    CHANNELS,
+    ENERGY_KEYS,
+    HELD,
+    STEP_TERMS,
+    add_energy_steps,
+    battery_power_w,
+    record_battery,
+    record_currents,
+    record_motor,
+    record_torques,
+    set_kinetic_energy,
+)
 from dtwin_ros.models.vehicle import VehicleParams, road_load
 from dtwin_ros.nodes.base import RunOptions
 from dtwin_ros.nodes.contract import (
@@ -39,14 +51,7 @@ from dtwin_ros.nodes.contract import (
     step_ns,
 )
 
-
-@njit
-def wire_power_w(voltage_v: float, current_a: float) -> float:
-    """V_t * I of the float32 wire values, in the arithmetic the fused engine records it with."""
-    return _f32(voltage_v) * _f32(current_a)
-
-
-HELD = ('torque_ref_nm', 'torque_cmd_nm', 'load_torque_nm', 'throttle', 'brake')
+ENERGY_BATCH = 1024  # steps handed to the energy kernel at once
 
 
 class Recorder(Node):
@@ -61,6 +66,7 @@ class Recorder(Node):
         self.options = options
         self.mp = motor
         self.vp = vehicle
+        self.r_over_n_m = vehicle.wheel_radius_m / vehicle.sprocket_ratio
         self.dt_ns = step_ns(options.dt_s)
         self.dt_s = options.dt_s
         self.spr = options.steps_per_rider
@@ -73,7 +79,9 @@ class Recorder(Node):
         self.loads: list[tuple[int, float, float]] = []  # (step, tau_l, F_slope)
         self.riders: list[tuple[int, float, float]] = []  # (first step it applies, thr, brake)
         self.grades: dict[int, float] = {}
-        self.energy = [0.0] * len(ENERGY_KEYS)
+        self.energy = np.zeros(len(ENERGY_KEYS))
+        self._steps = np.empty((ENERGY_BATCH, len(STEP_TERMS)))  # drained, not yet added
+        self._batched = 0
         self._pending: dict[int, list[Any]] = {}
         self._energy_step = 1
         self._load_idx = 0
@@ -162,14 +170,9 @@ class Recorder(Node):
             return
         v, i, soc = parse_battery_state(msg)
         if k % self.every == 0:
-            col = self.out[:, k // self.every]
-            col[0] = k * self.dt_s
-            col[1] = v
-            col[2] = i
-            col[3] = wire_power_w(v, i)
-            col[4] = soc
+            record_battery(self.out, k // self.every, k * self.dt_s, v, i, soc)
         if k:
-            self._part(k, 0, v * i)
+            self._part(k, 0, battery_power_w(v, i))
 
     def _on_joint(self, msg: bytes) -> None:
         k = self._step_of(Topic.JOINT, msg)
@@ -177,11 +180,7 @@ class Recorder(Node):
             return
         theta, omega, tau_e = parse_joint_state(msg)
         if k % self.every == 0:
-            col = self.out[:, k // self.every]
-            col[5] = omega
-            col[6] = tau_e
-            col[9] = self.vp.wheel_radius_m / self.vp.sprocket_ratio * omega
-            col[10] = self.vp.wheel_radius_m / self.vp.sprocket_ratio * theta
+            record_motor(self.out, k // self.every, self.r_over_n_m, theta, omega, tau_e)
         if k == 0:
             self.omega0 = self._omega_prev = omega
             self._drain()
@@ -190,15 +189,19 @@ class Recorder(Node):
 
     def _on_dq(self, msg: bytes) -> None:
         k = self._step_of(Topic.DQ, msg)
-        if k >= 0 and k % self.every == 0:
-            col = self.out[:, k // self.every]
-            col[7], col[8], _ = parse_vector(msg)
+        if k < 0:
+            return
+        i_d, i_q, _ = parse_vector(msg)
+        if k % self.every == 0:
+            record_currents(self.out, k // self.every, i_d, i_q)
+        if k < self.n:  # the currents at the start of step k + 1 (its copper loss)
+            self._part(k + 1, 3, (i_d, i_q))
 
     def _on_torque(self, msg: bytes) -> None:
         k = self._step_of(Topic.TORQUE, msg)
         if k >= 0 and k % self.every == 0:
-            col = self.out[:, k // self.every]
-            col[11], col[12], _ = parse_vector(msg)
+            tau_ref, tau_cmd, _ = parse_vector(msg)
+            record_torques(self.out, k // self.every, tau_ref, tau_cmd)
 
     def _on_power(self, msg: bytes) -> None:
         k = self._step_of(Topic.POWER, msg)
@@ -237,7 +240,7 @@ class Recorder(Node):
     def _part(self, k: int, slot: int, value: Any) -> None:
         entry = self._pending.get(k)
         if entry is None:
-            entry = self._pending[k] = [None, None, None]
+            entry = self._pending[k] = [None, None, None, None]
         entry[slot] = value
         if k == self._energy_step:
             self._drain()
@@ -245,36 +248,29 @@ class Recorder(Node):
     def _drain(self) -> None:
         if self._omega_prev != self._omega_prev:  # NaN: step 0 not seen yet
             return
-        dt = self.dt_s
-        mp = self.mp
-        r_over_n = self.vp.wheel_radius_m / self.vp.sprocket_ratio
-        e = self.energy
         while True:
             k = self._energy_step
             entry = self._pending.get(k)
-            if entry is None or entry[0] is None or entry[1] is None or entry[2] is None:
+            if entry is None or None in entry:
                 return
             if not self.loads or self.loads[-1][0] < k - (k - 1) % self.spr:
                 return  # this rider step's load has not arrived yet
             tau_l, f_slope = self._load_at(k)
             del self._pending[k]
-            vi, (dc_w, ac_w, copper_w), omega = entry
-            omega_prev = self._omega_prev
-            omega_avg = 0.5 * (omega_prev + omega)
-            e[0] += vi * dt
-            e[1] += dc_w * dt
-            e[2] += ac_w * dt
-            e[3] += copper_w * dt
-            if omega_prev != 0.0 or omega != 0.0:
-                e[4] += (mp.coulomb_friction_nm * abs(omega_avg)
-                         + mp.viscous_friction_nms * omega_avg * omega_avg) * dt
-            e[5] += tau_l * omega_avg * dt
-            if tau_l != 0.0:
-                e[6] += f_slope * r_over_n * omega_avg * dt
+            battery_w, (dc_w, ac_w, _), omega, (i_d, i_q) = entry
+            self._steps[self._batched] = (battery_w, dc_w, ac_w, i_d, i_q, self._omega_prev,
+                                          omega, tau_l, f_slope)
+            self._batched += 1
+            if self._batched == ENERGY_BATCH:
+                self._add_energy()
             self._omega_prev = omega
             self._energy_step = k + 1
             if k == self.n:
                 self._check_done()
+
+    def _add_energy(self) -> None:
+        add_energy_steps(self.energy, self.mp, self.vp, self.dt_s, self._steps, self._batched)
+        self._batched = 0
 
     def _load_at(self, k: int) -> tuple[float, float]:
         """(tau_l, F_slope) in force at step k (the last load stamped <= k)."""
@@ -325,7 +321,7 @@ class Recorder(Node):
         out[CH[name]] = np.where(idx >= 0, values[np.maximum(idx, 0)], 0.0)
 
     def energy_j(self) -> dict[str, float]:
-        e = list(self.energy)
-        e[7] = 0.5 * self.mp.inertia_kgm2 * (self._omega_prev * self._omega_prev
-                                             - self.omega0 * self.omega0)
-        return dict(zip(ENERGY_KEYS, e, strict=True))
+        self._add_energy()
+        e = self.energy.copy()
+        set_kinetic_energy(e, self.mp, self.omega0, self._omega_prev)
+        return dict(zip(ENERGY_KEYS, e.tolist(), strict=True))

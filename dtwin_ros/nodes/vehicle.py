@@ -16,7 +16,9 @@ from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from dtwin_ros.models.vehicle import VehicleParams, road_load
+from dtwin_ros.models.vehicle import VehicleInputs, VehicleParams, distance_m
+from dtwin_ros.models.vehicle import initial_state as model_initial_state
+from dtwin_ros.models.vehicle import step as model_step
 from dtwin_ros.nodes.base import RunOptions, TwinNode
 from dtwin_ros.nodes.contract import Topic, fill_load, fill_odom, new_odom, parse_joint_state
 from dtwin_ros.params import TwinConfig, vehicle_params
@@ -37,8 +39,7 @@ class VehicleNode(TwinNode):
         self.odom_pub = self.add_output(Topic.ODOM, Odometry)
         self.load_msg = WrenchStamped()
         self.odom_msg = new_odom()
-        self.grade_rad = 0.0
-        self.headwind_mps = 0.0
+        self.state = model_initial_state(self.model)
 
     def build_model(self, values: dict[str, Any]) -> VehicleParams:
         return vehicle_params(TwinConfig(Path('/'), {'vehicle': values}))
@@ -53,15 +54,16 @@ class VehicleNode(TwinNode):
     def step(self, k: int) -> None:
         j = k - 1
         theta, omega, _ = parse_joint_state(self.take(self.joint, j))
-        if not self.options.realtime or self.grade.fresh:
-            self.grade_rad = self.take(self.grade, j).vector.x
-        if not self.options.realtime or self.wind.fresh:
-            self.headwind_mps = self.take(self.wind, j).vector.x
+        held = self.state  # real time: the road as last sampled, until a new sample arrives
+        every = not self.options.realtime  # lockstep: the samples stamped k - 1
+        grade = self.take(self.grade, j).vector.x if every or self.grade.fresh else held.grade_rad
+        wind = self.take(self.wind, j).vector.x if every or self.wind.fresh else held.headwind_mps
         p = self.model
-        tau_l, f_l, v_mps, _ = road_load(p, omega, self.grade_rad, self.headwind_mps)
-        fill_load(self.load_msg, tau_l, f_l)
+        self.state, out = model_step(p, held, VehicleInputs(omega, grade, wind),
+                                     self.spr * self.dt_s)
+        fill_load(self.load_msg, out.load_torque_nm, out.load_force_n)
         self.load_pub.publish(self.stamp(self.load_msg, k))
-        fill_odom(self.odom_msg, v_mps, p.wheel_radius_m / p.sprocket_ratio * theta)
+        fill_odom(self.odom_msg, out.speed_mps, distance_m(p, theta))
         self.odom_pub.publish(self.stamp(self.odom_msg, k))
 
 

@@ -1,11 +1,19 @@
-"""Thevenin battery (eq. 1, 30, 47) against its analytic step response."""
+"""Thevenin battery (eq. 1, 30, 47) against its analytic step response, through the component's
+step function and typed state."""
 
 import math
 
 import numpy as np
 import pytest
 
-from dtwin_ros.models.battery import Battery, battery_step, soc_from_rest_voltage
+from dtwin_ros.models.battery import (
+    BatteryState,
+    battery_step,
+    initial_state,
+    soc_from_rest_voltage,
+    step,
+    terminal_voltage,
+)
 
 
 def ocv(soc: float) -> float:
@@ -15,33 +23,46 @@ def ocv(soc: float) -> float:
 @pytest.mark.parametrize('current_a', [40.0, -30.0])
 def test_constant_current_step_matches_analytic_thevenin(flat_battery, current_a):
     dt_s = 1e-3
-    pack = Battery(flat_battery, soc=0.6)
+    state = initial_state(flat_battery, 0.6)
+    assert terminal_voltage(flat_battery, state.soc, state.v_p_v, 0.0) == pytest.approx(ocv(0.6))
     r_s, r_p, tau = (0.06, 0.03, 15.0) if current_a > 0 else (0.05, 0.02, 10.0)
     for k in range(1, 20001):
-        v_t = pack.step(current_a, dt_s)
+        state, v_t = step(flat_battery, state, current_a, dt_s)
         if k % 5000 == 0:
             t_s = k * dt_s
             soc = 0.6 - current_a * t_s / (45.0 * 3600.0)  # eq. 30
             expected = ocv(soc) - current_a * r_s - current_a * r_p * (1 - math.exp(-t_s / tau))
             assert v_t == pytest.approx(expected, abs=1e-9)
-            assert pack.soc == pytest.approx(soc, abs=1e-12)
+            assert state.soc == pytest.approx(soc, abs=1e-12)
+    assert isinstance(state, BatteryState)
 
 
 def test_soc_falls_by_charge_over_capacity(flat_battery):
-    soc, v_p = 0.9, 0.0
+    state = initial_state(flat_battery, 0.9)
     for _ in range(3600):
-        _, soc, v_p = battery_step(flat_battery, soc, v_p, 45.0, 1.0)  # 45 A for 1 h
-    assert soc == pytest.approx(0.9 - 1.0, abs=1e-9)  # one full capacity
+        state, _ = step(flat_battery, state, 45.0, 1.0)  # 45 A for 1 h
+    assert state.soc == pytest.approx(0.9 - 1.0, abs=1e-9)  # one full capacity
+
+
+def test_step_is_the_thevenin_kernel_bit_for_bit(roam_air):
+    """The typed step and the scalar kernel (the battery-only validation's) are one model."""
+    p = roam_air.battery
+    state, soc, v_p = initial_state(p, 0.7, 0.1), 0.7, 0.1
+    for current_a in (60.0, -20.0, 0.0, 75.0):
+        state, v_t = step(p, state, current_a, 1e-3)
+        expected_v, soc, v_p = battery_step(p, soc, v_p, current_a, 1e-3)
+        assert (v_t, state.soc, state.v_p_v) == (expected_v, soc, v_p)
 
 
 def test_rest_recovers_relaxation_with_tau_p(flat_battery):
-    pack = Battery(flat_battery, soc=0.5)
+    state = initial_state(flat_battery, 0.5)
     for _ in range(30000):
-        pack.step(40.0, 1e-3)
-    v_p0 = pack.v_p_v
+        state, _ = step(flat_battery, state, 40.0, 1e-3)
+    v_p0 = state.v_p_v
     for _ in range(15000):  # one tau_p at rest (I = 0 uses the discharge-side maps)
-        pack.step(0.0, 1e-3)
-    assert pack.v_p_v == pytest.approx(v_p0 * math.exp(-1.0), rel=1e-9)
+        state, v_t = step(flat_battery, state, 0.0, 1e-3)
+    assert state.v_p_v == pytest.approx(v_p0 * math.exp(-1.0), rel=1e-9)
+    assert v_t == pytest.approx(ocv(state.soc) - state.v_p_v, abs=1e-12)  # eq. 1 at I = 0
 
 
 def test_ocv_inversion_round_trip(roam_air):

@@ -6,16 +6,27 @@ import math
 import numpy as np
 import pytest
 
+from dtwin_ros.models import motor
 from dtwin_ros.models.controller import (
-    INITIAL_STATE,
+    ControllerInputs,
     current_references,
+    initial_state,
     inverter_efficiency,
     limit_torque,
     pi_gains_eq15_17,
+    reference,
+    step,
     torque_reference,
 )
-from dtwin_ros.models.controller import controller_step as ctl_step
-from dtwin_ros.models.motor import motor_step, phase_currents
+from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
+
+
+def feedback(i_abc, theta, omega, age=0, new=True, v_bus=80.0, i_bus=0.0, soc=0.5):
+    return ControllerInputs(v_bus, i_bus, soc, *i_abc, theta, omega, age, new)
+
+
+def with_reference(cp, torque_nm):
+    return initial_state(cp)._replace(torque_ref_nm=torque_nm)
 
 
 def test_mtpa_at_54_nm_by_hand(roam_air):
@@ -40,19 +51,62 @@ def test_pi_gains_eq_15_to_17_by_hand():
 @pytest.mark.parametrize('omega_m_rad_s', [0.0, 150.0, 320.0])
 def test_closed_current_loop_is_first_order_lag_with_ti(roam_air, omega_m_rad_s):
     cp, mp = roam_air.controller, roam_air.motor._replace(inertia_kgm2=1e15)  # hold the speed
-    dt_s, state = 1e-3, INITIAL_STATE
-    i_d = i_q = theta = 0.0
-    i_abc = (0.0, 0.0, 0.0)
+    dt_s, state = 1e-3, with_reference(roam_air.controller, 30.0)
+    ms = motor.initial_state(mp, omega_m_rad_s)
+    mo = motor.output(mp, ms)
     i_q_ref = None
     for k in range(1, 1501):
-        state, out = ctl_step(cp, state, 30.0, 80.0, 0.0, 0.5, *i_abc, theta, omega_m_rad_s, dt_s)
+        i_abc = (mo.i_a_a, mo.i_b_a, mo.i_c_a)
+        state, out = step(cp, state, feedback(i_abc, ms.theta_m_rad, omega_m_rad_s), dt_s)
         i_q_ref = out.i_q_ref_a
-        i_d, i_q, omega, theta, _ = motor_step(mp, i_d, i_q, omega_m_rad_s, theta, out.v_a_v,
-                                               out.v_b_v, out.v_c_v, 0.0, dt_s)
-        i_abc = phase_currents(mp, i_d, i_q, theta)
+        ms, mo = motor.step(mp, ms, motor.MotorInputs(out.v_a_v, out.v_b_v, out.v_c_v,
+                                                      ms.theta_m_rad), dt_s)
         if k % 250 == 0:
             expected = i_q_ref * (1.0 - math.exp(-k * dt_s / 0.5))  # eq. 18, K_i = 1, T_i = 0.5
-            assert i_q == pytest.approx(expected, abs=0.003 * i_q_ref)
+            assert ms.i_q_a == pytest.approx(expected, abs=0.003 * i_q_ref)
+
+
+def test_reference_sets_algorithm_1_torque_and_nothing_else(roam_air):
+    cp = roam_air.controller
+    state = initial_state(cp)._replace(integ_d_as=1.0, integ_ilim_nm=-2.0)
+    new = reference(cp, state, 0.5, 0.0, 10.0, 0.5)
+    assert new == state._replace(torque_ref_nm=torque_reference(cp, 0.5, 0.0, 10.0, 0.5))
+
+
+def test_stale_feedback_sets_the_voltage_at_the_extrapolated_angle(roam_air):
+    """Feedback `age` steps old: the dq currents are those measured, the voltage vector is placed
+    at theta + age omega dt, where the rotor is now (real time across processes)."""
+    cp = roam_air.controller
+    state = with_reference(cp, 20.0)
+    theta, omega, dt_s = 0.4, 250.0, 1e-3
+    i_abc = dq_to_abc(-3.0, 120.0, 5 * theta)
+    _, fresh = step(cp, state, feedback(i_abc, theta, omega), dt_s)
+    _, stale = step(cp, state, feedback(i_abc, theta, omega, age=3), dt_s)
+    assert (stale.v_d_v, stale.v_q_v) == (fresh.v_d_v, fresh.v_q_v)
+    v_d, v_q = abc_to_dq(stale.v_a_v, stale.v_b_v, stale.v_c_v, 5 * (theta + 3 * omega * dt_s))
+    assert (v_d, v_q) == pytest.approx((fresh.v_d_v, fresh.v_q_v), abs=1e-12)
+    assert stale.v_a_v != pytest.approx(fresh.v_a_v, abs=1e-3)  # 3.75 rad (electrical) apart
+
+
+def test_integrators_hold_without_new_feedback(roam_air):
+    cp = roam_air.controller
+    state = with_reference(cp, 20.0)._replace(integ_d_as=-0.01, integ_q_as=0.2)
+    i_abc = dq_to_abc(0.0, 50.0, 0.0)
+    integrated, out_new = step(cp, state, feedback(i_abc, 0.0, 100.0), 1e-3)
+    held, out_held = step(cp, state, feedback(i_abc, 0.0, 100.0, age=1, new=False), 1e-3)
+    assert integrated.integ_q_as != state.integ_q_as  # the error is integrated once ...
+    assert (held.integ_d_as, held.integ_q_as) == (state.integ_d_as, state.integ_q_as)  # not twice
+    # eq. 24: the held step's q voltage lacks exactly the integral increment R_s / (T_i K_i) e dt
+    e_q = out_new.i_q_ref_a - out_new.i_q_a
+    assert out_new.v_q_v - out_held.v_q_v == pytest.approx(cp.r_s_ohm / 0.5 * e_q * 1e-3,
+                                                         rel=1e-9)
+
+
+def test_controller_copper_estimate_is_eq_39_with_its_own_resistance(roam_air):
+    cp = roam_air.controller._replace(r_s_ohm=0.01)
+    _, out = step(cp, with_reference(cp, 20.0), feedback(dq_to_abc(3.0, 4.0, 0.0), 0.0, 0.0),
+                  1e-3)
+    assert out.copper_loss_w == pytest.approx(1.5 * 0.01 * 25.0)
 
 
 def test_algorithm_1_braking_propulsion_and_thresholds(roam_air):
