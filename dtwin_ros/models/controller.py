@@ -104,12 +104,9 @@ class ControllerOutput(NamedTuple):
     copper_loss_w: float  # eq. 39 from the controller's R_s and feedback (its estimate only)
 
 
-INITIAL_STATE = ControllerState(0.0, 0.0, 0.0, 0.0, 0.0)
-
-
 def initial_state(p: ControllerParams) -> ControllerState:
     """Integrators empty, no torque requested."""
-    return INITIAL_STATE
+    return ControllerState(0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def pi_gains_eq15_17(

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 
 
 def kernels() -> dict[str, Any]:
-    """The compiled functions the nodes and the recorder call, by name."""
+    """The compiled functions the nodes, their wire contract and the recorder call, by name."""
     return {
         'battery.step': battery.step, 'battery.terminal_voltage': battery.terminal_voltage,
         'controller.reference': controller.reference, 'controller.step': controller.step,
@@ -33,7 +33,7 @@ def kernels() -> dict[str, Any]:
         'vehicle.step': vehicle.step, 'vehicle.distance_m': vehicle.distance_m,
         'vehicle.road_load': vehicle.road_load,  # recorder: the slope force
         **{f'recording.{name}': getattr(recording, name) for name in (
-            'battery_power_w', 'record_battery', 'record_motor', 'record_currents',
+            'f32', 'battery_power_w', 'record_battery', 'record_motor', 'record_currents',
             'record_torques', 'add_energy_steps', 'set_kinetic_energy')},
     }
 
@@ -63,6 +63,7 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     vehicle.distance_m(m.vehicle, 1.0)
     vehicle.road_load(m.vehicle, 0.0, 0.0, 0.0)  # recorder
     out = np.zeros((len(recording.CHANNELS), 1))
+    recording.f32(1.0)  # nodes/contract.py: /controller/dc_bus current
     recording.battery_power_w(72.0, 1.0)
     recording.record_battery(out, 0, 0.0, 72.0, 1.0, 0.8)
     recording.record_motor(out, 0, 0.07, 1.0, 10.0, 1.0)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
@@ -22,6 +21,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import BatteryState, Joy
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.recording import f32  # the float32 a message field carries
 from dtwin_ros.nodes import wire
 
 NS_PER_S = 1_000_000_000
@@ -124,11 +124,6 @@ def ros_current_a(paper_current_a: float) -> float:
 def paper_current_a(ros_current: float) -> float:
     """BatteryState.current (- = discharge) -> paper I (+ = discharge)."""
     return 0.0 - ros_current
-
-
-def f32(x: float) -> float:
-    """The value a float32 message field carries."""
-    return float(np.float32(x))
 
 
 # ---- fast-loop messages: serialized bytes (dtwin_ros.nodes.wire) ------------------------------

@@ -40,10 +40,7 @@ def test_graph_engine_equals_fused_bit_for_bit(ride_runs, which: int) -> None:
     assert other.channels.shape == fused.channels.shape
     for i, name in enumerate(CHANNELS):
         assert np.array_equal(other.channels[i], fused.channels[i]), name
-    for key, value in fused.energy_j.items():
-        # the fused engine integrates V_t in float64; the graph has the float32 on the wire
-        rel = 1e-6 if key == 'battery' else 1e-12
-        assert other.energy_j[key] == pytest.approx(value, rel=rel, abs=1e-9), key
+    assert other.energy_j == fused.energy_j  # one energy kernel (models/recording.py)
     assert other.steps == fused.steps
 
 
