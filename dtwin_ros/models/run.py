@@ -1,6 +1,6 @@
 """The run types every layer shares: the exogenous inputs of a ride at the rider rate
-(`DriveInputs`), the recorded output channels (`CHANNELS`, `CH`) and a run's result (`RunResult`,
-its energy terms `ENERGY_KEYS` in J), with the float32 rounding of message fields (`_f32`).
+(`DriveInputs`) and a run's result (`RunResult`: the recorded channels `CHANNELS`, `CH` and the
+energy terms `ENERGY_KEYS` in J, both defined with the recording kernel in models/recording.py).
 Units are in the names; rpm = rad/s * RPM_PER_RAD_S."""
 
 from __future__ import annotations
@@ -11,32 +11,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.models.jit import njit
+from dtwin_ros.models.recording import CH, CHANNELS, ENERGY_KEYS
+
+__all__ = ['CH', 'CHANNELS', 'ENERGY_KEYS', 'RPM_PER_RAD_S', 'DriveInputs', 'RunResult']
 
 RPM_PER_RAD_S = 30.0 / math.pi
-# Energy terms of RunResult.energy_j (J), in this order.
-ENERGY_KEYS = ('battery', 'dc_bus', 'ac', 'copper', 'friction', 'road', 'slope', 'kinetic')
-
-# Output channels recorded by every engine, in this order (units in the names).
-CHANNELS = (
-    'time_s',
-    'battery_voltage_v',
-    'battery_current_a',  # paper sign: + = discharge
-    'battery_power_w',  # V_t * I, + = discharge
-    'soc',
-    'motor_speed_rad_s',
-    'motor_torque_nm',  # electromagnetic torque tau_e
-    'i_d_a',
-    'i_q_a',
-    'vehicle_speed_mps',
-    'distance_m',
-    'torque_ref_nm',  # Algorithm 1 output
-    'torque_cmd_nm',  # after battery limiting (Algorithms 3-4)
-    'load_torque_nm',
-    'throttle',  # rider input in force (0-1)
-    'brake',  # 1 = electrical brake pressed
-)
-CH = {name: i for i, name in enumerate(CHANNELS)}
 
 
 @dataclass
@@ -110,9 +89,3 @@ class RunResult:
     def realtime_factor(self) -> float:
         sim_s = float(self['time_s'][-1] - self['time_s'][0])
         return sim_s / self.wall_s if self.wall_s > 0 else float('inf')
-
-
-@njit
-def _f32(x: float) -> float:
-    """Round to float32 (a message field) and back to float64 for the arithmetic after it."""
-    return np.float64(np.float32(x))
