@@ -1,6 +1,7 @@
 """Shared fixtures for rclpy tests: a private Context per test, an executor spun with a deadline.
 
-Every ROS test process picks its own ROS_DOMAIN_ID (child processes inherit it), and discovery
+Every ROS test process holds its own ROS_DOMAIN_ID for its lifetime (engines/domains.py: a lock no
+other live run or test process on this machine holds; child processes inherit it), and discovery
 stays on this machine.
 """
 
@@ -12,10 +13,12 @@ from collections.abc import Callable, Iterator
 
 import pytest
 
+from dtwin_ros.engines.domains import acquire_domain
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 apply_ros_env_defaults()
-os.environ['ROS_DOMAIN_ID'] = str(120 + os.getpid() % 100)  # never the user's graph
+TEST_DOMAIN_ID, _DOMAIN_LOCK = acquire_domain()  # held until this process exits
+os.environ['ROS_DOMAIN_ID'] = str(TEST_DOMAIN_ID)  # never the user's graph, nor another run's
 
 
 @pytest.fixture(scope='session')

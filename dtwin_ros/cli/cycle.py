@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib
 import json
 import math
 import sys
@@ -27,8 +26,9 @@ from typing import Any
 
 import numpy as np
 
+from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.engines.drive import DriveInputs, RunResult
-from dtwin_ros.engines.fused import run_fused
+from dtwin_ros.engines.request import ENGINES, RunRequest, engine
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, build_models, load_config, rates
@@ -38,7 +38,6 @@ SPEED_COLUMNS = {'cycMps': 1.0, 'speed_mps': 1.0, 'speed_kmh': 1.0 / 3.6}  # -> 
 GRADE_COLUMNS = ('cycGrade', 'grade')  # rise/run
 USABLE_SOC = (0.1, 1.0)
 TRACE_BAND_KMH = 2.0
-ENGINES = ('fused', 'composed', 'distributed')
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -123,21 +122,23 @@ def usable_energy_wh(bp: BatteryParams, soc_low: float, soc_high: float) -> floa
     return bp.capacity_ah * float(np.sum(0.5 * (ocv_v[1:] + ocv_v[:-1]) * np.diff(grid)))
 
 
-def _run_engine(engine: str, models: Any, drive: DriveInputs, dt_s: float, spr: int) -> RunResult:
-    result = run_fused(models, drive, dt_s, spr, record_every=spr)
-    if engine == 'fused':
+def _run_engine(engine_name: str, models: Any, drive: DriveInputs, dt_s: float,
+                spr: int) -> RunResult:
+    result = engine('fused').run(RunRequest(models, drive, dt_s, spr, record_every=spr))
+    if engine_name == 'fused':
         return result
     try:
-        module = importlib.import_module(f'dtwin_ros.engines.{engine}')
-        runner = getattr(module, f'run_{engine}')
-    except (ImportError, AttributeError):
-        raise DtwinError(f'--engine {engine}: dtwin_ros.engines.{engine}.run_{engine} is not '
-                         'available in this install; use --engine fused') from None
+        graph = engine(engine_name)
+    except DtwinError:
+        raise DtwinError(f'--engine {engine_name}: not available in this install; use --engine '
+                         'fused') from None
     # The node graph has no rider node: replay the fused rider's commands (identical inputs,
-    # and the engines agree to the bit).
+    # and the engines agree to the bit). Its own private ROS domain, as `dtwin replay`.
     replay = DriveInputs(result['throttle'][1:], result['brake'][1:], drive.grade_rad,
                          drive.headwind_mps, drive.initial_soc, name=drive.name)
-    return runner(models, replay, dt_s, spr, record_every=spr)
+    with isolated_domain() as domain_id:
+        return graph.run(RunRequest(models, replay, dt_s, spr, record_every=spr,
+                                    domain_id=domain_id))
 
 
 def run(args: argparse.Namespace) -> int:

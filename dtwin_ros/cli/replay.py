@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from dtwin_ros.engines.domains import isolated_domain, join_hint
+from dtwin_ros.engines.request import ENGINES
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models import metrics
 from dtwin_ros.params import TwinConfig, load_config, rates
@@ -34,9 +36,9 @@ from dtwin_ros.progress import Progress
 from dtwin_ros.trips.outputs import OutputsWriter
 from dtwin_ros.trips.pipeline import (
     DEFAULT_ENGINE,
-    ENGINES,
     RECORD_EVERY,
-    engine_function,
+    engine_request,
+    get_engine,
     replay_prepared,
     run_engine,
 )
@@ -81,6 +83,9 @@ def add_common_arguments(p: argparse.ArgumentParser) -> None:
                    help='serve the run live to Foxglove on ws://127.0.0.1:PORT '
                         f'(default port {DASHBOARD_PORT}; 0: any free port; give BAG before '
                         'a bare --dashboard)')
+    p.add_argument('--domain-id', type=int, metavar='N',
+                   help='graph engines: run on ROS domain N (default: a free private domain, '
+                        'printed at the start; with --external or --realtime: ROS_DOMAIN_ID)')
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -115,13 +120,37 @@ def graph_hooks(args: argparse.Namespace, engine: str) -> dict[str, Any]:
     return hooks
 
 
+@contextmanager
+def run_domain(args: argparse.Namespace, engine: str) -> Iterator[int | None]:
+    """The ROS domain of a graph run: --domain-id N, the user's (ROS_DOMAIN_ID: None) for
+    --external / --realtime runs that meet hardware, else a private one held for the run
+    (engines/domains.py). Printed with how to join; None for the fused engine (no ROS)."""
+    explicit = getattr(args, 'domain_id', None)
+    if not get_engine(engine).graph:
+        yield None
+        return
+    if explicit is not None:
+        if not 0 <= explicit <= 232:
+            raise DtwinError(f'--domain-id {explicit}: must be within 0-232 (0-101 on Linux)')
+        print(f'dtwin: ROS domain {explicit}; join it with: ROS_DOMAIN_ID={explicit} '
+              'dtwin dashboard', file=sys.stderr)
+        yield explicit
+        return
+    if getattr(args, 'external', None) or getattr(args, 'realtime', False):
+        yield None  # hardware in the loop: the user's domain
+        return
+    with isolated_domain() as domain_id:
+        print(f'dtwin: {join_hint(domain_id)}', file=sys.stderr)
+        yield domain_id
+
+
 def choose_engine(requested: str | None) -> str:
     """The requested engine (DtwinError if unavailable); by default composed, else fused."""
     if requested is not None:
-        engine_function(requested)
+        get_engine(requested)
         return requested
     try:
-        engine_function(DEFAULT_ENGINE)
+        get_engine(DEFAULT_ENGINE)
         return DEFAULT_ENGINE
     except DtwinError as exc:
         print(f'dtwin: note: {exc}; using the fused engine', file=sys.stderr)
@@ -180,14 +209,17 @@ def run(args: argparse.Namespace) -> int:
         return run_synthetic(args, config, engine)
     prepared = prepare_trip(bag, config)
     out = args.out if args.out is not None else Path('dtwin_out') / Path(bag).stem
-    with dashboard(args.dashboard) as dash:
+    print_stamp_issues(prepared)
+    with dashboard(args.dashboard) as dash, run_domain(args, engine) as domain_id:
         progress = progress_printer(config)
         progress.message(f'replaying {prepared.name} ({prepared.duration_s:.0f} s) '
                          f'through the {engine} engine')
         try:
-            hooks = {**dashboard_hooks(dash, prepared), **graph_hooks(args, engine)}
+            options = {**dashboard_hooks(dash, prepared), **graph_hooks(args, engine)}
+            if domain_id is not None:
+                options['domain_id'] = domain_id
             outcome = replay_prepared(prepared, engine, out, args.duration, progress=progress,
-                                      hooks=hooks)
+                                      options=options)
         except DtwinError as exc:
             progress.finish()
             serve_result(dash, getattr(exc, 'partial', None))
@@ -200,7 +232,8 @@ def run(args: argparse.Namespace) -> int:
     report = outcome.report
     sim = report['sim']
     print(f"{prepared.name}: {engine} engine, {sim['steps']:,} steps in "
-          f"{sim['wall_s'] or 0:.2f} s ({sim['realtime_factor'] or 0:,.0f}x real time)\n")
+          f"{sim['wall_s'] or 0:.2f} s ({sim['realtime_factor'] or 0:,.0f}x real time)"
+          f"{compile_note(sim.get('compile_s'))}\n")
     print(tables([report]))
     if args.realtime or args.external:
         print('Node counters (real-time overruns: a step started more than one period late)')
@@ -213,6 +246,20 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def compile_note(compile_s: float | None) -> str:
+    """The kernels' compile (or cache load) time, kept out of the run's wall time."""
+    return f'; compile/cache load {compile_s:.2f} s before the run' if compile_s else ''
+
+
+def print_stamp_issues(prepared: Any) -> None:
+    """One line per bag topic with repeated or out-of-order stamps (handled: see bagfile.py)."""
+    from dtwin_ros.trips.pipeline import stamp_report
+    for topic, counts in stamp_report(prepared).items():
+        print(f'dtwin: note: {prepared.source}: {topic}: {counts["repeated"]} repeated stamps '
+              f'(first message kept), {counts["out_of_order"]} out of order (sorted)',
+              file=sys.stderr)
+
+
 def run_synthetic(args: argparse.Namespace, config: TwinConfig, engine: str) -> int:
     """No bundled trip: the built-in synthetic ride through the engine, and a short summary."""
     duration_s = args.duration or SYNTHETIC_DURATION_S
@@ -222,11 +269,14 @@ def run_synthetic(args: argparse.Namespace, config: TwinConfig, engine: str) -> 
     print(f'dtwin: no bundled trip found in {bundled_bag_dirs()[0]}; running the built-in '
           f'synthetic ride ({duration_s:g} s)', file=sys.stderr)
     progress = progress_printer(config)
-    with dashboard(args.dashboard) as dash:
+    with dashboard(args.dashboard) as dash, run_domain(args, engine) as domain_id:
         try:
             with OutputsWriter(out / 'outputs.mcap', config) as writer:
-                result = run_engine(engine_function(engine), config, drive, duration_s,
-                                    progress=progress, hooks=dashboard_hooks(dash))
+                options = {**dashboard_hooks(dash), **graph_hooks(args, engine)}
+                if domain_id is not None:
+                    options['domain_id'] = domain_id
+                result = run_engine(engine, engine_request(
+                    config, drive, duration_s, RECORD_EVERY, progress, options))
                 serve_result(dash, result)
                 writer.write_result(result, progress=lambda done, total: progress(
                     'outputs', done, total))
@@ -240,7 +290,7 @@ def run_synthetic(args: argparse.Namespace, config: TwinConfig, engine: str) -> 
     per_km = f'{metrics.wh_per_km(energy_wh, distance_m):.1f}' if distance_m > 0 else '-'
     soc_change_pct = 100.0 * float(result['soc'][-1] - result['soc'][0])
     print(f'synthetic ride, {engine} engine: {result.steps:,} steps in {result.wall_s:.2f} s '
-          f'({result.realtime_factor:,.0f}x real time)')
+          f'({result.realtime_factor:,.0f}x real time){compile_note(result.compile_s)}')
     print(f'  energy {energy_wh:.1f} Wh, {per_km} Wh/km over {distance_m / 1000:.2f} km; '
           f'top speed {3.6 * float(np.max(result["vehicle_speed_mps"])):.1f} km/h '
           f'({float(np.max(result["motor_speed_rad_s"])) * RPM_PER_RAD_S:.0f} rpm)')

@@ -4,7 +4,9 @@ Every bag is read and prepared first (a bad bag fails before any long run), then
 turn into OUT/<bag name>/ (report.json, report.md, PNG, outputs.mcap). OUT/summary.json holds
 {'engine', 'trips': [per-trip report], 'summary': {...}} and OUT/summary.md the tables. Ctrl-C
 stops after the current trip's files are written (complete: false) and exits 130.
-Progress: one line per trip (`[2/6] trip2`), its ETA for the whole batch (terminal only).
+Graph engines run on a private ROS domain held for the whole batch (printed, with how to join;
+`--domain-id N` chooses one). Progress: one line per trip (`[2/6] trip2`), its ETA for the
+whole batch (terminal only).
 --dashboard [PORT]: each trip served live to Foxglove in turn (a new session per trip).
 """
 
@@ -24,7 +26,9 @@ from dtwin_ros.cli.replay import (
     dashboard,
     dashboard_hooks,
     load,
+    print_stamp_issues,
     progress_printer,
+    run_domain,
     serve_result,
 )
 from dtwin_ros.params import rates
@@ -93,14 +97,18 @@ def run(args: argparse.Namespace) -> int:
     progress = progress_printer(config, overall_steps=sum(steps))
     reports: list[dict[str, Any]] = []
     interrupted = False
-    with dashboard(args.dashboard) as dash:
+    for prepared in prepared_trips:
+        print_stamp_issues(prepared)
+    with dashboard(args.dashboard) as dash, run_domain(args, engine) as domain_id:
         for i, (prepared, folder) in enumerate(zip(prepared_trips, _folders(args.bags),
                                                    strict=True)):
             progress.start(f'[{i + 1}/{len(prepared_trips)}] {prepared.name}', steps[i])
             try:
                 outcome = replay_prepared(prepared, engine, args.out / folder, args.duration,
                                           progress=progress, write_outputs=not args.no_outputs,
-                                          hooks=dashboard_hooks(dash, prepared))
+                                          options={**dashboard_hooks(dash, prepared),
+                                                   **({} if domain_id is None else
+                                                      {'domain_id': domain_id})})
             finally:
                 progress.finish()
             serve_result(dash, outcome.result)

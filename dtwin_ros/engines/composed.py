@@ -24,7 +24,9 @@ from rclpy.task import Future
 
 from dtwin_ros.engines.drive import DriveInputs
 from dtwin_ros.engines.graph import GraphRunResult, GraphSpec, RunAbortedError, check_roles, prepare
+from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.warmup import compile_kernels
 from dtwin_ros.nodes.base import TwinNode
 from dtwin_ros.nodes.battery import BatteryNode
 from dtwin_ros.nodes.controller import ControllerNode
@@ -232,38 +234,47 @@ def _result(recorder: Recorder, nodes: list[TwinNode], engine: str, listener: St
                           nodes=counters)
 
 
+class ComposedEngine:
+    name = 'composed'
+    graph = True
+
+    def run(self, request: RunRequest) -> GraphRunResult:
+        """Run the node graph in this process; returns the same channels as the fused engine.
+
+        wall_s counts from the first recorded message (the graph connected) to the last; in real
+        time from step 0's wall-clock time; compile_s is the kernels' compile (or cache load)
+        before it. Raises RunAbortedError (a DtwinError, with `.partial`) when a node fails or
+        the run stalls.
+        """
+        apply_ros_env_defaults()
+        check_roles(request.external, 'external')
+        spec = prepare(request)
+        compile_s = compile_kernels(spec.built_models())
+        if request.realtime:
+            spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
+        roles = tuple(r for r in NODE_CLASSES if r not in request.external)
+        context = Context()
+        rclpy.init(context=context, domain_id=request.domain_id)
+        try:
+            result = run_graph_in_process(spec, request.drive, roles, context, 'composed',
+                                          run_timeout_s=request.run_timeout_s,
+                                          source_factory=request.source_factory,
+                                          extra_nodes=request.extra_nodes,
+                                          progress=request.progress,
+                                          stall_timeout_s=request.stall_timeout_s,
+                                          live=request.live)
+        finally:
+            rclpy.shutdown(context=context)
+        result.compile_s = compile_s
+        return result
+
+
+COMPOSED = ComposedEngine()
+
+
 def run_composed(models_or_config: TwinModels | TwinConfig | None, drive: DriveInputs,
                  dt_s: float, steps_per_rider: int, duration_s: float | None = None,
-                 record_every: int = 1, *, realtime: bool = False,
-                 external: tuple[str, ...] = (), input_timeout_s: float = 5.0,
-                 startup_timeout_s: float = 30.0,
-                 domain_id: int | None = None,
-                 run_timeout_s: float | None = None,
-                 stall_timeout_s: float | None = None,
-                 source_factory: NodeFactory | None = None,
-                 extra_nodes: tuple[NodeFactory, ...] = (),
-                 progress: Progress | None = None,
-                 live: Live | None = None) -> GraphRunResult:
-    """Run the node graph in this process; returns the same channels as run_fused.
-
-    wall_s counts from the first recorded message (the graph connected) to the last; in real
-    time from step 0's wall-clock time. progress(done, total) is called as the run advances.
-    Raises RunAbortedError (a DtwinError, with `.partial`) when a node fails or the run stalls.
-    """
-    apply_ros_env_defaults()
-    check_roles(external, 'external')
-    spec = prepare(models_or_config, drive, dt_s, steps_per_rider, duration_s, record_every,
-                   realtime=realtime, input_timeout_s=input_timeout_s,
-                   startup_timeout_s=startup_timeout_s)
-    if realtime:
-        spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
-    roles = tuple(r for r in NODE_CLASSES if r not in external)
-    context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    try:
-        return run_graph_in_process(spec, drive, roles, context, 'composed',
-                                    run_timeout_s=run_timeout_s, source_factory=source_factory,
-                                    extra_nodes=extra_nodes, progress=progress,
-                                    stall_timeout_s=stall_timeout_s, live=live)
-    finally:
-        rclpy.shutdown(context=context)
+                 record_every: int = 1, **options: Any) -> GraphRunResult:
+    """COMPOSED.run(RunRequest(...)); `options` are RunRequest fields (realtime, external, ...)."""
+    return COMPOSED.run(RunRequest(models_or_config, drive, dt_s, steps_per_rider, duration_s,
+                                   record_every, **options))

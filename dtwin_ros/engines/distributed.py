@@ -8,6 +8,7 @@ the channels recorded so far are saved there as `partial_outputs.npz` and carrie
 
 from __future__ import annotations
 
+import os
 import pickle
 import shutil
 import tempfile
@@ -21,7 +22,7 @@ import rclpy
 import yaml
 from rclpy.context import Context
 
-from dtwin_ros.engines.composed import Live, NodeFactory, Progress, run_graph_in_process
+from dtwin_ros.engines.composed import run_graph_in_process
 from dtwin_ros.engines.drive import CHANNELS, DriveInputs
 from dtwin_ros.engines.graph import (
     GraphRunResult,
@@ -31,6 +32,7 @@ from dtwin_ros.engines.graph import (
     prepare,
 )
 from dtwin_ros.engines.launcher import ChildDiedError, ProcessGroup
+from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.models.warmup import compile_kernels
 from dtwin_ros.nodes.contract import NODE_ROLES
 from dtwin_ros.nodes.status import StatusListener
@@ -70,85 +72,95 @@ def child_args(spec: GraphSpec, role: str, params_file: Path, domain_id: int | N
     return args
 
 
+class DistributedEngine:
+    name = 'distributed'
+    graph = True
+
+    def run(self, request: RunRequest) -> GraphRunResult:
+        """Run every node in its own process; returns the same channels as the fused engine,
+        and in `nodes` each child's counters (from its /diagnostics report) and exit code. The
+        drive source (or the request's trip player), the recorder and extra nodes run in this
+        process. The children join the request's domain (--domain-id; the environment's when
+        None).
+
+        Raises RunAbortedError (a DtwinError, with `.partial`) naming the node that failed
+        first or died; Ctrl-C raises KeyboardInterrupt with `.partial`. Either way the children
+        are stopped and the partial outputs saved in the log directory (which is then kept).
+        """
+        apply_ros_env_defaults()
+        check_roles(request.external, 'external')
+        spec = prepare(request)
+        log_dir = request.log_dir
+        tmp = Path(tempfile.mkdtemp(prefix='dtwin_distributed_')) if log_dir is None else None
+        run_dir = tmp if tmp is not None else Path(log_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        params_file = write_params_file(spec, run_dir / 'params.yaml')
+        # children then load numba's cache, not compile at once
+        compile_s = compile_kernels(spec.built_models())
+        domain_id = request.domain_id
+        context = Context()
+        rclpy.init(context=context, domain_id=domain_id)
+        try:
+            env = None if domain_id is None else {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
+            with ProcessGroup(run_dir, env=env) as group:
+                if request.realtime:
+                    spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
+                for role in NODE_ROLES:
+                    if role not in request.external:
+                        group.start(role, f'dtwin_ros.nodes.{role}',
+                                    child_args(spec, role, params_file, domain_id, run_dir))
+                # the source and recorder here wait longer than the children: these start later,
+                # and a child whose readers never come must be the one to name the cause
+                spec.options = replace(spec.options, startup_timeout_s=spec.options
+                                       .startup_timeout_s + CHILD_START_S)
+
+                def poll(partial: Any, listener: StatusListener) -> None:
+                    try:
+                        group.check()
+                    except ChildDiedError as exc:
+                        raise RunAbortedError(root_cause(exc, group, listener),
+                                              partial()) from None
+
+                def settle() -> bool:
+                    return all(c.process.poll() is not None for c in group.children)
+
+                try:
+                    result = run_graph_in_process(
+                        spec, request.drive, (), context, 'distributed', poll=poll,
+                        run_timeout_s=request.run_timeout_s, progress=request.progress,
+                        settle=settle, stall_timeout_s=request.stall_timeout_s,
+                        source_factory=request.source_factory,
+                        extra_nodes=request.extra_nodes, live=request.live)
+                except (RunAbortedError, KeyboardInterrupt) as exc:
+                    partial = getattr(exc, 'partial', None)
+                    if partial is not None:
+                        _save_partial(run_dir, partial)
+                    if tmp is not None:  # keep the logs and partial outputs for the user
+                        tmp = None
+                        if isinstance(exc, RunAbortedError):
+                            exc.args = (f'{exc} (logs and partial outputs in {run_dir})',)
+                    raise
+                group.wait(EXIT_WAIT_S)
+                group.check()
+                for c in group.children:
+                    result.nodes.setdefault(c.name, {})['exit_code'] = c.process.returncode
+                result.compile_s = compile_s
+                return result
+        finally:
+            rclpy.shutdown(context=context)
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
+
+
+DISTRIBUTED = DistributedEngine()
+
+
 def run_distributed(models_or_config: TwinModels | TwinConfig | None, drive: DriveInputs,
                     dt_s: float, steps_per_rider: int, duration_s: float | None = None,
-                    record_every: int = 1, *, realtime: bool = False,
-                    external: tuple[str, ...] = (), input_timeout_s: float = 5.0,
-                    startup_timeout_s: float = 30.0,
-                    domain_id: int | None = None, log_dir: str | Path | None = None,
-                    run_timeout_s: float | None = None,
-                    stall_timeout_s: float | None = None,
-                    progress: Progress | None = None,
-                    source_factory: NodeFactory | None = None,
-                    extra_nodes: tuple[NodeFactory, ...] = (),
-                    live: Live | None = None) -> GraphRunResult:
-    """Run every node in its own process; returns the same channels as run_fused, and in
-    `nodes` each child's counters (from its /diagnostics report) and exit code. The drive source
-    (or `source_factory`'s trip player), the recorder and `extra_nodes` run in this process.
-
-    Raises RunAbortedError (a DtwinError, with `.partial`) naming the node that failed first
-    or died; Ctrl-C raises KeyboardInterrupt with `.partial`. Either way the children are
-    stopped and the partial outputs saved in the log directory (which is then kept).
-    """
-    apply_ros_env_defaults()
-    check_roles(external, 'external')
-    spec = prepare(models_or_config, drive, dt_s, steps_per_rider, duration_s, record_every,
-                   realtime=realtime, input_timeout_s=input_timeout_s,
-                   startup_timeout_s=startup_timeout_s)
-    tmp = Path(tempfile.mkdtemp(prefix='dtwin_distributed_')) if log_dir is None else None
-    run_dir = tmp if tmp is not None else Path(log_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    params_file = write_params_file(spec, run_dir / 'params.yaml')
-    compile_kernels(spec.built_models())  # children then load numba's cache, not compile at once
-    context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    try:
-        with ProcessGroup(run_dir) as group:
-            if realtime:
-                spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
-            for role in NODE_ROLES:
-                if role not in external:
-                    group.start(role, f'dtwin_ros.nodes.{role}',
-                                child_args(spec, role, params_file, domain_id, run_dir))
-            # the source and recorder here wait longer than the children: these start later, and
-            # a child whose readers never come must be the one to name the cause
-            spec.options = replace(spec.options, startup_timeout_s=spec.options.startup_timeout_s
-                                   + CHILD_START_S)
-
-            def poll(partial: Any, listener: StatusListener) -> None:
-                try:
-                    group.check()
-                except ChildDiedError as exc:
-                    raise RunAbortedError(root_cause(exc, group, listener), partial()) from None
-
-            def settle() -> bool:
-                return all(c.process.poll() is not None for c in group.children)
-
-            try:
-                result = run_graph_in_process(spec, drive, (), context, 'distributed',
-                                              poll=poll, run_timeout_s=run_timeout_s,
-                                              progress=progress, settle=settle,
-                                              stall_timeout_s=stall_timeout_s,
-                                              source_factory=source_factory,
-                                              extra_nodes=extra_nodes, live=live)
-            except (RunAbortedError, KeyboardInterrupt) as exc:
-                partial = getattr(exc, 'partial', None)
-                if partial is not None:
-                    _save_partial(run_dir, partial)
-                if tmp is not None:  # keep the logs and partial outputs for the user
-                    tmp = None
-                    if isinstance(exc, RunAbortedError):
-                        exc.args = (f'{exc} (logs and partial outputs in {run_dir})',)
-                raise
-            group.wait(EXIT_WAIT_S)
-            group.check()
-            for c in group.children:
-                result.nodes.setdefault(c.name, {})['exit_code'] = c.process.returncode
-            return result
-    finally:
-        rclpy.shutdown(context=context)
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
+                    record_every: int = 1, **options: Any) -> GraphRunResult:
+    """DISTRIBUTED.run(RunRequest(...)); `options` are RunRequest fields (log_dir, ...)."""
+    return DISTRIBUTED.run(RunRequest(models_or_config, drive, dt_s, steps_per_rider,
+                                      duration_s, record_every, **options))
 
 
 def root_cause(died: ChildDiedError, group: ProcessGroup, listener: StatusListener) -> str:

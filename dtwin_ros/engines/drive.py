@@ -92,8 +92,9 @@ class RunResult:
     channels: np.ndarray  # shape (len(CHANNELS), n_records)
     energy_j: dict[str, float]
     steps: int
-    wall_s: float
+    wall_s: float  # the run itself, without compile_s
     engine: str
+    compile_s: float = 0.0  # numba compile or cache load before the run (not in wall_s)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.channels[CH[name]]

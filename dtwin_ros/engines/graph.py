@@ -1,13 +1,14 @@
-"""What the node-graph engines (composed, distributed, component) share: turning
-(models or config, drive, dt, steps per rider) into the nodes' parameter values and run options,
-with the same duration rules and initial state as the fused engine."""
+"""What the node-graph engines (composed, distributed) share: turning a RunRequest
+(engines/request.py) into the nodes' parameter values and run options, with the same duration
+rule and initial state as the fused engine."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from dtwin_ros.engines.drive import DriveInputs, RunResult
+from dtwin_ros.engines.drive import RunResult
+from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.nodes.base import RunOptions
 from dtwin_ros.nodes.contract import NODE_ROLES, ROLES
@@ -56,29 +57,17 @@ class GraphSpec:
         return self.models if self.models is not None else build_models(self.config)
 
 
-def n_steps_for(drive: DriveInputs, dt_s: float, steps_per_rider: int,
-                duration_s: float | None) -> int:
-    """Same rule as run_fused: the whole ride by default, never beyond it."""
-    available_s = drive.rider_steps * steps_per_rider * dt_s
-    duration_s = available_s if duration_s is None else float(duration_s)
-    if duration_s <= 0 or duration_s > available_s + 1e-9:
-        raise DtwinError(f'{drive.name}: duration {duration_s:g} s outside the ride\'s '
-                         f'{available_s:g} s')
-    return int(round(duration_s / dt_s))
-
-
-def prepare(models_or_config: TwinModels | TwinConfig | None, drive: DriveInputs, dt_s: float,
-            steps_per_rider: int, duration_s: float | None = None, record_every: int = 1, *,
-            realtime: bool = False, input_timeout_s: float = 5.0,
-            startup_timeout_s: float = 30.0, present: tuple[str, ...] = ROLES) -> GraphSpec:
-    if record_every < 1:
-        raise DtwinError('record_every must be >= 1')
+def prepare(request: RunRequest, present: tuple[str, ...] = ROLES) -> GraphSpec:
+    """The nodes' parameter values and run options for `request` (its duration rule and initial
+    conditions are the fused engine's: engines/request.py)."""
+    drive, dt_s, steps_per_rider = request.drive, request.dt_s, request.steps_per_rider
+    n_steps = request.n_steps()
     if getattr(drive, 'target_speed_mps', None) is not None:
         raise DtwinError(f'{drive.name}: target-speed rides (rider model in the loop) run in the '
                          'fused engine only')
-    models = models_or_config if isinstance(models_or_config, TwinModels) else None
-    if isinstance(models_or_config, TwinConfig):
-        config = models_or_config
+    models = request.models if isinstance(request.models, TwinModels) else None
+    if isinstance(request.models, TwinConfig):
+        config = request.models
     else:
         config = load_config(DEFAULT_CONFIG)
     fast_rate_hz = 1.0 / dt_s
@@ -88,14 +77,13 @@ def prepare(models_or_config: TwinModels | TwinConfig | None, drive: DriveInputs
         '*': {'fast_rate_hz': fast_rate_hz, 'rider_rate_hz': fast_rate_hz / steps_per_rider},
         'battery': {'initial_soc': float(drive.initial_soc)},
     })
-    vp = models.vehicle if models is not None else build_models(config).vehicle
-    omega0 = drive.initial_speed_mps * vp.sprocket_ratio / vp.wheel_radius_m  # as run_fused
-    n_steps = n_steps_for(drive, dt_s, steps_per_rider, duration_s)
-    options = RunOptions(float(dt_s), int(steps_per_rider), n_steps, realtime, tuple(present),
-                         float(input_timeout_s), float(startup_timeout_s))
+    omega0 = request.initial_speed_rad_s(models if models is not None else build_models(config))
+    options = RunOptions(float(dt_s), int(steps_per_rider), n_steps, request.realtime,
+                         tuple(present), float(request.input_timeout_s),
+                         float(request.startup_timeout_s))
     values = {role: node_values(config, role) for role in NODE_ROLES}
     return GraphSpec(config, models, values, options, float(drive.initial_v_p_v), float(omega0),
-                     int(record_every))
+                     int(request.record_every))
 
 
 def check_roles(names: tuple[str, ...], what: str) -> tuple[str, ...]:

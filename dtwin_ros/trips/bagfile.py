@@ -10,6 +10,9 @@ stamps; log times for a topic whose header stamps are all zero) and `start_time_
 absolute stamp, so write -> read preserves stamps to the nanosecond. Battery current uses the
 paper's sign (I > 0 discharging, Section 3.1); the bag uses the ROS sign (BatteryState.current < 0
 discharging); the conversion happens here, at the bag boundary, and nowhere else.
+Per data topic, messages are taken in stamp order: stamps earlier than the one before are sorted
+into place, repeated stamps keep the first message; both are counted in `TripRecord.stamp_issues`
+(reported by `dtwin replay`, report.json `bag_stamps`).
 
 Every problem with a bag (unreadable, truncated, missing topic, NaN, out-of-range value) raises
 `DtwinError` with one line naming the file and the topic/field.
@@ -150,6 +153,8 @@ class TripRecord:
     wind: WindReports = field(default_factory=WindReports)
     metadata: dict[str, Any] = field(default_factory=dict)
     start_time_ns: int = 0
+    # per topic, as read from a bag: {'repeated': n, 'out_of_order': n} (see in_stamp_order)
+    stamp_issues: dict[str, dict[str, int]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for log in (self.gps, self.rider, self.battery, self.motor, self.wind):
@@ -469,6 +474,20 @@ def bag_topics(path: str | Path) -> dict[str, str]:
                          ) from None
 
 
+def in_stamp_order(ns: np.ndarray, values: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
+    """A topic's messages in stamp order: `out_of_order` counts stamps earlier than the one
+    before them in the bag (sorted into place), `repeated` counts stamps equal to an earlier
+    one (dropped; the first message with that stamp is kept)."""
+    out_of_order = int(np.count_nonzero(np.diff(ns) < 0))
+    order = np.argsort(ns, kind='stable')
+    ns, values = ns[order], values[order]
+    keep = np.ones(ns.size, dtype=bool)
+    keep[1:] = ns[1:] != ns[:-1]
+    repeated = int(ns.size - np.count_nonzero(keep))
+    return ns[keep], values[keep], {'repeated': repeated, 'out_of_order': out_of_order}
+
+
 def _row(topic: str, msg: Any, where: str) -> tuple[float, ...] | None:
     """The numbers of one message, or None to skip it (a NavSatFix without a fix)."""
     if topic == TOPIC_GPS:
@@ -533,11 +552,11 @@ def read_trip_bag(path: str | Path) -> TripRecord:
         stamps[topic] = ns if np.any(ns != 0) else np.array(log_ns[topic], dtype=np.int64)
     start_ns = int(min(s.min() for s in stamps.values() if s.size))
     columns: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    issues: dict[str, dict[str, int]] = {}
     for topic, ns in stamps.items():
-        order = np.argsort(ns, kind='stable')
         values = np.array(rows[topic], dtype=np.float64).reshape(ns.size, _ROW_WIDTH[topic])
-        values = values[order]
-        columns[topic] = ((ns[order] - start_ns) / 1e9, values)
+        ns, values, issues[topic] = in_stamp_order(ns, values)
+        columns[topic] = ((ns - start_ns) / 1e9, values)
     (gt, g), (rt, r), (bt, b), (mt, m), (wt, w) = (columns[t] for t in (
         TOPIC_GPS, TOPIC_RIDER, TOPIC_BATTERY, TOPIC_MOTOR, TOPIC_WIND))
     trip = TripRecord(
@@ -548,6 +567,7 @@ def read_trip_bag(path: str | Path) -> TripRecord:
         wind=WindReports(wt, w[:, 0], w[:, 1]),
         metadata=metadata,
         start_time_ns=start_ns,
+        stamp_issues=issues,
     )
     validate_trip(trip, str(path))
     return trip

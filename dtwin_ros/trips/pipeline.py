@@ -1,12 +1,12 @@
 """Replay one prepared trip through an engine and write its report: what `dtwin replay` and
 `dtwin validate` share.
 
-Engines: 'fused' (`engines.fused.run_fused`), 'composed' and 'distributed' (`engines.composed.
-run_composed`, `engines.distributed.run_distributed`, imported only when asked for). They share
-run_fused's signature; an engine whose first parameter accepts a TwinConfig gets the trip's
-config (not just its models), and one that takes `progress=` gets `progress(done, total)` calls.
-`hooks` (e.g. `live=`, the dashboard's `update(channels, complete_columns)`) go to an engine
-that takes them; the others are left out (the fused engine takes none).
+Engines: the registry of engines/request.py ('fused', 'composed', 'distributed'); every one is
+called with a RunRequest built from the trip's config (`engine_request`). A graph engine also gets
+the trip player and validator (nodes/live.py); `options` (RunRequest fields: `live=` the
+dashboard's `update(channels, complete_columns)`, `domain_id`, `realtime`, `external`) go into
+the request. The fused engine calls no `live`: a dashboard gets
+its run after it (cli/replay.py).
 
 Files: report.json, report.md, predicted_vs_measured.png (with a result), outputs.mcap and
 report.html (`trips.html_report`). report.html is always written: interrupted before any sample,
@@ -23,16 +23,15 @@ outputs.mcap is written keeps the full scores; the MCAP holds the records writte
 
 from __future__ import annotations
 
-import importlib
-import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from dtwin_ros.engines.drive import DriveInputs, RunResult
+from dtwin_ros.engines.request import Engine, RunRequest, engine
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
+from dtwin_ros.params import TwinConfig
 from dtwin_ros.trips.html_report import gps_track_of, series_from_replay, write_html_report
 from dtwin_ros.trips.outputs import OutputsWriter
 from dtwin_ros.trips.replay import PreparedTrip
@@ -44,28 +43,37 @@ from dtwin_ros.trips.validation import (
     score_run,
 )
 
-ENGINES = {'fused': ('dtwin_ros.engines.fused', 'run_fused'),
-           'composed': ('dtwin_ros.engines.composed', 'run_composed'),
-           'distributed': ('dtwin_ros.engines.distributed', 'run_distributed')}
 DEFAULT_ENGINE = 'composed'
 RECORD_EVERY = 10  # record every 10th fast step: 100 Hz at the 1 kHz loop
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
-EngineFn = Callable[..., RunResult]
 
 
-def engine_function(name: str) -> EngineFn:
-    """The run function of engine `name`; DtwinError if it is unknown or cannot be imported."""
-    if name not in ENGINES:
-        raise DtwinError(f'unknown engine {name!r} (expected one of: {", ".join(ENGINES)})')
-    module_name, function_name = ENGINES[name]
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise DtwinError(f'engine {name} is not available ({exc})') from None
-    function = getattr(module, function_name, None)
-    if function is None:
-        raise DtwinError(f'engine {name} is not available ({module_name}.{function_name} missing)')
-    return function
+def get_engine(name: str) -> Engine:
+    """The engine called `name` (engines/request.py); DtwinError if unknown or unavailable."""
+    return engine(name)
+
+
+def run_engine(name: str, request: RunRequest) -> RunResult:
+    return get_engine(name).run(request)
+
+
+def engine_request(config: TwinConfig, drive: DriveInputs, duration_s: float | None,
+                   record_every: int = RECORD_EVERY, progress: Progress | None = None,
+                   options: dict[str, Any] | None = None) -> RunRequest:
+    """A RunRequest at the config's rates; `progress(stage, ...)` gets stage 'engine';
+    `options` are more RunRequest fields (live, realtime, external, domain_id, ...)."""
+    engine_progress = None if progress is None else (
+        lambda done, total: progress('engine', done, total))
+    return RunRequest.for_config(config, drive, duration_s=duration_s, record_every=record_every,
+                                 progress=engine_progress, **(options or {}))
+
+
+def stamp_report(prepared: PreparedTrip) -> dict[str, dict[str, int]]:
+    """Per telemetry topic of the bag: repeated stamps (dropped, the first kept) and stamps
+    earlier than the one before (sorted into place); topics without either are left out."""
+    trip = prepared.trip
+    issues = getattr(trip, 'stamp_issues', None) or {}
+    return {topic: dict(counts) for topic, counts in issues.items() if any(counts.values())}
 
 
 @dataclass
@@ -78,35 +86,16 @@ class ReplayOutcome:
     live: Any = None  # graph engines: the nodes.live.LiveReplay (player, validator) of the run
 
 
-def run_engine(run: EngineFn, config: TwinConfig, drive: DriveInputs, duration_s: float | None,
-               record_every: int = RECORD_EVERY, progress: Progress | None = None,
-               hooks: dict[str, Any] | None = None) -> RunResult:
-    """Call an engine's run function with the models (or, if its first parameter takes one,
-    the TwinConfig itself: the graph engines build their nodes from it) and rates of `config`;
-    `hooks` (e.g. source_factory, extra_nodes) go to an engine that takes them."""
-    dt_s, steps_per_rider = rates(config)
-    accepted = inspect.signature(run).parameters
-    first = next(iter(accepted.values()))
-    models: TwinConfig | TwinModels = config if 'TwinConfig' in str(first.annotation) \
-        else build_models(config)
-    extra: dict[str, Any] = {}
-    if 'progress' in accepted and progress is not None:
-        extra['progress'] = lambda done, total: progress('engine', done, total)
-    extra.update({key: value for key, value in (hooks or {}).items() if key in accepted})
-    return run(models, drive, dt_s, steps_per_rider, duration_s=duration_s,
-               record_every=record_every, **extra)
-
-
 def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
                     duration_s: float | None = None, record_every: int = RECORD_EVERY,
                     progress: Progress | None = None, write_outputs: bool = True,
-                    hooks: dict[str, Any] | None = None) -> ReplayOutcome:
+                    options: dict[str, Any] | None = None) -> ReplayOutcome:
     """Run `engine` on the trip, score it, write report.json/.md, the PNG, outputs.mcap and
-    report.html. `hooks`: more engine keywords (see run_engine), e.g. `live=dashboard.update`.
+    report.html. `options`: more RunRequest fields, e.g. `live=dashboard.update`, `domain_id`.
 
     An engine error that carries a partial result (`exc.partial`, e.g. RunAbortedError) is scored
     and written like an interruption, then raised again."""
-    run = engine_function(engine)
+    chosen = get_engine(engine)
     duration_s = prepared.duration_s if duration_s is None else min(duration_s,
                                                                     prepared.duration_s)
     if duration_s <= 0:
@@ -119,16 +108,16 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
     paths: dict[str, Path] = {}
     writer = OutputsWriter(out / 'outputs.mcap', prepared.config) if write_outputs else None
     live = None
-    accepted = inspect.signature(run).parameters
-    if 'source_factory' in accepted:  # a graph engine: trip player, validator (nodes/live.py)
+    options = dict(options or {})
+    if chosen.graph:  # trip player and validator as nodes of the graph (nodes/live.py)
         from dtwin_ros.nodes.live import LiveReplay
-        live = LiveReplay(prepared, None if progress is None or 'progress' in accepted else
-                          lambda done, total: progress('engine', done, total))
-    engine_hooks = {**(live.hooks() if live is not None else {}), **(hooks or {})}
+        live = LiveReplay(prepared)
+        options = {**live.hooks(), **options}
+    request = engine_request(prepared.config, prepared.drive, duration_s, record_every, progress,
+                             options)
     try:
         try:
-            result = run_engine(run, prepared.config, prepared.drive, duration_s, record_every,
-                                progress, **({'hooks': engine_hooks} if engine_hooks else {}))
+            result = run_engine(engine, request)
         except KeyboardInterrupt as exc:
             interrupted, result = True, getattr(exc, 'partial', None)
         except DtwinError as exc:
@@ -152,6 +141,8 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
         report = score_run(prepared, result, complete=reached and not (interrupted or aborted),
                            battery_only=battery_only)
     report['interrupted'] = interrupted
+    report.setdefault('sim', {})['compile_s'] = None if result is None else float(result.compile_s)
+    report['bag_stamps'] = stamp_report(prepared)
     report['aborted'] = str(aborted) if aborted is not None else None
     report['outputs'] = str(paths['mcap']) if 'mcap' in paths else None
     paths.update(write_report(out, report, prepared, result, battery_only))

@@ -9,6 +9,8 @@ from mcap_ros2.writer import Writer as McapRos2Writer
 
 from dtwin_ros.cli import replay as replay_cli
 from dtwin_ros.cli.main import main
+from dtwin_ros.engines import request
+from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.nodes import dashboard_live, dashboard_server
 from dtwin_ros.progress import Progress
@@ -50,7 +52,7 @@ def test_replay_writes_reports_and_prints_the_tables(tmp_path, bag, capsys):
 
 
 def test_default_engine_falls_back_to_fused_with_a_note(tmp_path, bag, capsys, monkeypatch):
-    monkeypatch.setitem(pipeline.ENGINES, 'composed', ('dtwin_ros.engines.no_such', 'run'))
+    monkeypatch.setitem(request.ENGINES, 'composed', ('dtwin_ros.engines.no_such', 'run'))
     assert main(['replay', str(bag), '--out', str(tmp_path), '--duration', '5']) == 0
     captured = capsys.readouterr()
     assert 'note: engine composed is not available' in captured.err
@@ -58,7 +60,7 @@ def test_default_engine_falls_back_to_fused_with_a_note(tmp_path, bag, capsys, m
 
 
 def test_missing_engine_asked_for_is_an_error(tmp_path, bag, capsys, monkeypatch):
-    monkeypatch.setitem(pipeline.ENGINES, 'distributed', ('dtwin_ros.engines.no_such', 'run'))
+    monkeypatch.setitem(request.ENGINES, 'distributed', ('dtwin_ros.engines.no_such', 'run'))
     assert main(['replay', str(bag), '--engine', 'distributed', '--out', str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith('dtwin: error: engine distributed is not available')
@@ -244,15 +246,17 @@ def test_replay_dashboard_port_0_picks_a_free_port(tmp_path, bag, capsys):
 
 def test_live_hook_reaches_an_engine_that_takes_it(tmp_path, bag, monkeypatch):
     """A graph engine (`live=` keyword) gets dash.update; the tail is published after it."""
-    fused = pipeline.engine_function('fused')
+    fused = pipeline.get_engine('fused')
 
-    def live_engine(models, drive, dt_s, steps_per_rider, duration_s=None, record_every=1,
-                    *, live=None):
-        result = fused(models, drive, dt_s, steps_per_rider, duration_s, record_every)
-        live(result.channels, result.channels.shape[1] - 1)  # all but the last column
-        return result
+    class LiveEngine:
+        name, graph = 'live', False  # calls `live`, but has no trip player
 
-    monkeypatch.setattr(pipeline, 'engine_function', lambda name: live_engine)
+        def run(self, req: RunRequest):
+            result = fused.run(req.with_(live=None))
+            req.live(result.channels, result.channels.shape[1] - 1)  # all but the last column
+            return result
+
+    monkeypatch.setattr(pipeline, 'get_engine', lambda name: LiveEngine())
     RecordingDashboard.instances.clear()
     monkeypatch.setattr(dashboard_live, 'start_dashboard', RecordingDashboard)
     assert main(['replay', str(bag), '--engine', 'fused', '--out', str(tmp_path),
@@ -291,8 +295,8 @@ def test_engine_failure_with_a_partial_result_is_scored_then_reported(tmp_path, 
             super().__init__(message)
             self.partial = partial
 
-    def aborting(run, config, drive, duration_s, record_every=10, progress=None):
-        partial = real_run_engine(run, config, drive, 12.0, record_every)
+    def aborting(name, req):
+        partial = real_run_engine(name, req.with_(duration_s=12.0))
         raise AbortedError('vehicle: no /motor/joint_state message for step 12001', partial)
 
     monkeypatch.setattr(pipeline, 'run_engine', aborting)
@@ -314,13 +318,16 @@ def test_realtime_and_external_need_a_graph_engine(tmp_path, bag, capsys):
 def test_external_is_passed_to_a_graph_engine(tmp_path, bag, capsys, monkeypatch):
     seen = {}
 
-    def run_graph(config, drive, dt_s, spr, duration_s=None, record_every=1, *, realtime=False,
-                  external=()):
-        seen.update(realtime=realtime, external=external)
-        raise DtwinError('stand-in engine stops here')
+    class StandIn:
+        name, graph = 'composed', False  # no trip player: a bare stand-in
 
-    monkeypatch.setattr(pipeline, 'engine_function', lambda name: run_graph)
+        def run(self, req: RunRequest):
+            seen.update(realtime=req.realtime, external=req.external, domain=req.domain_id)
+            raise DtwinError('stand-in engine stops here')
+
+    monkeypatch.setattr(pipeline, 'get_engine', lambda name: StandIn())
     code = main(['replay', str(bag), '--engine', 'composed', '--realtime', '--external',
                  'battery', '--out', str(tmp_path)])
     assert code == 2 and 'stand-in engine stops here' in capsys.readouterr().err
-    assert seen == {'realtime': True, 'external': ('battery',)}
+    # a run meant to meet hardware stays on the user's domain (ROS_DOMAIN_ID: None here)
+    assert seen == {'realtime': True, 'external': ('battery',), 'domain': None}

@@ -25,7 +25,7 @@ from dtwin_ros.nodes.contract import (
 from dtwin_ros.nodes.live import LiveReplay, trip_distance
 from dtwin_ros.nodes.validator import METRICS_TOPIC, SIGNALS, Validator
 from dtwin_ros.params import battery_params, rates
-from dtwin_ros.trips.pipeline import engine_function, replay_prepared, run_engine
+from dtwin_ros.trips.pipeline import engine_request, replay_prepared, run_engine
 from dtwin_ros.trips.validation import score_run
 
 RPM_PER_RAD_S = 30.0 / math.pi
@@ -35,7 +35,7 @@ ENERGY = ('predicted_wh', 'measured_wh', 'predicted_wh_per_km', 'measured_wh_per
 
 @pytest.fixture(scope='module')
 def fused(prepared_trip):
-    return run_engine(engine_function('fused'), prepared_trip.config, prepared_trip.drive, None)
+    return run_engine('fused', engine_request(prepared_trip.config, prepared_trip.drive, None))
 
 
 def make_validator(prepared, context, **kwargs):
