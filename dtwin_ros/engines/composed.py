@@ -27,9 +27,10 @@ from dtwin_ros.engines.graph import GraphRunResult, GraphSpec, RunAbortedError, 
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.warmup import compile_kernels
-from dtwin_ros.nodes.base import TwinNode
+from dtwin_ros.nodes.base import ALIVE_PRODUCER_FACTOR, TwinNode
 from dtwin_ros.nodes.battery import BatteryNode
 from dtwin_ros.nodes.controller import ControllerNode
+from dtwin_ros.nodes.handshake import Handshake
 from dtwin_ros.nodes.motor import MotorNode
 from dtwin_ros.nodes.realtime import Ticker, frozen_gc
 from dtwin_ros.nodes.recorder import Recorder
@@ -64,10 +65,11 @@ Live = Callable[[np.ndarray, int], None]  # (recorder channels, complete columns
 
 
 def stall_limit_s(spec: GraphSpec) -> float:
-    """No recorder progress for this long aborts the run: longer than any node's own input
-    timeout (so a node names the cause first), and the startup wait before the first step."""
+    """No recorder progress for this long aborts the run: longer than any node's own wait for
+    an input whose producer is alive (so a node names the cause first; a busy machine makes the
+    run slower, not dead), and the startup wait before the first step."""
     o = spec.options
-    return 2.0 * o.input_timeout_s + 5.0
+    return ALIVE_PRODUCER_FACTOR * o.input_timeout_s + 5.0
 
 
 def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, ...],
@@ -103,6 +105,9 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     recorder = Recorder(models.motor, models.vehicle, spec.options,
                         record_every=spec.record_every, context=context)
     listener = StatusListener(context=context)
+    o = spec.options
+    recorder_ready = Handshake(recorder, 'recorder', o.present, o.peers) \
+        if o.peers and not o.realtime else None
     executor = EventsExecutor(context=context)
     for node in (*nodes, source, recorder, listener, *extras):
         executor.add_node(node)
@@ -143,6 +148,11 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
             if poll is not None:
                 poll(partial, listener)
             now_s = time.monotonic()
+            if recorder_ready is not None:  # the recorder's part of the start handshake
+                if recorder_ready.moved():
+                    seen_s = now_s
+                if recorder_ready.poll():
+                    recorder_ready = None
             step = recorder.progress()
             if live is not None:
                 live(recorder.out, max(step, 0) // recorder.every + 1)

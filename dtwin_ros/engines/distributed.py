@@ -59,6 +59,8 @@ def child_args(spec: GraphSpec, role: str, params_file: Path, domain_id: int | N
             '--startup-timeout-s', repr(o.startup_timeout_s)]
     if o.realtime:
         args += ['--realtime', '--t0-ns', str(o.t0_ns)]
+    if o.peers:
+        args += ['--peers', ','.join(o.peers)]
     if domain_id is not None:
         args += ['--domain-id', str(domain_id)]
     if role == 'battery':

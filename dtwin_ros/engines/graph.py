@@ -78,9 +78,11 @@ def prepare(request: RunRequest, present: tuple[str, ...] = ROLES) -> GraphSpec:
         'battery': {'initial_soc': float(drive.initial_soc)},
     })
     omega0 = request.initial_speed_rad_s(models if models is not None else build_models(config))
+    # lockstep: every role of the run in the start handshake but those another program provides
+    peers = () if request.realtime else tuple(r for r in present if r not in request.external)
     options = RunOptions(float(dt_s), int(steps_per_rider), n_steps, request.realtime,
                          tuple(present), float(request.input_timeout_s),
-                         float(request.startup_timeout_s))
+                         float(request.startup_timeout_s), peers=peers)
     values = {role: node_values(config, role) for role in NODE_ROLES}
     return GraphSpec(config, models, values, options, float(drive.initial_v_p_v), float(omega0),
                      int(request.record_every))

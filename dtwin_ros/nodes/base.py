@@ -6,10 +6,12 @@ Lockstep: a node steps k only when every input it needs for k is buffered, then 
 outputs k. Real time: the process's Ticker (nodes/realtime.py) calls realtime_step(k) when step k
 is due; the node steps with the latest inputs (zero-order hold).
 
-Watchdog: a node that has not taken a step that needed the running loop (its first step, or
-its second for nodes whose first uses initial states only) waits up to startup_timeout_s for its
-inputs (upstream nodes may still be starting, or waiting at their own barrier); after that, a gap
-of input_timeout_s in its inputs stops it with an error naming the topic, step and producer.
+Start (lockstep): outputs matched, then the handshake of nodes/handshake.py with every peer, each
+with up to startup_timeout_s of no progress. Watchdog: a node that has not taken a step that
+needed the running loop (its first step, or its second for nodes whose first uses initial states
+only) waits up to startup_timeout_s for its inputs; after that, a gap of input_timeout_s in its
+inputs stops it with an error naming the topic, step and producer, unless the producer is still
+matched (alive: a busy machine), which is waited for up to ALIVE_PRODUCER_FACTOR times longer.
 """
 
 from __future__ import annotations
@@ -42,9 +44,13 @@ from dtwin_ros.nodes.contract import (
     status_text,
     step_ns,
 )
+from dtwin_ros.nodes.handshake import Handshake
 from dtwin_ros.params import SCHEMA, SHARED, Spec, check_value
 
 POLL_S = 0.02  # barrier / watchdog poll period, wall clock
+# A missing input whose producer is still matched (alive, maybe starved of CPU) is waited for
+# this many input timeouts; a producer that is gone fails the node after one.
+ALIVE_PRODUCER_FACTOR = 12
 
 
 @dataclass(frozen=True)
@@ -59,6 +65,7 @@ class RunOptions:
     input_timeout_s: float = 5.0
     startup_timeout_s: float = 30.0  # barrier, and the wait for the inputs of the first step
     t0_ns: int = 0  # real time: steady-clock (CLOCK_MONOTONIC) time of step 0; 0 = at start
+    peers: tuple[str, ...] = ()  # lockstep: roles that announce readiness (nodes/handshake.py)
 
 
 class Inbox:
@@ -179,6 +186,8 @@ class TwinNode(Node):
         self._status_msg = DiagnosticArray()
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(POLL_S, self._poll, clock=self.steady)
+        self.handshake: Handshake | None = None  # lockstep with peers: created in _poll
+        self._slow_warned = False
 
     # ---- parameters -------------------------------------------------------------------------
 
@@ -336,20 +345,7 @@ class TwinNode(Node):
             return
         now_s = time.monotonic()
         if not self.connected:
-            short = [(pub.topic_name, pub.get_subscription_count(), need)
-                     for pub, need in self._outputs if pub.get_subscription_count() < need]
-            if short:
-                wait_s = self.options.startup_timeout_s
-                if now_s - self._last_progress_s > wait_s:
-                    topic, have, need = short[0]
-                    self.fail(f'{self.get_name()}: {topic} has {have} of {need} subscribers '
-                              f'after {wait_s:g} s')
-                return
-            self.connected = True
-            self._last_progress_s = now_s
-            self.publish_initial()
-            if not self.options.realtime:
-                self._advance()
+            self._poll_start(now_s)
             return
         if self.options.realtime:
             for tap, _ in self._outputs:
@@ -361,10 +357,54 @@ class TwinNode(Node):
             topic = self.missing(k) if not self.options.realtime else None
             if topic is None and self.options.realtime:
                 topic = next((b.topic for b in self.inboxes if b.latest is None), 'timer')
+            alive = self._producer_alive(topic)
+            if alive and now_s - self._last_progress_s <= ALIVE_PRODUCER_FACTOR * timeout_s:
+                if not self._slow_warned:  # a busy machine: slower, not dead
+                    self._slow_warned = True
+                    self.get_logger().warning(
+                        f'{self.get_name()}: {topic} for step {k} late by {timeout_s:g} s; its '
+                        f'producer is still there, waiting up to {ALIVE_PRODUCER_FACTOR}x')
+                return
             producer = PRODUCER.get(topic or '')
+            limit_s = ALIVE_PRODUCER_FACTOR * timeout_s if alive else timeout_s
             self.fail(f'{self.get_name()}: no {topic} message for step {k} (t = '
-                      f'{k * self.dt_s:.3f} s) within {timeout_s:g} s'
-                      + (f' (published by {producer})' if producer else ''))
+                      f'{k * self.dt_s:.3f} s) within {limit_s:g} s'
+                      + (f' (published by {producer}' + ('' if alive else ', no longer there')
+                         + ')' if producer else ''))
+
+    def _producer_alive(self, topic: str | None) -> bool:
+        for box in self.inboxes:
+            if box.topic == topic and box.subscription is not None:
+                return box.subscription.get_publisher_count() > 0
+        return False
+
+    def _poll_start(self, now_s: float) -> None:
+        """Before step 0: outputs matched (barrier), then the handshake with the peers."""
+        wait_s = self.options.startup_timeout_s
+        short = [(pub.topic_name, pub.get_subscription_count(), need)
+                 for pub, need in self._outputs if pub.get_subscription_count() < need]
+        if short:
+            if now_s - self._last_progress_s > wait_s:
+                topic, have, need = short[0]
+                self.fail(f'{self.get_name()}: {topic} has {have} of {need} subscribers '
+                          f'after {wait_s:g} s')
+            return
+        if self.options.peers and not self.options.realtime:
+            if self.handshake is None:
+                self.handshake = Handshake(self, self.ROLE, self.options.present,
+                                           self.options.peers)
+            if self.handshake.moved():
+                self._last_progress_s = now_s  # the startup clock measures lack of progress
+            if not self.handshake.poll():
+                if now_s - self._last_progress_s > wait_s:
+                    self.fail(f'{self.get_name()}: start handshake: {self.handshake.waiting} '
+                              f'(no progress for {wait_s:g} s)')
+                return
+        self.connected = True
+        self._last_progress_s = now_s
+        self.publish_initial()
+        if not self.options.realtime:
+            self._advance()
 
     def output_publishers(self) -> list[Publisher]:
         return [tap.pub for tap, _ in self._outputs]

@@ -46,6 +46,8 @@ def build_parser(role: str) -> argparse.ArgumentParser:
                    help='wait for subscribers and for the inputs of the first step, s')
     p.add_argument('--t0-ns', type=int, default=0,
                    help='real time: steady-clock (CLOCK_MONOTONIC) ns of step 0 (0 = on start)')
+    p.add_argument('--peers', default='',
+                   help='lockstep: comma-separated roles of the start handshake (none: no wait)')
     p.add_argument('--domain-id', type=int, default=None)
     p.add_argument('--initial-v-p-v', type=float, default=0.0, help='battery: initial V_p, V')
     p.add_argument('--initial-speed-rad-s', type=float, default=None,
@@ -77,8 +79,14 @@ def node_main(cls: Any, argv: list[str] | None = None) -> int:
         if args.models_file is not None:
             model = pickle.loads(args.models_file.read_bytes())
         present = tuple(r for r in args.present.split(',') if r) or ROLES
+        peers = tuple(r for r in args.peers.split(',') if r)
         options = RunOptions(dt_s, spr, args.n_steps, args.realtime, present,
-                             args.input_timeout_s, args.startup_timeout_s, args.t0_ns)
+                             args.input_timeout_s, args.startup_timeout_s, args.t0_ns, peers)
+        # load every kernel from numba's cache now, before the start handshake: loaded at the
+        # first steps instead, it stalled the graph for seconds on a busy machine
+        from dtwin_ros.models.warmup import compile_kernels
+        from dtwin_ros.params import build_models
+        compile_kernels(build_models(config))
         extra: dict[str, Any] = {}
         if role == 'battery':
             extra['initial_v_p_v'] = args.initial_v_p_v

@@ -4,6 +4,7 @@
 Lockstep: sample j goes out while j <= (last step the graph finished) // steps_per_rider + window,
 so the graph never waits for it and memory stays flat; progress is read from /battery/state (the
 last link of each step), which also paces /clock (every `clock_period_s` of sim time).
+Lockstep with `options.peers`: nothing goes out before the start handshake (nodes/handshake.py).
 Real time: sample j goes out when the wall clock reaches its time; /clock follows the wall clock.
 The trip player publishes the same topics from a bag; this class only needs the four arrays.
 """
@@ -32,6 +33,7 @@ from dtwin_ros.nodes.contract import (
     set_stamp,
     step_ns,
 )
+from dtwin_ros.nodes.handshake import Handshake
 
 
 class DriveSource(Node):
@@ -58,6 +60,7 @@ class DriveSource(Node):
         self.failed_at_s = 0.0
         self.connected = False
         self.finished = False
+        self.handshake: Handshake | None = None
         pubs = []
         for topic, msg_type in ((Topic.RIDER, Joy), (Topic.GRADE, Vector3Stamped),
                                 (Topic.WIND, Vector3Stamped)):
@@ -85,20 +88,34 @@ class DriveSource(Node):
             return
         short = [(p.topic_name, p.get_subscription_count(), n) for p, n in self._outputs
                  if p.get_subscription_count() < n]
+        wait_s = self.options.startup_timeout_s
         if short:
-            wait_s = self.options.startup_timeout_s
             if time.monotonic() - self._since_s > wait_s:
                 topic, have, need = short[0]
-                self.failed_at_s = time.monotonic()
-                self.error = (f'{self.get_name()}: {topic} has {have} of {need} subscribers '
-                              f'after {wait_s:g} s')
-                self.get_logger().error(self.error)
+                self._fail(f'{self.get_name()}: {topic} has {have} of {need} subscribers '
+                           f'after {wait_s:g} s')
             return
+        if self.options.peers and not self.options.realtime:
+            if self.handshake is None:  # nodes/handshake.py: nothing goes out before all match
+                self.handshake = Handshake(self, self.ROLE, self.options.present,
+                                           self.options.peers)
+            if self.handshake.moved():
+                self._since_s = time.monotonic()  # the startup clock measures lack of progress
+            if not self.handshake.poll():
+                if time.monotonic() - self._since_s > wait_s:
+                    self._fail(f'{self.get_name()}: start handshake: {self.handshake.waiting} '
+                               f'(no progress for {wait_s:g} s)')
+                return
         self.connected = True
         self._t0_ns = self.options.t0_ns or self.steady.now().nanoseconds
         if not self.options.realtime:
             self._publish_until(self.window)
             self._publish_clock(0)
+
+    def _fail(self, message: str) -> None:
+        self.failed_at_s = time.monotonic()
+        self.error = message
+        self.get_logger().error(message)
 
     def _on_progress(self, msg: bytes) -> None:
         k = raw_stamp_ns(msg) // self.dt_ns

@@ -3,12 +3,14 @@ the missing-input timeout."""
 
 from __future__ import annotations
 
+import time
+
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import BatteryState
 
 from dtwin_ros.models.battery import battery_step, terminal_voltage
-from dtwin_ros.nodes.base import RunOptions
+from dtwin_ros.nodes.base import ALIVE_PRODUCER_FACTOR, RunOptions
 from dtwin_ros.nodes.battery import BatteryNode
 from dtwin_ros.nodes.contract import (
     STREAM_QOS,
@@ -73,11 +75,29 @@ def test_battery_steps_and_counts_duplicate_and_out_of_order_stamps(spinner,
         assert states[k] == (f32(v_t), current_a, f32(soc))
 
 
-def test_missing_input_times_out_naming_topic_and_step(spinner, ros_context) -> None:
+def test_missing_input_from_a_producer_that_is_gone_times_out_naming_topic_and_step(
+        spinner, ros_context) -> None:
     options = RunOptions(DT_S, 1000, present=('battery',), input_timeout_s=0.3)
     node, bus, states = battery_rig(spinner, ros_context, options)
     bus.publish(dc_bus_bytes(1_000_000, 80.0, 1.0))
+    assert spinner.until(lambda: node.steps == 1)
+    spinner.nodes[1].destroy_publisher(bus)  # the producer leaves the graph
     assert spinner.until(lambda: node.error is not None, timeout_s=5.0)
     assert node.error == ('battery: no /controller/dc_bus message for step 2 (t = 0.002 s) '
-                          'within 0.3 s (published by controller)')
+                          'within 0.3 s (published by controller, no longer there)')
     assert node.done.done()
+
+
+def test_a_silent_producer_still_there_is_waited_for_longer(spinner, ros_context) -> None:
+    """A matched producer may be starved of CPU: the node waits ALIVE_PRODUCER_FACTOR times the
+    input timeout before it fails (a busy machine makes a run slower, not dead)."""
+    options = RunOptions(DT_S, 1000, present=('battery',), input_timeout_s=0.1)
+    node, bus, states = battery_rig(spinner, ros_context, options)
+    bus.publish(dc_bus_bytes(1_000_000, 80.0, 1.0))
+    assert spinner.until(lambda: node.steps == 1)
+    started_s = time.monotonic()
+    assert spinner.until(lambda: node.error is not None, timeout_s=10.0)
+    assert time.monotonic() - started_s >= ALIVE_PRODUCER_FACTOR * 0.1 - 0.05
+    limit = f'{ALIVE_PRODUCER_FACTOR * 0.1:g}'
+    assert node.error == ('battery: no /controller/dc_bus message for step 2 (t = 0.002 s) '
+                          f'within {limit} s (published by controller)')

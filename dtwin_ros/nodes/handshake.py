@@ -1,0 +1,91 @@
+"""The lockstep start handshake: no message of step 0 or later goes out before every node of the
+run has matched every peer it talks to, in both directions.
+
+DDS matches a link twice: the writer discovers the reader (get_subscription_count) and the reader
+discovers the writer (get_publisher_count), in either order. A sample sent when only the writer
+knows the reader is dropped by the reader and comes back only with a later heartbeat repair
+(seconds under load: a lost step 1 or 2 then looked like a dead producer). So each role waits
+until all its own endpoints are matched (writers: the readers READERS requires; readers: a
+publisher for every twin topic whose producer takes part), then announces itself on READY_TOPIC
+(std_msgs/String = role, reliable, transient local: late joiners get it), and starts only when
+every role of `RunOptions.peers` has announced. With no peers (real time, a node run alone) the
+handshake is complete at once once the node's own endpoints are matched.
+"""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from dtwin_ros.nodes.contract import PRODUCER, required_readers
+
+READY_TOPIC = '/twin/ready'
+READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def unmatched(node: Node, present: tuple[str, ...], realtime: bool) -> str | None:
+    """The first of the node's stream endpoints not matched yet, as text; None when all are."""
+    for pub in node.publishers:
+        need = required_readers(pub.topic_name, present, realtime)
+        have = pub.get_subscription_count()
+        if have < need:
+            return f'{pub.topic_name} has {have} of {need} subscribers'
+    for sub in node.subscriptions:
+        producer = PRODUCER.get(sub.topic_name)
+        if producer in present and sub.get_publisher_count() < 1:
+            return f'{sub.topic_name} has no publisher matched yet (published by {producer})'
+    return None
+
+
+class Handshake:
+    """One role's part: call poll() until it returns True (then the role may start)."""
+
+    def __init__(self, node: Node, role: str, present: tuple[str, ...], peers: tuple[str, ...],
+                 realtime: bool = False) -> None:
+        self.node = node
+        self.role = role
+        self.present = present
+        self.peers = frozenset(peers)
+        self.realtime = realtime
+        self.heard: set[str] = set()
+        self.announced = False
+        self.waiting = 'not polled yet'
+        self._progress = -1
+        if self.peers:
+            self._pub = node.create_publisher(String, READY_TOPIC, READY_QOS)
+            self._sub = node.create_subscription(String, READY_TOPIC, self._on_ready, READY_QOS)
+
+    def _on_ready(self, msg: String) -> None:
+        self.heard.add(msg.data)
+
+    def poll(self) -> bool:
+        if not self.announced:
+            missing = unmatched(self.node, self.present, self.realtime)
+            if missing is not None:
+                self.waiting = missing
+                return False
+            self.announced = True
+            if self.peers:
+                self._pub.publish(String(data=self.role))
+                self.heard.add(self.role)
+        absent = sorted(self.peers - self.heard)
+        if absent:
+            self.waiting = 'waiting for ' + ', '.join(absent) + ' to be ready'
+            return False
+        self.waiting = ''
+        return True
+
+    def progress(self) -> int:
+        """Grows with every step towards completion (a startup watchdog resets on it)."""
+        matched = sum(p.get_subscription_count() for p in self.node.publishers) \
+            + sum(s.get_publisher_count() for s in self.node.subscriptions)
+        return matched + len(self.heard) + int(self.announced)
+
+    def moved(self) -> bool:
+        """True when progress() grew since the last call."""
+        now = self.progress()
+        moved, self._progress = now > self._progress, now
+        return moved
