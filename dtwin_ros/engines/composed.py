@@ -30,7 +30,7 @@ from dtwin_ros.models.warmup import compile_kernels
 from dtwin_ros.nodes.base import ALIVE_PRODUCER_FACTOR, TwinNode
 from dtwin_ros.nodes.battery import BatteryNode
 from dtwin_ros.nodes.controller import ControllerNode
-from dtwin_ros.nodes.handshake import Handshake
+from dtwin_ros.nodes.handshake import Handshake, StartClock
 from dtwin_ros.nodes.motor import MotorNode
 from dtwin_ros.nodes.realtime import Ticker, frozen_gc
 from dtwin_ros.nodes.recorder import Recorder
@@ -108,6 +108,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     o = spec.options
     recorder_ready = Handshake(recorder, 'recorder', o.present, o.peers) \
         if o.peers and not o.realtime else None
+    recorder_clock = StartClock(recorder, time.monotonic())
     executor = EventsExecutor(context=context)
     for node in (*nodes, source, recorder, listener, *extras):
         executor.add_node(node)
@@ -149,8 +150,8 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
                 poll(partial, listener)
             now_s = time.monotonic()
             if recorder_ready is not None:  # the recorder's part of the start handshake
-                if recorder_ready.moved():
-                    seen_s = now_s
+                if recorder_clock.idle_s(now_s, recorder_ready) == 0.0:
+                    seen_s = now_s  # progress towards the start
                 if recorder_ready.poll():
                     recorder_ready = None
             step = recorder.progress()

@@ -39,7 +39,8 @@ from dtwin_ros.nodes.status import StatusListener
 from dtwin_ros.params import TwinConfig, TwinModels
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
-EXIT_WAIT_S = 5.0  # children exit on their own once their last messages are acknowledged
+EXIT_WAIT_S = 30.0  # children exit on their own once their last messages are acknowledged
+# (seconds unloaded; generous, so a busy machine does not turn a clean exit into a SIGINT)
 CHILD_START_S = 10.0  # allowance for a child process to start (imports, numba cache)
 REALTIME_LEAD_S = 4.0  # real time: step 0 this long after the children are started
 

@@ -6,12 +6,13 @@ Lockstep: a node steps k only when every input it needs for k is buffered, then 
 outputs k. Real time: the process's Ticker (nodes/realtime.py) calls realtime_step(k) when step k
 is due; the node steps with the latest inputs (zero-order hold).
 
-Start (lockstep): outputs matched, then the handshake of nodes/handshake.py with every peer, each
-with up to startup_timeout_s of no progress. Watchdog: a node that has not taken a step that
-needed the running loop (its first step, or its second for nodes whose first uses initial states
-only) waits up to startup_timeout_s for its inputs; after that, a gap of input_timeout_s in its
-inputs stops it with an error naming the topic, step and producer, unless the producer is still
-matched (alive: a busy machine), which is waited for up to ALIVE_PRODUCER_FACTOR times longer.
+Start (lockstep): outputs matched, then the handshake of nodes/handshake.py with every peer, with
+up to startup_timeout_s of no progress (no new match, no new peer). Watchdog: a node that has not
+taken a step that needed the running loop (its first step, or its second for nodes whose first
+uses initial states only) waits up to startup_timeout_s for its inputs; after that, a gap of
+input_timeout_s in its inputs stops it with an error naming the topic, step and producer, unless
+the producer is still matched (alive: a busy machine), which is waited for up to
+ALIVE_PRODUCER_FACTOR times longer.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from dtwin_ros.nodes.contract import (
     status_text,
     step_ns,
 )
-from dtwin_ros.nodes.handshake import Handshake
+from dtwin_ros.nodes.handshake import HANDSHAKE_PATIENCE, Handshake, StartClock
 from dtwin_ros.params import SCHEMA, SHARED, Spec, check_value
 
 POLL_S = 0.02  # barrier / watchdog poll period, wall clock
@@ -187,6 +188,7 @@ class TwinNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(POLL_S, self._poll, clock=self.steady)
         self.handshake: Handshake | None = None  # lockstep with peers: created in _poll
+        self._start_clock: StartClock | None = None
         self._slow_warned = False
 
     # ---- parameters -------------------------------------------------------------------------
@@ -379,27 +381,28 @@ class TwinNode(Node):
         return False
 
     def _poll_start(self, now_s: float) -> None:
-        """Before step 0: outputs matched (barrier), then the handshake with the peers."""
+        """Before step 0: outputs matched (barrier), then the handshake with the peers; each
+        may take up to startup_timeout_s without progress (StartClock)."""
         wait_s = self.options.startup_timeout_s
+        if self.options.peers and not self.options.realtime and self.handshake is None:
+            self.handshake = Handshake(self, self.ROLE, self.options.present, self.options.peers)
+        if self._start_clock is None:
+            self._start_clock = StartClock(self, self._last_progress_s)
+        idle_s = self._start_clock.idle_s(now_s, self.handshake)
         short = [(pub.topic_name, pub.get_subscription_count(), need)
                  for pub, need in self._outputs if pub.get_subscription_count() < need]
         if short:
-            if now_s - self._last_progress_s > wait_s:
+            if idle_s > wait_s:
                 topic, have, need = short[0]
                 self.fail(f'{self.get_name()}: {topic} has {have} of {need} subscribers '
                           f'after {wait_s:g} s')
             return
-        if self.options.peers and not self.options.realtime:
-            if self.handshake is None:
-                self.handshake = Handshake(self, self.ROLE, self.options.present,
-                                           self.options.peers)
-            if self.handshake.moved():
-                self._last_progress_s = now_s  # the startup clock measures lack of progress
-            if not self.handshake.poll():
-                if now_s - self._last_progress_s > wait_s:
-                    self.fail(f'{self.get_name()}: start handshake: {self.handshake.waiting} '
-                              f'(no progress for {wait_s:g} s)')
-                return
+        if self.handshake is not None and not self.handshake.poll():
+            # waiting for peers: twice as patient, so a peer that cannot match names the cause
+            if idle_s > HANDSHAKE_PATIENCE * wait_s:
+                self.fail(f'{self.get_name()}: start handshake: {self.handshake.waiting} '
+                          f'(no progress for {HANDSHAKE_PATIENCE * wait_s:g} s)')
+            return
         self.connected = True
         self._last_progress_s = now_s
         self.publish_initial()

@@ -21,6 +21,7 @@ from std_msgs.msg import String
 from dtwin_ros.nodes.contract import PRODUCER, required_readers
 
 READY_TOPIC = '/twin/ready'
+HANDSHAKE_PATIENCE = 2  # waiting for peers: this many startup timeouts without progress
 READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -53,7 +54,6 @@ class Handshake:
         self.heard: set[str] = set()
         self.announced = False
         self.waiting = 'not polled yet'
-        self._progress = -1
         if self.peers:
             self._pub = node.create_publisher(String, READY_TOPIC, READY_QOS)
             self._sub = node.create_subscription(String, READY_TOPIC, self._on_ready, READY_QOS)
@@ -80,12 +80,26 @@ class Handshake:
 
     def progress(self) -> int:
         """Grows with every step towards completion (a startup watchdog resets on it)."""
-        matched = sum(p.get_subscription_count() for p in self.node.publishers) \
-            + sum(s.get_publisher_count() for s in self.node.subscriptions)
-        return matched + len(self.heard) + int(self.announced)
+        return matched_endpoints(self.node) + len(self.heard) + int(self.announced)
 
-    def moved(self) -> bool:
-        """True when progress() grew since the last call."""
-        now = self.progress()
-        moved, self._progress = now > self._progress, now
-        return moved
+
+def matched_endpoints(node: Node) -> int:
+    """How many endpoint matches the node has (grows while its peers start, however slowly)."""
+    return sum(p.get_subscription_count() for p in node.publishers) \
+        + sum(s.get_publisher_count() for s in node.subscriptions)
+
+
+class StartClock:
+    """The startup watchdog's clock: reset whenever the node's matches or handshake advance, so
+    the startup timeout measures lack of progress, not a slow (loaded) start."""
+
+    def __init__(self, node: Node, now_s: float) -> None:
+        self.node = node
+        self.since_s = now_s
+        self._seen = -1
+
+    def idle_s(self, now_s: float, handshake: Handshake | None = None) -> float:
+        seen = matched_endpoints(self.node) if handshake is None else handshake.progress()
+        if seen > self._seen:
+            self._seen, self.since_s = seen, now_s
+        return now_s - self.since_s

@@ -33,7 +33,7 @@ from dtwin_ros.nodes.contract import (
     set_stamp,
     step_ns,
 )
-from dtwin_ros.nodes.handshake import Handshake
+from dtwin_ros.nodes.handshake import HANDSHAKE_PATIENCE, Handshake, StartClock
 
 
 class DriveSource(Node):
@@ -73,7 +73,7 @@ class DriveSource(Node):
         self.grade_msg = Vector3Stamped()
         self.wind_msg = Vector3Stamped()
         self.clock_msg = ClockMsg()
-        self._since_s = time.monotonic()
+        self._start_clock = StartClock(self, time.monotonic())  # startup: lack of progress
         self._t0_ns = 0
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(POLL_S, self._poll, clock=self.steady)
@@ -86,26 +86,25 @@ class DriveSource(Node):
             if self.options.realtime and self.connected and not self.finished:
                 self._realtime_tick()
             return
+        if self.options.peers and not self.options.realtime and self.handshake is None:
+            # nodes/handshake.py: nothing goes out before every role has matched every peer
+            self.handshake = Handshake(self, self.ROLE, self.options.present, self.options.peers)
+        idle_s = self._start_clock.idle_s(time.monotonic(), self.handshake)
         short = [(p.topic_name, p.get_subscription_count(), n) for p, n in self._outputs
                  if p.get_subscription_count() < n]
         wait_s = self.options.startup_timeout_s
         if short:
-            if time.monotonic() - self._since_s > wait_s:
+            if idle_s > wait_s:
                 topic, have, need = short[0]
                 self._fail(f'{self.get_name()}: {topic} has {have} of {need} subscribers '
                            f'after {wait_s:g} s')
             return
-        if self.options.peers and not self.options.realtime:
-            if self.handshake is None:  # nodes/handshake.py: nothing goes out before all match
-                self.handshake = Handshake(self, self.ROLE, self.options.present,
-                                           self.options.peers)
-            if self.handshake.moved():
-                self._since_s = time.monotonic()  # the startup clock measures lack of progress
-            if not self.handshake.poll():
-                if time.monotonic() - self._since_s > wait_s:
-                    self._fail(f'{self.get_name()}: start handshake: {self.handshake.waiting} '
-                               f'(no progress for {wait_s:g} s)')
-                return
+        if self.handshake is not None and not self.handshake.poll():
+            # waiting for peers: twice as patient, so a peer that cannot match names the cause
+            if idle_s > HANDSHAKE_PATIENCE * wait_s:
+                self._fail(f'{self.get_name()}: start handshake: {self.handshake.waiting} '
+                           f'(no progress for {HANDSHAKE_PATIENCE * wait_s:g} s)')
+            return
         self.connected = True
         self._t0_ns = self.options.t0_ns or self.steady.now().nanoseconds
         if not self.options.realtime:
