@@ -38,7 +38,14 @@ from dtwin_ros.rosenv import apply_ros_env_defaults
 
 def main() -> None:
     apply_ros_env_defaults()
-    os.environ.setdefault('ROS_DOMAIN_ID', '97')
+    from dtwin_ros.engines.domains import isolated_domain
+    with isolated_domain() as domain_id:  # a private ROS domain (engines/domains.py)
+        os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+        print(f'ROS domain {domain_id}')
+        bench()
+
+
+def bench() -> None:
     p = argparse.ArgumentParser()
     p.add_argument('--duration-s', type=float, default=60.0)
     p.add_argument('--realtime-s', type=float, default=60.0)
@@ -51,16 +58,13 @@ def main() -> None:
     args = p.parse_args()
     from dtwin_ros.engines.composed import run_composed
     from dtwin_ros.engines.distributed import run_distributed
-    from dtwin_ros.engines.fused import run_fused
-    from dtwin_ros.models.warmup import compile_kernels
+    from dtwin_ros.engines.request import RunRequest, engine
     from dtwin_ros.params import build_models, load_config, rates
     from dtwin_ros.trips.synthetic import synthetic_ride
 
     config = load_config()
     dt_s, spr = rates(config)
     models = build_models(config)
-    compile_kernels(models)
-    run_fused(models, synthetic_ride(2), dt_s, spr)  # compile / load the fused loop
     if args.profile:
         profiler = cProfile.Profile()
         profiler.runcall(run_composed, config, synthetic_ride(20), dt_s, spr)
@@ -69,16 +73,16 @@ def main() -> None:
         print(out.getvalue())
         return
     drive = synthetic_ride(args.duration_s)
-    runs = [('fused', lambda: run_fused(models, drive, dt_s, spr)),
-            ('composed', lambda: run_composed(config, drive, dt_s, spr))]
-    if not args.skip_distributed:
-        runs.append(('distributed', lambda: run_distributed(config, drive, dt_s, spr)))
-    print(f'{args.duration_s:g} s ride, {1 / dt_s:g} Hz')
-    print(f'{"engine":12s} {"steps":>8s} {"wall s":>8s} {"steps/s":>10s} {"x real time":>11s}')
-    for name, run in runs:
-        r = run()
-        print(f'{name:12s} {r.steps:8d} {r.wall_s:8.2f} {r.steps / r.wall_s:10.0f} '
-              f'{r.realtime_factor:11.1f}')
+    names = ['fused', 'composed'] + ([] if args.skip_distributed else ['distributed'])
+    print(f'{args.duration_s:g} s ride, {1 / dt_s:g} Hz; compile s: numba compile or cache load '
+          'before the run, not in wall s')
+    print(f'{"engine":12s} {"steps":>8s} {"compile s":>9s} {"wall s":>8s} {"steps/s":>10s} '
+          f'{"x real time":>11s}')
+    for name in names:  # one RunRequest, every engine (engines/request.py)
+        r = engine(name).run(RunRequest(models if name == 'fused' else config, drive, dt_s,
+                                        spr))
+        print(f'{name:12s} {r.steps:8d} {r.compile_s:9.2f} {r.wall_s:8.2f} '
+              f'{r.steps / r.wall_s:10.0f} {r.realtime_factor:11.1f}')
     engines = {'composed': run_composed, 'distributed': run_distributed}
     for name in args.realtime_engines.split(','):
         rt = engines[name](config, synthetic_ride(args.realtime_s), dt_s, spr, realtime=True)

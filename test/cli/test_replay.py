@@ -1,7 +1,10 @@
 """`dtwin replay` and `dtwin validate`: files, tables, engine choice, Ctrl-C, bad input."""
 
 import json
+import os
 import socket
+import subprocess
+import sys
 
 import pytest
 from mcap.reader import make_reader
@@ -331,3 +334,19 @@ def test_external_is_passed_to_a_graph_engine(tmp_path, bag, capsys, monkeypatch
     assert code == 2 and 'stand-in engine stops here' in capsys.readouterr().err
     # a run meant to meet hardware stays on the user's domain (ROS_DOMAIN_ID: None here)
     assert seen == {'realtime': True, 'external': ('battery',), 'domain': None}
+
+
+def test_compile_time_is_reported_apart_from_the_run(tmp_path, bag):
+    """A fresh numba cache (a new clone): the fused loop compiles before the run; report.json
+    and the summary line give that time as compile_s, outside wall_s and the real-time factor."""
+    env = {**os.environ, 'XDG_CACHE_HOME': str(tmp_path / 'fresh_cache')}
+    out = tmp_path / 'out'
+    done = subprocess.run([sys.executable, '-m', 'dtwin_ros.cli.main', 'replay', str(bag),
+                           '--engine', 'fused', '--duration', '5', '--out', str(out)],
+                          capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr
+    sim = json.loads((out / 'report.json').read_text())['sim']
+    assert sim['compile_s'] > sim['wall_s'] > 0  # compiling takes seconds; 5 s of ride, ms
+    assert sim['realtime_factor'] == pytest.approx(5.0 / sim['wall_s'], rel=1e-6)
+    assert f'compile/cache load {sim["compile_s"]:.2f} s before the run' in done.stdout
+    assert any((tmp_path / 'fresh_cache' / 'dtwin_ros').iterdir())  # it did compile afresh
