@@ -36,6 +36,7 @@ from websockets.sync.client import connect
 
 from dtwin_ros.engines.composed import NODE_CLASSES, run_graph_in_process
 from dtwin_ros.engines.graph import prepare
+from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.nodes.dashboard import spawn_dashboard, start_dashboard
 from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.rosenv import apply_ros_env_defaults
@@ -118,7 +119,7 @@ def main() -> None:
 
     def replay(live: Callable[[Any, int], None] | None = None) -> tuple[float, float]:
         """(real-time factor, CPU seconds of this process per sim second)."""
-        spec = prepare(models, drive, dt_s, spr, args.seconds, RECORD_EVERY)
+        spec = prepare(RunRequest(models, drive, dt_s, spr, args.seconds, RECORD_EVERY))
         context = Context()
         rclpy.init(context=context, domain_id=domain_id)
         cpu_s = time.process_time()
