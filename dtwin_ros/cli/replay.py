@@ -248,7 +248,8 @@ def run(args: argparse.Namespace) -> int:
 
 def compile_note(compile_s: float | None) -> str:
     """The kernels' compile (or cache load) time, kept out of the run's wall time."""
-    return f'; compile/cache load {compile_s:.2f} s before the run' if compile_s else ''
+    shown = compile_s is not None and compile_s >= 0.005  # not the ms of a loaded kernel
+    return f'; compile/cache load {compile_s:.2f} s before the run' if shown else ''
 
 
 def print_stamp_issues(prepared: Any) -> None:

@@ -9,16 +9,15 @@ import time
 import numpy as np
 
 from dtwin_ros.engines.drive import DriveInputs, RunResult
-from dtwin_ros.engines.fused import _fused_loop, run_fused
+from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.models.rider import DEFAULT_RIDER
 
 
 def compile_fused(request: RunRequest) -> float:
-    """Compile (or load) the fused loop for these argument types; seconds (0 when loaded)."""
-    if _fused_loop.signatures:  # already in this process
-        return 0.0
+    """Compile (or load) the fused loop for these argument types with a one-step run; seconds
+    (about a millisecond when this process has it already). Calls run_fused only, so it holds
+    whatever the loop inside looks like."""
     start_s = time.perf_counter()
     one = DriveInputs(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1),
                       request.drive.initial_soc, name='warm-up')
@@ -38,10 +37,10 @@ class FusedEngine:
                              'distributed), not the fused engine')
         request.n_steps()  # the shared duration rule, before compiling anything
         compile_s = compile_fused(request)
+        rider = {} if request.rider is None else {'rider': request.rider}  # else run_fused's
         result = run_fused(request.built_models(), request.drive, request.dt_s,
                            request.steps_per_rider, duration_s=request.duration_s,
-                           record_every=request.record_every,
-                           rider=request.rider if request.rider is not None else DEFAULT_RIDER)
+                           record_every=request.record_every, **rider)
         result.compile_s = compile_s
         return result
 
