@@ -1,10 +1,14 @@
-"""Benchmark the real-data tools. Section `component`: `dtwin component battery` on a 1 h drive
-cycle (10 Hz current/voltage log of the default pack, uneven stamps) - the target is under 30 s
-end to end on this machine (issue 10) - plus the fused loop's steps/s, the node graph's steps/s
-(--engine composed, on a short slice) and peak memory. Other sections may be added (route, HPPC).
+"""Benchmark the real-data tools, one section each (all by default):
+- `hppc`: fit time per SoC step on the real Nissan Leaf cell, per temperature
+  (benchmarks/bench_hppc_real.py);
+- `component`: `dtwin component battery` on a 1 h drive cycle (10 Hz current/voltage log of the
+  default pack, uneven stamps; target under 30 s end to end on this machine), the fused loop's
+  steps/s, the node graph's steps/s (--engine composed, on a short slice) and peak memory;
+- `route`: `dtwin route` wall time per ride hour on the real e-bike and e-scooter rides
+  (benchmarks/bench_route.py).
 
-Run: .venv/bin/python benchmarks/bench_real_data.py [--section component] [--minutes 60]
-     [--composed-seconds 10] [--repeat 3]
+Run: .venv/bin/python benchmarks/bench_real_data.py [--section hppc|component|route]...
+     [--minutes 60] [--composed-seconds 10] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import sys
 import tempfile
 import time
 import tracemalloc
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -92,7 +97,16 @@ def component(args: argparse.Namespace) -> None:
               f's end to end, {n_short / wall:,.0f} steps/s incl. start-up')
 
 
-SECTIONS = {'component': component}
+def script(name: str) -> Callable[[argparse.Namespace], None]:
+    """A section that is its own script beside this one, run in a fresh process."""
+    def run(args: argparse.Namespace) -> None:
+        print(f'== {name}', flush=True)
+        subprocess.run([sys.executable, str(Path(__file__).with_name(name))], check=True)
+    return run
+
+
+SECTIONS = {'hppc': script('bench_hppc_real.py'), 'component': component,
+            'route': script('bench_route.py')}
 
 
 def main() -> None:

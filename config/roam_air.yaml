@@ -17,6 +17,7 @@ battery:
     ecm_map_file: battery_ecm.csv # R_s, R_p, tau_p per SoC and direction, same fit (eq. 26-29)
     initial_soc: 0.8              # estimate; trips give their own (eq. 30 initial condition)
     temperature_c: 25.0           # pack temperature; used only by maps with a temperature_c column
+    rest_current_a: 0.0           # 0: eq. 27-29 as printed (maps by the sign of I); a fit sets it
 
 controller:
   ros__parameters:

@@ -61,6 +61,8 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'temperature_c': Spec(float, 'any', 'pack temperature, deg C: picks the maps when they '
                               'have a temperature_c column (interpolated), else unused'),
         'initial_soc': Spec(float, 'fraction', 'initial state of charge, 0-1'),
+        'rest_current_a': Spec(float, 'nonneg', '|I| below this is rest: the RC branch relaxes '
+                               'with the maps of the direction that polarised it, A'),
     },
     'controller': {
         **MOTOR_ELECTRICAL,
@@ -320,12 +322,14 @@ def battery_params(config: TwinConfig) -> BatteryParams:
         _positive(ecm_path, name, rows)
     temperature_c = b['temperature_c']
     if len(ocv_t) == 1:  # one temperature: the 1-D maps are the model (as before)
-        return BatteryParams(b['capacity_ah'], soc, ocv[0, 0], *ecm[:, 0], temperature_c)
+        return BatteryParams(b['capacity_ah'], soc, ocv[0, 0], *ecm[:, 0], temperature_c,
+                             rest_current_a=b['rest_current_a'])
     j = int(np.clip(np.searchsorted(ocv_t, temperature_c) - 1, 0, len(ocv_t) - 2))
     w = float(np.clip((temperature_c - ocv_t[j]) / (ocv_t[j + 1] - ocv_t[j]), 0.0, 1.0))
     at_t = [(1.0 - w) * m[j] + w * m[j + 1] for m in (ocv[0], *ecm)]  # for table readers
     return BatteryParams(b['capacity_ah'], soc, *at_t, temperature_c, ocv_t,
-                         np.ascontiguousarray(ocv[0]), np.ascontiguousarray(ecm.transpose(1, 0, 2)))
+                         np.ascontiguousarray(ocv[0]), np.ascontiguousarray(ecm.transpose(1, 0, 2)),
+                         b['rest_current_a'])
 
 
 def _envelope(path: Path, sign: float) -> tuple[np.ndarray, np.ndarray]:

@@ -110,8 +110,8 @@ def discharged_ah(log: CyclerLog) -> tuple[np.ndarray, str]:
     return np.cumsum(inc), 'the cycler Ah counter'
 
 
-def segment(log: CyclerLog, opts: Options) -> tuple[list[SocStep], float, list[str]]:
-    """SoC steps of the test, the capacity used (A h) and notes."""
+def segment(log: CyclerLog, opts: Options) -> tuple[list[SocStep], float, float, list[str]]:
+    """SoC steps of the test, the capacity used (A h), the rest threshold (A) and notes."""
     t, i_a, v = log.time_s, log.current_a, log.voltage_v
     src = log.source
     peak = float(np.max(np.abs(i_a)))
@@ -166,7 +166,7 @@ def segment(log: CyclerLog, opts: Options) -> tuple[list[SocStep], float, list[s
                          '--max-pulse-s, --ocv-rest-s)')
     notes.append(f'{len(steps)} SoC steps, {sum(len(s.pulses) for s in steps)} pulses '
                  f'(rest threshold {thr:.3g} A)')
-    return steps, capacity, notes
+    return steps, capacity, thr, notes
 
 
 @njit
@@ -298,12 +298,13 @@ class ContinuousResult:
     capacity_ah: float
     notes: list[str]
     charge_from_discharge: bool
+    rest_current_a: float = 0.0  # |I| at or below this was rest in the test, A
 
 
 def fit_continuous(log: CyclerLog, opts: Options | None = None) -> ContinuousResult:
     """Segment and fit one continuous HPPC test."""
     opts = opts or Options()
-    steps, capacity, notes = segment(log, opts)
+    steps, capacity, rest_current_a, notes = segment(log, opts)
     q_ah, _ = discharged_ah(log)
     full = int(np.argmin(q_ah))
     soc = 1.0 - (q_ah - q_ah[full]) / capacity
@@ -344,7 +345,7 @@ def fit_continuous(log: CyclerLog, opts: Options | None = None) -> ContinuousRes
     ecm = {d: EcmArrays(*np.array(rows).T) for d, rows in table.items()}
     pulses = [f for s in steps for f in s.fits]
     return ContinuousResult(HppcResult(ocv_soc, ocv_v, ecm, pulses), steps, capacity, notes,
-                            charge_from_discharge)
+                            charge_from_discharge, rest_current_a)
 
 
 def fit_single_file(path: str | Path, soc: float, notes: list[str],

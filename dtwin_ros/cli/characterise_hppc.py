@@ -258,8 +258,9 @@ def write_temperature_maps(fits: list[Fitted], out: Path, provenance: str) -> li
 def fragment_params(f: Fitted, ocv_name: str = 'battery_ocv.csv',
                     ecm_name: str = 'battery_ecm.csv') -> dict:
     params: dict = {'ocv_map_file': ocv_name, 'ecm_map_file': ecm_name}
-    if f.continuous is not None:
-        params = {'capacity_ah': f.continuous.capacity_ah, **params}
+    if f.continuous is not None:  # the test's own capacity and what was rest in it
+        params = {'capacity_ah': f.continuous.capacity_ah, **params,
+                  'rest_current_a': f.continuous.rest_current_a}
     return params
 
 

@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 from dtwin_ros.cli.cycle import USABLE_SOC, usable_energy_wh
-from dtwin_ros.engines.drive import RunResult
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.run import RunResult
 from dtwin_ros.params import TwinConfig, build_models, config_layers, load_config, rates
 from dtwin_ros.progress import Progress
 from dtwin_ros.trips.route import CRUISE_KMH, RouteProfile, predict_route, profile_route

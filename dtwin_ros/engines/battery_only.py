@@ -5,7 +5,8 @@ eq. 1, 30, 47), the fast path of `dtwin component battery` (the node graph: run_
 
 Input samples (time_s ascending, s; current_a paper sign, + = discharge, A) are held exactly as
 engines/component.py holds them for the battery node: step k = 1..n (n dt = the span of time_s)
-draws the latest sample at or before t_k = t_0 + k dt (zero-order hold, uneven sampling fine),
+draws the first sample at or after t_k = t_0 + k dt (sample i is the current over (t[i-1], t[i]],
+as cyclers log it; uneven sampling fine),
 rounded to float32 as /controller/dc_bus carries it, so this loop and the node graph agree.
 Step 0 is the rested pack (I = 0). V_t and SoC are recorded at `record_steps` (default: the step
 of each sample, round((t_i - t_0) / dt)); memory is O(samples), not O(steps).
@@ -23,7 +24,7 @@ from dtwin_ros.models.battery import BatteryParams, battery_step, terminal_volta
 from dtwin_ros.models.jit import njit
 
 CHUNK_STEPS = 2_000_000  # steps per compiled call between progress reports
-HOLD_EPS_S = 1e-12  # as hold_at in engines/component.py
+HOLD_EPS_S = 1e-12  # as hold_until in engines/component.py
 
 
 class BatteryRun(NamedTuple):
@@ -46,7 +47,7 @@ def _battery_loop(p: BatteryParams, soc: float, v_p: float, t0_s: float, dt_s: f
     n_rec = record.size
     for k in range(k_first, k_last + 1):
         t_s = t0_s + dt_s * k
-        while j + 1 < n_samples and time_s[j + 1] <= t_s + HOLD_EPS_S:
+        while j + 1 < n_samples and time_s[j] < t_s - HOLD_EPS_S:
             j += 1
         v_t, soc, v_p = battery_step(p, soc, v_p, current_a[j], dt_s)
         while r < n_rec and record[r] == k:

@@ -8,8 +8,10 @@ fed with recorded signals of its neighbours by a component player (nodes/compone
         -> {'time_s', 'load_torque_nm', 'load_force_n'}  (one per rider step)
 
 Signals are sampled at `time_s` (ascending, s, any rate) and held: the value at step time t is the
-latest sample at or before t (`hold_at`). Battery: I[k] = held current at t_k = t_0 + k dt, for
-k = 1..n with n dt the span of time_s (paper sign, + = discharge). Vehicle: rider step j uses the
+latest sample at or before t (`hold_at`). Battery: a logged current is the current over the
+interval that ends at its stamp (`hold_until`: cyclers and BMS loggers log so, their first row
+of a step comes one logging period into it), I[k] for k = 1..n with n dt the span of time_s
+(paper sign, + = discharge). Vehicle: rider step j uses the
 held speed at t_j = t_0 + j spr dt; its load is stamped j spr + 1, and 'time_s' gives that stamp.
 """
 
@@ -41,6 +43,13 @@ def hold_at(time_s: np.ndarray, values: np.ndarray, at_s: np.ndarray) -> np.ndar
     return np.asarray(values, dtype=np.float64)[np.maximum(idx, 0)]
 
 
+def hold_until(time_s: np.ndarray, values: np.ndarray, at_s: np.ndarray) -> np.ndarray:
+    """Zero-order hold backwards: the first sample at or after each time (sample i holds over
+    (t[i-1], t[i]]); the last sample after the end."""
+    idx = np.searchsorted(time_s, at_s - 1e-12, side='left')
+    return np.asarray(values, dtype=np.float64)[np.minimum(idx, len(time_s) - 1)]
+
+
 def component_inputs(role: str, signals: dict[str, np.ndarray], time_s: np.ndarray,
                      dt_s: float, steps_per_rider: int) -> tuple[dict[str, np.ndarray], int]:
     """The player's input series on the node's step grid, and the node's n_steps."""
@@ -60,7 +69,7 @@ def component_inputs(role: str, signals: dict[str, np.ndarray], time_s: np.ndarr
     if role == 'battery':
         n = int(np.floor(span_s / dt_s + 1e-9))
         at_s = time_s[0] + dt_s * np.arange(1, n + 1)
-        return {'current_a': hold_at(time_s, signals['current_a'], at_s)}, n
+        return {'current_a': hold_until(time_s, signals['current_a'], at_s)}, n
     rider_dt_s = dt_s * steps_per_rider
     n_rider = int(np.floor(span_s / rider_dt_s + 1e-9)) + 1
     at_s = time_s[0] + rider_dt_s * np.arange(n_rider)

@@ -23,17 +23,20 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from dtwin_ros.engines.graph import GraphRunResult, GraphSpec, RunAbortedError, check_roles, prepare
+from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import DriveInputs
 from dtwin_ros.nodes.harness.recorder import Recorder
 from dtwin_ros.nodes.harness.source import DriveSource
 from dtwin_ros.nodes.harness.status import StatusListener
-from dtwin_ros.nodes.twin.base import TwinNode
+from dtwin_ros.nodes.twin.base import ALIVE_PRODUCER_FACTOR, TwinNode
 from dtwin_ros.nodes.twin.battery import BatteryNode
 from dtwin_ros.nodes.twin.controller import ControllerNode
+from dtwin_ros.nodes.twin.handshake import Handshake, StartClock
 from dtwin_ros.nodes.twin.motor import MotorNode
 from dtwin_ros.nodes.twin.realtime import Ticker, frozen_gc
 from dtwin_ros.nodes.twin.vehicle import VehicleNode
+from dtwin_ros.nodes.twin.warmup import compile_kernels
 from dtwin_ros.params import TwinConfig, TwinModels
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
@@ -62,10 +65,11 @@ Live = Callable[[np.ndarray, int], None]  # (recorder channels, complete columns
 
 
 def stall_limit_s(spec: GraphSpec) -> float:
-    """No recorder progress for this long aborts the run: longer than any node's own input
-    timeout (so a node names the cause first), and the startup wait before the first step."""
+    """No recorder progress for this long aborts the run: longer than any node's own wait for
+    an input whose producer is alive (so a node names the cause first; a busy machine makes the
+    run slower, not dead), and the startup wait before the first step."""
     o = spec.options
-    return 2.0 * o.input_timeout_s + 5.0
+    return ALIVE_PRODUCER_FACTOR * o.input_timeout_s + 5.0
 
 
 def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, ...],
@@ -101,6 +105,10 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     recorder = Recorder(models.motor, models.vehicle, spec.options,
                         record_every=spec.record_every, context=context)
     listener = StatusListener(context=context)
+    o = spec.options
+    recorder_ready = Handshake(recorder, 'recorder', o.present, o.peers) \
+        if o.peers and not o.realtime else None
+    recorder_clock = StartClock(recorder, time.monotonic())
     executor = EventsExecutor(context=context)
     for node in (*nodes, source, recorder, listener, *extras):
         executor.add_node(node)
@@ -141,6 +149,11 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
             if poll is not None:
                 poll(partial, listener)
             now_s = time.monotonic()
+            if recorder_ready is not None:  # the recorder's part of the start handshake
+                if recorder_clock.idle_s(now_s, recorder_ready) == 0.0:
+                    seen_s = now_s  # progress towards the start
+                if recorder_ready.poll():
+                    recorder_ready = None
             step = recorder.progress()
             if live is not None:
                 live(recorder.out, max(step, 0) // recorder.every + 1)
@@ -232,38 +245,47 @@ def _result(recorder: Recorder, nodes: list[TwinNode], engine: str, listener: St
                           nodes=counters)
 
 
+class ComposedEngine:
+    name = 'composed'
+    graph = True
+
+    def run(self, request: RunRequest) -> GraphRunResult:
+        """Run the node graph in this process; returns the same channels as the fused engine.
+
+        wall_s counts from the first recorded message (the graph connected) to the last; in real
+        time from step 0's wall-clock time; compile_s is the kernels' compile (or cache load)
+        before it. Raises RunAbortedError (a DtwinError, with `.partial`) when a node fails or
+        the run stalls.
+        """
+        apply_ros_env_defaults()
+        check_roles(request.external, 'external')
+        spec = prepare(request)
+        compile_s = compile_kernels(spec.built_models())
+        if request.realtime:
+            spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
+        roles = tuple(r for r in NODE_CLASSES if r not in request.external)
+        context = Context()
+        rclpy.init(context=context, domain_id=request.domain_id)
+        try:
+            result = run_graph_in_process(spec, request.drive, roles, context, 'composed',
+                                          run_timeout_s=request.run_timeout_s,
+                                          source_factory=request.source_factory,
+                                          extra_nodes=request.extra_nodes,
+                                          progress=request.progress,
+                                          stall_timeout_s=request.stall_timeout_s,
+                                          live=request.live)
+        finally:
+            rclpy.shutdown(context=context)
+        result.compile_s = compile_s
+        return result
+
+
+COMPOSED = ComposedEngine()
+
+
 def run_composed(models_or_config: TwinModels | TwinConfig | None, drive: DriveInputs,
                  dt_s: float, steps_per_rider: int, duration_s: float | None = None,
-                 record_every: int = 1, *, realtime: bool = False,
-                 external: tuple[str, ...] = (), input_timeout_s: float = 5.0,
-                 startup_timeout_s: float = 30.0,
-                 domain_id: int | None = None,
-                 run_timeout_s: float | None = None,
-                 stall_timeout_s: float | None = None,
-                 source_factory: NodeFactory | None = None,
-                 extra_nodes: tuple[NodeFactory, ...] = (),
-                 progress: Progress | None = None,
-                 live: Live | None = None) -> GraphRunResult:
-    """Run the node graph in this process; returns the same channels as run_fused.
-
-    wall_s counts from the first recorded message (the graph connected) to the last; in real
-    time from step 0's wall-clock time. progress(done, total) is called as the run advances.
-    Raises RunAbortedError (a DtwinError, with `.partial`) when a node fails or the run stalls.
-    """
-    apply_ros_env_defaults()
-    check_roles(external, 'external')
-    spec = prepare(models_or_config, drive, dt_s, steps_per_rider, duration_s, record_every,
-                   realtime=realtime, input_timeout_s=input_timeout_s,
-                   startup_timeout_s=startup_timeout_s)
-    if realtime:
-        spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
-    roles = tuple(r for r in NODE_CLASSES if r not in external)
-    context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    try:
-        return run_graph_in_process(spec, drive, roles, context, 'composed',
-                                    run_timeout_s=run_timeout_s, source_factory=source_factory,
-                                    extra_nodes=extra_nodes, progress=progress,
-                                    stall_timeout_s=stall_timeout_s, live=live)
-    finally:
-        rclpy.shutdown(context=context)
+                 record_every: int = 1, **options: Any) -> GraphRunResult:
+    """COMPOSED.run(RunRequest(...)); `options` are RunRequest fields (realtime, external, ...)."""
+    return COMPOSED.run(RunRequest(models_or_config, drive, dt_s, steps_per_rider, duration_s,
+                                   record_every, **options))

@@ -47,6 +47,10 @@ class BatteryParams(NamedTuple):
     temperature_axis_c: np.ndarray = NO_TEMPERATURE_AXIS  # empty: one temperature
     ocv_table_v: np.ndarray = NO_OCV_TABLE  # (n_T, n_SoC)
     ecm_table: np.ndarray = NO_ECM_TABLE  # (n_T, 6, n_SoC): R_s, R_p, tau_p discharge, charge
+    # |I| below this is rest: the maps of the direction that polarised the RC branch (the sign
+    # of V_p) apply, so a rest relaxes with its own tau_p whatever a cycler's offset current
+    # (+-10 mA) says. 0: the direction is always the current's sign (eq. 27-29 as printed).
+    rest_current_a: float = 0.0
 
 
 @njit
@@ -115,11 +119,18 @@ def ecm_parameters(p: BatteryParams, soc: float, current_a: float) -> tuple[floa
 
 
 @njit
+def direction_current(p: BatteryParams, current_a: float, v_p_v: float) -> float:
+    """What picks the charge or discharge maps (eq. 27-29): the current, or V_p during a rest
+    (|I| < rest_current_a; V_p > 0 after a discharge)."""
+    return current_a if abs(current_a) >= p.rest_current_a else v_p_v
+
+
+@njit
 def battery_step(
     p: BatteryParams, soc: float, v_p_v: float, current_a: float, dt_s: float
 ) -> tuple[float, float, float]:
     """Advance one step with bus current I[n]; returns (V_t[n], SoC[n], V_p[n])."""
-    r_s_ohm, r_p_ohm, tau_p_s = ecm_parameters(p, soc, current_a)
+    r_s_ohm, r_p_ohm, tau_p_s = ecm_parameters(p, soc, direction_current(p, current_a, v_p_v))
     decay = math.exp(-dt_s / tau_p_s)
     v_p_new = decay * v_p_v + (1.0 - decay) * r_p_ohm * current_a  # eq. 47
     soc_new = soc - current_a * dt_s / (p.capacity_ah * 3600.0)  # eq. 30
@@ -139,7 +150,7 @@ def step(
 @njit
 def terminal_voltage(p: BatteryParams, soc: float, v_p_v: float, current_a: float) -> float:
     """V_t for a given state and current without advancing time (eq. 1)."""
-    r_s_ohm, _, _ = ecm_parameters(p, soc, current_a)
+    r_s_ohm, _, _ = ecm_parameters(p, soc, direction_current(p, current_a, v_p_v))
     return open_circuit_voltage(p, soc) - current_a * r_s_ohm - v_p_v
 
 

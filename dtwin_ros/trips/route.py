@@ -26,10 +26,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dtwin_ros.engines.drive import DriveInputs, RunResult
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models import road
+from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinModels
 from dtwin_ros.trips.route_input import RouteFixes
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.engines.drive import RunResult
+from dtwin_ros.models.run import RunResult
 from dtwin_ros.trips.html_report import CSS
 from dtwin_ros.trips.route import RouteProfile
 from dtwin_ros.trips.svg import line_plot, track_map

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from dtwin_ros.cli.main import main
-from dtwin_ros.models.battery import Battery
+from dtwin_ros.models import battery
 from dtwin_ros.params import DEFAULT_CONFIG, build_models, load_config
 
 LEAF = Path(__file__).resolve().parents[1] / 'data' / 'nissan_leaf_cell'  # test/data/README.md
@@ -22,20 +22,20 @@ BITRODE_MAP = ['--map', 'Time(s)=time_s', '--map', 'Current(A)=current_a',
 
 def pack_log(soc0: float = 0.8, seconds: float = 12.0) -> tuple[np.ndarray, np.ndarray,
                                                                  np.ndarray]:
-    """A 10 Hz log of the default pack (the Battery model stepped at 1 ms by hand): 2 s rest,
-    then a varying discharge and a regen burst; the logged current is held until the next
-    sample, and the step ending at a sample's stamp already draws it (engines/component.py)."""
+    """A 10 Hz log of the default pack (its step function run at 1 ms by hand): 2 s rest, then a
+    varying discharge and a regen burst; each logged current is the current over the interval
+    that ends at its stamp, as cyclers log (engines/component.py hold_until)."""
     p = build_models(load_config()).battery
     time_s = np.round(np.arange(0.0, seconds, 0.1), 1)
     current_a = np.where(time_s < 2.0, 0.0, 40.0 + 20.0 * np.sin(time_s))
     current_a[(time_s > 8.0) & (time_s < 9.0)] = -25.0
     current_a = np.round(current_a, 2)
-    battery = Battery(p, soc0)
-    voltage_v = [battery.v_t_v]
+    state = battery.initial_state(p, soc0)
+    voltage_v = [battery.terminal_voltage(p, state.soc, state.v_p_v, 0.0)]
     for k in range(1, time_s.size):
-        for _ in range(99):
-            battery.step(current_a[k - 1], 0.001)
-        voltage_v.append(battery.step(current_a[k], 0.001))
+        for _ in range(100):
+            state, v_t = battery.step(p, state, current_a[k], 0.001)
+        voltage_v.append(v_t)
     return time_s, current_a, np.round(np.array(voltage_v), 5)
 
 

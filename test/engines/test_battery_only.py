@@ -30,16 +30,17 @@ def test_constant_current_from_rest_follows_the_analytic_response() -> None:
     current_a = np.where(time_s < 60.0, 20.0, 0.0)
     out = run_battery_only(flat_cell(), time_s, current_a, 0.001, 0.9)
     assert out.steps == 120_000 and out.time_s[-1] == pytest.approx(120.0)
-    # step k (ending t_k) draws the latest sample at or before t_k: the 20 A logged at 0 s is
-    # drawn from the first step, the 0 A logged at 60 s already by the step ending at 60 s
-    on_s = np.minimum(time_s, 60.0 - 0.001)
+    # step k (ending t_k) draws the first sample at or after t_k (sample i is the current over
+    # (t[i-1], t[i]], as cyclers log): the 20 A logged at 59 s covers (58, 59], the 0 A logged
+    # at 60 s already covers (59, 60]
+    on_s = np.minimum(time_s, 59.0)
     soc = 0.9 - 20.0 * on_s / (3600.0 * CAP_AH)
     v_p = R_P * 20.0 * (1.0 - np.exp(-on_s / TAU_S))
     v_p = np.where(time_s < 60.0, v_p, v_p * np.exp(-(time_s - on_s) / TAU_S))
     expected = 3.0 + 1.2 * soc - np.where(time_s < 60.0, 20.0 * R_S, 0.0) - v_p
     expected[0] = 3.0 + 1.2 * 0.9  # step 0: the rested cell
     assert np.max(np.abs(out.voltage_v - expected)) < 1e-9
-    assert out.soc_end == pytest.approx(0.9 - 20.0 * 59.999 / (3600.0 * CAP_AH), abs=1e-9)
+    assert out.soc_end == pytest.approx(0.9 - 20.0 * 59.0 / (3600.0 * CAP_AH), abs=1e-9)
 
 
 def test_the_fused_loop_and_the_node_graph_agree() -> None:

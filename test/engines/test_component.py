@@ -22,8 +22,8 @@ def test_battery_alone_predicts_what_the_kernel_gives_from_the_measured_current(
     p = build_models(config).battery
     soc, v_p = 0.7, 0.0
     expected = [f32(terminal_voltage(p, soc, v_p, 0.0))]
-    for k in range(1, 2001):  # the held 50 Hz sample at t_k, float32 on the wire
-        held_a = f32(current_a[np.searchsorted(time_s, k * 0.001 + 1e-12, side='right') - 1])
+    for k in range(1, 2001):  # the 50 Hz sample covering (t_k - dt, t_k], float32 on the wire
+        held_a = f32(current_a[np.searchsorted(time_s, k * 0.001 - 1e-12, side='left')])
         v_t, soc, v_p = battery_step(p, soc, v_p, held_a, 0.001)
         expected.append(f32(v_t))
     assert np.array_equal(out['voltage_v'], np.array(expected))

@@ -7,8 +7,8 @@ import importlib
 import pytest
 
 from dtwin_ros.engines.composed import run_composed
-from dtwin_ros.engines.warmup import compile_kernels, kernels
 from dtwin_ros.models.jit import JIT_ENABLED
+from dtwin_ros.nodes.twin.warmup import compile_kernels, kernels
 from dtwin_ros.params import load_config, rates
 
 from .conftest import brake_test_ride

@@ -76,3 +76,24 @@ def test_fitted_maps_span_the_pack_operating_range(roam_air):
     assert 63.0 <= b.ocv_v[0] < 70.0 and b.ocv_v[-1] == pytest.approx(84.0, abs=0.5)  # Table 6
     for r in (b.r_s_discharge_ohm, b.r_s_charge_ohm):
         assert np.all((r > 0.03) & (r < 0.12))
+
+
+@pytest.mark.parametrize('rest_current_a, tau_s', [(0.0, 10.0), (0.05, 15.0)])
+def test_a_rest_relaxes_with_the_direction_that_polarised_it(flat_battery, rest_current_a, tau_s):
+    """A cycler's +10 mA "rest" after a discharge: by the sign of I (eq. 27-29 as printed) V_p
+    relaxes with the charge tau_p (10 s); with rest_current_a above it, with the discharge
+    tau_p (15 s) of the pulse that polarised it, toward the same I R_p."""
+    p = flat_battery._replace(rest_current_a=rest_current_a)
+    state = initial_state(p, 0.6, v_p_v=0.9)  # after a discharge: V_p > 0
+    for _ in range(5000):  # 5 s at -0.01 A (charging)
+        state, _ = step(p, state, -0.01, 1e-3)
+    r_p = 0.02 if tau_s == 10.0 else 0.03  # charge / discharge R_p of flat_battery
+    target = -0.01 * r_p
+    assert state.v_p_v == pytest.approx(target + (0.9 - target) * math.exp(-5.0 / tau_s),
+                                        rel=1e-9)
+
+
+def test_a_real_pulse_uses_its_own_maps_whatever_rest_current_a(flat_battery):
+    p = flat_battery._replace(rest_current_a=0.05)
+    state, v_t = step(p, initial_state(p, 0.6, v_p_v=0.9), -30.0, 1e-3)
+    assert v_t == pytest.approx(ocv(state.soc) + 30.0 * 0.05 - state.v_p_v, abs=1e-12)  # charge R_s
