@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.trips.importer import is_number
 
 OURS = ('time_s', 'current_a', 'voltage_v', 'step', 'capacity_ah')
 REQUIRED = ('time_s', 'current_a', 'voltage_v')
@@ -68,17 +69,9 @@ def _open_text(path: Path) -> list[str]:
             and not line.startswith('#')]
 
 
-def _is_number(cell: str) -> bool:
-    try:
-        float(cell)
-    except ValueError:
-        return False
-    return True
-
-
 def _looks_like_header(cells: Sequence[str]) -> bool:
     filled = [c.strip() for c in cells if c.strip()]
-    return sum(_is_number(c) for c in filled) < len(filled) / 2
+    return sum(is_number(c) for c in filled) < len(filled) / 2
 
 
 def _floats(path: Path, rows: list[list[str]], index: int, name: str, first_line: int

@@ -26,12 +26,13 @@ from typing import Any
 
 import numpy as np
 
+from dtwin_ros.cli.ride import ride_config
 from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.engines.request import ENGINES, RunRequest, engine
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.run import DriveInputs, RunResult
-from dtwin_ros.params import TwinConfig, build_models, config_layers, load_config, rates
+from dtwin_ros.params import build_models, rates
 
 TIME_COLUMNS = ('cycSecs', 'time_s')
 SPEED_COLUMNS = {'cycMps': 1.0, 'speed_mps': 1.0, 'speed_kmh': 1.0 / 3.6}  # -> m/s
@@ -144,12 +145,7 @@ def _run_engine(engine_name: str, models: Any, drive: DriveInputs, dt_s: float,
 
 def run(args: argparse.Namespace) -> int:
     time_s, speed_mps, grade = read_cycle(args.csv)
-    config: TwinConfig = load_config(*config_layers(args.config))
-    if args.mass_kg is not None:
-        config = config.with_overrides({'*': {'gross_mass_kg': args.mass_kg}})
-    soc0 = config.node('battery')['initial_soc'] if args.initial_soc is None else args.initial_soc
-    if not 0.0 <= soc0 <= 1.0:
-        raise DtwinError(f'--initial-soc {soc0:g}: must be within 0-1')
+    config, soc0 = ride_config(args)
     models = build_models(config)
     dt_s, spr = rates(config)
     rider_dt_s = spr * dt_s

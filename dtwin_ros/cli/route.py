@@ -22,9 +22,10 @@ from typing import Any
 import numpy as np
 
 from dtwin_ros.cli.cycle import USABLE_SOC, usable_energy_wh
+from dtwin_ros.cli.ride import ride_config
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import RunResult
-from dtwin_ros.params import TwinConfig, build_models, config_layers, load_config, rates
+from dtwin_ros.params import TwinConfig, build_models, rates
 from dtwin_ros.progress import Progress
 from dtwin_ros.trips.route import CRUISE_KMH, RouteProfile, predict_route, profile_route
 from dtwin_ros.trips.route_html import profile_csv, render_route_html
@@ -119,12 +120,7 @@ def run(args: argparse.Namespace) -> int:
     if not 1.0 <= args.cruise_kmh <= 150.0:
         raise DtwinError(f'--cruise-kmh {args.cruise_kmh:g}: must be within 1-150')
     profile = profile_route(fixes, args.cruise_kmh)
-    config = load_config(*config_layers(args.config))
-    if args.mass_kg is not None:
-        config = config.with_overrides({'*': {'gross_mass_kg': args.mass_kg}})
-    soc0 = config.node('battery')['initial_soc'] if args.initial_soc is None else args.initial_soc
-    if not 0.0 <= soc0 <= 1.0:
-        raise DtwinError(f'--initial-soc {soc0:g}: must be within 0-1')
+    config, soc0 = ride_config(args)
     models = build_models(config)
     dt_s, spr = rates(config)
     name = args.file.stem

@@ -111,7 +111,7 @@ def _map_hint(name: str, header: list[str]) -> str:
     return f"--map '{theirs}={name}'"
 
 
-def _is_number(cell: str) -> bool:
+def is_number(cell: str) -> bool:
     try:
         float(cell)
     except ValueError:
@@ -164,7 +164,7 @@ def read_csv_columns(
     header = [column_map.get(name.strip(), name.strip()) for name in rows[0]]
     missing = [name for name in required if name not in header]
     if missing:
-        if sum(_is_number(cell) for cell in rows[0]) > len(rows[0]) // 2:
+        if sum(is_number(cell) for cell in rows[0]) > len(rows[0]) // 2:
             raise DtwinError(f'{path}: no header row (the first row is numbers: '
                              f'{",".join(rows[0][:4])}...); add a header row naming the '
                              f'columns, then --map THEIRS={missing[0]}')
