@@ -3,7 +3,7 @@
 
 Engines: the registry of engines/request.py ('fused', 'composed', 'distributed'); every one is
 called with a RunRequest built from the trip's config (`engine_request`). A graph engine also gets
-the trip player and validator (nodes/live.py); `options` (RunRequest fields: `live=` the
+the trip player and validator (trips/live.py); `options` (RunRequest fields: `live=` the
 dashboard's `update(channels, complete_columns)`, `domain_id`, `realtime`, `external`) go into
 the request. The fused engine calls no `live`: a dashboard gets
 its run after it (cli/replay.py).
@@ -109,7 +109,7 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
     writer = OutputsWriter(out / 'outputs.mcap', prepared.config) if write_outputs else None
     live = None
     options = dict(options or {})
-    if chosen.graph:  # trip player and validator as nodes of the graph (nodes/live.py)
+    if chosen.graph:  # trip player and validator as nodes of the graph (trips/live.py)
         from dtwin_ros.trips.live import LiveReplay
         live = LiveReplay(prepared)
         options = {**live.hooks(), **options}

@@ -5,7 +5,7 @@ process, delays the run and leaves its outputs unchanged.
 Two busy-loop processes (one per core of a 2-core machine, each stopping on its own after
 HOG_S) run beside every distributed run; each run must complete with the fused engine's
 channels, bit for bit. Repeated RUNS times: a lost start message or a too-tight timeout showed
-up in one run of two before the start handshake (nodes/handshake.py).
+up in one run of two before the start handshake (nodes/twin/handshake.py).
 """
 
 from __future__ import annotations

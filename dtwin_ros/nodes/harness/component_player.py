@@ -8,7 +8,7 @@ Roles it plays:
   /road/grade and /environment/wind stamped t_j; it collects /vehicle/load stamped j spr + 1.
 
 Lockstep: inputs go out at most `window` node steps ahead of the last output received, so
-memory stays flat; the node steps only when its inputs for the step are in (nodes/base.py).
+memory stays flat; the node steps only when its inputs for the step are in (nodes/twin/base.py).
 """
 
 from __future__ import annotations

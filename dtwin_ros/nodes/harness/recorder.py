@@ -112,7 +112,7 @@ class Recorder(Node):
             self._subs[topic] = (sub, callback)
 
     def local_callback(self, topic: str) -> Callable[[Any], None]:
-        """Real time: `topic` is handed over in-process (nodes/realtime.py); drop its DDS
+        """Real time: `topic` is handed over in-process (nodes/twin/realtime.py); drop its DDS
         subscription and return the callback to hand it to."""
         sub, callback = self._subs[topic]
         if sub is not None:

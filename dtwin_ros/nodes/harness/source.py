@@ -4,7 +4,7 @@
 Lockstep: sample j goes out while j <= (last step the graph finished) // steps_per_rider + window,
 so the graph never waits for it and memory stays flat; progress is read from /battery/state (the
 last link of each step), which also paces /clock (every `clock_period_s` of sim time).
-Lockstep with `options.peers`: nothing goes out before the start handshake (nodes/handshake.py).
+Lockstep with `options.peers`: nothing goes out before the start handshake (nodes/twin/handshake.py).
 Real time: sample j goes out when the wall clock reaches its time; /clock follows the wall clock.
 The trip player publishes the same topics from a bag; this class only needs the four arrays.
 """
@@ -87,7 +87,7 @@ class DriveSource(Node):
                 self._realtime_tick()
             return
         if self.options.peers and not self.options.realtime and self.handshake is None:
-            # nodes/handshake.py: nothing goes out before every role has matched every peer
+            # nodes/twin/handshake.py: nothing goes out before every role has matched every peer
             self.handshake = Handshake(self, self.ROLE, self.options.present, self.options.peers)
         idle_s = self._start_clock.idle_s(time.monotonic(), self.handshake)
         short = [(p.topic_name, p.get_subscription_count(), n) for p, n in self._outputs

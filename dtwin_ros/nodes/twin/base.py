@@ -3,10 +3,10 @@ step, the lockstep start barrier, the missing-input watchdog, real-time ticking 
 report on /diagnostics.
 
 Lockstep: a node steps k only when every input it needs for k is buffered, then stamps its
-outputs k. Real time: the process's Ticker (nodes/realtime.py) calls realtime_step(k) when step k
+outputs k. Real time: the process's Ticker (nodes/twin/realtime.py) calls realtime_step(k) when step k
 is due; the node steps with the latest inputs (zero-order hold).
 
-Start (lockstep): outputs matched, then the handshake of nodes/handshake.py with every peer, with
+Start (lockstep): outputs matched, then the handshake of nodes/twin/handshake.py with every peer, with
 up to startup_timeout_s of no progress (no new match, no new peer). Watchdog: a node that has not
 taken a step that needed the running loop (its first step, or its second for nodes whose first
 uses initial states only) waits up to startup_timeout_s for its inputs; after that, a gap of
@@ -66,7 +66,7 @@ class RunOptions:
     input_timeout_s: float = 5.0
     startup_timeout_s: float = 30.0  # barrier, and the wait for the inputs of the first step
     t0_ns: int = 0  # real time: steady-clock (CLOCK_MONOTONIC) time of step 0; 0 = at start
-    peers: tuple[str, ...] = ()  # lockstep: roles that announce readiness (nodes/handshake.py)
+    peers: tuple[str, ...] = ()  # lockstep: roles that announce readiness (nodes/twin/handshake.py)
 
 
 class Inbox:
@@ -108,7 +108,7 @@ class Inbox:
         return True
 
     def put_local(self, msg: Any) -> None:
-        """A message handed over in-process by the real-time ticker (nodes/realtime.py)."""
+        """A message handed over in-process by the real-time ticker (nodes/twin/realtime.py)."""
         self.put(self.stamp_of(msg) // self.dt_ns, msg)
 
     def take_latest(self) -> Any:

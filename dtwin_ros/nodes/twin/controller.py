@@ -10,7 +10,7 @@ z = P_copper W, the controller's estimates).
 Real time: the battery state is the latest (zero-order hold). The motor feedback is the newest
 step s for which both /motor/joint_state and /motor/phase_currents have arrived (an angle and
 currents of different steps would give a wrong dq transform). In one process s = k - 1 always
-(nodes/realtime.py). Across processes s may be older: the model is told its age k - 1 - s and
+(nodes/twin/realtime.py). Across processes s may be older: the model is told its age k - 1 - s and
 whether it is new since the last step, and extrapolates the angle / holds its integrators
 (models/controller.py `step`).
 """

@@ -16,9 +16,9 @@ until the release is one hop: ~0.15 ms after the release at the median, as a bar
 Topics between nodes of the same process do not go through DDS: the ticker hands the producer's
 message straight to the consumer's inbox (and to the recorder of a composed run), so in one
 process every node sees the inputs of the step before, exactly as in lockstep; DDS carries them
-to other processes and observers (nodes/base.py Tap). Across processes feedback may be older
+to other processes and observers (nodes/twin/base.py Tap). Across processes feedback may be older
 than one step; the controller and the motor then hold their commands in the rotor frame
-(nodes/controller.py, nodes/motor.py).
+(nodes/twin/controller.py, nodes/twin/motor.py).
 
 Overrun: a step that starts more than one period after its release (t_start - (t0 + k dt) > dt),
 i.e. when the next step is already due. Steps before every required input has arrived once are
