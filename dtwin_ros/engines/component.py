@@ -1,5 +1,6 @@
 """Component runs (paper Table 11): one twin node alone, through the real node and its topics,
-fed with recorded signals of its neighbours by a component player (nodes/harness/component_player.py).
+fed with recorded signals of its neighbours by a component player
+(nodes/harness/component_player.py).
 
     run_component('battery', config, {'current_a': i_a}, time_s)
         -> {'time_s', 'voltage_v', 'soc', 'current_a'}  (fast steps 0..n; step 0 = rested pack)

@@ -12,6 +12,7 @@ Measured series are drawn in grey, predicted in colour, as in the report's plots
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -96,7 +97,11 @@ def layout_json() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    target = Path(argv[0]) if argv else LAYOUT_PATH
+    parser = argparse.ArgumentParser(prog='python -m dtwin_ros.nodes.dashboard.layout',
+                                     description='Write the Foxglove layout of the dashboard.')
+    parser.add_argument('target', nargs='?', type=Path, default=LAYOUT_PATH,
+                        help=f'where to write it (default {LAYOUT_PATH.name} in config/)')
+    target = parser.parse_args(argv).target
     target.write_text(layout_json())
     print(f'wrote {target}')
     return 0

@@ -4,7 +4,8 @@
 Lockstep: sample j goes out while j <= (last step the graph finished) // steps_per_rider + window,
 so the graph never waits for it and memory stays flat; progress is read from /battery/state (the
 last link of each step), which also paces /clock (every `clock_period_s` of sim time).
-Lockstep with `options.peers`: nothing goes out before the start handshake (nodes/twin/handshake.py).
+Lockstep with `options.peers`: nothing goes out before the start handshake
+(nodes/twin/handshake.py).
 Real time: sample j goes out when the wall clock reaches its time; /clock follows the wall clock.
 The trip player publishes the same topics from a bag; this class only needs the four arrays.
 """

@@ -3,12 +3,12 @@ step, the lockstep start barrier, the missing-input watchdog, real-time ticking 
 report on /diagnostics.
 
 Lockstep: a node steps k only when every input it needs for k is buffered, then stamps its
-outputs k. Real time: the process's Ticker (nodes/twin/realtime.py) calls realtime_step(k) when step k
-is due; the node steps with the latest inputs (zero-order hold).
+outputs k. Real time: the process's Ticker (nodes/twin/realtime.py) calls realtime_step(k) when
+step k is due; the node steps with the latest inputs (zero-order hold).
 
-Start (lockstep): outputs matched, then the handshake of nodes/twin/handshake.py with every peer, with
-up to startup_timeout_s of no progress (no new match, no new peer). Watchdog: a node that has not
-taken a step that needed the running loop (its first step, or its second for nodes whose first
+Start (lockstep): outputs matched, then the handshake of nodes/twin/handshake.py with every peer,
+with up to startup_timeout_s of no progress (no new match, no new peer). Watchdog: a node that has
+not taken a step that needed the running loop (its first step, or its second for nodes whose first
 uses initial states only) waits up to startup_timeout_s for its inputs; after that, a gap of
 input_timeout_s in its inputs stops it with an error naming the topic, step and producer, unless
 the producer is still matched (alive: a busy machine), which is waited for up to
