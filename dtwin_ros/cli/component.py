@@ -30,6 +30,7 @@ from dtwin_ros.cli.component_output import fmt_r, note, pyplot, report, thin, wr
 from dtwin_ros.cli.import_csv import _pairs
 from dtwin_ros.engines.battery_only import rest_soc, run_battery_only
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.params import TwinConfig, battery_params, config_layers, load_config, rates
 from dtwin_ros.progress import Progress
 from dtwin_ros.trips.measured import read_measured, score
@@ -148,6 +149,12 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
         'steps': int(steps), 'samples': int(t_s.size), 'duration_s': float(t_s[-1] - t_s[0]),
         'capacity_ah': params.capacity_ah, 'initial_soc_from': soc_from,
     }
+    result.update(map_coverage(params, soc_pred, v_pred, v_meas))
+    if result['samples_outside_map']:
+        notes.append(f"{result['samples_outside_map']} samples with the SoC outside the OCV "
+                     f"map ({params.soc_axis[0]:.2f}-{params.soc_axis[-1]:.2f}), where V_oc is "
+                     f"held at the map's end; inside it: RMSE {result['rmse_in_map_mv']:.1f} mV, "
+                     f"max {result['max_in_map_mv']:.1f} mV")
     if 'soc' in measured.columns:
         soc_m = measured.columns['soc'][np.isfinite(measured.columns['soc'])]
         result['measured_soc_change_pct'] = 100.0 * float(soc_m[-1] - soc_m[0])
@@ -162,6 +169,17 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
            f"SoC {soc0:.3f} -> {result['soc_end']:.3f} ({result['steps']:,} steps, "
            f"{args.engine})")
     return 0
+
+
+def map_coverage(params: BatteryParams, soc: np.ndarray, v_pred: np.ndarray,
+                 v_meas: np.ndarray) -> dict[str, Any]:
+    """How many scored samples lie outside the SoC range of the OCV map (eq. 26 holds V_oc at its
+    ends there), and the error over the samples inside it (mV)."""
+    inside = (soc >= params.soc_axis[0] - 1e-9) & (soc <= params.soc_axis[-1] + 1e-9)
+    err_mv = (v_pred[inside] - v_meas[inside]) * 1e3
+    return {'samples_outside_map': int(np.count_nonzero(~inside)),
+            'rmse_in_map_mv': float(np.sqrt(np.mean(err_mv ** 2))) if err_mv.size else None,
+            'max_in_map_mv': float(np.max(np.abs(err_mv))) if err_mv.size else None}
 
 
 def battery_plot(png: Path, series: dict[str, np.ndarray], result: dict[str, Any]) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -225,3 +226,33 @@ def test_our_column_names_units_and_a_logged_soc(tmp_path, capsys):
                                   '--voltage-unit', 'mV', '--json'])
     assert result['rmse_mv'] < 0.02
     assert result['measured_soc_change_pct'] == pytest.approx(-1.0)
+
+
+def shared_leaf_hppc() -> Path:
+    """The whole 25 C Leaf HPPC export (../shared/data/real, ORNL, MIT; DTWIN_SHARED_DIR)."""
+    shared = os.environ.get('DTWIN_SHARED_DIR')
+    root = Path(shared) if shared else Path(__file__).resolve().parents[2].parent / 'shared'
+    leaf = root / 'data' / 'real' / 'nissan_leaf_cell'
+    return leaf / 'NissanLeaf-cell-Low-Current-HPPC-25C-2.csv.gz'
+
+
+def test_the_cells_own_hppc_fit_predicts_its_last_steps_and_says_where_the_map_ends(
+        tmp_path, capsys):
+    """characterise hppc -> its fragment as a --config layer -> component battery on the last two
+    SoC steps and the discharge to 3.0 V: inside the map the error stays small; below the map's
+    lowest SoC (V_oc held there, eq. 26) it does not, and the output says so."""
+    test = shared_leaf_hppc()
+    assert test.exists(), f'real data missing: {test} (set DTWIN_SHARED_DIR)'
+    assert main(['characterise', 'hppc', str(test), '--out', str(tmp_path / 'fit')]) == 0
+    capsys.readouterr()
+    fragment = (tmp_path / 'fit' / 'battery.yaml').read_text()
+    assert 'rest_current_a: 0.6' in fragment and 'capacity_ah: 30.48' in fragment
+    result, err = run_json(capsys, ['component', 'battery', str(test), *BITRODE_MAP, '--config',
+                                    str(tmp_path / 'fit' / 'battery.yaml'), '--start-s', '50000',
+                                    '--json'])
+    assert result['soc_start'] == pytest.approx(0.17, abs=0.01)  # from the 1 h rest's voltage
+    assert result['soc_end'] == pytest.approx(0.0, abs=0.02)  # the test's own capacity
+    assert 500 < result['samples_outside_map'] < result['samples']
+    assert result['max_in_map_mv'] < 100.0 < result['max_mv']  # measured: 78 mV, 446 mV
+    assert result['rmse_in_map_mv'] < 60.0  # measured: 45 mV
+    assert 'outside the OCV map' in err
