@@ -28,8 +28,9 @@ def build_parser() -> argparse.ArgumentParser:
                                 'telemetry (/telemetry/battery, /telemetry/motor, '
                                 '/telemetry/rider, /gps/fix), stamped in sim time.')
     p.add_argument('bag', type=Path, help='trip bag (.mcap or rosbag2 directory)')
-    p.add_argument('--config', type=Path, metavar='YAML',
-                   help='parameter file (default: config/roam_air.yaml)')
+    p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
+                   help='parameter file layered over config/roam_air.yaml (repeatable: later '
+                   'files override earlier ones)')
     pace = p.add_mutually_exclusive_group()
     pace.add_argument('--rate', type=float, metavar='R',
                       help='pace at R x real time (lockstep: a cap on the graph\'s pace; '
@@ -72,14 +73,14 @@ def run_player(argv: list[str] | None = None) -> int:
     from dtwin_ros.nodes.contract import ROLES
     from dtwin_ros.nodes.harness.player import TripPlayer, initial_state_at, played_span
     from dtwin_ros.nodes.twin.base import RunOptions
-    from dtwin_ros.params import rates
+    from dtwin_ros.params import config_layers, load_config, rates
     from dtwin_ros.progress import Progress
     from dtwin_ros.trips.replay import prepare_trip
 
     try:
         if args.window < 1:
             raise DtwinError(f'--window must be >= 1, got {args.window}')
-        prepared = prepare_trip(args.bag, args.config)
+        prepared = prepare_trip(args.bag, load_config(*config_layers(args.config)))
         dt_s, spr = rates(prepared.config)
         _, span_s = played_span(prepared, args.start_offset, args.duration)
         n_steps = 0 if args.loop else int(round(span_s / dt_s))

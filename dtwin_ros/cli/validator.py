@@ -19,7 +19,7 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.experimental import EventsExecutor
 
     from dtwin_ros.errors import DtwinError
-    from dtwin_ros.params import battery_params, load_config, rates
+    from dtwin_ros.params import battery_params, config_layers, load_config, rates
 
     p = argparse.ArgumentParser(prog='python -m dtwin_ros.cli.validator',
                                 description='Running validation metrics on /validation/metrics.')
@@ -27,7 +27,8 @@ def main(argv: list[str] | None = None) -> int:
                    'GPS path (default: the raw /gps/fix path)')
     p.add_argument('--start-offset', type=float, default=0.0, metavar='S',
                    help='the player\'s --start-offset (with --bag)')
-    p.add_argument('--config', type=Path, metavar='YAML', help='parameter file')
+    p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
+                   help='parameter file layered over config/roam_air.yaml (repeatable)')
     p.add_argument('--record-every', type=int, default=10, metavar='N',
                    help='score every N-th fast step of the predicted topics (default 10)')
     args = p.parse_args(argv)
@@ -39,12 +40,12 @@ def main(argv: list[str] | None = None) -> int:
             from dtwin_ros.nodes.harness.player import played_span
             from dtwin_ros.trips.live import trip_distance
             from dtwin_ros.trips.replay import prepare_trip
-            prepared = prepare_trip(args.bag, args.config)
+            prepared = prepare_trip(args.bag, load_config(*config_layers(args.config)))
             config = prepared.config
             first, _ = played_span(prepared, args.start_offset)
             distance = trip_distance(prepared, first * prepared.rider_period_s)
         else:
-            config = load_config(args.config) if args.config else load_config()
+            config = load_config(*config_layers(args.config))
         dt_s, _ = rates(config)
         battery = battery_params(config)
     except DtwinError as exc:
