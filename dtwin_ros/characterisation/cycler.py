@@ -11,9 +11,6 @@ Why no PyProBE/cellpy/galvani here: see README "HPPC from real cyclers" (none re
 
 from __future__ import annotations
 
-import csv
-import gzip
-import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.trips.importer import is_number
+from dtwin_ros.trips.importer import csv_rows, is_number
 
 OURS = ('time_s', 'current_a', 'voltage_v', 'step', 'capacity_ah')
 REQUIRED = ('time_s', 'current_a', 'voltage_v')
@@ -53,20 +50,6 @@ class CyclerLog:
     step: np.ndarray | None = None
     capacity_ah: np.ndarray | None = None  # the cycler's Ah counter, paper sign, as logged
     notes: list[str] = field(default_factory=list)
-
-
-def _open_text(path: Path) -> list[str]:
-    try:
-        if path.suffix == '.gz':
-            with gzip.open(path, 'rt', encoding='utf-8-sig', newline='') as fh:
-                text = fh.read()
-        else:
-            text = path.read_text(encoding='utf-8-sig')
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
-        raise DtwinError(f'{path}: cannot read ({exc.__class__.__name__}: {exc})'
-                         .splitlines()[0]) from None
-    return [line for line in io.StringIO(text, newline='') if line.strip()
-            and not line.startswith('#')]
 
 
 def _looks_like_header(cells: Sequence[str]) -> bool:
@@ -107,14 +90,7 @@ def read_cycler_csv(path: str | Path, column_map: Mapping[str, str] | None = Non
                                (current_sign, SIGNS, '--current-sign')):
         if value not in table:
             raise DtwinError(f'{flag} {value}: expected one of {", ".join(table)}')
-    lines = _open_text(path)
-    if not lines:
-        raise DtwinError(f'{path}: empty file')
-    try:
-        dialect: type[csv.Dialect] | csv.Dialect = csv.Sniffer().sniff(lines[0], ',;\t')
-    except csv.Error:
-        dialect = csv.excel
-    rows = list(csv.reader(lines, dialect))
+    rows, _ = csv_rows(path)
     notes: list[str] = []
     if columns:
         header, data, first_line = list(columns), rows, 1

@@ -111,6 +111,25 @@ def _map_hint(name: str, header: list[str]) -> str:
     return f"--map '{theirs}={name}'"
 
 
+def csv_rows(path: Path) -> tuple[list[list[str]], str]:
+    """The rows of a CSV or .csv.gz (blank and '#' lines dropped, BOM removed) and the delimiter
+    sniffed among , ; tab; DtwinError naming the file when it cannot be read or is empty."""
+    opener: Any = gzip.open if path.suffix == '.gz' else open
+    try:
+        with opener(path, 'rt', newline='', encoding='utf-8-sig') as stream:
+            lines = [line for line in stream if line.strip() and not line.startswith('#')]
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
+        raise DtwinError(f'{path}: cannot read CSV ({exc.__class__.__name__}: {exc})'
+                         .splitlines()[0]) from None
+    if not lines:
+        raise DtwinError(f'{path}: empty CSV (expected a header row and data rows)')
+    try:
+        dialect: Any = csv.Sniffer().sniff(lines[0], delimiters=',;\t')
+    except csv.Error:
+        dialect = csv.excel
+    return list(csv.reader(lines, dialect)), str(getattr(dialect, 'delimiter', ','))
+
+
 def is_number(cell: str) -> bool:
     try:
         float(cell)
@@ -148,19 +167,7 @@ def read_csv_columns(
         if ours not in known:
             raise DtwinError(f'--map {theirs}={ours}: unknown column {ours!r}'
                              f'{_closest(ours, known)}; known: {", ".join(known)}')
-    opener: Any = gzip.open if path.suffix == '.gz' else open
-    try:
-        with opener(path, 'rt', newline='', encoding='utf-8-sig') as stream:
-            lines = [line for line in stream if line.strip() and not line.startswith('#')]
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
-        raise DtwinError(f'{path}: cannot read CSV ({exc.__class__.__name__}: {exc})') from None
-    if not lines:
-        raise DtwinError(f'{path}: empty CSV (expected a header row and data rows)')
-    try:
-        dialect: Any = csv.Sniffer().sniff(lines[0], delimiters=',;\t')
-    except csv.Error:
-        dialect = csv.excel
-    rows = list(csv.reader(lines, dialect))
+    rows, _ = csv_rows(path)
     header = [column_map.get(name.strip(), name.strip()) for name in rows[0]]
     missing = [name for name in required if name not in header]
     if missing:

@@ -22,7 +22,6 @@ not run backwards; repeated stamps are kept (the 1 Hz down-sampling averages the
 
 from __future__ import annotations
 
-import csv
 import difflib
 import math
 import re
@@ -34,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.trips.importer import csv_rows
 
 REQUIRED = ('time', 'lat_deg', 'lon_deg', 'alt_m')
 OPTIONAL = ('speed_kmh', 'speed_mps', 'wind_speed_kmh', 'wind_speed_mps', 'wind_from',
@@ -167,18 +167,7 @@ def _utc(stamp: datetime) -> datetime:
 # ---------------------------------------------------------------------------------------- CSV
 
 def read_csv(path: Path, column_map: dict[str, str]) -> RouteFixes:
-    try:
-        with open(path, newline='', encoding='utf-8-sig') as stream:
-            lines = [ln for ln in stream if ln.strip() and not ln.startswith('#')]
-    except UnicodeDecodeError as exc:
-        raise DtwinError(f'{path}: not a text CSV ({exc.reason})') from None
-    if not lines:
-        raise DtwinError(f'{path}: empty file (expected a header row and fixes)')
-    try:
-        dialect: Any = csv.Sniffer().sniff(lines[0], delimiters=',;\t')
-    except csv.Error:
-        dialect = csv.excel
-    rows = list(csv.reader(lines, dialect))
+    rows, delimiter = csv_rows(path)
     theirs = [h.strip() for h in rows[0]]
     for name in column_map:
         if name not in theirs:
@@ -206,7 +195,7 @@ def read_csv(path: Path, column_map: dict[str, str]) -> RouteFixes:
         if name not in mapped and normalise(name) in UNITLESS_WIND:
             notes.append(f'column {name!r} left out: a wind speed without a unit; add '
                          f"--map '{name}=wind_speed_kmh' (or wind_speed_mps) to use it")
-    decimal_comma = getattr(dialect, 'delimiter', ',') == ';'
+    decimal_comma = delimiter == ';'
     data = rows[1:]
 
     def cells(name: str) -> list[str]:
