@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.ride import ride_config
+from dtwin_ros.cli.ride import USABLE_SOC, ride_config, ride_energy
 from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.engines.request import ENGINES, RunRequest, engine
 from dtwin_ros.errors import DtwinError
@@ -37,7 +37,6 @@ from dtwin_ros.params import build_models, rates
 TIME_COLUMNS = ('cycSecs', 'time_s')
 SPEED_COLUMNS = {'cycMps': 1.0, 'speed_mps': 1.0, 'speed_kmh': 1.0 / 3.6}  # -> m/s
 GRADE_COLUMNS = ('cycGrade', 'grade')  # rise/run
-USABLE_SOC = (0.1, 1.0)
 TRACE_BAND_KMH = 2.0
 
 
@@ -117,13 +116,6 @@ def read_cycle(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return time_s, speed_mps, grade
 
 
-def usable_energy_wh(bp: BatteryParams, soc_low: float, soc_high: float) -> float:
-    """C * integral of OCV(SoC) dSoC (eq. 26 map, linear in between), A h * V = Wh."""
-    grid = np.union1d(np.clip(bp.soc_axis, soc_low, soc_high), [soc_low, soc_high])
-    ocv_v = np.interp(grid, bp.soc_axis, bp.ocv_v)
-    return bp.capacity_ah * float(np.sum(0.5 * (ocv_v[1:] + ocv_v[:-1]) * np.diff(grid)))
-
-
 def _run_engine(engine_name: str, models: Any, drive: DriveInputs, dt_s: float,
                 spr: int) -> RunResult:
     result = engine('fused').run(RunRequest(models, drive, dt_s, spr, record_every=spr))
@@ -182,12 +174,8 @@ def make_report(name: str, engine: str, result: RunResult, trace_mps: np.ndarray
     distance_km = float(result['distance_m'][-1]) / 1000.0
     energy_wh = result.energy_j['battery'] / 3600.0
     soc = result['soc']
-    used_ocv_wh = usable_energy_wh(bp, float(soc[-1]), float(soc[0]))
-    if soc[-1] > soc[0]:  # the cycle charged the pack
-        used_ocv_wh = -usable_energy_wh(bp, float(soc[0]), float(soc[-1]))
-    usable_wh = usable_energy_wh(bp, *USABLE_SOC)
-    range_km = (distance_km * usable_wh / used_ocv_wh
-                if used_ocv_wh > 0 and distance_km > 0 else None)
+    used_ocv_wh, usable_wh, range_km = ride_energy(bp, float(soc[0]), float(soc[-1]),
+                                                   distance_km)
     return {
         'trip': name,
         'engine': engine,

@@ -21,8 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.cycle import USABLE_SOC, usable_energy_wh
-from dtwin_ros.cli.ride import ride_config
+from dtwin_ros.cli.ride import ride_config, ride_energy
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.params import TwinConfig, build_models, rates
@@ -68,10 +67,7 @@ def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: Run
     followed_m = float(result['distance_m'][-1])
     energy_wh = result.energy_j['battery'] / 3600.0
     soc = result['soc']
-    used_ocv_wh = usable_energy_wh(bp, float(soc[-1]), float(soc[0]))
-    if soc[-1] > soc[0]:  # the ride charged the pack
-        used_ocv_wh = -usable_energy_wh(bp, float(soc[0]), float(soc[-1]))
-    usable_wh = usable_energy_wh(bp, *USABLE_SOC)
+    ride = ride_energy(bp, float(soc[0]), float(soc[-1]), followed_m / 1000.0)
     speed_error_kmh = 3.6 * (result['vehicle_speed_mps'][1:] - np.interp(
         result['time_s'][1:], profile.time_s, profile.speed_mps))
     report: dict[str, Any] = {
@@ -82,8 +78,7 @@ def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: Run
         'energy_wh': energy_wh,
         'wh_per_km': energy_wh / (followed_m / 1000.0) if followed_m > 0 else None,
         'soc_change_pct': 100.0 * float(soc[-1] - soc[0]),
-        'range_km': (followed_m / 1000.0 * usable_wh / used_ocv_wh
-                     if used_ocv_wh > 0 and followed_m > 0 else None),
+        'range_km': ride.range_km,
         'max_grade_pct': 100.0 * math.tan(float(np.max(np.abs(profile.grade_rad)))),
         'trip': name,
         'source': str(fixes.source),
@@ -94,7 +89,7 @@ def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: Run
         'gps_distance_m': profile.gps_distance_m,
         'speed_rms_error_kmh': float(np.sqrt(np.mean(speed_error_kmh ** 2))),
         'soc_start': float(soc[0]), 'soc_end': float(soc[-1]),
-        'usable_pack_wh': usable_wh,
+        'usable_pack_wh': ride.usable_pack_wh,
         'gross_mass_kg': float(config.node('vehicle')['gross_mass_kg']),
         'engine': 'fused', 'steps': int(result.steps), 'wall_s': float(result.wall_s),
         'notes': [*fixes.notes, *profile.notes],

@@ -6,8 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dtwin_ros.cli.cycle import read_cycle, usable_energy_wh
+from dtwin_ros.cli.cycle import read_cycle
 from dtwin_ros.cli.main import main
+from dtwin_ros.cli.ride import usable_energy_wh
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import build_models, load_config
 
