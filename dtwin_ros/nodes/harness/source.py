@@ -34,7 +34,7 @@ from dtwin_ros.nodes.contract import (
     step_ns,
 )
 from dtwin_ros.nodes.twin.base import POLL_S, RunOptions
-from dtwin_ros.nodes.twin.handshake import HANDSHAKE_PATIENCE, Handshake, StartClock
+from dtwin_ros.nodes.twin.handshake import Handshake, StartClock, start_gate
 
 
 class DriveSource(Node):
@@ -91,20 +91,11 @@ class DriveSource(Node):
             # nodes/twin/handshake.py: nothing goes out before every role has matched every peer
             self.handshake = Handshake(self, self.ROLE, self.options.present, self.options.peers)
         idle_s = self._start_clock.idle_s(time.monotonic(), self.handshake)
-        short = [(p.topic_name, p.get_subscription_count(), n) for p, n in self._outputs
-                 if p.get_subscription_count() < n]
-        wait_s = self.options.startup_timeout_s
-        if short:
-            if idle_s > wait_s:
-                topic, have, need = short[0]
-                self._fail(f'{self.get_name()}: {topic} has {have} of {need} subscribers '
-                           f'after {wait_s:g} s')
-            return
-        if self.handshake is not None and not self.handshake.poll():
-            # waiting for peers: twice as patient, so a peer that cannot match names the cause
-            if idle_s > HANDSHAKE_PATIENCE * wait_s:
-                self._fail(f'{self.get_name()}: start handshake: {self.handshake.waiting} '
-                           f'(no progress for {HANDSHAKE_PATIENCE * wait_s:g} s)')
+        opened, error = start_gate(self, self._outputs, self.handshake, idle_s,
+                                   self.options.startup_timeout_s)
+        if error:
+            self._fail(error)
+        if not opened:
             return
         self.connected = True
         self._t0_ns = self.options.t0_ns or self.steady.now().nanoseconds

@@ -45,7 +45,7 @@ from dtwin_ros.nodes.contract import (
     status_text,
     step_ns,
 )
-from dtwin_ros.nodes.twin.handshake import HANDSHAKE_PATIENCE, Handshake, StartClock
+from dtwin_ros.nodes.twin.handshake import Handshake, StartClock, start_gate
 from dtwin_ros.params import SCHEMA, SHARED, Spec, check_value
 
 POLL_S = 0.02  # barrier / watchdog poll period, wall clock
@@ -383,25 +383,16 @@ class TwinNode(Node):
     def _poll_start(self, now_s: float) -> None:
         """Before step 0: outputs matched (barrier), then the handshake with the peers; each
         may take up to startup_timeout_s without progress (StartClock)."""
-        wait_s = self.options.startup_timeout_s
         if self.options.peers and not self.options.realtime and self.handshake is None:
             self.handshake = Handshake(self, self.ROLE, self.options.present, self.options.peers)
         if self._start_clock is None:
             self._start_clock = StartClock(self, self._last_progress_s)
         idle_s = self._start_clock.idle_s(now_s, self.handshake)
-        short = [(pub.topic_name, pub.get_subscription_count(), need)
-                 for pub, need in self._outputs if pub.get_subscription_count() < need]
-        if short:
-            if idle_s > wait_s:
-                topic, have, need = short[0]
-                self.fail(f'{self.get_name()}: {topic} has {have} of {need} subscribers '
-                          f'after {wait_s:g} s')
-            return
-        if self.handshake is not None and not self.handshake.poll():
-            # waiting for peers: twice as patient, so a peer that cannot match names the cause
-            if idle_s > HANDSHAKE_PATIENCE * wait_s:
-                self.fail(f'{self.get_name()}: start handshake: {self.handshake.waiting} '
-                          f'(no progress for {HANDSHAKE_PATIENCE * wait_s:g} s)')
+        opened, error = start_gate(self, self._outputs, self.handshake, idle_s,
+                                   self.options.startup_timeout_s)
+        if error:
+            self.fail(error)
+        if not opened:
             return
         self.connected = True
         self._last_progress_s = now_s

@@ -103,3 +103,22 @@ class StartClock:
         if seen > self._seen:
             self._seen, self.since_s = seen, now_s
         return now_s - self.since_s
+
+
+def start_gate(node: Node, outputs: list, handshake: Handshake | None, idle_s: float,
+               wait_s: float) -> tuple[bool, str | None]:
+    """Before step 0, every poll: (open, error). Open once each output has its readers
+    (`outputs`: (publisher, readers needed)) and, with peers, the handshake is complete. The
+    error names what is missing after `wait_s` without progress (twice as long for peers, so a
+    peer that cannot match names the cause)."""
+    short = [(pub.topic_name, pub.get_subscription_count(), need)
+             for pub, need in outputs if pub.get_subscription_count() < need]
+    if short:
+        topic, have, need = short[0]
+        return False, (f'{node.get_name()}: {topic} has {have} of {need} subscribers after '
+                       f'{wait_s:g} s' if idle_s > wait_s else None)
+    if handshake is not None and not handshake.poll():
+        patience_s = HANDSHAKE_PATIENCE * wait_s
+        return False, (f'{node.get_name()}: start handshake: {handshake.waiting} (no progress '
+                       f'for {patience_s:g} s)' if idle_s > patience_s else None)
+    return True, None
