@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.trips.importer import csv_rows, is_number
+from dtwin_ros.trips.importer import check_map_targets, csv_rows, is_number
 
 OURS = ('time_s', 'current_a', 'voltage_v', 'step', 'capacity_ah')
 REQUIRED = ('time_s', 'current_a', 'voltage_v')
@@ -80,10 +80,7 @@ def read_cycler_csv(path: str | Path, column_map: Mapping[str, str] | None = Non
     """One cycler export as a CyclerLog; DtwinError (one line, naming file and column) else."""
     path = Path(path)
     column_map = dict(column_map or {})
-    for theirs, ours in column_map.items():
-        if ours not in OURS:
-            raise DtwinError(f'--map {theirs}={ours}: unknown column {ours!r}; '
-                             f'known: {", ".join(OURS)}')
+    check_map_targets(column_map, OURS)
     for value, table, flag in ((time_unit, TIME_UNITS, '--time-unit'),
                                (current_unit, CURRENT_UNITS, '--current-unit'),
                                (voltage_unit, VOLTAGE_UNITS, '--voltage-unit'),

@@ -151,6 +151,14 @@ def _to_float(cells: list[str]) -> np.ndarray:
         return out
 
 
+def check_map_targets(column_map: Mapping[str, str], known: Sequence[str]) -> None:
+    """DtwinError for a --map THEIRS=OURS whose OURS is none of `known`, with the closest name."""
+    for theirs, ours in column_map.items():
+        if ours not in known:
+            raise DtwinError(f'--map {theirs}={ours}: unknown column {ours!r}'
+                             f'{_closest(ours, known)}; known: {", ".join(known)}')
+
+
 def read_csv_columns(
     path: str | Path, column_map: Mapping[str, str] | None = None, *,
     required: Sequence[str] = REQUIRED_COLUMNS, known: Sequence[str] = COLUMNS,
@@ -163,10 +171,7 @@ def read_csv_columns(
     """
     path = Path(path)
     column_map = dict(column_map or {})
-    for theirs, ours in column_map.items():
-        if ours not in known:
-            raise DtwinError(f'--map {theirs}={ours}: unknown column {ours!r}'
-                             f'{_closest(ours, known)}; known: {", ".join(known)}')
+    check_map_targets(column_map, known)
     rows, _ = csv_rows(path)
     header = [column_map.get(name.strip(), name.strip()) for name in rows[0]]
     missing = [name for name in required if name not in header]

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.trips.importer import csv_rows
+from dtwin_ros.trips.importer import check_map_targets, csv_rows
 
 REQUIRED = ('time', 'lat_deg', 'lon_deg', 'alt_m')
 OPTIONAL = ('speed_kmh', 'speed_mps', 'wind_speed_kmh', 'wind_speed_mps', 'wind_from',
@@ -93,13 +93,8 @@ def parse_map(pairs: list[str]) -> dict[str, str]:
         theirs, sep, ours = pair.rpartition('=')
         if not sep or not theirs.strip() or not ours.strip():
             raise DtwinError(f'--map {pair!r}: expected THEIRS=OURS')
-        ours = ours.strip()
-        if ours not in OURS:
-            close = difflib.get_close_matches(ours, OURS, n=1)
-            hint = f" (did you mean '{close[0]}'?)" if close else ''
-            raise DtwinError(f'--map {pair}: unknown column {ours!r}{hint}; ours: '
-                             + ', '.join(OURS))
-        out[theirs.strip()] = ours
+        out[theirs.strip()] = ours.strip()
+    check_map_targets(out, OURS)
     return out
 
 
