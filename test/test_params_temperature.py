@@ -80,7 +80,7 @@ def test_fitted_leaf_fragment_lays_over_the_defaults(config: Path) -> None:
     leaf = (Path(shared) if shared else repo.parent / 'shared') / 'data' / 'real' / \
         'nissan_leaf_cell'
     if not leaf.is_dir():
-        pytest.skip(f'real data not found at {leaf}')
+        pytest.fail(f'real data not found at {leaf}')
     files = [str(leaf / f'NissanLeaf-cell-Low-Current-HPPC-{t}.csv.gz')
              for t in ('10C', '25C-2', '40C-1')]
     assert main(['characterise', 'hppc', *files, '--temperature-c', '10', '--temperature-c',

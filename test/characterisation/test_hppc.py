@@ -155,7 +155,7 @@ def read_config_csv(path: Path) -> tuple[str, list[str], np.ndarray]:
 def test_tool_reproduces_committed_battery_maps(tmp_path: Path) -> None:
     hppc_dir = shared_hppc_dir()
     if not hppc_dir.is_dir():
-        pytest.skip(f'shared HPPC data not found at {hppc_dir} (set DTWIN_SHARED_DIR)')
+        pytest.fail(f'shared HPPC data not found at {hppc_dir} (set DTWIN_SHARED_DIR)')
     spec = importlib.util.spec_from_file_location('fit_hppc', REPO / 'tools' / 'fit_hppc.py')
     tool = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tool)

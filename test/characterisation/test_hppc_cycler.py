@@ -42,7 +42,7 @@ def leaf_dir() -> Path:
 @pytest.fixture(scope='module')
 def leaf() -> dict[float, ContinuousResult]:
     if not leaf_dir().is_dir():
-        pytest.skip(f'real data not found at {leaf_dir()} (set DTWIN_SHARED_DIR)')
+        pytest.fail(f'real data not found at {leaf_dir()} (set DTWIN_SHARED_DIR)')
     return {t: fit_continuous(read_cycler_csv(leaf_dir() / name)) for t, name in LEAF.items()}
 
 
@@ -69,7 +69,7 @@ def test_leaf_all_temperatures_fitted(leaf: dict[float, ContinuousResult]) -> No
 
 def test_leaf_headerless_file_gets_the_bitrode_layout() -> None:
     if not leaf_dir().is_dir():
-        pytest.skip(f'real data not found at {leaf_dir()}')
+        pytest.fail(f'real data not found at {leaf_dir()}')
     log = read_cycler_csv(leaf_dir() / LEAF[10.0])
     assert any('no header row: applied the Bitrode layout' in n for n in log.notes)
     assert any('discharge-negative' in n for n in log.notes)
@@ -117,7 +117,7 @@ def test_leaf_25c_fit_reproduces_its_own_pulses(leaf: dict[float, ContinuousResu
 
 def test_leaf_cli_three_temperatures(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     if not leaf_dir().is_dir():
-        pytest.skip(f'real data not found at {leaf_dir()}')
+        pytest.fail(f'real data not found at {leaf_dir()}')
     argv = ['characterise', 'hppc', *(str(leaf_dir() / n) for n in LEAF.values())]
     for t in LEAF:
         argv += ['--temperature-c', f'{t:g}']
