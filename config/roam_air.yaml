@@ -18,6 +18,8 @@ battery:
     initial_soc: 0.8              # estimate; trips give their own (eq. 30 initial condition)
     temperature_c: 25.0           # pack temperature; used only by maps with a temperature_c column
     rest_current_a: 0.0           # 0: eq. 27-29 as printed (maps by the sign of I); a fit sets it
+    cutoff_voltage_v: 63.0        # Table 6: voltage operating range 63-84 V (the lower limit)
+    cutoff_soc: 0.1               # Section 4.1: the maps cover 10-100 % SoC; below 10 % the pack meets 63 V
 
 controller:
   ros__parameters:

@@ -63,6 +63,10 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'initial_soc': Spec(float, 'fraction', 'initial state of charge, 0-1'),
         'rest_current_a': Spec(float, 'nonneg', '|I| below this is rest: the RC branch relaxes '
                                'with the maps of the direction that polarised it, A'),
+        'cutoff_voltage_v': _p('lower operating voltage: a ride to the cut-off ends when the '
+                               'terminal voltage falls below it, V'),
+        'cutoff_soc': Spec(float, 'fraction', 'SoC floor: a ride to the cut-off ends below it, '
+                           '0-1'),
     },
     'controller': {
         **MOTOR_ELECTRICAL,

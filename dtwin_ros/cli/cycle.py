@@ -17,9 +17,7 @@ losses that terminal Wh leave out); range = distance * E_usable / that consumpti
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -33,10 +31,8 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import build_models, rates
+from dtwin_ros.trips.cycle import cycle_drive, read_cycle
 
-TIME_COLUMNS = ('cycSecs', 'time_s')
-SPEED_COLUMNS = {'cycMps': 1.0, 'speed_mps': 1.0, 'speed_kmh': 1.0 / 3.6}  # -> m/s
-GRADE_COLUMNS = ('cycGrade', 'grade')  # rise/run
 TRACE_BAND_KMH = 2.0
 
 
@@ -59,61 +55,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--initial-soc', type=float, help='initial state of charge, 0-1 '
                    '(default: the parameter file)')
     p.set_defaults(func=run)
-
-
-def _number(text: str, where: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise DtwinError(f'{where}: not a number: {text!r}') from None
-    if not math.isfinite(value):
-        raise DtwinError(f'{where}: NaN or infinite value')
-    return value
-
-
-def read_cycle(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(time s, speed m/s, grade rise/run) of a cycle CSV; DtwinError names the column at fault."""
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and ln[0] != '#']
-    except FileNotFoundError:
-        raise DtwinError(f'{path}: cycle file not found') from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DtwinError(f'{path}: cannot read ({exc})') from None
-    rows = list(csv.reader(lines))
-    if len(rows) < 3:
-        raise DtwinError(f'{path}: needs a header row and at least two samples')
-    header = [h.strip() for h in rows[0]]
-
-    def find(names: tuple[str, ...] | dict[str, float], what: str, required: bool) -> str | None:
-        for name in names:
-            if name in header:
-                return name
-        if required:
-            raise DtwinError(f'{path}: missing {what} column (expected one of '
-                             f'{", ".join(names)}; found {", ".join(header)})')
-        return None
-
-    time_col = find(TIME_COLUMNS, 'time', True)
-    speed_col = find(SPEED_COLUMNS, 'speed', True)
-    grade_col = find(GRADE_COLUMNS, 'grade', False)
-    columns: dict[str, list[float]] = {c: [] for c in (time_col, speed_col, grade_col) if c}
-    for number, row in enumerate(rows[1:], start=2):
-        if len(row) != len(header):
-            raise DtwinError(f'{path}: line {number}: {len(row)} values for {len(header)} columns')
-        for name in columns:
-            columns[name].append(_number(row[header.index(name)].strip(),
-                                         f'{path}: line {number}: column {name}'))
-    time_s = np.array(columns[time_col])
-    speed_mps = np.array(columns[speed_col]) * SPEED_COLUMNS[speed_col]
-    grade = np.array(columns[grade_col]) if grade_col else np.zeros(time_s.size)
-    if np.any(np.diff(time_s) <= 0):
-        raise DtwinError(f'{path}: column {time_col}: time must increase strictly')
-    if np.any(speed_mps < 0):
-        raise DtwinError(f'{path}: column {speed_col}: negative speed')
-    if grade_col and np.any(np.abs(grade) > math.tan(0.5)):
-        raise DtwinError(f'{path}: column {grade_col}: grade beyond +-{math.tan(0.5):.2f} '
-                         '(rise/run; percent? divide by 100)')
-    return time_s, speed_mps, grade
 
 
 def _run_engine(engine_name: str, models: Any, drive: DriveInputs, dt_s: float,
@@ -140,16 +81,8 @@ def run(args: argparse.Namespace) -> int:
     config, soc0 = ride_config(args)
     models = build_models(config)
     dt_s, spr = rates(config)
-    rider_dt_s = spr * dt_s
-    grid_s = np.arange(time_s[0], time_s[-1] + 1e-9, rider_dt_s)
-    if grid_s.size < 2:
-        raise DtwinError(f'{args.csv}: cycle shorter than one rider period ({rider_dt_s:g} s)')
-    trace_mps = np.interp(grid_s, time_s, speed_mps)
-    grade_rad = np.arctan(np.interp(grid_s, time_s, grade))
     name = args.csv.stem
-    n = grid_s.size - 1
-    drive = DriveInputs(np.zeros(n), np.zeros(n), grade_rad[:-1], np.zeros(n), soc0, name=name,
-                        target_speed_mps=trace_mps[1:])
+    drive, trace_mps = cycle_drive(time_s, speed_mps, grade, spr * dt_s, soc0, name)
     result = _run_engine(args.engine, models, drive, dt_s, spr)
     report = make_report(name, args.engine, result, trace_mps, models.battery)
     out = args.out if args.out is not None else Path('out') / f'cycle_{name}'

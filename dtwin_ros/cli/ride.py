@@ -6,10 +6,10 @@ from __future__ import annotations
 import argparse
 from typing import NamedTuple
 
-import numpy as np
-
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import BatteryParams
+from dtwin_ros.models.breakdown import ocv_energy_wh as usable_energy_wh
+from dtwin_ros.models.breakdown import ocv_side_wh
 from dtwin_ros.params import TwinConfig, config_layers, load_config
 
 
@@ -33,19 +33,11 @@ class RideEnergy(NamedTuple):
     range_km: float | None  # distance * usable / used (None when the ride used none)
 
 
-def usable_energy_wh(bp: BatteryParams, soc_low: float, soc_high: float) -> float:
-    """C * integral of OCV(SoC) dSoC (eq. 26 map, linear in between), A h * V = Wh."""
-    grid = np.union1d(np.clip(bp.soc_axis, soc_low, soc_high), [soc_low, soc_high])
-    ocv_v = np.interp(grid, bp.soc_axis, bp.ocv_v)
-    return bp.capacity_ah * float(np.sum(0.5 * (ocv_v[1:] + ocv_v[:-1]) * np.diff(grid)))
-
-
 def ride_energy(bp: BatteryParams, soc_start: float, soc_end: float,
                 distance_km: float) -> RideEnergy:
     """The OCV-side energy between the ride's SoCs (negative when the ride charged the pack)
     and the range the usable pack gives at that consumption."""
-    used_wh = (usable_energy_wh(bp, soc_end, soc_start) if soc_end <= soc_start
-               else -usable_energy_wh(bp, soc_start, soc_end))
+    used_wh = ocv_side_wh(bp, soc_start, soc_end)
     usable_wh = usable_energy_wh(bp, *USABLE_SOC)
     range_km = distance_km * usable_wh / used_wh if used_wh > 0 and distance_km > 0 else None
     return RideEnergy(used_wh, usable_wh, range_km)

@@ -11,6 +11,10 @@ Energy (ENERGY_KEYS, J), summed over steps k = 1..n, step k covering (t_{k-1}, t
   friction  eq. 40 at the step's mean speed; road: tau_l times the mean speed
   slope     F_slope r_wheel / N_sprocket times the mean speed, while the load acts (eq. 42, 46)
   kinetic   1/2 J (omega_n^2 - omega_0^2)
+  rolling   F_roll = C_rr m g cos(theta) (eq. 41) r_wheel / N_sprocket times the mean speed, while
+            the load acts; cos(theta) from F_slope = m g sin(theta), so both engines need only the
+            slope force they already pass (the aerodynamic work is road - slope - rolling, eq. 44)
+  charged   -V_t I while the pack charges (I < 0): the terminal energy regeneration returns, >= 0
 Mean speed: (omega[k-1] + omega[k]) / 2, as the semi-implicit speed update implies.
 """
 
@@ -63,7 +67,8 @@ _LOAD_TORQUE_NM = CH['load_torque_nm']
 _THROTTLE = CH['throttle']
 _BRAKE = CH['brake']
 
-ENERGY_KEYS = ('battery', 'dc_bus', 'ac', 'copper', 'friction', 'road', 'slope', 'kinetic')
+ENERGY_KEYS = ('battery', 'dc_bus', 'ac', 'copper', 'friction', 'road', 'slope', 'kinetic',
+               'rolling', 'charged')
 
 
 @njit
@@ -130,6 +135,8 @@ def add_step_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: flo
     at the step's start; omega_prev, omega: its speed at the start and the end."""
     omega_avg = 0.5 * (omega_prev + omega)
     e[0] += battery_w * dt_s
+    if battery_w < 0.0:
+        e[9] -= battery_w * dt_s
     e[1] += dc_w * dt_s
     e[2] += ac_w * dt_s
     e[3] += copper_loss_w(mp, i_d_a, i_q_a) * dt_s
@@ -139,6 +146,10 @@ def add_step_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: flo
     e[5] += load_torque_nm * omega_avg * dt_s
     if load_torque_nm != 0.0:
         e[6] += slope_force_n * vp.wheel_radius_m / vp.sprocket_ratio * omega_avg * dt_s
+        weight_n = vp.mass_kg * vp.gravity_mps2
+        sin_grade = slope_force_n / weight_n
+        rolling_n = vp.rolling_resistance_coefficient * weight_n * np.sqrt(1.0 - sin_grade ** 2)
+        e[8] += rolling_n * vp.wheel_radius_m / vp.sprocket_ratio * omega_avg * dt_s
 
 
 # Columns of a batch of steps for add_energy_steps (one row a step, in step order).
