@@ -25,9 +25,21 @@ import numpy as np
 from dtwin_ros.models.battery import BatteryParams
 
 J_PER_WH = 3600.0
-# The terms in the order a report lists them (each <name>_wh).
-BREAKDOWN_TERMS = ('aero', 'rolling', 'grade', 'friction', 'copper', 'inverter', 'battery_loss',
-                   'regen', 'kinetic', 'bus', 'residual')
+# The terms in the order a report lists them (each <name>_wh), with their labels.
+BREAKDOWN_LABELS = {
+    'aero': 'aerodynamic drag (eq. 43)',
+    'rolling': 'rolling resistance (eq. 41)',
+    'grade': 'grade (eq. 42; - downhill)',
+    'friction': 'drivetrain friction (eq. 40)',
+    'copper': 'motor copper loss (eq. 39)',
+    'inverter': 'inverter loss (efficiency map)',
+    'battery_loss': 'battery I2R + polarisation (eq. 1, 47)',
+    'kinetic': 'kinetic energy, end - start',
+    'bus': 'bus (message rounding)',
+    'residual': 'residual (motor discretisation)',
+    'regen': 'regeneration recovered (into the pack)',
+}
+BREAKDOWN_TERMS = tuple(BREAKDOWN_LABELS)
 
 
 def ocv_energy_wh(bp: BatteryParams, soc_low: float, soc_high: float) -> float:
@@ -68,3 +80,21 @@ def energy_breakdown(energy_j: Mapping[str, float], bp: BatteryParams, soc_start
                  + e['kinetic'])
     out['residual_wh'] = e['battery'] - accounted
     return out
+
+
+def breakdown_rows(breakdown: Mapping[str, float]) -> list[tuple[str, float, float]]:
+    """(label, Wh, % of the pack's chemical energy): the terms that sum to it, the total, the
+    terminal energy, and the regeneration recovered (already netted in the terms)."""
+    total_wh = breakdown.get('ocv_side_wh', float('nan'))
+
+    def share(wh: float) -> float:
+        return 100.0 * wh / total_wh if total_wh and total_wh > 0 else float('nan')
+
+    rows = [(label, breakdown[f'{term}_wh'], share(breakdown[f'{term}_wh']))
+            for term, label in BREAKDOWN_LABELS.items() if term != 'regen']
+    rows.append(('= pack chemical energy (OCV side)', total_wh, share(total_wh)))
+    rows.append(('of which battery terminal energy', breakdown['terminal_wh'],
+                 share(breakdown['terminal_wh'])))
+    rows.append((BREAKDOWN_LABELS['regen'] + ', netted above', breakdown['regen_wh'],
+                 share(breakdown['regen_wh'])))
+    return rows

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from dtwin_ros.models.breakdown import breakdown_rows
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip
 from dtwin_ros.trips.report import TABLES, run_status
@@ -101,6 +102,18 @@ def score_tables(report: Mapping[str, Any]) -> str:
     return '\n'.join(parts)
 
 
+def breakdown_table(breakdown: Mapping[str, Any] | None) -> str:
+    """table#table-breakdown: where the energy went (models/breakdown.py); '' without one."""
+    if not breakdown:
+        return ''
+    rows = ''.join(f'<tr><td class="trip">{escape(label)}</td><td>{_number(wh, 1)}</td>'
+                   f'<td>{_number(pct, 1)}</td></tr>'
+                   for label, wh, pct in breakdown_rows(breakdown))
+    return ('<table id="table-breakdown"><caption>Energy breakdown (twin)</caption><thead><tr>'
+            '<th scope="col">Where the energy went</th><th scope="col">Wh</th>'
+            f'<th scope="col">%</th></tr></thead><tbody>{rows}</tbody></table>')
+
+
 def _summary(report: Mapping[str, Any]) -> str:
     sim = report.get('sim') or {}
     lines = [f"engine: {escape(str(report.get('engine')))}; {_number(sim.get('steps'), 0)} "
@@ -157,8 +170,10 @@ def render_html(report: Mapping[str, Any], series: Series,
             body.append(line_plot(svg_id, title, y_label, lines))
         else:
             body.append(f'<p class="meta" id="{svg_id}-missing">{escape(title)}: no series.</p>')
-    body += ['<h2>Scores (paper Tables 11\u201314)</h2>', score_tables(report),
-             '<h2>Trip map</h2>']
+    body += ['<h2>Scores (paper Tables 11\u201314)</h2>', score_tables(report)]
+    if report.get('breakdown'):
+        body += ['<h2>Energy breakdown</h2>', breakdown_table(report['breakdown'])]
+    body.append('<h2>Trip map</h2>')
     if gps_track is not None and np.asarray(gps_track[0]).size >= 2:
         body.append(track_map('map', *gps_track))
         body.append('<p class="meta">GPS track in a local east\u2013north projection; '

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dtwin_ros.models.breakdown import breakdown_rows
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.trips.outputs import OutputsWriter
 from dtwin_ros.trips.replay import RPM_PER_RAD_S, PreparedTrip
@@ -25,8 +26,9 @@ from dtwin_ros.trips.validation import SHORT_SPAN_S, BatteryOnly, compared_stop_
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ['FIGURE_NAME', 'OutputsWriter', 'jsonable', 'notes', 'plot_trip', 'report_markdown',
-           'run_status', 'summary_table', 'tables', 'trip_figure', 'write_report']
+__all__ = ['FIGURE_NAME', 'OutputsWriter', 'breakdown_markdown', 'jsonable', 'notes', 'plot_trip',
+           'report_markdown', 'run_status', 'summary_table', 'tables', 'trip_figure',
+           'write_report']
 
 FIGURE_NAME = 'predicted_vs_measured.png'
 Row = list[str]
@@ -173,6 +175,16 @@ def summary_table(reports: Sequence[dict[str, Any]], markdown: bool = False) -> 
     return table if markdown or not notes(reports) else table + '\n'.join(notes(reports)) + '\n'
 
 
+def breakdown_markdown(breakdown: dict[str, Any] | None) -> str:
+    """The energy breakdown (models/breakdown.py) as a Markdown table; '' without one."""
+    if not breakdown:
+        return ''
+    lines = ['| Where the energy went | Wh | % |', '|:--|--:|--:|']
+    lines += [f'| {label} | {_fmt(1)(wh)} | {_fmt(1)(pct)} |'
+              for label, wh, pct in breakdown_rows(breakdown)]
+    return '\n'.join(lines) + '\n'
+
+
 def _km(metres: Any) -> float | None:
     return metres / 1000.0 if isinstance(metres, int | float) else None
 
@@ -203,7 +215,10 @@ def report_markdown(report: dict[str, Any]) -> str:
         f"{_fmt(2)(_get(report, 'energy.predicted_wh_per_km_twin_distance'))} Wh/km",
         f"- initial SoC {_fmt(3)(soc.get('initial_soc'))} from {soc.get('initial_soc_source')};"
         f" measured SoC change from {soc.get('measured_source')}",
-        '', tables([report], markdown=True), f'![predicted vs measured]({FIGURE_NAME})', '',
+        '', tables([report], markdown=True),
+        *(['## Energy breakdown (twin)', '', breakdown_markdown(report['breakdown'])]
+          if report.get('breakdown') else []),
+        f'![predicted vs measured]({FIGURE_NAME})', '',
     ]
     return '\n'.join(lines)
 
