@@ -1,23 +1,24 @@
 """`dtwin cycle CSV`: ride a speed-time drive cycle (e.g. WMTC) with the twin and its rider model.
 
-The rider model (`models/rider.py`) follows the trace; the twin reports the energy drawn from the
-battery (Wh, Wh/km: the paper's Table 12 quantities), the range the pack gives at that consumption,
-and how closely the trace was followed. OUT/report.json holds the numbers.
+The rider model (`models/rider.py`) follows the trace (timing: trips/cycle.py); the twin reports
+the energy drawn from the battery (Wh, Wh/km: the paper's Table 12 quantities), where it went
+(the breakdown, models/breakdown.py), how closely the trace was followed and whether it was
+MISSED (studies/trace.py: a warning in the terminal and `trace.missed` in the report, since a bike
+that cannot keep up rides a slower, cheaper ride and its Wh/km is not comparable), and the range.
+OUT: report.json, timeseries.csv, cycle.png (trips/cycle_outputs.py).
 
-Trace timing: cycle speed v[i] is the speed due at time t[i]. During rider period [t_j, t_j+1) the
-rider aims at v[j+1], the speed due at the end of the period (a driver reads the trace ahead, as on
-a chassis dynamometer), and the bike's speed at t_j+1 is scored against v[j+1].
-
-Range: usable pack energy E_usable = C * integral of OCV(SoC) dSoC from SoC 0.1 to 1.0 (Table 6
-capacity, eq. 26 OCV map); the cycle's consumption on the same footing is C * integral of OCV dSoC
-over the SoC the cycle used (charge drawn valued at the OCV, which includes the pack's internal
-losses that terminal Wh leave out); range = distance * E_usable / that consumption.
+Range: `range_km` is the old estimate, usable pack energy over the cycle's consumption at the
+OCV (E_usable = C * integral of OCV dSoC from SoC 0.1 to 1.0, Table 6 capacity, eq. 26 map;
+range = distance * E_usable / the OCV-side energy the cycle used). --to-cutoff rides the cycle
+again and again from a full pack down to the pack's cut-off instead (studies/cutoff.py:
+voltage sag, current limit and SoC floor) and reports it under `range.to_cutoff_km`.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -28,13 +29,19 @@ from dtwin_ros.cli.ride import USABLE_SOC, ride_config, ride_energy
 from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.engines.request import ENGINES, RunRequest, engine
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.models.battery import BatteryParams
+from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import DriveInputs, RunResult
-from dtwin_ros.params import build_models, rates
+from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
+from dtwin_ros.progress import Progress
+from dtwin_ros.studies.cutoff import range_to_cutoff
+from dtwin_ros.studies.metrics import record_every, run_metrics
+from dtwin_ros.studies.rides import LoadedRide
+from dtwin_ros.studies.trace import MISS_KMH, MISS_S
 from dtwin_ros.trips.cycle import cycle_drive, read_cycle
+from dtwin_ros.trips.cycle_outputs import FIGURE_NAME, TIMESERIES_NAME, plot_cycle, write_timeseries
+from dtwin_ros.trips.report import jsonable
 
-TRACE_BAND_KMH = 2.0
-
+__all__ = ['make_report', 'read_cycle', 'register', 'run']
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
@@ -54,12 +61,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--mass-kg', type=float, help='gross mass: bike + rider(s), kg')
     p.add_argument('--initial-soc', type=float, help='initial state of charge, 0-1 '
                    '(default: the parameter file)')
+    p.add_argument('--to-cutoff', action='store_true',
+                   help='also ride the cycle again and again from a full pack down to the '
+                   "pack's cut-off (voltage, SoC floor) for the range (fused engine; slower)")
     p.set_defaults(func=run)
 
 
 def _run_engine(engine_name: str, models: Any, drive: DriveInputs, dt_s: float,
-                spr: int) -> RunResult:
-    result = engine('fused').run(RunRequest(models, drive, dt_s, spr, record_every=spr))
+                spr: int, every: int) -> RunResult:
+    result = engine('fused').run(RunRequest(models, drive, dt_s, spr, record_every=every))
     if engine_name == 'fused':
         return result
     try:
@@ -69,10 +79,11 @@ def _run_engine(engine_name: str, models: Any, drive: DriveInputs, dt_s: float,
                          'fused') from None
     # The node graph has no rider node: replay the fused rider's commands (identical inputs,
     # and the engines agree to the bit). Its own private ROS domain, as `dtwin replay`.
-    replay = DriveInputs(result['throttle'][1:], result['brake'][1:], drive.grade_rad,
+    per = spr // every  # records per rider period: the commands of period j at record (j+1) per
+    replay = DriveInputs(result['throttle'][per::per], result['brake'][per::per], drive.grade_rad,
                          drive.headwind_mps, drive.initial_soc, name=drive.name)
     with isolated_domain() as domain_id:
-        return graph.run(RunRequest(models, replay, dt_s, spr, record_every=spr,
+        return graph.run(RunRequest(models, replay, dt_s, spr, record_every=every,
                                     domain_id=domain_id))
 
 
@@ -83,48 +94,88 @@ def run(args: argparse.Namespace) -> int:
     dt_s, spr = rates(config)
     name = args.csv.stem
     drive, trace_mps = cycle_drive(time_s, speed_mps, grade, spr * dt_s, soc0, name)
-    result = _run_engine(args.engine, models, drive, dt_s, spr)
-    report = make_report(name, args.engine, result, trace_mps, models.battery)
+    every = record_every(config)
+    result = _run_engine(args.engine, models, drive, dt_s, spr, every)
+    report = make_report(name, args.engine, result, trace_mps, models, config, every)
+    if args.to_cutoff:
+        report['range'].update(_to_cutoff(name, config, models, drive, trace_mps, report))
     out = args.out if args.out is not None else Path('out') / f'cycle_{name}'
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'report.json').write_text(json.dumps(report, indent=2) + '\n')
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_timeseries(out / TIMESERIES_NAME, result, trace_mps, spr * dt_s)
+        plot_cycle(out / FIGURE_NAME, name, result, trace_mps, spr * dt_s, MISS_KMH,
+                   report['trace']['missed'])
+        partial = out / 'report.json.partial'
+        partial.write_text(json.dumps(jsonable(report), indent=2, allow_nan=False) + '\n')
+        os.replace(partial, out / 'report.json')
+    except OSError as exc:
+        raise DtwinError(f'--out {out}: cannot write ({exc.strerror or exc})') from None
     e, tr = report['energy'], report['trace']
     range_text = 'n/a' if report['range_km'] is None else f'{report["range_km"]:.1f} km'
+    if report['range'].get('to_cutoff_km') is not None:
+        range_text += (f' (to the cut-off: {report["range"]["to_cutoff_km"]:.1f} km, '
+                       f'{report["range"]["laps"]:.1f} laps, {report["range"]["stop"]})')
     print(f'{name}: {report["distance_km"]:.2f} km, {e["predicted_wh"]:.1f} Wh, '
           f'{e["predicted_wh_per_km"]:.1f} Wh/km, range {range_text}; trace rms '
           f'{tr["rms_error_kmh"]:.2f} km/h, max {tr["max_error_kmh"]:.2f} km/h, '
-          f'{tr["time_outside_2kmh_s"]:.0f} s outside +-2 km/h; {out / "report.json"}')
+          f'{tr["time_outside_2kmh_s"]:.0f} s outside +-2 km/h'
+          + ('; TRACE MISSED' if tr['missed'] else '') + f'; {out / "report.json"}')
+    if tr['missed']:
+        print(f'dtwin cycle: warning: {name}: TRACE MISSED: {tr["missed_reason"]}',
+              file=sys.stderr)
     return 0
 
 
+def _to_cutoff(name: str, config: TwinConfig, models: TwinModels, drive: DriveInputs,
+               trace_mps: np.ndarray, report: dict[str, Any]) -> dict[str, Any]:
+    loaded = LoadedRide(name, 'cycle', config, drive, trace_mps)
+    with Progress(label=f'cycle {name} to the cut-off') as progress:
+        progress.message(f'riding {name} from a full pack down to the cut-off (fused engine)')
+        found = range_to_cutoff(loaded, models, lap_ocv_wh=report['energy']['ocv_side_wh'],
+                                first_lap_missed=report['trace']['missed'])
+    return {'to_cutoff_km': found['range_km'], 'laps': found['range_laps'],
+            'stop': found['range_stop'], 'to_cutoff_ocv_wh': found['range_ocv_wh'],
+            'soc_at_stop': found['range_soc_end'],
+            'voltage_at_stop_v': found['range_voltage_end_v']}
+
+
 def make_report(name: str, engine: str, result: RunResult, trace_mps: np.ndarray,
-                bp: BatteryParams) -> dict[str, Any]:
-    """report.json: energy (Table 12 quantities), range, trace following, run statistics."""
-    speed_kmh = result['vehicle_speed_mps'][1:] * 3.6
-    steps = min(speed_kmh.size, trace_mps.size - 1)
-    error_kmh = speed_kmh[:steps] - trace_mps[1:steps + 1] * 3.6
-    period_s = float(result['time_s'][1] - result['time_s'][0])
-    distance_km = float(result['distance_m'][-1]) / 1000.0
-    energy_wh = result.energy_j['battery'] / 3600.0
+                models: TwinModels, config: TwinConfig, every: int) -> dict[str, Any]:
+    """report.json: energy (Table 12 quantities) and its breakdown, range, trace following,
+    run statistics; `metrics` holds the study's per-ride metrics (studies/metrics.py)."""
+    m = run_metrics(result, trace_mps, models, config, every)
+    dt_s, spr = rates(config)
+    steps = min(result['time_s'].size // (spr // every), trace_mps.size - 1)
     soc = result['soc']
-    used_ocv_wh, usable_wh, range_km = ride_energy(bp, float(soc[0]), float(soc[-1]),
-                                                   distance_km)
+    used_ocv_wh, usable_wh, range_km = ride_energy(models.battery, float(soc[0]),
+                                                   float(soc[-1]), m['distance_km'])
+    missed_reason = (f'{m["trace_shortfall_s"]:.0f} s more than {MISS_KMH:g} km/h slower than '
+                     f'the trace (up to {m["trace_shortfall_kmh"]:.1f} km/h; missed from '
+                     f'{MISS_S:g} s): Wh/km is not comparable with a ride that kept up')
     return {
         'trip': name,
         'engine': engine,
         'sim': {'steps': int(result.steps), 'wall_s': float(result.wall_s),
                 'realtime_factor': float(result.realtime_factor)},
-        'energy': {'predicted_wh': energy_wh,
-                   'predicted_wh_per_km': energy_wh / distance_km if distance_km > 0 else None,
+        'energy': {'predicted_wh': m['energy_wh'],
+                   'predicted_wh_per_km': m['wh_per_km'] if m['distance_km'] > 0 else None,
                    'ocv_side_wh': used_ocv_wh, 'usable_pack_wh': usable_wh,
                    'usable_soc': list(USABLE_SOC)},
+        'breakdown': energy_breakdown(result.energy_j, models.battery, float(soc[0]),
+                                      float(soc[-1])),
         'range_km': range_km,
-        'distance_km': distance_km,
+        'range': {'usable_estimate_km': range_km, 'to_cutoff_km': None},
+        'distance_km': m['distance_km'],
+        'gross_mass_kg': m['gross_mass_kg'],
         'soc': {'start': float(soc[0]), 'end': float(soc[-1])},
-        'trace': {'rms_error_kmh': float(np.sqrt(np.mean(error_kmh ** 2))),
-                  'max_error_kmh': float(np.max(np.abs(error_kmh))),
-                  'time_outside_2kmh_s': float(np.sum(np.abs(error_kmh) > TRACE_BAND_KMH)
-                                               * period_s)},
+        'trace': {'rms_error_kmh': m['trace_rms_kmh'], 'max_error_kmh': m['trace_max_kmh'],
+                  'time_outside_2kmh_s': m['time_outside_2kmh_s'],
+                  'shortfall_kmh': m['trace_shortfall_kmh'],
+                  'shortfall_s': m['trace_shortfall_s'], 'missed': m['trace_missed'],
+                  'missed_reason': missed_reason if m['trace_missed'] else None,
+                  'criterion': f'missed when more than {MISS_KMH:g} km/h slower than the trace '
+                               f'for {MISS_S:g} s or more in total'},
+        'metrics': m,
         'complete': bool(steps == trace_mps.size - 1),
     }
 

@@ -13,13 +13,19 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import build_models, load_config
 
 WMTC1 = Path(__file__).resolve().parents[1] / 'data' / 'wmtc_part1.csv'  # see test/data/README.md
+WMTC2 = Path(__file__).resolve().parents[2] / 'cycles' / 'wmtc_part2.csv'  # bundled, cycles/
 
 
 @pytest.fixture(scope='module')
-def wmtc_report(tmp_path_factory):
+def wmtc_out(tmp_path_factory):
     out = tmp_path_factory.mktemp('cycle')
     assert main(['cycle', str(WMTC1), '--out', str(out)]) == 0
-    return json.loads((out / 'report.json').read_text())
+    return out
+
+
+@pytest.fixture(scope='module')
+def wmtc_report(wmtc_out):
+    return json.loads((wmtc_out / 'report.json').read_text())
 
 
 def slice_csv(path: Path, seconds: int, kmh: bool = False) -> Path:
@@ -52,6 +58,43 @@ def test_wmtc_part1_report_has_every_key_and_follows_the_trace(wmtc_report):
     assert r['range_km'] == pytest.approx(
         r['distance_km'] * usable / r['energy']['ocv_side_wh'], rel=1e-9)
     assert 40.0 < r['range_km'] < 250.0
+
+
+def test_wmtc_part1_writes_its_time_series_plot_and_breakdown(wmtc_out, wmtc_report):
+    rows = (wmtc_out / 'timeseries.csv').read_text().splitlines()
+    assert rows[0].startswith('time_s,target_speed_kmh,speed_kmh,battery_voltage_v')
+    assert len(rows) == 1 + 6001  # 10 Hz over 600 s, the initial state first
+    assert (wmtc_out / 'cycle.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert not list(wmtc_out.glob('*.partial'))
+    b = wmtc_report['breakdown']
+    assert b['terminal_wh'] == pytest.approx(wmtc_report['energy']['predicted_wh'], rel=1e-12)
+    assert all(b[k] > 0 for k in ('aero_wh', 'rolling_wh', 'friction_wh', 'copper_wh',
+                                  'inverter_wh', 'battery_loss_wh', 'regen_wh'))
+    assert wmtc_report['trace']['missed'] is False and wmtc_report['range']['to_cutoff_km'] is None
+
+
+@pytest.mark.parametrize('mass_kg, missed', [(229.2, False), (313.2, True)])
+def test_wmtc_part2_flags_the_missed_trace_at_313_kg(tmp_path, capsys, mass_kg, missed):
+    assert main(['cycle', str(WMTC2), '--mass-kg', str(mass_kg), '--out', str(tmp_path)]) == 0
+    report = json.loads((tmp_path / 'report.json').read_text())
+    out, err = capsys.readouterr()
+    assert report['trace']['missed'] is missed
+    assert ('TRACE MISSED' in out) is missed and ('TRACE MISSED' in err) is missed
+    if missed:  # the shortfall and its duration are in the report, named
+        assert report['trace']['shortfall_kmh'] > 15.0 and report['trace']['shortfall_s'] >= 30
+        assert 'not comparable' in report['trace']['missed_reason']
+
+
+def test_to_cutoff_rides_the_cycle_down_to_the_cutoff(tmp_path):
+    small = tmp_path / 'small_pack.yaml'
+    small.write_text('battery:\n  ros__parameters:\n    capacity_ah: 0.5\n')
+    cycle = slice_csv(tmp_path / 'c.csv', 120)
+    out = tmp_path / 'o'
+    assert main(['cycle', str(cycle), '--config', str(small), '--to-cutoff', '--out',
+                 str(out)]) == 0
+    r = json.loads((out / 'report.json').read_text())['range']
+    assert r['stop'] in ('cut-off voltage', 'SoC floor') and r['laps'] > 1.0
+    assert 0.0 < r['to_cutoff_km'] < r['usable_estimate_km'] * 1.2
 
 
 def test_usable_energy_integrates_the_ocv_map():
