@@ -7,6 +7,7 @@ Three kinds, by file:
   the bag's measured speed (motor speed through the recording bike's r_wheel / N_sprocket, the
   bundled config/roam_air.yaml, Table 5), so a design change (sprocket, mass) changes the ride as
   it would for a real rider; 'replay': the recorded throttle and brake, open loop;
+  trip_metadata False keeps the config's mass and road-load coefficients instead of the bag's;
 - drive cycle CSV (trips/cycle.py read_cycle, the format of `dtwin cycle`): follow only;
 - route (GPX, or a ride CSV: trips/route_input.py, trips/route.py profile_route): follow only.
 Cycles and routes start at the config's battery.initial_soc.
@@ -31,13 +32,14 @@ from dtwin_ros.engines.request import RunRequest, engine
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, TwinModels, load_config, rates
+from dtwin_ros.trips.bagfile import TripRecord, read_trip_bag
 from dtwin_ros.trips.cycle import cycle_drive, is_cycle_csv, read_cycle
-from dtwin_ros.trips.replay import RPM_PER_RAD_S, prepare_trip
+from dtwin_ros.trips.replay import METADATA_OVERRIDES, RPM_PER_RAD_S, prepare_trip
 from dtwin_ros.trips.route import CRUISE_KMH, drive_inputs, profile_route
 from dtwin_ros.trips.route_input import read_route
 
 MODES = ('follow', 'replay')
-OPTIONS = ('path', 'mode', 'grade_scale', 'wind_scale')
+OPTIONS = ('path', 'mode', 'grade_scale', 'wind_scale', 'trip_metadata')
 SCALE_RANGE = (0.0, 10.0)  # grade_scale, wind_scale: a study's +-50 % and well beyond
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 
@@ -48,11 +50,16 @@ class RideSpec:
     mode: str = 'follow'  # 'follow': rider model on the ride's speed; 'replay': bags only
     grade_scale: float = 1.0  # multiplies the ride's grade (Figure 18 study)
     wind_scale: float = 1.0  # multiplies the ride's headwind (Figure 18 study)
+    # trips: the bag's metadata (mass, C_d, A, C_rr, air density) over the config, as `dtwin
+    # replay` does; False keeps the config's values (a sweep over /**.gross_mass_kg on a trip)
+    trip_metadata: bool = True
 
     @property
     def name(self) -> str:
         """File stem plus the options that differ from the defaults, e.g. 'trip6@replay,g1.5'."""
         extra = [] if self.mode == 'follow' else [self.mode]
+        if not self.trip_metadata:
+            extra.append('config')
         if self.grade_scale != 1.0:
             extra.append(f'g{self.grade_scale:g}')
         if self.wind_scale != 1.0:
@@ -103,7 +110,8 @@ def _scale(value: Any, key: str, where: str) -> float:
 
 def ride_spec(entry: str | Path | dict, base_dir: Path) -> RideSpec:
     """Parse one `rides:` entry (a path relative to base_dir, or a mapping with path, mode,
-    grade_scale, wind_scale); DtwinError (one line) for a missing file or a bad option."""
+    grade_scale, wind_scale, trip_metadata); DtwinError (one line) for a missing file or a bad
+    option."""
     if isinstance(entry, (str, Path)):
         entry = {'path': entry}
     if not isinstance(entry, dict):
@@ -124,8 +132,14 @@ def ride_spec(entry: str | Path | dict, base_dir: Path) -> RideSpec:
     if mode == 'replay' and kind != 'trip':
         raise DtwinError(f'rides: {where}: mode replay needs a trip bag (a {kind} has no '
                          'recorded throttle); use mode follow')
+    trip_metadata = entry.get('trip_metadata', True)
+    if not isinstance(trip_metadata, bool):
+        raise DtwinError(f'rides: {where}: trip_metadata must be true or false, got '
+                         f'{trip_metadata!r}')
+    if not trip_metadata and kind != 'trip':
+        raise DtwinError(f'rides: {where}: trip_metadata applies to trip bags only')
     return RideSpec(path, mode, _scale(entry.get('grade_scale', 1.0), 'grade_scale', where),
-                    _scale(entry.get('wind_scale', 1.0), 'wind_scale', where))
+                    _scale(entry.get('wind_scale', 1.0), 'wind_scale', where), trip_metadata)
 
 
 @dataclass
@@ -155,8 +169,23 @@ def _scaled(drive: DriveInputs, ride: RideSpec) -> DriveInputs:
                    throttle=drive.throttle.copy())
 
 
+@lru_cache(maxsize=8)
+def _trip_record(path: str, mtime_ns: int) -> TripRecord:
+    """A bag read once per process (a sweep rides it on many variants); keyed on its mtime."""
+    return read_trip_bag(path)
+
+
 def _trip(config: TwinConfig, ride: RideSpec) -> LoadedRide:
-    trip = prepare_trip(ride.path, config)
+    path = Path(ride.path)
+    try:
+        mtime_ns = path.stat().st_mtime_ns
+    except OSError as exc:
+        raise DtwinError(f'{path}: cannot read ({exc.strerror or exc})') from None
+    record = _trip_record(str(path), mtime_ns)
+    if not ride.trip_metadata:
+        record = replace(record, metadata={k: v for k, v in record.metadata.items()
+                                           if k not in METADATA_OVERRIDES})
+    trip = prepare_trip(record, config)
     drive = trip.drive
     period_s = trip.rider_period_s
     m = trip.measured
@@ -166,7 +195,10 @@ def _trip(config: TwinConfig, ride: RideSpec) -> LoadedRide:
     if ride.mode == 'follow':
         n = drive.rider_steps
         drive = replace(drive, throttle=np.zeros(n), brake=np.zeros(n),
-                        initial_speed_mps=float(trace_mps[0]), target_speed_mps=trace_mps[1:])
+                        initial_speed_mps=float(trace_mps[0]), target_speed_mps=trace_mps[1:],
+                        name=ride.name)
+    else:
+        drive = replace(drive, throttle=drive.throttle.copy(), name=ride.name)
     return LoadedRide(ride.name, 'trip', trip.config, _scaled(drive, ride), trace_mps)
 
 

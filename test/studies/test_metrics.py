@@ -6,6 +6,8 @@ import math
 import pickle
 from typing import Any
 
+import pytest
+
 from dtwin_ros.params import load_config
 from dtwin_ros.studies.metrics import performance_metrics, ride_metrics
 from dtwin_ros.studies.rides import ride_spec
@@ -39,3 +41,61 @@ def test_performance_metrics_of_the_defaults():
     assert 60.0 < perf['top_speed_kmh'] < 120.0
     assert 2.0 < perf['t_0_50_s'] < 15.0
     assert abs(perf['top_speed_drift_kmh']) < 0.5  # settled
+
+
+def small_pack(capacity_ah: float):
+    return load_config().with_overrides({'battery': {'capacity_ah': capacity_ah}})
+
+
+def test_a_larger_pack_rides_further_to_the_cutoff(short_cycle):
+    ride = ride_spec(short_cycle, short_cycle.parent)
+    small = ride_metrics(small_pack(0.5), ride)
+    large = ride_metrics(small_pack(0.8), ride)
+    for row in (small, large):
+        assert row['range_stop'] in ('cut-off voltage', 'SoC floor') and row['range_laps'] > 1
+        # stopped at the first record (0.1 s) past the cut-off: at most one record past 10 %
+        assert row['range_soc_end'] > 0.09
+    assert large['range_km'] > 1.3 * small['range_km']
+    assert large['range_laps'] > small['range_laps']
+
+
+def test_the_cutoff_voltage_ends_the_range_earlier_than_the_soc_floor(short_cycle):
+    ride = ride_spec(short_cycle, short_cycle.parent)
+    config = small_pack(0.5)  # OCV 65.9 V at the 10 % floor: 66 V is met under load before it
+    by_voltage = ride_metrics(config.with_overrides({'battery': {'cutoff_voltage_v': 66.0}}),
+                              ride)
+    by_soc = ride_metrics(config.with_overrides({'battery': {'cutoff_voltage_v': 40.0}}), ride)
+    assert by_voltage['range_stop'] == 'cut-off voltage' and by_soc['range_stop'] == 'SoC floor'
+    assert by_voltage['range_voltage_end_v'] < 66.0
+    assert by_voltage['range_soc_end'] > by_soc['range_soc_end']
+    assert by_soc['range_soc_end'] == pytest.approx(0.1, abs=5e-3)
+    assert by_voltage['range_km'] < by_soc['range_km']
+
+
+def test_a_higher_sprocket_ratio_launches_quicker():
+    low = performance_metrics(load_config().with_overrides({'*': {'sprocket_ratio': 3.5}}))
+    high = performance_metrics(load_config().with_overrides({'*': {'sprocket_ratio': 4.5}}))
+    assert high['t_0_50_s'] < low['t_0_50_s']
+    # the price: the motor's speed range ends at a lower bike speed (eq. 45)
+    assert high['top_speed_kmh'] < low['top_speed_kmh']
+
+
+def test_breakdown_keys_add_up_to_the_terminal_energy(short_cycle):
+    row = ride_metrics(load_config(), ride_spec(short_cycle, short_cycle.parent),
+                       to_cutoff=False)
+    losses = sum(row[k] for k in ('aero_wh', 'rolling_wh', 'grade_wh', 'friction_wh',
+                                  'copper_wh', 'inverter_wh', 'kinetic_wh', 'bus_wh',
+                                  'residual_wh'))
+    assert losses == pytest.approx(row['energy_wh'], rel=1e-12)
+    assert row['battery_loss_wh'] == pytest.approx(row['ocv_side_wh'] - row['energy_wh'])
+
+
+def test_a_hard_launch_holds_the_battery_current_limit(tmp_path):
+    step = tmp_path / 'step.csv'  # a trace that jumps to 80 km/h: the rider opens fully
+    step.write_text('time_s,speed_kmh\n' + ''.join(f'{t},{0 if t < 2 else 80}\n'
+                                                    for t in range(31)))
+    row = ride_metrics(load_config(), ride_spec(step, tmp_path), to_cutoff=False)
+    limit_a = load_config().node('controller')['bus_current_upper_a']
+    assert limit_a <= row['peak_current_a'] < 1.1 * limit_a  # Algorithm 3 holds it, ~5 % over
+    assert 5.0 < row['time_at_current_limit_s'] < 28.0
+    assert row['peak_power_w'] > 5000.0
