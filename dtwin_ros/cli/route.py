@@ -6,7 +6,9 @@ its cruise speed) on the fused engine, with the grade from the smoothed altitude
 from the wind columns. Prints distance, ascent, descent, duration, energy, Wh/km, SoC change and
 the range the pack gives at that consumption (`--json`: those keys and more); `--out DIR` writes
 report.html, report.json and route.csv (each written whole, then renamed into place).
-Range as `dtwin cycle`: usable pack energy over the ride's OCV-side consumption.
+Range as `dtwin cycle`: usable pack energy over the ride's OCV-side consumption. report.json also
+holds the energy breakdown (models/breakdown.py) and the trace verdict (studies/trace.py; a missed
+recorded speed is a note).
 """
 
 from __future__ import annotations
@@ -23,9 +25,11 @@ import numpy as np
 
 from dtwin_ros.cli.ride import ride_config, ride_energy
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.params import TwinConfig, build_models, rates
 from dtwin_ros.progress import Progress
+from dtwin_ros.studies.trace import MISS_KMH, trace_verdict
 from dtwin_ros.trips.route import CRUISE_KMH, RouteProfile, predict_route, profile_route
 from dtwin_ros.trips.route_html import profile_csv, render_route_html
 from dtwin_ros.trips.route_input import OURS, RouteFixes, parse_map, read_route
@@ -93,7 +97,15 @@ def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: Run
         'gross_mass_kg': float(config.node('vehicle')['gross_mass_kg']),
         'engine': 'fused', 'steps': int(result.steps), 'wall_s': float(result.wall_s),
         'notes': [*fixes.notes, *profile.notes],
+        'breakdown': energy_breakdown(result.energy_j, bp, float(soc[0]), float(soc[-1])),
+        'trace': trace_verdict(speed_error_kmh, float(result['time_s'][1] - result['time_s'][0])),
     }
+    if report['trace']['trace_missed']:
+        report['notes'].append(f'the twin missed the recorded speed: '
+                               f'{report["trace"]["trace_shortfall_s"]:.0f} s more than '
+                               f'{MISS_KMH:g} km/h slower (up to '
+                               f'{report["trace"]["trace_shortfall_kmh"]:.1f} km/h); its Wh/km '
+                               'is for a slower ride')
     recorded: dict[str, float] = {}
     if fixes.odometer_m is not None:
         recorded['odometer_m'] = float(fixes.odometer_m[-1] - fixes.odometer_m[0])

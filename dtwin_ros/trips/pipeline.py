@@ -30,9 +30,8 @@ from typing import Any
 
 from dtwin_ros.engines.request import Engine, RunRequest, engine
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import DriveInputs, RunResult
-from dtwin_ros.params import TwinConfig, battery_params
+from dtwin_ros.params import TwinConfig
 from dtwin_ros.trips.html_report import gps_track_of, series_from_replay, write_html_report
 from dtwin_ros.trips.outputs import OutputsWriter
 from dtwin_ros.trips.replay import PreparedTrip
@@ -141,8 +140,6 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
         reached = result['time_s'][-1] >= duration_s - COMPLETE_TOLERANCE_S
         report = score_run(prepared, result, complete=reached and not (interrupted or aborted),
                            battery_only=battery_only)
-        report['breakdown'] = energy_breakdown(result.energy_j, battery_params(prepared.config),
-                                               float(result['soc'][0]), float(result['soc'][-1]))
     report['interrupted'] = interrupted
     report.setdefault('sim', {})['compile_s'] = None if result is None else float(result.compile_s)
     report['bag_stamps'] = stamp_report(prepared)

@@ -216,7 +216,7 @@ def report_markdown(report: dict[str, Any]) -> str:
         f"- initial SoC {_fmt(3)(soc.get('initial_soc'))} from {soc.get('initial_soc_source')};"
         f" measured SoC change from {soc.get('measured_source')}",
         '', tables([report], markdown=True),
-        *(['## Energy breakdown (twin)', '', breakdown_markdown(report['breakdown'])]
+        *(['## Energy breakdown (twin, whole run)', '', breakdown_markdown(report['breakdown'])]
           if report.get('breakdown') else []),
         f'![predicted vs measured]({FIGURE_NAME})', '',
     ]

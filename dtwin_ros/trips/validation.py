@@ -37,6 +37,7 @@ import numpy as np
 
 from dtwin_ros.models import metrics
 from dtwin_ros.models.battery_alone import BatteryAlone
+from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.nodes.validation.scorer import Scorer
 from dtwin_ros.params import TwinConfig, battery_params
@@ -184,6 +185,10 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
     report['compared_s'] = stop_s
     report['span'] = span_info(stop_s, prepared.duration_s, prepared.rider_period_s)
     report['complete'] = bool(complete)
+    # where the twin's energy went over the whole run (models/breakdown.py)
+    report['breakdown'] = {**energy_breakdown(result.energy_j, battery_params(prepared.config),
+                                              float(result['soc'][0]), float(result['soc'][-1])),
+                           'covers_s': float(result['time_s'][-1])}
     return report
 
 

@@ -186,6 +186,10 @@ def test_out_writes_the_report(tmp_path, capsys):
     assert 'http' not in html.replace('http://www.w3.org/2000/svg', '')  # self-contained
     rows = (out / 'route.csv').read_text().splitlines()
     assert len(rows) == 1 + int(r['duration_s']) + 1
+    # where the energy went (models/breakdown.py) and whether the rider kept up
+    assert r['breakdown']['terminal_wh'] == pytest.approx(r['energy_wh'], rel=1e-12)
+    assert r['breakdown']['aero_wh'] > 0 and r['breakdown']['rolling_wh'] > 0
+    assert r['trace']['trace_missed'] is False
 
 
 def test_mass_and_wind_change_the_energy_the_right_way(tmp_path, capsys):
@@ -203,6 +207,17 @@ def test_mass_and_wind_change_the_energy_the_right_way(tmp_path, capsys):
         path.write_text('\n'.join(rows).replace('{d}', wind_from) + '\n')
         energy[wind_from] = route_json(capsys, str(path))['energy_wh']
     assert energy['N'] > energy['S'] * 1.2  # a 10 m/s headwind against a 10 m/s tailwind
+
+
+def test_a_recorded_speed_beyond_the_bike_is_a_missed_trace(tmp_path, capsys):
+    rows = ['time,lat,lon,alt,speed']
+    for i in range(121):  # due north at 130 km/h, flat: beyond the twin's ~85 km/h
+        rows.append(f'{i},{53.0 + i * (130 / 3.6) / 111_195.0:.8f},-6.0,50,130')
+    path = tmp_path / 'fast.csv'
+    path.write_text('\n'.join(rows) + '\n')
+    r = route_json(capsys, str(path))
+    assert r['trace']['trace_missed'] is True and r['trace']['trace_shortfall_kmh'] > 40.0
+    assert any('missed the recorded speed' in note for note in r['notes'])
 
 
 def _one_line_error(capsys: pytest.CaptureFixture[str], *args: str) -> str:

@@ -44,6 +44,11 @@ def test_report_files(tmp_path, replayed):
     for title in ('Table 11', 'Table 12', 'Table 13', 'Table 14'):
         assert title in markdown
     assert '| Wh/km predicted |' in markdown and 'synthetic twin trip' in markdown
+    # the energy breakdown (models/breakdown.py): in report.json and as a table in report.md
+    b = written['breakdown']
+    assert b['terminal_wh'] == pytest.approx(result.energy_j['battery'] / 3600.0)
+    assert b['aero_wh'] > 0 and b['rolling_wh'] > 0 and b['copper_wh'] > 0
+    assert '## Energy breakdown' in markdown and '| aerodynamic drag (eq. 43) |' in markdown
     assert paths['png'] == tmp_path / FIGURE_NAME
     assert paths['png'].read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
