@@ -133,7 +133,8 @@ def _to_cutoff(name: str, config: TwinConfig, models: TwinModels, drive: DriveIn
         progress.message(f'riding {name} from a full pack down to the cut-off (fused engine)')
         found = range_to_cutoff(loaded, models, lap_ocv_wh=report['energy']['ocv_side_wh'],
                                 first_lap_missed=report['trace']['missed'])
-    return {'to_cutoff_km': found['range_km'], 'laps': found['range_laps'],
+    return {'to_cutoff_km': found['range_km'], 'pack_cutoff_km': found['range_cutoff_km'],
+            'laps': found['range_laps'],
             'stop': found['range_stop'], 'to_cutoff_ocv_wh': found['range_ocv_wh'],
             'soc_at_stop': found['range_soc_end'],
             'voltage_at_stop_v': found['range_voltage_end_v']}

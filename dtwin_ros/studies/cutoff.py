@@ -11,7 +11,9 @@ and brake); the pack carries its state from lap to lap. The ride stops at the fi
                      last lap that followed it),
   'lap limit'        MAX_LAPS laps without any of these (range_km is then a lower bound).
 range_km is the distance ridden to that point; range_laps the laps (fractional); range_ocv_wh the
-pack's chemical energy used (C * integral of OCV dSoC from the start to the stop).
+pack's chemical energy used (C * integral of OCV dSoC from the start to the stop);
+range_cutoff_km the distance to the pack's own stop (voltage or SoC floor) whether or not the
+trace was kept to the end (NaN when the laps ridden did not reach it).
 Records every RANGE_RECORD_S: a voltage dip shorter than that may be missed (the current limiter
 settles in about 2 s, so sags last longer).
 """
@@ -34,6 +36,9 @@ RANGE_START_SOC = 1.0  # a full pack
 RANGE_RECORD_S = 0.1
 MAX_LAPS = 400
 LAP_MARGIN = 1.25  # laps planned = margin x the usable-energy estimate, + 1
+NO_RANGE = {'range_km': math.nan, 'range_cutoff_km': math.nan, 'range_laps': 0.0,
+            'range_stop': 'not computed', 'range_ocv_wh': math.nan, 'range_soc_end': math.nan,
+            'range_voltage_end_v': math.nan}  # the same keys when the range is not asked for
 
 
 def _laps(drive: DriveInputs, laps: int) -> DriveInputs:
@@ -54,7 +59,8 @@ def _planned_laps(loaded: LoadedRide, models: TwinModels, lap_ocv_wh: float) -> 
 
 def range_to_cutoff(loaded: LoadedRide, models: TwinModels, *, lap_ocv_wh: float,
                     first_lap_missed: bool) -> dict[str, Any]:
-    """range_km, range_laps, range_stop, range_ocv_wh, range_soc_end (module docstring)."""
+    """range_km, range_cutoff_km, range_laps, range_stop, range_ocv_wh, range_soc_end,
+    range_voltage_end_v (module docstring)."""
     config = loaded.config
     dt_s, spr = rates(config)
     every = math.gcd(spr, max(1, int(round(RANGE_RECORD_S / dt_s))))
@@ -87,8 +93,11 @@ def range_to_cutoff(loaded: LoadedRide, models: TwinModels, *, lap_ocv_wh: float
         reason, index = 'lap limit', result.channels.shape[1] - 1
     soc_stop = float(result['soc'][index])
     time_s = float(result['time_s'][index])
+    pack = [found[r] for r in ('cut-off voltage', 'SoC floor') if r in found]
     return {
         'range_km': float(result['distance_m'][index]) / 1000.0,
+        'range_cutoff_km': (float(result['distance_m'][int(min(pack))]) / 1000.0 if pack
+                            else math.nan),
         'range_laps': time_s / (n * spr * dt_s),
         'range_stop': reason,
         'range_ocv_wh': ocv_side_wh(models.battery, RANGE_START_SOC, soc_stop),

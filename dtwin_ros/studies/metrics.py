@@ -9,9 +9,10 @@ the controller's bus_current_upper_a), trace_rms_kmh, trace_max_kmh (bike speed 
 the trace), trace_shortfall_s and trace_missed (studies/trace.py), avg_speed_kmh (distance over
 the ride's time), the breakdown (models/breakdown.py: aero_wh ... regen_wh), and with to_cutoff
 the range by riding the ride down to the pack's cut-off (studies/cutoff.py: range_km,
-range_laps, range_stop, range_ocv_wh, range_soc_end, range_voltage_end_v), next to the old
-estimate usable_range_km (usable pack Wh over the ride's OCV-side Wh, cli/ride.py's rule).
-wall_s: the metrics call's run time.
+range_cutoff_km, range_laps, range_stop, range_ocv_wh, range_soc_end, range_voltage_end_v;
+without it the same keys, NaN, range_stop 'not computed'), next to the old estimate
+usable_range_km (usable pack Wh over the ride's OCV-side Wh, cli/ride.py's rule). No run time
+in the dict (it would break the bit-for-bit rule): time the call to measure it.
 
 performance_metrics: full throttle (1.0) from rest on a flat road in still air for PERF_DURATION_S
 at the config's initial SoC. t_0_50_s: the first time the bike reaches 50 km/h (linear between
@@ -22,7 +23,6 @@ acceleration has died away (top_speed_drift_kmh: the rise over that window, to c
 from __future__ import annotations
 
 import math
-import time
 from typing import Any
 
 import numpy as np
@@ -30,7 +30,7 @@ import numpy as np
 from dtwin_ros.models.breakdown import BREAKDOWN_TERMS, energy_breakdown, ocv_energy_wh
 from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
-from dtwin_ros.studies.cutoff import range_to_cutoff
+from dtwin_ros.studies.cutoff import NO_RANGE, range_to_cutoff
 from dtwin_ros.studies.rides import LoadedRide, RideSpec, fused_run, load_ride
 from dtwin_ros.studies.trace import trace_errors_kmh, trace_verdict
 
@@ -87,7 +87,6 @@ def run_metrics(result: RunResult, trace_mps: np.ndarray, models: TwinModels,
 def ride_metrics(config: TwinConfig, ride: RideSpec, *, to_cutoff: bool = True) -> dict[str, Any]:
     """Ride `ride` once on `config` (fused engine), plus (to_cutoff) the range to the pack's
     cut-off. Keys: the module docstring."""
-    start_s = time.perf_counter()
     loaded: LoadedRide = load_ride(config, ride)
     models = build_models(loaded.config)
     every = record_every(loaded.config)
@@ -98,9 +97,7 @@ def ride_metrics(config: TwinConfig, ride: RideSpec, *, to_cutoff: bool = True) 
         row.update(range_to_cutoff(loaded, models, lap_ocv_wh=row['ocv_side_wh'],
                                    first_lap_missed=row['trace_missed']))
     else:
-        row.update(range_km=math.nan, range_laps=0, range_stop='not computed',
-                   range_ocv_wh=math.nan, range_soc_end=math.nan, range_voltage_end_v=math.nan)
-    row['wall_s'] = time.perf_counter() - start_s
+        row.update(NO_RANGE)
     return row
 
 

@@ -19,9 +19,8 @@ API_KEYS = {'ride', 'distance_km', 'energy_wh', 'wh_per_km', 'range_km', 'soc_en
 
 
 def same_bits(a: dict[str, Any], b: dict[str, Any]) -> bool:
-    """Equal to the bit (NaN included), the call's run time aside."""
-    return pickle.dumps({k: a[k] for k in sorted(a) if k != 'wall_s'}) == pickle.dumps(
-        {k: b[k] for k in sorted(b) if k != 'wall_s'})
+    """Equal to the bit, NaN included."""
+    return pickle.dumps({k: a[k] for k in sorted(a)}) == pickle.dumps({k: b[k] for k in sorted(b)})
 
 
 def test_ride_metrics_has_the_api_keys_and_is_deterministic(short_cycle):
