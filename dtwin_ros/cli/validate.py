@@ -34,7 +34,7 @@ from dtwin_ros.cli.replay import (
 from dtwin_ros.params import rates
 from dtwin_ros.trips.pipeline import replay_prepared
 from dtwin_ros.trips.replay import prepare_trip
-from dtwin_ros.trips.report import jsonable, summary_table, tables
+from dtwin_ros.trips.report import breakdown_summary, jsonable, summary_table, tables
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -122,7 +122,9 @@ def run(args: argparse.Namespace) -> int:
         json.dumps(jsonable(summary), indent=2, allow_nan=False) + '\n')
     (args.out / 'summary.md').write_text(
         f'# Validation summary ({engine} engine)\n\n' + summary_table(reports, markdown=True)
-        + '\n' + tables(reports, markdown=True))
+        + '\n' + tables(reports, markdown=True)
+        + '\n\n## Energy breakdown (twin, Wh)\n\n' + breakdown_summary(reports, markdown=True)
+        + '\n')
     print(f'{len(reports)} trip(s), {engine} engine\n')
     print(summary_table(reports))
     print(f'wrote {args.out / "summary.json"}, {args.out / "summary.md"} and one folder per trip')

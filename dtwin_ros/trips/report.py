@@ -26,9 +26,9 @@ from dtwin_ros.trips.validation import SHORT_SPAN_S, BatteryOnly, compared_stop_
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ['FIGURE_NAME', 'OutputsWriter', 'breakdown_markdown', 'jsonable', 'notes', 'plot_trip',
-           'report_markdown', 'run_status', 'summary_table', 'tables', 'trip_figure',
-           'write_report']
+__all__ = ['FIGURE_NAME', 'OutputsWriter', 'breakdown_markdown', 'breakdown_summary', 'jsonable',
+           'notes', 'plot_trip', 'report_markdown', 'run_status', 'summary_table', 'tables',
+           'trip_figure', 'write_report']
 
 FIGURE_NAME = 'predicted_vs_measured.png'
 Row = list[str]
@@ -183,6 +183,16 @@ def breakdown_markdown(breakdown: dict[str, Any] | None) -> str:
     lines += [f'| {label} | {_fmt(1)(wh)} | {_fmt(1)(pct)} |'
               for label, wh, pct in breakdown_rows(breakdown)]
     return '\n'.join(lines) + '\n'
+
+
+BREAKDOWN_COLUMNS = tuple((f'{t} (Wh)', f'breakdown.{t}_wh', 1) for t in (
+    'aero', 'rolling', 'grade', 'friction', 'copper', 'inverter', 'battery_loss', 'regen'))
+
+
+def breakdown_summary(reports: Sequence[dict[str, Any]], markdown: bool = False) -> str:
+    """One row per trip: where its energy went (the report's `breakdown`, Wh)."""
+    return _render(_headers(BREAKDOWN_COLUMNS, True), _rows(reports, BREAKDOWN_COLUMNS),
+                   markdown)
 
 
 def _km(metres: Any) -> float | None:

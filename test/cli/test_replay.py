@@ -156,6 +156,9 @@ def test_validate_summarises_several_trips(tmp_path, bag, capsys):
     assert summary['summary']['min_r_battery_power'] > 0.9
     assert (out / 'trip_a' / 'report.json').exists() and (out / 'trip_a_2' / 'report.md').exists()
     assert not (out / 'trip_a' / 'outputs.mcap').exists()
+    summary_md = (out / 'summary.md').read_text()  # where each trip's energy went
+    assert '## Energy breakdown' in summary_md and '| aero (Wh) |' in summary_md
+    assert all(t['breakdown']['terminal_wh'] > 0 for t in summary['trips'])
 
 
 def test_replay_writes_report_html(tmp_path, bag, capsys):
@@ -165,7 +168,7 @@ def test_replay_writes_report_html(tmp_path, bag, capsys):
     assert captured.err == ''  # stderr is not a terminal: no progress, no messages
     html = (tmp_path / 'report.html').read_text()
     for selector in ('id="plot-voltage"', 'id="plot-power"', 'id="plot-speed"',
-                     'id="table-12"', 'id="map"'):
+                     'id="table-12"', 'id="map"', 'id="table-breakdown"'):
         assert selector in html
     assert '<svg' in html and 'id="incomplete"' not in html
     assert str(tmp_path / 'report.html') in captured.out.splitlines()[-1]  # the "wrote" list
