@@ -29,7 +29,7 @@ import numpy as np
 from dtwin_ros.models.breakdown import ocv_energy_wh, ocv_side_wh
 from dtwin_ros.models.run import DriveInputs
 from dtwin_ros.params import TwinModels, rates
-from dtwin_ros.studies.rides import LoadedRide, fused_run
+from dtwin_ros.studies.loading import LoadedRide, fused_run
 from dtwin_ros.studies.trace import trace_errors_kmh, trace_verdict
 
 RANGE_START_SOC = 1.0  # a full pack

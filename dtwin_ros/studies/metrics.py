@@ -31,7 +31,8 @@ from dtwin_ros.models.breakdown import BREAKDOWN_TERMS, energy_breakdown, ocv_en
 from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.studies.cutoff import NO_RANGE, range_to_cutoff
-from dtwin_ros.studies.rides import LoadedRide, RideSpec, fused_run, load_ride
+from dtwin_ros.studies.loading import LoadedRide, fused_run, load_ride
+from dtwin_ros.studies.ridespec import RideSpec
 from dtwin_ros.studies.trace import trace_errors_kmh, trace_verdict
 
 RECORDS_PER_S = 100  # record every fast_rate / 100 steps (10 at 1 kHz): peaks at 10 ms

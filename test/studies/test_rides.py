@@ -130,3 +130,10 @@ def test_a_scale_that_breaks_the_road_is_named(short_cycle):
     with pytest.raises(DtwinError, match='grade_rad beyond'):
         load_ride(load_config(), ride)
     assert math.isclose(ride.grade_scale, 10.0)
+
+
+def test_rides_is_the_one_import_for_the_study_api():
+    from dtwin_ros.studies import loading, metrics, rides, ridespec
+    assert rides.ride_metrics is metrics.ride_metrics
+    assert rides.performance_metrics is metrics.performance_metrics
+    assert rides.RideSpec is ridespec.RideSpec and rides.load_ride is loading.load_ride
