@@ -83,7 +83,7 @@ def _trip(config: TwinConfig, ride: RideSpec) -> LoadedRide:
 
 
 def load_ride(config: TwinConfig, ride: RideSpec) -> LoadedRide:
-    """The engine inputs of `ride` on `config` (see the module docstring)."""
+    """The engine inputs of `ride` on `config` (kinds and modes: studies/rides.py)."""
     kind = ride.kind
     if kind == 'trip':
         return _trip(config, ride)
