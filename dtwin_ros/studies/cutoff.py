@@ -35,7 +35,7 @@ from dtwin_ros.studies.trace import trace_errors_kmh, trace_verdict
 RANGE_START_SOC = 1.0  # a full pack
 RANGE_RECORD_S = 0.1
 MAX_LAPS = 400
-LAP_MARGIN = 1.25  # laps planned = margin x the usable-energy estimate, + 1
+LAP_MARGIN = 1.1  # laps planned = margin x the usable-energy estimate, + 1 (else run again, 2x)
 NO_RANGE = {'range_km': math.nan, 'range_cutoff_km': math.nan, 'range_laps': 0.0,
             'range_stop': 'not computed', 'range_ocv_wh': math.nan, 'range_soc_end': math.nan,
             'range_voltage_end_v': math.nan}  # the same keys when the range is not asked for
