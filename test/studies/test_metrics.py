@@ -98,3 +98,22 @@ def test_a_hard_launch_holds_the_battery_current_limit(tmp_path):
     assert limit_a <= row['peak_current_a'] < 1.1 * limit_a  # Algorithm 3 holds it, ~5 % over
     assert 5.0 < row['time_at_current_limit_s'] < 28.0
     assert row['peak_power_w'] > 5000.0
+
+
+def test_a_lap_that_misses_the_trace_ends_the_range(tmp_path, monkeypatch):
+    # 0 -> 80 km/h at 2 km/h/s, 30 s at 80, a stop: near the top speed (85 km/h at SoC 0.8,
+    # 79 km/h at 0.2), so the first laps keep up and the low pack no longer does; a tighter
+    # criterion (4 km/h for 5 s) so that a short ride shows it
+    from dtwin_ros.studies import trace
+    monkeypatch.setattr(trace, 'MISS_KMH', 4.0)
+    monkeypatch.setattr(trace, 'MISS_S', 5.0)
+    lap = tmp_path / 'lap.csv'
+    speeds = [min(80.0, 2.0 * t) if t < 70 else max(0.0, 80.0 - 8.0 * (t - 70))
+              for t in range(86)]
+    lap.write_text('time_s,speed_kmh\n' + ''.join(f'{t},{v}\n' for t, v in enumerate(speeds)))
+    row = ride_metrics(small_pack(5.0), ride_spec(lap, tmp_path))
+    assert row['trace_missed'] is False and row['trace_shortfall_kmh'] < 4.0  # the first lap
+    assert row['range_stop'] == 'trace missed'
+    assert row['range_laps'] == float(int(row['range_laps'])) >= 2  # ends with a whole lap
+    assert row['range_km'] < row['range_cutoff_km']  # the pack itself would have gone on
+    assert row['range_soc_end'] > 0.15
