@@ -9,7 +9,10 @@ and brake); the pack carries its state from lap to lap. The ride stops at the fi
   'trace missed'     a lap misses the trace (studies/trace.py) that the first lap followed: the
                      pack can no longer give the power the ride needs (the range ends with the
                      last lap that followed it),
-  'lap limit'        MAX_LAPS laps without any of these (range_km is then a lower bound).
+  'lap limit'        MAX_LAPS laps or MAX_RANGE_S of riding without any of these (range_km is
+                     then a lower bound),
+  'the ride charges the pack'  a ride whose first run ended with more charge than it began
+                     (downhill): range_km inf, nothing ridden.
 range_km is the distance ridden to that point; range_laps the laps (fractional); range_ocv_wh the
 pack's chemical energy used (C * integral of OCV dSoC from the start to the stop);
 range_cutoff_km the distance to the pack's own stop (voltage or SoC floor) whether or not the
@@ -35,6 +38,7 @@ from dtwin_ros.studies.trace import trace_errors_kmh, trace_verdict
 RANGE_START_SOC = 1.0  # a full pack
 RANGE_RECORD_S = 0.1
 MAX_LAPS = 400
+MAX_RANGE_S = 100_000.0  # 28 h of riding: a 3 kWh pack at 100 W average lasts less
 LAP_MARGIN = 1.1  # laps planned = margin x the usable-energy estimate, + 1 (else run again, 2x)
 NO_RANGE = {'range_km': math.nan, 'range_cutoff_km': math.nan, 'range_laps': 0.0,
             'range_stop': 'not computed', 'range_ocv_wh': math.nan, 'range_soc_end': math.nan,
@@ -49,12 +53,15 @@ def _laps(drive: DriveInputs, laps: int) -> DriveInputs:
                    initial_soc=RANGE_START_SOC, initial_v_p_v=0.0, name=f'{drive.name} x{laps}')
 
 
-def _planned_laps(loaded: LoadedRide, models: TwinModels, lap_ocv_wh: float) -> int:
+def _max_laps(lap_s: float) -> int:
+    return max(1, min(MAX_LAPS, int(MAX_RANGE_S // lap_s)))
+
+
+def _planned_laps(loaded: LoadedRide, models: TwinModels, lap_ocv_wh: float,
+                  lap_s: float) -> int:
     battery = loaded.config.node('battery')
     usable_wh = ocv_energy_wh(models.battery, battery['cutoff_soc'], RANGE_START_SOC)
-    if not lap_ocv_wh > 0:
-        return MAX_LAPS
-    return int(min(MAX_LAPS, math.ceil(LAP_MARGIN * usable_wh / lap_ocv_wh) + 1))
+    return int(min(_max_laps(lap_s), math.ceil(LAP_MARGIN * usable_wh / lap_ocv_wh) + 1))
 
 
 def range_to_cutoff(loaded: LoadedRide, models: TwinModels, *, lap_ocv_wh: float,
@@ -68,7 +75,10 @@ def range_to_cutoff(loaded: LoadedRide, models: TwinModels, *, lap_ocv_wh: float
     battery = config.node('battery')
     cutoff_v, cutoff_soc = float(battery['cutoff_voltage_v']), float(battery['cutoff_soc'])
     n = loaded.drive.rider_steps
-    laps = _planned_laps(loaded, models, lap_ocv_wh)
+    lap_s = n * spr * dt_s
+    if not lap_ocv_wh > 0:  # a ride that charges the pack (downhill) never reaches a cut-off
+        return {**NO_RANGE, 'range_km': math.inf, 'range_stop': 'the ride charges the pack'}
+    laps = _planned_laps(loaded, models, lap_ocv_wh, lap_s)
     while True:
         result = fused_run(models, config, _laps(loaded.drive, laps), every)
         below_v = np.flatnonzero(result['battery_voltage_v'] < cutoff_v)
@@ -83,9 +93,9 @@ def range_to_cutoff(loaded: LoadedRide, models: TwinModels, *, lap_ocv_wh: float
                     stops['trace missed'] = lap * n * per_rider
                     break
         found = {reason: index for reason, index in stops.items() if index is not None}
-        if found or laps >= MAX_LAPS:
+        if found or laps >= _max_laps(lap_s):
             break
-        laps = min(MAX_LAPS, 2 * laps)
+        laps = min(_max_laps(lap_s), 2 * laps)
     if found:
         reason = min(found, key=lambda r: found[r])
         index = int(found[reason])
@@ -98,7 +108,7 @@ def range_to_cutoff(loaded: LoadedRide, models: TwinModels, *, lap_ocv_wh: float
         'range_km': float(result['distance_m'][index]) / 1000.0,
         'range_cutoff_km': (float(result['distance_m'][int(min(pack))]) / 1000.0 if pack
                             else math.nan),
-        'range_laps': time_s / (n * spr * dt_s),
+        'range_laps': time_s / lap_s,
         'range_stop': reason,
         'range_ocv_wh': ocv_side_wh(models.battery, RANGE_START_SOC, soc_stop),
         'range_soc_end': soc_stop,

@@ -117,3 +117,12 @@ def test_a_lap_that_misses_the_trace_ends_the_range(tmp_path, monkeypatch):
     assert row['range_laps'] == float(int(row['range_laps'])) >= 2  # ends with a whole lap
     assert row['range_km'] < row['range_cutoff_km']  # the pack itself would have gone on
     assert row['range_soc_end'] > 0.15
+
+
+def test_a_ride_that_charges_the_pack_has_no_cutoff(tmp_path):
+    hill = tmp_path / 'downhill.csv'  # 25 km/h down a 10 % slope: the rider brakes, regenerates
+    hill.write_text('time_s,speed_kmh,grade\n' + ''.join(
+        f'{t},{min(25.0, 5.0 * t)},-0.1\n' for t in range(121)))
+    row = ride_metrics(load_config(), ride_spec(hill, tmp_path))
+    assert row['ocv_side_wh'] < 0 and row['regen_wh'] > 0 and row['grade_wh'] < 0
+    assert row['range_km'] == math.inf and row['range_stop'] == 'the ride charges the pack'
