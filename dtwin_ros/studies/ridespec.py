@@ -84,10 +84,13 @@ def _scale(value: Any, key: str, where: str) -> float:
     return float(value)
 
 
-def ride_spec(entry: str | Path | dict, base_dir: Path) -> RideSpec:
+def ride_spec(entry: str | Path | dict | RideSpec, base_dir: Path) -> RideSpec:
     """Parse one `rides:` entry (a path relative to base_dir, or a mapping with path, mode,
     grade_scale, wind_scale, trip_metadata); DtwinError (one line) for a missing file or a bad
     option."""
+    if isinstance(entry, RideSpec):  # checked again, as any other entry
+        entry = {'path': entry.path, 'mode': entry.mode, 'grade_scale': entry.grade_scale,
+                 'wind_scale': entry.wind_scale, 'trip_metadata': entry.trip_metadata}
     if isinstance(entry, (str, Path)):
         entry = {'path': entry}
     if not isinstance(entry, dict):

@@ -33,6 +33,7 @@ def write_route(path: Path, seconds: int = 60, speed_mps: float = 10.0,
 def test_a_cycle_loads_with_its_trace(short_cycle):
     ride = ride_spec(short_cycle.name, short_cycle.parent)
     assert ride == RideSpec(short_cycle) and ride.kind == 'cycle' and ride.name == 'wmtc1_120s'
+    assert ride_spec(ride, Path('/')) == ride  # a RideSpec passes, checked again
     loaded = load_ride(load_config(), ride)
     assert loaded.drive.rider_steps == 120 and loaded.trace_mps.size == 121
     assert np.array_equal(loaded.drive.target_speed_mps, loaded.trace_mps[1:])
