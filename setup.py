@@ -11,7 +11,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*')),
+        ('share/' + package_name + '/config', [f for f in glob('config/*') if '.' in f]),
+        ('share/' + package_name + '/config/can', glob('config/can/*')),
         ('share/' + package_name + '/bags', glob('bags/*')),
     ],
     package_data={package_name: ['py.typed']},
@@ -26,6 +27,7 @@ setup(
     entry_points={
         'console_scripts': [
             'dtwin = dtwin_ros.cli.main:main',
+            'bridge_can = dtwin_ros.nodes.bridge.runner:bridge_main',
         ],
     },
 )

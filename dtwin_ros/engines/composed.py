@@ -245,6 +245,14 @@ def _result(recorder: Recorder, nodes: list[TwinNode], engine: str, listener: St
                           nodes=counters)
 
 
+def _external_failure(partial: Callable[[], GraphRunResult], listener: StatusListener) -> None:
+    """An external node (a CAN bridge, another process) reporting an error on /diagnostics
+    stops the run with its message (e.g. the bridge's watchdog naming a frame and signals)."""
+    first = listener.first_failure()
+    if first is not None:
+        raise RunAbortedError(first.message, partial())
+
+
 class ComposedEngine:
     name = 'composed'
     graph = True
@@ -268,6 +276,7 @@ class ComposedEngine:
         rclpy.init(context=context, domain_id=request.domain_id)
         try:
             result = run_graph_in_process(spec, request.drive, roles, context, 'composed',
+                                          poll=_external_failure if request.external else None,
                                           run_timeout_s=request.run_timeout_s,
                                           source_factory=request.source_factory,
                                           extra_nodes=request.extra_nodes,

@@ -57,6 +57,7 @@ class Topic:
 # Measured signals of a trip (the player publishes them, the validator scores against them).
 TELEMETRY_BATTERY = '/telemetry/battery'
 TELEMETRY_MOTOR = '/telemetry/motor'
+TELEMETRY_MOTOR_CURRENTS = '/telemetry/motor_currents'  # Vector3Stamped: i_a, i_b, i_c, A
 TELEMETRY_RIDER = '/telemetry/rider'
 GPS_FIX = '/gps/fix'
 

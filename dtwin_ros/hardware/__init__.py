@@ -1,0 +1,1 @@
+"""Real hardware in the loop, the pure part (no rclpy): CAN signal maps and codecs."""
