@@ -96,7 +96,7 @@ class CanBridge(LifecycleNode):
         self.active = False
         self.pubs: dict[str, Any] = {}
         self.subs: list[Any] = []
-        self.timers: list[Any] = []
+        self.send_timers: list[Any] = []
         self.hold: FrameHold | None = None
         self.pending: list[int] = []
         self.step0_sent = False
@@ -142,7 +142,7 @@ class CanBridge(LifecycleNode):
                 MSG_TYPES[topic], topic, lambda m, t=topic: self._on_twin(t, m), STREAM_QOS,
                 raw=True))
         for rule in self.map.writes():
-            self.timers.append(self.create_timer(rule.period_s, lambda r=rule: self._send(r),
+            self.send_timers.append(self.create_timer(rule.period_s, lambda r=rule: self._send(r),
                                                  clock=self.steady))
         self.notifier = can.Notifier(self.bus, [_Listener(self)], timeout=0.05)
         return self._entered('inactive')
@@ -180,7 +180,7 @@ class CanBridge(LifecycleNode):
             self.destroy_lifecycle_publisher(pub)
         for sub in self.subs:
             self.destroy_subscription(sub)
-        for timer in self.timers:
+        for timer in self.send_timers:
             timer.cancel()
             self.destroy_timer(timer)
         self.bus = self.notifier = None
@@ -347,7 +347,8 @@ class CanBridge(LifecycleNode):
         if self.error is None:
             self.error = f'{self.get_name()}: {message}'
             self.failed_at_s = time.monotonic()
-            self.get_logger().error(self.error)
+            if self.state_label != 'unconfigured' or not self.p['autostart']:
+                self.get_logger().error(self.error)  # autostart: the caller prints it once
             self.report()
 
     def _warn(self, text: str) -> None:
