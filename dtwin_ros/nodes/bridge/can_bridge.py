@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from functools import partial
 from typing import Any
 
 import can
@@ -142,7 +143,7 @@ class CanBridge(LifecycleNode):
                 MSG_TYPES[topic], topic, lambda m, t=topic: self._on_twin(t, m), STREAM_QOS,
                 raw=True))
         for rule in self.map.writes():
-            self.send_timers.append(self.create_timer(rule.period_s, lambda r=rule: self._send(r),
+            self.send_timers.append(self.create_timer(rule.period_s, partial(self._send, rule),
                                                  clock=self.steady))
         self.notifier = can.Notifier(self.bus, [_Listener(self)], timeout=0.05)
         return self._entered('inactive')
@@ -166,6 +167,10 @@ class CanBridge(LifecycleNode):
     def on_shutdown(self, state: State) -> TransitionCallbackReturn:
         self._release()
         return self._entered('finalized')
+
+    def destroy_node(self) -> None:
+        self._release()  # a node destroyed in any state lets go of the bus
+        super().destroy_node()
 
     def _release(self) -> None:
         self.active = False
