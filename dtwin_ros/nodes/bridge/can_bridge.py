@@ -55,6 +55,7 @@ from dtwin_ros.nodes.contract import (
 
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 POLL_S = 0.02  # watchdog, step-0 and bus-error poll, wall clock
+REPORT_S = 1.0  # counters on /diagnostics this often while active
 MSG_TYPES = {Topic.BATTERY: BatteryState, TELEMETRY_BATTERY: BatteryState,
              TELEMETRY_MOTOR: JointState, TELEMETRY_MOTOR_CURRENTS: Vector3Stamped,
              Topic.TORQUE: Vector3Stamped, Topic.JOINT: JointState}
@@ -145,7 +146,6 @@ class CanBridge(LifecycleNode):
         for rule in self.map.writes():
             self.send_timers.append(self.create_timer(rule.period_s, partial(self._send, rule),
                                                  clock=self.steady))
-        self.notifier = can.Notifier(self.bus, [_Listener(self)], timeout=0.05)
         return self._entered('inactive')
 
     def on_activate(self, state: State) -> TransitionCallbackReturn:
@@ -153,10 +153,13 @@ class CanBridge(LifecycleNode):
         self.active = True
         self.activated_ns = time.monotonic_ns()
         super().on_activate(state)  # enables the lifecycle publishers
+        # frames that came while inactive wait in the adapter's (or the OS's) queue until now
+        self.notifier = can.Notifier(self.bus, [_Listener(self)], timeout=0.05)
         return self._entered('active')
 
     def on_deactivate(self, state: State) -> TransitionCallbackReturn:
         self.active = False
+        self._stop_notifier()
         super().on_deactivate(state)
         return self._entered('inactive')
 
@@ -174,8 +177,7 @@ class CanBridge(LifecycleNode):
 
     def _release(self) -> None:
         self.active = False
-        if self.notifier is not None:
-            self.notifier.stop(timeout=1.0)
+        self._stop_notifier()
         if self.bus is not None:
             try:
                 self.bus.shutdown()
@@ -190,6 +192,11 @@ class CanBridge(LifecycleNode):
             self.destroy_timer(timer)
         self.bus = self.notifier = None
         self._reset()
+
+    def _stop_notifier(self) -> None:
+        if self.notifier is not None:
+            self.notifier.stop(timeout=1.0)
+            self.notifier = None
 
     def _entered(self, label: str) -> TransitionCallbackReturn:
         self.state_label = label
@@ -338,6 +345,8 @@ class CanBridge(LifecycleNode):
                     self.pending.insert(0, 0)
                 self._answer()
         now_s = time.monotonic()
+        if now_s - self.reported_s > REPORT_S:
+            self.report()
         stale = [s for s in self.watchdog.stale(now_s)
                  if self.hold is None or self.hold.mode != 'each'
                  or s.frame not in self.hold.queues or not self.hold.queued(s.frame)]
@@ -363,6 +372,7 @@ class CanBridge(LifecycleNode):
             self.report()
 
     def report(self) -> None:
+        self.reported_s = time.monotonic()
         s = DiagnosticStatus(name=self.get_name(), hardware_id='dtwin_ros')
         if self.error:
             s.level, s.message = DiagnosticStatus.ERROR, self.error

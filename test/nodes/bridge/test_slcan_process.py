@@ -1,0 +1,58 @@
+"""The bridge as its own process on an SLCAN adapter (here a pseudo-terminal pair with a peer
+speaking the adapter's side), exactly as with a USB-CAN adapter on /dev/ttyACM0: the twin with
+--external battery in this process gives the composed run's outputs."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+
+import numpy as np
+
+from dtwin_ros.engines.composed import run_composed
+from dtwin_ros.params import load_config, rates
+
+from .can_peers import DBC, READ_MAP, SlcanPeer, bms_frames
+from .conftest import RIDE_S, launch_ride
+
+
+def test_bridge_process_on_slcan_drives_the_twin_like_its_battery(recorded_run) -> None:
+    ref = recorded_run
+    frames = bms_frames(ref['battery_voltage_v'], ref['battery_current_a'], ref['soc'])
+    n_steps = RIDE_S * 1000
+    peer = SlcanPeer()
+    bridge = subprocess.Popen(
+        [sys.executable, '-m', 'dtwin_ros.cli.main', 'bridge', 'can', '--dbc', str(DBC),
+         '--signals', str(READ_MAP), '--interface', 'slcan', '--channel', peer.path,
+         '--bitrate', '500000', '--lockstep-frames', 'each', '--n-steps', str(n_steps)],
+        stderr=subprocess.PIPE, text=True)
+    errors: list[BaseException] = []
+
+    def bms() -> None:
+        try:
+            peer.send(frames, timeout_s=60.0)
+        except BaseException as exc:  # reported by the test below
+            errors.append(exc)
+
+    writer = threading.Thread(target=bms, daemon=True)
+    try:
+        assert peer.opened.wait(timeout=60.0), (bridge.poll(), peer.commands)
+        writer.start()
+        config = load_config()
+        dt_s, spr = rates(config)
+        result = run_composed(config, launch_ride(), dt_s, spr, external=('battery',))
+        assert bridge.wait(timeout=30) == 0, bridge.stderr.read()  # 0: steps 0..n answered
+    finally:
+        if bridge.poll() is None:
+            bridge.kill()
+            bridge.wait(timeout=5)
+        writer.join(timeout=5)
+        peer.close()
+    assert not errors, errors
+    assert peer.commands[:4] == ['C', 'S6', '', 'O']  # closed, 500 kbit/s, no FD rate, open
+    assert result.steps == n_steps
+    assert np.max(np.abs(result['battery_voltage_v'] - ref['battery_voltage_v'])) <= 0.005 + 1e-4
+    assert np.max(np.abs(result['battery_current_a'] - ref['battery_current_a'])) <= 0.05 + 1e-4
+    speed, ref_speed = result['motor_speed_rad_s'], ref['motor_speed_rad_s']
+    assert np.max(np.abs(speed - ref_speed)) <= 1e-3 * np.max(np.abs(ref_speed))
