@@ -18,13 +18,25 @@ INTERFACES = ('socketcan', 'slcan', 'pcan', 'kvaser', 'vector', 'ixxat', 'gs_usb
               'virtual')
 
 
+DESCRIPTION = """Run a CAN bridge: frames of a real BMS or motor controller become the twin's
+topics,
+and the twin's topics become frames (a HIL bench), as the DBC and the signal map say.
+
+  dtwin bridge can --dbc config/can/generic.dbc --signals config/can/generic_signals.yaml \\
+      --interface socketcan --channel can0 --bitrate 500000
+
+then, in another shell: dtwin replay TRIP --external battery. The bridge is a ROS 2 managed
+node (can_bridge); it configures and activates itself. See docs/HARDWARE.md."""
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser('bridge', help='bridge real hardware (a CAN bus) into the twin',
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=DESCRIPTION,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     kinds = p.add_subparsers(dest='bridge_kind', metavar='KIND')
     kinds.required = True
     c = kinds.add_parser('can', help='a CAN bus described by a DBC and a signal map',
-                         description=__doc__,
+                         description=DESCRIPTION,
                          formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument('--dbc', required=True, help='DBC file of the bus')
     c.add_argument('--signals', required=True, metavar='MAP.yaml',
