@@ -19,8 +19,7 @@ INTERFACES = ('socketcan', 'slcan', 'pcan', 'kvaser', 'vector', 'ixxat', 'gs_usb
 
 
 DESCRIPTION = """Run a CAN bridge: frames of a real BMS or motor controller become the twin's
-topics,
-and the twin's topics become frames (a HIL bench), as the DBC and the signal map say.
+topics, and the twin's topics become frames (a HIL bench), as the DBC and the signal map say.
 
   dtwin bridge can --dbc config/can/generic.dbc --signals config/can/generic_signals.yaml \\
       --interface socketcan --channel can0 --bitrate 500000
