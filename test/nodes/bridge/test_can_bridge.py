@@ -267,3 +267,31 @@ def _probe(context):
     node = Node(f'probe_{next(_channels)}', context=context)
     node.got = []
     return node
+
+
+def test_real_time_holds_100_hz_frames_through_the_1_khz_graph() -> None:
+    chan = channel()
+    bms = can.Bus(interface='virtual', channel=chan)
+    data = bms_frames(np.array([71.5]), np.array([0.0]), np.array([0.8]))[0][1]
+    task = bms.send_periodic(can.Message(arbitration_id=0x100, data=data,
+                                         is_extended_id=False), 0.01)
+
+    def with_bridge(spec, context):
+        node = bridge(context, chan, realtime=True)
+        node.trigger_configure()
+        node.trigger_activate()
+        return node
+
+    config = load_config()
+    dt_s, spr = rates(config)
+    try:
+        result = run_composed(config, launch_ride(2), dt_s, spr, external=('battery',),
+                              realtime=True, extra_nodes=(with_bridge,))
+    finally:
+        task.stop()
+        bms.shutdown()
+    assert np.all(result['battery_voltage_v'][result['battery_voltage_v'] > 0] == np.float32(71.5))
+    counts = result.nodes['can_bridge']
+    # one frame per 10 steps: most steps answer with a held frame
+    assert counts['held_steps'] > 0.5 * counts['steps'] > 0
+    assert result['motor_speed_rad_s'][-1] > 10.0
