@@ -17,7 +17,8 @@ from .can_peers import DBC, READ_MAP, SlcanPeer, bms_frames
 from .conftest import RIDE_S, launch_ride
 
 
-def test_bridge_process_on_slcan_drives_the_twin_like_its_battery(recorded_run) -> None:
+def test_bridge_process_on_slcan_drives_the_twin_like_its_battery(recorded_run,
+                                                                 tmp_path) -> None:
     ref = recorded_run
     frames = bms_frames(ref['battery_voltage_v'], ref['battery_current_a'], ref['soc'])
     n_steps = RIDE_S * 1000
@@ -25,8 +26,10 @@ def test_bridge_process_on_slcan_drives_the_twin_like_its_battery(recorded_run) 
     bridge = subprocess.Popen(
         [sys.executable, '-m', 'dtwin_ros.cli.main', 'bridge', 'can', '--dbc', str(DBC),
          '--signals', str(READ_MAP), '--interface', 'slcan', '--channel', peer.path,
-         '--bitrate', '500000', '--lockstep-frames', 'each', '--n-steps', str(n_steps)],
-        stderr=subprocess.PIPE, text=True)
+         '--bitrate', '500000', '--lockstep-frames', 'each', '--n-steps', str(n_steps),
+         '--watchdog-factor', '1000',  # 10 s: a loaded machine's gaps are not a dead BMS
+         '--ros-args', '-p', 'start_grace_s:=300.0'],  # MCU frames: not sent here
+        stderr=(tmp_path / 'bridge.err').open('w'))
     errors: list[BaseException] = []
 
     def bms() -> None:
@@ -41,8 +44,12 @@ def test_bridge_process_on_slcan_drives_the_twin_like_its_battery(recorded_run) 
         writer.start()
         config = load_config()
         dt_s, spr = rates(config)
-        result = run_composed(config, launch_ride(), dt_s, spr, external=('battery',))
-        assert bridge.wait(timeout=30) == 0, bridge.stderr.read()  # 0: steps 0..n answered
+        try:
+            result = run_composed(config, launch_ride(), dt_s, spr, external=('battery',))
+        except Exception as exc:
+            raise AssertionError(f'{exc}; bridge: {(tmp_path / "bridge.err").read_text()}')
+        # 0: steps 0..n answered
+        assert bridge.wait(timeout=30) == 0, (tmp_path / 'bridge.err').read_text()
     finally:
         if bridge.poll() is None:
             bridge.kill()
