@@ -47,7 +47,7 @@ def test_bridge_process_on_slcan_drives_the_twin_like_its_battery(recorded_run,
         try:
             result = run_composed(config, launch_ride(), dt_s, spr, external=('battery',))
         except Exception as exc:
-            raise AssertionError(f'{exc}; bridge: {(tmp_path / "bridge.err").read_text()}')
+            raise AssertionError(f'{exc}; bridge: {(tmp_path / "bridge.err").read_text()}') from exc
         # 0: steps 0..n answered
         assert bridge.wait(timeout=30) == 0, (tmp_path / 'bridge.err').read_text()
     finally:
