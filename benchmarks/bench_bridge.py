@@ -29,7 +29,8 @@ from sensor_msgs.msg import BatteryState, JointState
 
 from dtwin_ros.hardware.can_codec import decode, encode
 from dtwin_ros.hardware.can_map import load_map
-from dtwin_ros.nodes.bridge.can_bridge import RPM_PER_RAD_S, CanBridge
+from dtwin_ros.nodes.bridge.can_bridge import CanBridge
+from dtwin_ros.nodes.bridge.topics import RPM_PER_RAD_S
 from dtwin_ros.nodes.contract import (
     STREAM_QOS,
     Topic,

@@ -25,40 +25,28 @@ from functools import partial
 from typing import Any
 
 import can
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Vector3Stamped
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
-from sensor_msgs.msg import BatteryState, JointState
+from sensor_msgs.msg import BatteryState
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.hardware.can_codec import FrameError, Watchdog, decode, encode
 from dtwin_ros.hardware.can_hold import FrameHold
 from dtwin_ros.hardware.can_map import CanMap, FrameRule, load_map
+from dtwin_ros.nodes.bridge.topics import MSG_TYPES, status_array, telemetry_bytes, twin_fields
 from dtwin_ros.nodes.contract import (
     LATCHED_QOS,
     ROLES,
     STREAM_QOS,
-    TELEMETRY_BATTERY,
-    TELEMETRY_MOTOR,
-    TELEMETRY_MOTOR_CURRENTS,
     Topic,
     battery_state_bytes,
-    joint_state_bytes,
-    parse_battery_state,
-    parse_joint_state,
-    parse_vector,
     raw_stamp_ns,
     required_readers,
-    vector_bytes,
 )
 
-RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 POLL_S = 0.02  # watchdog, step-0 and bus-error poll, wall clock
 REPORT_S = 1.0  # counters on /diagnostics this often while active
-MSG_TYPES = {Topic.BATTERY: BatteryState, TELEMETRY_BATTERY: BatteryState,
-             TELEMETRY_MOTOR: JointState, TELEMETRY_MOTOR_CURRENTS: Vector3Stamped,
-             Topic.TORQUE: Vector3Stamped, Topic.JOINT: JointState}
 OK, ERROR = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 PARAMETERS: dict[str, Any] = {
     'dbc': '', 'signals': '', 'interface': 'virtual', 'channel': 'dtwin', 'bitrate': 0,
@@ -105,10 +93,13 @@ class CanBridge(LifecycleNode):
         self.graph_ns = -1
         self.write_fields: dict[str, dict[str, float]] = {}
         self.watchdog: Watchdog | None = None
+        self.by_id: dict[tuple[int, bool], FrameRule] = {}
 
     # ---- lifecycle --------------------------------------------------------------------------
 
     def on_configure(self, state: State) -> TransitionCallbackReturn:
+        self.p = {k: self.get_parameter(k).value for k in PARAMETERS}  # as set by now
+        self.error, self.warnings, self.finished = None, [], False
         try:
             self.map = load_map(self.p['signals'], self.p['dbc'])
             if self.map.reads() and self.p['on_timeout'] not in ('stop', 'hold'):
@@ -119,6 +110,7 @@ class CanBridge(LifecycleNode):
             self.watchdog = Watchdog(self.map.reads(), float(self.p['watchdog_factor']),
                                      float(self.p['start_grace_s']))
             self.capacity_ah = float(self.p['capacity_ah']) or _config_capacity_ah()
+            self.by_id = self.map.by_id()
         except DtwinError as exc:
             return self._failed(str(exc))
         kwargs: dict[str, Any] = {'interface': self.p['interface'], 'channel': self.p['channel']}
@@ -238,30 +230,11 @@ class CanBridge(LifecycleNode):
             if topic == Topic.BATTERY:
                 self.hold.put(rule.name, values)
             else:
-                self._publish_telemetry(topic, values)
+                t_ns = self.graph_ns if self.graph_ns >= 0 else \
+                    time.monotonic_ns() - self.activated_ns
+                self.pubs[topic].publish(telemetry_bytes(topic, t_ns, values))
         if Topic.BATTERY in by_topic:
             self._answer()
-
-    @property
-    def by_id(self) -> dict[tuple[int, bool], FrameRule]:
-        if self.map is None:
-            return {}
-        if getattr(self, '_by_id_map', None) is not self.map:
-            self._by_id, self._by_id_map = self.map.by_id(), self.map
-        return self._by_id
-
-    def _publish_telemetry(self, topic: str, v: dict[str, float]) -> None:
-        t_ns = self.graph_ns if self.graph_ns >= 0 else time.monotonic_ns() - self.activated_ns
-        nan = math.nan
-        if topic == TELEMETRY_MOTOR:
-            data = joint_state_bytes(t_ns, nan, v.get('speed_rpm', nan) / RPM_PER_RAD_S,
-                                     v.get('torque_nm', nan))
-        elif topic == TELEMETRY_BATTERY:
-            data = battery_state_bytes(t_ns, v['voltage_v'], v['current_a'], nan, nan)
-        else:
-            data = vector_bytes(t_ns, v.get('i_a_a', nan), v.get('i_b_a', nan),
-                                v.get('i_c_a', nan))
-        self.pubs[topic].publish(data)
 
     # ---- twin side (the executor) -----------------------------------------------------------
 
@@ -277,8 +250,8 @@ class CanBridge(LifecycleNode):
         with self.lock:
             while self.pending and self.active and not self.error and not self.finished:
                 values = self.hold.take()
-                if values is None:
-                    return
+                if values is None or 'voltage_v' not in values or 'current_a' not in values:
+                    return  # nothing (good) received yet: out-of-range values are not held
                 t_ns = self.pending.pop(0)
                 soc = values.get('soc', math.nan)
                 self.pubs[Topic.BATTERY].publish(battery_state_bytes(
@@ -291,16 +264,7 @@ class CanBridge(LifecycleNode):
                     self.report()
 
     def _on_twin(self, topic: str, data: bytes) -> None:
-        if topic == Topic.BATTERY:
-            v, i, soc = parse_battery_state(data)
-            fields = {'voltage_v': v, 'current_a': i, 'soc': soc}
-        elif topic == Topic.TORQUE:
-            ref, cmd, _ = parse_vector(data)
-            fields = {'torque_ref_nm': ref, 'torque_cmd_nm': cmd}
-        else:
-            _, omega, tau = parse_joint_state(data)
-            fields = {'speed_rpm': omega * RPM_PER_RAD_S, 'torque_nm': tau}
-        self.write_fields[topic] = fields
+        self.write_fields[topic] = twin_fields(topic, data)
 
     def _send(self, rule: FrameRule) -> None:
         if not self.active or self.error or self.bus is None:
@@ -373,21 +337,9 @@ class CanBridge(LifecycleNode):
 
     def report(self) -> None:
         self.reported_s = time.monotonic()
-        s = DiagnosticStatus(name=self.get_name(), hardware_id='dtwin_ros')
-        if self.error:
-            s.level, s.message = DiagnosticStatus.ERROR, self.error
-        elif self.warnings:
-            s.level, s.message = DiagnosticStatus.WARN, self.warnings[-1]
-        else:
-            s.level = DiagnosticStatus.OK
-            s.message = 'finished' if self.finished else self.state_label
-        s.values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
-        s.values += [KeyValue(key='state', value=self.state_label),
-                     KeyValue(key='finished', value=str(self.finished))]
-        if self.error:
-            s.values.append(KeyValue(key='failed_at_unix_s', value=repr(
-                time.time() - time.monotonic() + self.failed_at_s)))
-        self.status_pub.publish(DiagnosticArray(status=[s]))
+        self.status_pub.publish(status_array(
+            self.get_name(), self.state_label, self.counts, self.error,
+            self.warnings[-1] if self.warnings else None, self.finished, self.failed_at_s))
 
 
 class _Listener(can.Listener):
