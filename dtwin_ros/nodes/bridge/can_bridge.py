@@ -128,7 +128,7 @@ class CanBridge(LifecycleNode):
         for topic in self.map.topics('read'):
             self.pubs[topic] = self.create_lifecycle_publisher(MSG_TYPES[topic], topic,
                                                                STREAM_QOS)
-        if battery:
+        if self.map.reads():  # the graph's step: battery answers and the telemetry's stamps
             self.subs.append(self.create_subscription(BatteryState, Topic.DC_BUS, self._on_dc_bus,
                                                       STREAM_QOS, raw=True))
         for topic in self.map.topics('write'):
@@ -241,6 +241,8 @@ class CanBridge(LifecycleNode):
     def _on_dc_bus(self, data: bytes) -> None:
         t_ns = raw_stamp_ns(data)
         self.graph_ns = max(self.graph_ns, t_ns)
+        if Topic.BATTERY not in self.pubs:
+            return
         with self.lock:
             self.pending.append(t_ns)
         self._answer()

@@ -295,3 +295,52 @@ def test_real_time_holds_100_hz_frames_through_the_1_khz_graph() -> None:
     # one frame per 10 steps: most steps answer with a held frame
     assert counts['held_steps'] > 0.5 * counts['steps'] > 0
     assert result['motor_speed_rad_s'][-1] > 10.0
+
+
+def test_a_motor_controllers_frames_are_scored_live_by_the_validator(tmp_path) -> None:
+    """A stand-in controller on the bus reports the twin's own motor speed every 10 ms of sim
+    time (as MCU_Status frames, 1 rpm resolution): the validator scores /telemetry/motor."""
+    from rclpy.node import Node
+
+    from dtwin_ros.nodes.contract import parse_joint_state, raw_stamp_ns
+    from dtwin_ros.nodes.validation.validator import Validator
+
+    motor_only = tmp_path / 'mcu.yaml'
+    text = READ_MAP.read_text()
+    motor_only.write_text('frames:\n' + text[text.index('  MCU_Status:'):])
+    chan = channel()
+    mcu = can.Bus(interface='virtual', channel=chan)
+    made: dict[str, object] = {}
+
+    def echo_controller(spec, context):  # frames from what the twin's motor does
+        node = Node('mcu_stand_in', context=context)
+
+        def on_joint(data: bytes) -> None:
+            if raw_stamp_ns(data) % 10_000_000 == 0:
+                rpm = round(parse_joint_state(data)[1] * 60.0 / (2.0 * np.pi))
+                mcu.send(can.Message(arbitration_id=0x200, is_extended_id=False,
+                                     data=rpm.to_bytes(2, 'little', signed=True) + bytes(6)))
+        node.create_subscription(JointState, Topic.JOINT, on_joint, STREAM_QOS, raw=True)
+        return node
+
+    def with_bridge(spec, context):
+        node = bridge(context, chan, signals=str(motor_only))
+        node.trigger_configure()
+        node.trigger_activate()
+        return node
+
+    def with_validator(spec, context):
+        made['validator'] = Validator(spec.options.dt_s, context=context)
+        return made['validator']
+
+    config = load_config()
+    dt_s, spr = rates(config)
+    try:
+        run_composed(config, launch_ride(), dt_s, spr,
+                     extra_nodes=(with_bridge, with_validator, echo_controller))
+    finally:
+        mcu.shutdown()
+    speed = made['validator'].snapshot()['motor_speed']
+    assert speed['n'] > 150  # 200 frames over 2 s, scored where a prediction is paired
+    assert speed['mae'] < 2.0  # rpm: 1 rpm resolution (0.4 rpm measured)
+    assert speed['r'] > 0.99
