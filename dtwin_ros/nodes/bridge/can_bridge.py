@@ -94,6 +94,7 @@ class CanBridge(LifecycleNode):
         self.write_fields: dict[str, dict[str, float]] = {}
         self.watchdog: Watchdog | None = None
         self.by_id: dict[tuple[int, bool], FrameRule] = {}
+        self.holding: set[str] = set()  # frames gone quiet, held (on_timeout=hold)
 
     # ---- lifecycle --------------------------------------------------------------------------
 
@@ -316,12 +317,14 @@ class CanBridge(LifecycleNode):
         stale = [s for s in self.watchdog.stale(now_s)
                  if self.hold is None or self.hold.mode != 'each'
                  or s.frame not in self.hold.queues or not self.hold.queued(s.frame)]
-        if stale:
-            text = '; '.join(s.text() for s in stale)
-            if self.p['on_timeout'] == 'stop':
-                self.fail(text)
-            elif text not in self.warnings:
-                self._warn(text + ' (holding the last value)')
+        if stale and self.p['on_timeout'] == 'stop':
+            self.fail('; '.join(s.text() for s in stale))
+            return
+        names = {s.frame for s in stale}
+        for s in stale:  # hold: flag each frame once when it goes quiet
+            if s.frame not in self.holding:
+                self._warn(s.text() + ' (holding the last value)')
+        self.holding = names
 
     def fail(self, message: str) -> None:
         if self.error is None:
@@ -333,7 +336,7 @@ class CanBridge(LifecycleNode):
 
     def _warn(self, text: str) -> None:
         if text not in self.warnings:
-            self.warnings = (self.warnings + [text])[-20:]
+            self.warnings = (self.warnings + [text])[-20:]  # the newest 20, each once
             self.get_logger().warning(text)
             self.report()
 

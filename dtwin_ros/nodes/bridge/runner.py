@@ -3,15 +3,19 @@
     bridge_can --ros-args -p dbc:=FILE -p signals:=MAP.yaml -p interface:=slcan \
         -p channel:=/dev/ttyACM0 -p bitrate:=500000 -p autostart:=true
 
-With autostart the node configures and activates itself; otherwise it waits, unconfigured, for
-`ros2 lifecycle set /can_bridge configure` (and activate). A configure failure (bad DBC or map,
+With autostart the node configures and activates itself, and a failure ends the process;
+otherwise it waits, unconfigured, for `ros2 lifecycle set /can_bridge configure` (and activate)
+and stays up after a failure for the manager to configure it again. A configure failure (bad DBC or map,
 a bus that cannot open) raises DtwinError (one line, exit 2); a failure while running (the
-watchdog with on_timeout=stop, a bus error) returns 1; finished (n_steps answered) or Ctrl-C 0.
+watchdog with on_timeout=stop, a bus error) returns 1; finished (n_steps answered), Ctrl-C or
+SIGTERM 0, with the bus released.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 
@@ -26,9 +30,15 @@ from dtwin_ros.rosenv import apply_ros_env_defaults
 SETTLE_S = 1.0  # after finishing or failing: let the last /diagnostics report go out
 
 
+def _stop(*_: object) -> None:
+    raise KeyboardInterrupt
+
+
 def run_bridge(argv: list[str] | None = None,
                on_ready: Callable[[CanBridge], None] | None = None) -> int:
     apply_ros_env_defaults()
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _stop) if main else None  # as Ctrl-C
     context = Context()
     rclpy.init(args=argv, context=context)
     node = CanBridge(context=context)
@@ -42,7 +52,8 @@ def run_bridge(argv: list[str] | None = None,
             node.trigger_activate()
         if on_ready is not None:
             on_ready(node)
-        while context.ok() and not node.finished and node.error is None:
+        managed = not node.p['autostart']  # a lifecycle manager may configure it again
+        while context.ok() and not node.finished and (managed or node.error is None):
             executor.spin_once(timeout_sec=0.1)
         end_s = time.monotonic() + SETTLE_S
         while context.ok() and time.monotonic() < end_s:
@@ -59,6 +70,8 @@ def run_bridge(argv: list[str] | None = None,
         node.destroy_node()
         if context.ok():
             rclpy.shutdown(context=context)
+        if main:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 def bridge_main(argv: list[str] | None = None) -> int:

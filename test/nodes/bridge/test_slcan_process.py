@@ -7,6 +7,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 
@@ -63,3 +64,35 @@ def test_bridge_process_on_slcan_drives_the_twin_like_its_battery(recorded_run,
     assert np.max(np.abs(result['battery_current_a'] - ref['battery_current_a'])) <= 0.05 + 1e-4
     speed, ref_speed = result['motor_speed_rad_s'], ref['motor_speed_rad_s']
     assert np.max(np.abs(speed - ref_speed)) <= 1e-3 * np.max(np.abs(ref_speed))
+
+
+def test_dtwin_replay_external_battery_runs_on_a_bms_through_the_bridge(tmp_path) -> None:
+    """The documented pair of commands: `dtwin bridge can ...` (a process, SLCAN) and
+    `dtwin replay BAG --engine composed --external battery`; the BMS reports a steady 71.5 V
+    (sent once: held for every step), so the report's battery is the BMS's."""
+    import json
+
+    from dtwin_ros.cli.main import main
+
+    bag = Path(__file__).resolve().parents[3] / 'bags' / 'trip1_flat_high_speed.mcap'
+    peer = SlcanPeer()
+    bridge = subprocess.Popen(
+        [sys.executable, '-m', 'dtwin_ros.cli.main', 'bridge', 'can', '--dbc', str(DBC),
+         '--signals', str(READ_MAP), '--interface', 'slcan', '--channel', peer.path,
+         '--on-timeout', 'hold', '--ros-args', '-p', 'start_grace_s:=300.0'],
+        stderr=(tmp_path / 'bridge.err').open('w'))
+    try:
+        assert peer.opened.wait(timeout=60.0), (bridge.poll(), peer.commands)
+        peer.send(bms_frames(np.array([71.5]), np.array([0.0]), np.array([0.8])))
+        out = tmp_path / 'out'
+        code = main(['replay', str(bag), '--engine', 'composed', '--external', 'battery',
+                     '--duration', '2', '--out', str(out)])
+        assert code == 0, (tmp_path / 'bridge.err').read_text()
+    finally:
+        bridge.terminate()  # Ctrl-C-like stop of a bridge meant to run until stopped
+        bridge.wait(timeout=10)
+        peer.close()
+    assert bridge.returncode == 0, (tmp_path / 'bridge.err').read_text()
+    report = json.loads((out / 'report.json').read_text())
+    assert report['complete'] is True
+    assert 'holding the last value' in (tmp_path / 'bridge.err').read_text()
