@@ -3,12 +3,12 @@
     bridge_can --ros-args -p dbc:=FILE -p signals:=MAP.yaml -p interface:=slcan \
         -p channel:=/dev/ttyACM0 -p bitrate:=500000 -p autostart:=true
 
-With autostart the node configures and activates itself, and a failure ends the process;
-otherwise it waits, unconfigured, for `ros2 lifecycle set /can_bridge configure` (and
-activate) and stays up after a failure for the manager to configure it again. With autostart,
-a configure failure (bad DBC or map, a bus that cannot open) raises DtwinError (one line, exit
-2); a failure while running (the watchdog with on_timeout=stop, a bus error) returns 1; finished (n_steps answered), Ctrl-C or
-SIGTERM 0, with the bus released.
+With autostart the node configures and activates itself, and a failure ends the process: a
+configure failure (bad DBC or map, a bus that cannot open) raises DtwinError (one line, exit 2),
+a failure while running (the watchdog with on_timeout=stop, a bus error) returns 1. Without, it
+waits unconfigured for `ros2 lifecycle set /can_bridge configure` (and activate) and stays up
+after a failure for the manager to configure it again. Finished (n_steps answered), Ctrl-C or
+SIGTERM: 0, with the bus released.
 """
 
 from __future__ import annotations
