@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from lifecycle_msgs.srv import GetState
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from sensor_msgs.msg import BatteryState, JointState
 
 from dtwin_ros.engines.composed import run_composed
@@ -148,7 +149,11 @@ def test_lifecycle_transitions_open_and_release_the_bus(ros_context, spinner) ->
         return future.result().current_state.label
 
     assert state() == 'unconfigured' and node.bus is None
-    node.trigger_configure()
+    manager = probe.create_client(ChangeState, '/can_bridge/change_state')  # as a manager does
+    assert manager.wait_for_service(timeout_sec=5.0)
+    done = manager.call_async(ChangeState.Request(
+        transition=Transition(id=Transition.TRANSITION_CONFIGURE)))
+    assert spinner.until(done.done, 5.0) and done.result().success
     assert state() == 'inactive' and node.bus is not None
     motor = probe.create_subscription(JointState, '/telemetry/motor', probe.got.append,
                                       STREAM_QOS)
