@@ -138,7 +138,7 @@ class CanBridge(LifecycleNode):
                 raw=True))
         for rule in self.map.writes():
             self.send_timers.append(self.create_timer(rule.period_s, partial(self._send, rule),
-                                                 clock=self.steady))
+                                                      clock=self.steady))
         return self._entered('inactive')
 
     def on_activate(self, state: State) -> TransitionCallbackReturn:

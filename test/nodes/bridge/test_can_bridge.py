@@ -197,8 +197,8 @@ def test_a_map_naming_a_missing_signal_fails_configure_with_one_line(ros_context
                           f'MCU_Torque is not in message MCU_Status of {DBC}')
 
 
-def test_a_wrong_length_frame_and_error_frames_are_flagged_not_passed_on(ros_context,
-                                                                         spinner) -> None:
+def test_bad_frames_and_out_of_range_values_are_flagged_not_passed_on(ros_context,
+                                                                      spinner) -> None:
     chan = channel()
     node = spinner.add(bridge(ros_context, chan))
     node.trigger_configure()
@@ -211,10 +211,16 @@ def test_a_wrong_length_frame_and_error_frames_are_flagged_not_passed_on(ros_con
         assert spinner.until(lambda: node.counts['bad_frames'] == 1
                              and node.counts['error_frames'] == 1
                              and node.counts['unmapped'] == 1, 5.0)
+        assert node.warnings[-1] == 'frame BMS_Pack (0x100): 4 bytes, the DBC says 8'
+        assert node.hold.take() is None  # nothing reached the battery topic
+        over = bms_frames(np.array([90.0]), np.array([5.0]), np.array([0.5]))[0][1]
+        sim.send(can.Message(arbitration_id=0x100, data=over, is_extended_id=False))
+        assert spinner.until(lambda: node.counts['flagged'] == 1, 5.0)
     finally:
         sim.shutdown()
-    assert node.warnings[-1] == 'frame BMS_Pack (0x100): 4 bytes, the DBC says 8'
-    assert node.hold.take() is None  # nothing reached the battery topic
+    assert node.warnings[-1] == ('BMS_Pack.BMS_PackVoltage -> voltage_v = 90 outside the limits '
+                                 '[50|84]')
+    assert 'voltage_v' not in node.hold.take()  # never passed on (no step is answered without)
     assert node.error is None  # flagged, the bridge goes on
 
 
