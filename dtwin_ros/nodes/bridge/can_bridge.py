@@ -69,6 +69,7 @@ class CanBridge(LifecycleNode):
         self.lock = threading.Lock()
         self.error: str | None = None
         self.bus_error: str | None = None
+        self.late_warnings: list[str] = []
         self.activated_ns = time.monotonic_ns()
         self.failed_at_s = 0.0
         self.warnings: list[str] = []
@@ -291,6 +292,8 @@ class CanBridge(LifecycleNode):
     # ---- watchdog, step 0, errors -----------------------------------------------------------
 
     def _poll(self) -> None:
+        while self.late_warnings:
+            self._warn(self.late_warnings.pop(0))
         bus_error = self.bus_error
         if bus_error and self.error is None:
             self.bus_error = None
@@ -334,6 +337,9 @@ class CanBridge(LifecycleNode):
                 self.get_logger().error(self.error)  # autostart: the caller prints it once
             self.report()
 
+    def warn_later(self, text: str) -> None:
+        self.late_warnings.append(text)  # from the bus thread; reported by _poll
+
     def _warn(self, text: str) -> None:
         if text not in self.warnings:
             self.warnings = (self.warnings + [text])[-20:]  # the newest 20, each once
@@ -357,7 +363,13 @@ class _Listener(can.Listener):
         self.node.on_frame(msg)
 
     def on_error(self, exc: Exception) -> None:
-        self.node.bus_error = _one_line(exc)
+        """The notifier goes on after this: a bus gone (CanError, OSError) fails the bridge; a
+        line the adapter garbled (a parse error in the interface) is a bad frame, flagged."""
+        if isinstance(exc, (can.CanError, OSError)):
+            self.node.bus_error = _one_line(exc)
+        else:
+            self.node.counts['bad_frames'] += 1
+            self.node.warn_later(f'unreadable frame from the adapter ({_one_line(exc)})')
 
 
 def _one_line(exc: BaseException) -> str:

@@ -80,13 +80,15 @@ class SlcanPeer:
     def send(self, frames: list[tuple[int, bytes]], timeout_s: float = 30.0) -> None:
         """Write frames to the host (blocks while the pty buffer is full, up to timeout_s)."""
         deadline = time.monotonic() + timeout_s
-        payload = b''.join(slcan_line(fid, data) for fid, data in frames)
-        while payload:
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'SLCAN peer: host stopped reading ({len(payload)} bytes left)')
-            _, ready, _ = select.select([], [self.master], [], 0.05)
-            if ready:
-                payload = payload[os.write(self.master, payload[:1024]):]
+        lines = [slcan_line(fid, data) for fid, data in frames]
+        for start in range(0, len(lines), 32):  # whole lines per write, as an adapter's USB packets
+            chunk = b''.join(lines[start:start + 32])
+            while chunk:
+                if time.monotonic() > deadline:
+                    raise TimeoutError('SLCAN peer: the host stopped reading')
+                _, ready, _ = select.select([], [self.master], [], 0.05)
+                if ready:
+                    chunk = chunk[os.write(self.master, chunk):]
 
     def close(self) -> None:
         self._stop.set()

@@ -4,6 +4,7 @@ speaking the adapter's side), exactly as with a USB-CAN adapter on /dev/ttyACM0:
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import threading
@@ -96,3 +97,26 @@ def test_dtwin_replay_external_battery_runs_on_a_bms_through_the_bridge(tmp_path
     report = json.loads((out / 'report.json').read_text())
     assert report['complete'] is True
     assert 'holding the last value' in (tmp_path / 'bridge.err').read_text()
+
+
+def test_a_garbled_serial_line_is_a_bad_frame_not_a_dead_bus(ros_context, spinner) -> None:
+    from dtwin_ros.nodes.bridge.can_bridge import CanBridge
+
+    peer = SlcanPeer()
+    node = spinner.add(CanBridge(context=ros_context, overrides={
+        'dbc': str(DBC), 'signals': str(READ_MAP), 'interface': 'slcan', 'channel': peer.path,
+        'start_grace_s': 300.0, 'on_timeout': 'hold'}))
+    try:
+        node.trigger_configure()
+        node.trigger_activate()
+        assert peer.opened.wait(timeout=10.0)
+        os.write(peer.master, b't1008ZZ00000000000000\r')  # noise on the serial line
+        peer.send([(0x200, bytes(8))])  # then a good MCU_Status frame
+        assert spinner.until(lambda: node.counts['frames'] == 1, 10.0)
+        assert spinner.until(lambda: bool(node.warnings), 5.0)
+    finally:
+        node.trigger_deactivate()
+        node.trigger_cleanup()
+        peer.close()
+    assert node.counts['bad_frames'] == 1 and node.error is None
+    assert any(w.startswith('unreadable frame from the adapter (') for w in node.warnings)
