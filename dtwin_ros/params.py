@@ -414,12 +414,15 @@ def build_models(config: TwinConfig) -> TwinModels:
 
 def rates(config: TwinConfig) -> tuple[float, int]:
     """(fast step dt_s, fast steps per rider step); the rider period must be whole fast steps."""
-    shared = config.node('battery')
-    dt_s = 1.0 / shared['fast_rate_hz']
-    ratio = shared['fast_rate_hz'] / shared['rider_rate_hz']
+    return rates_of(config.node('battery'), f'{config.path}: /**')
+
+
+def rates_of(values: dict[str, Any], where: str) -> tuple[float, int]:
+    """rates() of one node's values (which hold the shared `/**` keys); `where` names them."""
+    dt_s = 1.0 / values['fast_rate_hz']
+    ratio = values['fast_rate_hz'] / values['rider_rate_hz']
     if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
-        raise DtwinError(f'{config.path}: /**.fast_rate_hz must be a whole multiple of '
-                         'rider_rate_hz')
+        raise DtwinError(f'{where}.fast_rate_hz must be a whole multiple of rider_rate_hz')
     return dt_s, int(round(ratio))
 
 

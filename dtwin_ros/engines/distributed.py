@@ -54,24 +54,29 @@ def write_params_file(spec: GraphSpec, path: Path) -> Path:
 
 def child_args(spec: GraphSpec, role: str, params_file: Path, domain_id: int | None,
                models_dir: Path) -> list[str]:
+    """The child's command line: standard ROS 2 arguments only, as a user would start it
+    (nodes/twin/runner.py; the run options are ROS parameters: nodes/twin/run_params.py).
+    The domain comes from the environment (ProcessGroup's env), not an argument."""
     o = spec.options
-    args = ['--params-file', str(params_file), '--n-steps', str(o.n_steps),
-            '--present', ','.join(o.present), '--input-timeout-s', repr(o.input_timeout_s),
-            '--startup-timeout-s', repr(o.startup_timeout_s)]
+
+    def p(name: str, value: object) -> list[str]:
+        return ['-p', f'{name}:={value}']
+
+    args = ['--ros-args', '--params-file', str(params_file), *p('n_steps', o.n_steps),
+            *p('present', ','.join(o.present)), *p('input_timeout_s', repr(o.input_timeout_s)),
+            *p('startup_timeout_s', repr(o.startup_timeout_s))]
     if o.realtime:
-        args += ['--realtime', '--t0-ns', str(o.t0_ns)]
+        args += [*p('realtime', 'true'), *p('t0_ns', o.t0_ns)]
     if o.peers:
-        args += ['--peers', ','.join(o.peers)]
-    if domain_id is not None:
-        args += ['--domain-id', str(domain_id)]
+        args += p('peers', ','.join(o.peers))
     if role == 'battery':
-        args += ['--initial-v-p-v', repr(spec.initial_v_p_v)]
+        args += p('initial_v_p_v', repr(spec.initial_v_p_v))
     if role == 'motor':
-        args += ['--initial-speed-rad-s', repr(spec.initial_speed_rad_s)]
+        args += p('initial_speed_rad_s', repr(spec.initial_speed_rad_s))
     if spec.models is not None:
         model_path = models_dir / f'{role}_model.pkl'
         model_path.write_bytes(pickle.dumps(getattr(spec.models, role)))
-        args += ['--models-file', str(model_path)]
+        args += p('models_file', str(model_path))
     return args
 
 

@@ -46,6 +46,12 @@ from dtwin_ros.nodes.contract import (
     step_ns,
 )
 from dtwin_ros.nodes.twin.handshake import Handshake, StartClock, start_gate
+from dtwin_ros.nodes.twin.run_params import (
+    check_unknown_overrides,
+    declare_dynamic,
+    declare_run_options,
+    run_parameters,
+)
 from dtwin_ros.params import SCHEMA, SHARED, Spec, check_value
 
 POLL_S = 0.02  # barrier / watchdog poll period, wall clock
@@ -157,20 +163,32 @@ class TwinNode(Node):
     RIDER_ONLY = False  # True for the vehicle: it steps at rider steps only
     STEPS_FROM_INITIAL_STATE = 0  # 1: step 1 needs only the others' initial states
 
-    def __init__(self, values: dict[str, Any] | None, options: RunOptions, *,
+    def __init__(self, values: dict[str, Any] | None, options: RunOptions | None, *,
                  context: Context | None = None, model: Any = None,
-                 node_name: str | None = None) -> None:
+                 node_name: str | None = None,
+                 resolve: Callable[[str, str], str] | None = None) -> None:
+        """`options` None: a node started alone takes its run options from ROS parameters
+        (nodes/twin/run_params.py) and reports any parameter it does not know. `resolve(key,
+        value)` turns a map-file parameter's value into the file to read."""
         super().__init__(node_name or self.ROLE, context=context)
+        self.specs: dict[str, Spec] = {**SHARED, **SCHEMA[self.ROLE]}
+        self.values = self._declare(values or {}, resolve)
+        self.run_extras: dict[str, Any] = {}  # role-specific run parameters (initial_v_p_v)
+        if options is None:
+            options, self.run_extras = declare_run_options(self, self.ROLE, self.values)
+            model = self.run_extras.pop('model', model)
+            check_unknown_overrides(self, {*self.specs, *run_parameters(self.ROLE)})
         self.options = options
         self.dt_s = options.dt_s
         self.dt_ns = step_ns(options.dt_s)
         self.spr = options.steps_per_rider
-        self.specs: dict[str, Spec] = {**SHARED, **SCHEMA[self.ROLE]}
-        self.values = self._declare(values or {})
         self.model = model if model is not None else self._build_checked(self.values)
-        self.input_timeout_s = float(self.declare_parameter(
-            'input_timeout_s', float(options.input_timeout_s),
-            ParameterDescriptor(description='wall-clock wait for a missing input, s')).value)
+        if self.has_parameter('input_timeout_s'):
+            self.input_timeout_s = float(self.get_parameter('input_timeout_s').value)
+        else:
+            self.input_timeout_s = float(self.declare_parameter(
+                'input_timeout_s', float(options.input_timeout_s),
+                ParameterDescriptor(description='wall-clock wait for a missing input, s')).value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.inboxes: list[Inbox] = []
         self._outputs: list[tuple[Tap, int]] = []
@@ -193,15 +211,19 @@ class TwinNode(Node):
 
     # ---- parameters -------------------------------------------------------------------------
 
-    def _declare(self, values: dict[str, Any]) -> dict[str, Any]:
+    def _declare(self, values: dict[str, Any],
+                 resolve: Callable[[str, str], str] | None) -> dict[str, Any]:
+        """Declare the schema's parameters (defaults `values`; -p and parameter files override
+        them) with dynamic typing, so `-p capacity_ah:=30` is accepted and checked here."""
         declared = {}
         for key, spec in self.specs.items():
             if key not in values:
                 raise DtwinError(f'{self.get_name()}: parameter {key} has no value')
-            desc = ParameterDescriptor(description=spec.doc)
-            default = values[key]
-            value = self.declare_parameter(key, default, desc).value
-            declared[key] = check_value(f'{self.get_name()}.{key}', spec, value)
+            value = declare_dynamic(self, key, values[key], spec.doc)
+            value = check_value(f'{self.get_name()}.{key}', spec, value)
+            if resolve is not None and spec.check == 'file':
+                value = resolve(key, value)
+            declared[key] = value
         return declared
 
     def _build_checked(self, values: dict[str, Any]) -> Any:

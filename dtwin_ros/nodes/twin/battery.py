@@ -24,9 +24,10 @@ from dtwin_ros.params import TwinConfig, battery_params
 class BatteryNode(TwinNode):
     ROLE = 'battery'
 
-    def __init__(self, values: dict[str, Any] | None, options: RunOptions, *,
+    def __init__(self, values: dict[str, Any] | None, options: RunOptions | None, *,
                  initial_v_p_v: float = 0.0, **kwargs: Any) -> None:
         super().__init__(values, options, **kwargs)
+        initial_v_p_v = self.run_extras.get('initial_v_p_v', initial_v_p_v)
         self.state = model_initial_state(self.model, self.values['initial_soc'], initial_v_p_v)
         self.dc_bus = self.add_input(Topic.DC_BUS, BatteryState)
         self.state_pub = self.add_output(Topic.BATTERY, BatteryState)

@@ -39,9 +39,10 @@ from dtwin_ros.params import TwinConfig, motor_params
 class MotorNode(TwinNode):
     ROLE = 'motor'
 
-    def __init__(self, values: dict[str, Any] | None, options: RunOptions, *,
+    def __init__(self, values: dict[str, Any] | None, options: RunOptions | None, *,
                  initial_speed_rad_s: float | None = None, **kwargs: Any) -> None:
         super().__init__(values, options, **kwargs)
+        initial_speed_rad_s = self.run_extras.get('initial_speed_rad_s', initial_speed_rad_s)
         if initial_speed_rad_s is None:
             initial_speed_rad_s = self.values['initial_speed_rpm'] * math.pi / 30.0
         self.state = model_initial_state(self.model, initial_speed_rad_s)

@@ -1,17 +1,23 @@
-"""Run one twin node as its own process: `python -m dtwin_ros.nodes.<role> --params-file ...`.
+"""Run one twin node as its own process, as ROS 2 users run nodes:
 
-The parameter file is loaded through dtwin_ros.params (so map files are validated) and becomes the
-node's ROS parameters. The process exits 0 when the run is finished (after its last messages are
-acknowledged), 3 with a one-line error on stderr when the node fails (a missing input, ...),
-2 on bad arguments or parameters, 130 when stopped early (Ctrl-C, SIGTERM).
+    battery --ros-args --params-file config/roam_air.yaml -p n_steps:=3000 -r __ns:=/bench
+    python -m dtwin_ros.nodes.twin.battery --ros-args ...   (the same)
+
+rclpy parses the ROS arguments (`-p name:=value`, `--params-file FILE` with `/**` and per-node
+blocks, `-r from:=to`, `-r __node:=`, `-r __ns:=`, `--log-level`); the node declares the schema's
+parameters (defaults: the bundled config/roam_air.yaml) and its run options
+(nodes/twin/run_params.py), checks every value through dtwin_ros.params and honours remaps.
+A relative map file is looked up next to each --params-file (last first), then in the current
+directory. Exit codes: 0 when the run is finished (its last messages acknowledged), 2 with one
+line on stderr for bad arguments or parameters, 3 when the node fails (a missing input, ...),
+130 when stopped early (Ctrl-C, SIGTERM).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import pickle
 import sys
+from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
@@ -19,6 +25,7 @@ from typing import Any
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
+EXIT_BAD_ARGS = 2
 EXIT_NODE_FAILED = 3
 EXIT_INTERRUPTED = 130  # stopped before its last step (Ctrl-C, SIGTERM)
 
@@ -33,97 +40,125 @@ def node_values(config: Any, role: str) -> dict[str, Any]:
     return values
 
 
+def params_files(argv: Sequence[str]) -> list[Path]:
+    """The `--params-file` arguments inside `--ros-args ... [--]` sections, in order (rcl reads
+    the same files; these only locate the map files they name)."""
+    files, in_ros, i = [], False, 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == '--ros-args':
+            in_ros = True
+        elif arg == '--' and in_ros:
+            in_ros = False
+        elif in_ros and arg == '--params-file' and i + 1 < len(argv):
+            files.append(Path(argv[i + 1]))
+            i += 1
+        elif in_ros and arg.startswith('--params-file='):
+            files.append(Path(arg.split('=', 1)[1]))
+        i += 1
+    return files
+
+
+def map_resolver(files: Sequence[Path]) -> Callable[[str, str], str]:
+    """resolve(key, value): the map file a parameter names, as an absolute path."""
+    folders = [f.resolve().parent for f in reversed(files)] + [Path.cwd()]
+
+    def resolve(key: str, value: str) -> str:
+        path = Path(value)
+        if path.is_absolute():
+            return str(path)
+        for folder in folders:
+            if (folder / path).is_file():
+                return str((folder / path).resolve())
+        return str((folders[0] / path).resolve())  # build_model reports it as not found
+    return resolve
+
+
 def build_parser(role: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=f'python -m dtwin_ros.nodes.twin.{role}',
-                                description=f'dtwin_ros {role} node')
-    p.add_argument('--params-file', type=Path, default=None,
-                   help='ROS 2 parameter file (default: the bundled config/roam_air.yaml)')
-    p.add_argument('--n-steps', type=int, default=0, help='last step to run (0 = until stopped)')
-    p.add_argument('--realtime', action='store_true', help='step on the wall clock')
-    p.add_argument('--present', default='', help='comma-separated roles taking part in the run')
-    p.add_argument('--input-timeout-s', type=float, default=5.0)
-    p.add_argument('--startup-timeout-s', type=float, default=30.0,
-                   help='wait for subscribers and for the inputs of the first step, s')
-    p.add_argument('--t0-ns', type=int, default=0,
-                   help='real time: steady-clock (CLOCK_MONOTONIC) ns of step 0 (0 = on start)')
-    p.add_argument('--peers', default='',
-                   help='lockstep: comma-separated roles of the start handshake (none: no wait)')
-    p.add_argument('--domain-id', type=int, default=None)
-    p.add_argument('--initial-v-p-v', type=float, default=0.0, help='battery: initial V_p, V')
-    p.add_argument('--initial-speed-rad-s', type=float, default=None,
-                   help='motor: initial speed (default: initial_speed_rpm parameter)')
-    p.add_argument('--models-file', type=Path, default=None,
-                   help='pickled model parameter tuple to use instead of the built one')
-    return p
+    from dtwin_ros.nodes.twin.run_params import run_parameters
+    from dtwin_ros.params import SCHEMA, SHARED
+    lines = [f'  {k}: {spec.doc}' for k, spec in {**SHARED, **SCHEMA[role]}.items()]
+    lines += [f'  {k}: {doc} (default {default!r})' for k, (default, doc)
+              in run_parameters(role).items()]
+    return argparse.ArgumentParser(
+        prog=role, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=f'dtwin_ros {role} node. Takes the standard ROS 2 arguments:\n'
+        f'  {role} --ros-args --params-file FILE -p name:=value -r from:=to '
+        '[-r __node:=NAME] [-r __ns:=NS] [--log-level LEVEL]\n'
+        'Defaults are the bundled config/roam_air.yaml. Parameters:\n' + '\n'.join(lines))
+
+
+def _fail(role: str, message: str, code: int = EXIT_BAD_ARGS) -> int:
+    message = message.splitlines()[0].split(', at /')[0]  # rcl appends its source locations
+    print(f'dtwin {role}: error: {message}', file=sys.stderr)
+    return code
+
+
+def make_node(cls: Any, config: Any, files: Sequence[Path], context: Any) -> Any:
+    """The node with its parameters from the context's ROS arguments."""
+    return cls(node_values(config, cls.ROLE), None, context=context,
+               resolve=map_resolver(files))
 
 
 def node_main(cls: Any, argv: list[str] | None = None) -> int:
     apply_ros_env_defaults()
     role = cls.ROLE
-    args = build_parser(role).parse_args(argv)
-    if args.domain_id is not None:
-        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
+    argv = list(sys.argv[1:] if argv is None else argv)
     import rclpy
     from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
-
-    from dtwin_ros.nodes.contract import ROLES
-    from dtwin_ros.nodes.twin.base import RunOptions
-    from dtwin_ros.params import DEFAULT_CONFIG, load_config, rates
+    from rclpy.utilities import remove_ros_args
 
     try:
-        config = load_config(args.params_file or DEFAULT_CONFIG)
-        dt_s, spr = rates(config)
-        model = None
-        if args.models_file is not None:
-            model = pickle.loads(args.models_file.read_bytes())
-        present = tuple(r for r in args.present.split(',') if r) or ROLES
-        peers = tuple(r for r in args.peers.split(',') if r)
-        options = RunOptions(dt_s, spr, args.n_steps, args.realtime, present,
-                             args.input_timeout_s, args.startup_timeout_s, args.t0_ns, peers)
-        # load every kernel from numba's cache now, before the start handshake: loaded at the
-        # first steps instead, it stalled the graph for seconds on a busy machine
-        from dtwin_ros.nodes.twin.warmup import compile_kernels
-        from dtwin_ros.params import build_models
-        compile_kernels(build_models(config))
-        extra: dict[str, Any] = {}
-        if role == 'battery':
-            extra['initial_v_p_v'] = args.initial_v_p_v
-        if role == 'motor':
-            extra['initial_speed_rad_s'] = args.initial_speed_rad_s
-    except DtwinError as exc:
-        print(f'dtwin {role}: error: {exc}', file=sys.stderr)
-        return 2
+        rest = remove_ros_args([role, *argv])[1:]
+    except Exception as exc:  # rcl's parse error: a malformed --ros-args section
+        return _fail(role, f'bad ROS arguments: {exc}')
+    build_parser(role).parse_args(rest)  # --help; anything else is refused (exit 2)
+    from dtwin_ros.nodes.twin.warmup import compile_kernels
+    from dtwin_ros.params import DEFAULT_CONFIG, build_models, load_config
+
+    try:
+        rclpy.init(args=[role, *argv])  # the default context, which Ctrl-C shuts down
+    except Exception as exc:  # e.g. a -p value rcl cannot parse, a missing --params-file
+        return _fail(role, f'bad ROS arguments: {exc}')
     node = None
     try:
-        with rclpy.init(args=['--ros-args']):
-            node = cls(node_values(config, role), options, model=model, **extra)
-            executor = EventsExecutor()
-            executor.add_node(node)
-            cleanup = ExitStack()
-            ticker = None
-            if options.realtime:
-                from dtwin_ros.nodes.twin.realtime import Ticker, frozen_gc
-                ticker = Ticker([node])
-                cleanup.enter_context(frozen_gc())
-            with cleanup:
-                while not node.done.done():  # slices, so signals are handled promptly
-                    if ticker is not None:
-                        ticker.spin(executor, 0.1)
-                    else:
-                        executor.spin_until_future_complete(node.done, timeout_sec=0.1)
-            if node.error is None:
-                for pub in node.output_publishers():
-                    pub.wait_for_all_acked(Duration(seconds=2.0))
-            node.status_publisher().wait_for_all_acked(Duration(seconds=1.0))  # report, error
-            executor.shutdown()
+        try:
+            config = load_config(DEFAULT_CONFIG)
+            node = make_node(cls, config, params_files(argv), None)
+            # load every kernel from numba's cache now, before the start handshake: loaded at
+            # the first steps instead, it stalled the graph for seconds on a busy machine
+            compile_kernels(build_models(config)._replace(**{role: node.model}))
+        except DtwinError as exc:
+            return _fail(role, str(exc))
+        executor = EventsExecutor()
+        executor.add_node(node)
+        cleanup = ExitStack()
+        ticker = None
+        if node.options.realtime:
+            from dtwin_ros.nodes.twin.realtime import Ticker, frozen_gc
+            ticker = Ticker([node])
+            cleanup.enter_context(frozen_gc())
+        with cleanup:
+            while not node.done.done():  # slices, so signals are handled promptly
+                if ticker is not None:
+                    ticker.spin(executor, 0.1)
+                else:
+                    executor.spin_until_future_complete(node.done, timeout_sec=0.1)
+        if node.error is None:
+            for pub in node.output_publishers():
+                pub.wait_for_all_acked(Duration(seconds=2.0))
+        node.status_publisher().wait_for_all_acked(Duration(seconds=1.0))  # report, error
+        executor.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_INTERRUPTED
     except DtwinError as exc:
-        print(f'dtwin {role}: error: {exc}', file=sys.stderr)
-        return 2
-    if node is not None and node.error is not None:
-        print(f'dtwin {role}: error: {node.error}', file=sys.stderr)
-        return EXIT_NODE_FAILED
+        return _fail(role, str(exc))
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if node.error is not None:
+        return _fail(role, node.error, EXIT_NODE_FAILED)
     return 0

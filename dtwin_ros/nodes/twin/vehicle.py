@@ -29,9 +29,9 @@ class VehicleNode(TwinNode):
     RIDER_ONLY = True
     STEPS_FROM_INITIAL_STATE = 1
 
-    def __init__(self, values: dict[str, Any] | None, options: RunOptions, **kwargs: Any) -> None:
+    def __init__(self, values: dict[str, Any] | None, options: RunOptions | None, **kwargs: Any) -> None:
         super().__init__(values, options, **kwargs)
-        spr = options.steps_per_rider
+        spr = self.options.steps_per_rider
         self.joint = self.add_input(Topic.JOINT, JointState, keep_every=spr)
         self.grade = self.add_input(Topic.GRADE, Vector3Stamped, required=False, raw=False)
         self.wind = self.add_input(Topic.WIND, Vector3Stamped, required=False, raw=False)
