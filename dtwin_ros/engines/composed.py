@@ -22,7 +22,14 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
-from dtwin_ros.engines.graph import GraphRunResult, GraphSpec, RunAbortedError, check_roles, prepare
+from dtwin_ros.engines.graph import (
+    GraphRunResult,
+    GraphSpec,
+    RunAbortedError,
+    check_roles,
+    prepare,
+    silent_external,
+)
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import DriveInputs
@@ -80,7 +87,8 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
                          progress: Progress | None = None,
                          settle: Callable[[], bool] | None = None,
                          stall_timeout_s: float | None = None,
-                         live: Live | None = None) -> GraphRunResult:
+                         live: Live | None = None,
+                         external: tuple[str, ...] = ()) -> GraphRunResult:
     """Spin the given nodes plus a drive source and a recorder until the recorder is complete.
 
     `poll(partial)` (called every SPIN_SLICE_S) may raise to abort, e.g. when a child process
@@ -92,7 +100,9 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     /diagnostics reports arrive.
     The run aborts when the recorder makes no progress for `stall_timeout_s` (default
     stall_limit_s; the startup timeout is added before the first step) and, only if given,
-    after `run_timeout_s` in total. Ctrl-C raises KeyboardInterrupt with `.partial`.
+    after `run_timeout_s` in total. Ctrl-C raises KeyboardInterrupt with `.partial`. When it
+    aborts while a topic of an `external` role has no publisher, the error names that topic
+    and what to start (graph.silent_external).
     """
     models = spec.built_models()
     nodes = [make_node(role, spec, context) for role in roles]
@@ -123,6 +133,10 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     def partial() -> GraphRunResult:
         return _result(recorder, nodes, engine, listener, ticker, partial=True)
 
+    def explained(message: str) -> str:  # a silent external role is the cause to name first
+        silent = silent_external(recorder, external)
+        return message if silent is None else f'{engine}: {silent} ({message})'
+
     cleanup = ExitStack()
     if ticker is not None:  # real time: the ticker spins until the slice's end
         def spin_slice() -> None:
@@ -145,9 +159,13 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
             failed = [n for n in (*nodes, source) if n.error]
             if failed:  # the first to fail is the cause; the others starve after it
                 first = min(failed, key=lambda n: n.failed_at_s)
-                raise RunAbortedError(first.error, partial())
+                raise RunAbortedError(explained(first.error), partial())
             if poll is not None:
-                poll(partial, listener)
+                try:
+                    poll(partial, listener)
+                except RunAbortedError as exc:
+                    exc.args = (explained(str(exc)),)
+                    raise
             now_s = time.monotonic()
             if recorder_ready is not None:  # the recorder's part of the start handshake
                 if recorder_clock.idle_s(now_s, recorder_ready) == 0.0:
@@ -163,8 +181,10 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
                     progress(max(step, 0), total)
             limit_s = stall_s + (spec.options.startup_timeout_s if step < 1 else 0.0)
             if now_s - seen_s > limit_s:
+                silent = silent_external(recorder, external)
+                cause = f': {silent}' if silent else f'; {_waiting(listener)}'
                 raise RunAbortedError(f'{engine}: no progress for {limit_s:g} s (recorder at '
-                                      f'step {step}); {_waiting(listener)}', partial())
+                                      f'step {step}){cause}', partial())
             if run_timeout_s is not None and now_s - started_s > run_timeout_s:
                 raise RunAbortedError(f'{engine}: run not finished after {run_timeout_s:g} s '
                                       f'(recorder at step {step})', partial())
@@ -273,7 +293,7 @@ class ComposedEngine:
                                           extra_nodes=request.extra_nodes,
                                           progress=request.progress,
                                           stall_timeout_s=request.stall_timeout_s,
-                                          live=request.live)
+                                          live=request.live, external=request.external)
         finally:
             rclpy.shutdown(context=context)
         result.compile_s = compile_s

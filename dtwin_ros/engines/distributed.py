@@ -138,7 +138,8 @@ class DistributedEngine:
                         run_timeout_s=request.run_timeout_s, progress=request.progress,
                         settle=settle, stall_timeout_s=request.stall_timeout_s,
                         source_factory=request.source_factory,
-                        extra_nodes=request.extra_nodes, live=request.live)
+                        extra_nodes=request.extra_nodes, live=request.live,
+                        external=request.external)
                 except (RunAbortedError, KeyboardInterrupt) as exc:
                     partial = getattr(exc, 'partial', None)
                     if partial is not None:

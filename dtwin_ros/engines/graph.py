@@ -10,7 +10,7 @@ from typing import Any
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import RunResult
-from dtwin_ros.nodes.contract import NODE_ROLES, ROLES
+from dtwin_ros.nodes.contract import NODE_ROLES, PRODUCER, READERS, ROLES
 from dtwin_ros.nodes.twin.base import RunOptions
 from dtwin_ros.nodes.twin.runner import node_values
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, TwinModels, build_models, load_config
@@ -94,3 +94,22 @@ def check_roles(names: tuple[str, ...], what: str) -> tuple[str, ...]:
             raise DtwinError(f'{what}: unknown node {name!r} (expected one of '
                              + ', '.join(NODE_ROLES) + ')')
     return tuple(names)
+
+
+def start_hint(role: str) -> str:
+    """What to start for an external role (docs/HARDWARE.md, "The contract an external node
+    keeps")."""
+    return (f'start it: `{role} --ros-args --params-file FILE` (`ros2 run dtwin_ros {role} ...` '
+            "under a ROS install; FILE: the run's parameters, e.g. config/roam_air.yaml) "
+            'or a bridge: `dtwin bridge can ...`')
+
+
+def silent_external(node: Any, external: tuple[str, ...]) -> str | None:
+    """The first topic an external role must publish (one the graph reads) that has no
+    publisher in the ROS graph as `node` sees it, as a sentence naming what to start; None when
+    every such topic has one."""
+    for role in external:
+        for topic, producer in PRODUCER.items():
+            if producer == role and READERS.get(topic) and node.count_publishers(topic) == 0:
+                return f'nobody publishes {topic} (the external {role} role); {start_hint(role)}'
+    return None
