@@ -26,6 +26,14 @@ setup(
     entry_points={
         'console_scripts': [
             'dtwin = dtwin_ros.cli.main:main',
+        ] + [  # the nodes as ROS 2 executables: `ros2 run dtwin_ros battery --ros-args ...`
+            'battery = dtwin_ros.nodes.twin.battery:main',
+            'controller = dtwin_ros.nodes.twin.controller:main',
+            'motor = dtwin_ros.nodes.twin.motor:main',
+            'vehicle = dtwin_ros.nodes.twin.vehicle:main',
+            'trip_player = dtwin_ros.cli.player:run_player',
+            'validator = dtwin_ros.cli.validator:main',
+            'dashboard = dtwin_ros.nodes.dashboard.node:main',
         ],
     },
 )

@@ -22,6 +22,8 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   pip_install -r requirements.txt
   pip_install --no-deps --no-build-isolation -e .
   # setup.cfg puts console scripts in lib/dtwin_ros (where `ros2 run` looks); expose them on PATH too.
-  ln -sf ../lib/dtwin_ros/dtwin "$VENV/bin/dtwin"
+  for exe in "$VENV"/lib/dtwin_ros/*; do  # dtwin and the node executables (battery, ...)
+    ln -sf "../lib/dtwin_ros/$(basename "$exe")" "$VENV/bin/$(basename "$exe")"
+  done
   echo "$want" > "$stamp"
 fi

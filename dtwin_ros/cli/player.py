@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.rosenv import apply_ros_env_defaults
+from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
 
 EXIT_FAILED = 3
 EXIT_INTERRUPTED = 130
@@ -26,7 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 description='Play a trip bag as the twin\'s inputs (/rider/input, '
                                 '/road/grade, /environment/wind, /clock) and its measured '
                                 'telemetry (/telemetry/battery, /telemetry/motor, '
-                                '/telemetry/rider, /gps/fix), stamped in sim time.')
+                                '/telemetry/rider, /gps/fix), stamped in sim time.',
+                                epilog=ROS_ARGS_HELP)
     p.add_argument('bag', type=Path, help='trip bag (.mcap or rosbag2 directory)')
     p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
                    help='parameter file layered over config/roam_air.yaml (repeatable: later '
@@ -61,7 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run_player(argv: list[str] | None = None) -> int:
     apply_ros_env_defaults()
-    args = build_parser().parse_args(argv)
+    try:  # standard ROS 2 arguments too: --ros-args -r from:=to -r __node:=NAME --log-level
+        rest, ros_argv = split_ros_args('trip_player', argv)
+    except DtwinError as exc:
+        print(f'dtwin player: error: {exc}', file=sys.stderr)
+        return 2
+    args = build_parser().parse_args(rest)
     if args.domain_id is not None:
         os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
     import rclpy
@@ -96,7 +102,7 @@ def run_player(argv: list[str] | None = None) -> int:
         return 2
     progress = Progress(total_steps=n_steps, dt_s=dt_s, label=prepared.name)
     context = Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, args=ros_argv)
     player = None
     try:
         player = TripPlayer(prepared, options, start_offset_s=args.start_offset,

@@ -20,9 +20,11 @@ def main(argv: list[str] | None = None) -> int:
 
     from dtwin_ros.errors import DtwinError
     from dtwin_ros.params import battery_params, config_layers, load_config, rates
+    from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
 
     p = argparse.ArgumentParser(prog='python -m dtwin_ros.cli.validator',
-                                description='Running validation metrics on /validation/metrics.')
+                                description='Running validation metrics on /validation/metrics.',
+                                epilog=ROS_ARGS_HELP)
     p.add_argument('--bag', type=Path, help='the trip being played: Wh/km over its smoothed '
                    'GPS path (default: the raw /gps/fix path)')
     p.add_argument('--start-offset', type=float, default=0.0, metavar='S',
@@ -31,9 +33,13 @@ def main(argv: list[str] | None = None) -> int:
                    help='parameter file layered over config/roam_air.yaml (repeatable)')
     p.add_argument('--record-every', type=int, default=10, metavar='N',
                    help='score every N-th fast step of the predicted topics (default 10)')
-    args = p.parse_args(argv)
-    from dtwin_ros.rosenv import apply_ros_env_defaults
     apply_ros_env_defaults()
+    try:  # standard ROS 2 arguments too: --ros-args -r from:=to -r __node:=NAME --log-level
+        rest, ros_argv = split_ros_args('validator', argv)
+    except DtwinError as exc:
+        print(f'dtwin validator: error: {exc}', file=sys.stderr)
+        return 2
+    args = p.parse_args(rest)
     try:
         distance = None
         if args.bag is not None:
@@ -51,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     except DtwinError as exc:
         print(f'dtwin validator: error: {exc}', file=sys.stderr)
         return 2
-    rclpy.init()
+    rclpy.init(args=ros_argv)
     node = Validator(dt_s, record_every=args.record_every, battery=battery,
                      distance_m_at=distance)
     executor = EventsExecutor()

@@ -65,7 +65,7 @@ from dtwin_ros.nodes.dashboard.server import (
     DashboardServer,
     LiveDashboard,
 )
-from dtwin_ros.rosenv import apply_ros_env_defaults
+from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
 
 __all__ = ['DashboardNode', 'DashboardProcess', 'LiveDashboard', 'main', 'serve',
            'spawn_dashboard', 'start_dashboard']
@@ -211,7 +211,8 @@ def spawn_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *,
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='python -m dtwin_ros.nodes.dashboard.node',
-                                description='Serve a running twin graph to Foxglove (WebSocket).')
+                                description='Serve a running twin graph to Foxglove (WebSocket).',
+                                epilog=ROS_ARGS_HELP)
     add_arguments(p)
     return p
 
@@ -229,7 +230,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def serve(port: int, host: str, rate_hz: float, domain_id: int | None = None,
-          stop: threading.Event | None = None) -> int:
+          stop: threading.Event | None = None, ros_args: list[str] | None = None) -> int:
     """Run the dashboard until SIGINT/SIGTERM (or `stop` is set); prints one
     'dashboard: serving ws://HOST:PORT' line on stdout once it serves.
 
@@ -241,7 +242,8 @@ def serve(port: int, host: str, rate_hz: float, domain_id: int | None = None,
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.set())
     context = Context()
-    rclpy.init(context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(context=context, domain_id=domain_id, args=ros_args or ['dashboard'],
+               signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = DashboardNode(port, host, rate_hz, context=context)
         executor = EventsExecutor(context=context)
@@ -259,9 +261,10 @@ def serve(port: int, host: str, rate_hz: float, domain_id: int | None = None,
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return serve(args.port, args.host, args.rate_hz, args.domain_id)
+    try:  # standard ROS 2 arguments too: --ros-args -r from:=to -r __node:=NAME --log-level
+        rest, ros_argv = split_ros_args('dashboard', argv)
+        args = build_parser().parse_args(rest)
+        return serve(args.port, args.host, args.rate_hz, args.domain_id, ros_args=ros_argv)
     except DtwinError as exc:
         print(f'dtwin: error: {exc}', file=sys.stderr)
         return 2

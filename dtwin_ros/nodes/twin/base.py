@@ -175,7 +175,8 @@ class TwinNode(Node):
         self.values = self._declare(values or {}, resolve)
         self.run_extras: dict[str, Any] = {}  # role-specific run parameters (initial_v_p_v)
         if options is None:
-            options, self.run_extras = declare_run_options(self, self.ROLE, self.values)
+            fields, self.run_extras = declare_run_options(self, self.ROLE, self.values)
+            options = RunOptions(**fields)
             model = self.run_extras.pop('model', model)
             check_unknown_overrides(self, {*self.specs, *run_parameters(self.ROLE)})
         self.options = options

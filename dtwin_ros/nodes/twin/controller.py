@@ -44,7 +44,8 @@ class ControllerNode(TwinNode):
     ROLE = 'controller'
     STEPS_FROM_INITIAL_STATE = 1
 
-    def __init__(self, values: dict[str, Any] | None, options: RunOptions | None, **kwargs: Any) -> None:
+    def __init__(self, values: dict[str, Any] | None, options: RunOptions | None,
+                 **kwargs: Any) -> None:
         super().__init__(values, options, **kwargs)
         self.state = model_initial_state(self.model)
         self.battery = self.add_input(Topic.BATTERY, BatteryState)

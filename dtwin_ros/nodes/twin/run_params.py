@@ -88,18 +88,17 @@ def _checked(where: str, name: str, value: Any, default: Any) -> Any:
     return check_value(where, Spec(float, check, ''), value)
 
 
-def declare_run_options(node: Node, role: str, values: dict[str, Any]) -> tuple[Any, dict]:
-    """Declare the run parameters on `node`; returns (RunOptions, role extras such as
-    initial_v_p_v) and loads `models_file` into extras['model'] when set."""
-    from dtwin_ros.nodes.twin.base import RunOptions  # base imports this module
-
+def declare_run_options(node: Node, role: str, values: dict[str, Any]
+                        ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Declare the run parameters on `node`; returns (the RunOptions fields, role extras such
+    as initial_v_p_v), with the model of `models_file`, when set, as extras['model']."""
     name = node.get_name()
     got = {key: _checked(f'{name}.{key}', key, declare_dynamic(node, key, default, doc), default)
            for key, (default, doc) in run_parameters(role).items()}
     dt_s, spr = rates_of(values, name)
-    options = RunOptions(dt_s, spr, got['n_steps'], got['realtime'], got['present'] or ROLES,
-                         got['input_timeout_s'], got['startup_timeout_s'], got['t0_ns'],
-                         got['peers'])
+    fields = {'dt_s': dt_s, 'steps_per_rider': spr, 'present': got['present'] or ROLES,
+              **{k: got[k] for k in ('n_steps', 'realtime', 'input_timeout_s',
+                                     'startup_timeout_s', 't0_ns', 'peers')}}
     extras = {k: got[k] for k in ROLE_PARAMETERS.get(role, {})}
     if got['models_file']:
         path = Path(got['models_file'])
@@ -107,7 +106,7 @@ def declare_run_options(node: Node, role: str, values: dict[str, Any]) -> tuple[
             extras['model'] = pickle.loads(path.read_bytes())
         except (OSError, pickle.UnpicklingError) as exc:
             raise DtwinError(f'{name}.models_file: {path}: cannot be read ({exc})') from None
-    return options, extras
+    return fields, extras
 
 
 def check_unknown_overrides(node: Node, declared: set[str]) -> None:

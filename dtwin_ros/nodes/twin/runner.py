@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.rosenv import apply_ros_env_defaults
+from dtwin_ros.rosenv import apply_ros_env_defaults, ros_error_line, split_ros_args
 
 EXIT_BAD_ARGS = 2
 EXIT_NODE_FAILED = 3
@@ -89,7 +89,6 @@ def build_parser(role: str) -> argparse.ArgumentParser:
 
 
 def _fail(role: str, message: str, code: int = EXIT_BAD_ARGS) -> int:
-    message = message.splitlines()[0].split(', at /')[0]  # rcl appends its source locations
     print(f'dtwin {role}: error: {message}', file=sys.stderr)
     return code
 
@@ -103,30 +102,28 @@ def make_node(cls: Any, config: Any, files: Sequence[Path], context: Any) -> Any
 def node_main(cls: Any, argv: list[str] | None = None) -> int:
     apply_ros_env_defaults()
     role = cls.ROLE
-    argv = list(sys.argv[1:] if argv is None else argv)
     import rclpy
     from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
-    from rclpy.utilities import remove_ros_args
 
     try:
-        rest = remove_ros_args([role, *argv])[1:]
-    except Exception as exc:  # rcl's parse error: a malformed --ros-args section
-        return _fail(role, f'bad ROS arguments: {exc}')
+        rest, ros_argv = split_ros_args(role, argv)
+    except DtwinError as exc:
+        return _fail(role, str(exc))
     build_parser(role).parse_args(rest)  # --help; anything else is refused (exit 2)
     from dtwin_ros.nodes.twin.warmup import compile_kernels
     from dtwin_ros.params import DEFAULT_CONFIG, build_models, load_config
 
     try:
-        rclpy.init(args=[role, *argv])  # the default context, which Ctrl-C shuts down
+        rclpy.init(args=ros_argv)  # the default context, which Ctrl-C shuts down
     except Exception as exc:  # e.g. a -p value rcl cannot parse, a missing --params-file
-        return _fail(role, f'bad ROS arguments: {exc}')
+        return _fail(role, f'bad ROS arguments: {ros_error_line(exc)}')
     node = None
     try:
         try:
             config = load_config(DEFAULT_CONFIG)
-            node = make_node(cls, config, params_files(argv), None)
+            node = make_node(cls, config, params_files(ros_argv), None)
             # load every kernel from numba's cache now, before the start handshake: loaded at
             # the first steps instead, it stalled the graph for seconds on a busy machine
             compile_kernels(build_models(config)._replace(**{role: node.model}))

@@ -29,7 +29,8 @@ class VehicleNode(TwinNode):
     RIDER_ONLY = True
     STEPS_FROM_INITIAL_STATE = 1
 
-    def __init__(self, values: dict[str, Any] | None, options: RunOptions | None, **kwargs: Any) -> None:
+    def __init__(self, values: dict[str, Any] | None, options: RunOptions | None,
+                 **kwargs: Any) -> None:
         super().__init__(values, options, **kwargs)
         spr = self.options.steps_per_rider
         self.joint = self.add_input(Topic.JOINT, JointState, keep_every=spr)

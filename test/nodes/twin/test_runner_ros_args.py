@@ -92,6 +92,6 @@ def test_params_file_p_and_remaps_set_the_node(tmp_path: Path, spinner, ros_cont
     assert Path(got['ecm_map_file']).name == 'battery_ecm.csv'
     step0 = states[0]
     assert (step0.header.stamp.sec, step0.header.stamp.nanosec) == (0, 0)
-    assert step0.capacity == pytest.approx(30.0)  # -p over the default (bms1 has no capacity_ah in any block)
+    assert step0.capacity == pytest.approx(30.0)  # -p over the default (no block has it)
     assert step0.percentage == pytest.approx(0.625)  # the bms1 block, not battery's
     assert step0.current == 0.0 and 60.0 < step0.voltage < 90.0
