@@ -135,7 +135,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
 
     def explained(message: str) -> str:  # a silent external role is the cause to name first
         silent = silent_external(recorder, external)
-        return message if silent is None else f'{engine}: {silent} ({message})'
+        return message if silent is None else f'{message}; the cause: {silent}'
 
     cleanup = ExitStack()
     if ticker is not None:  # real time: the ticker spins until the slice's end
