@@ -27,6 +27,7 @@ from dtwin_ros.engines.graph import (
     GraphSpec,
     RunAbortedError,
     check_roles,
+    external_params_file,
     prepare,
     silent_external,
 )
@@ -134,7 +135,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
         return _result(recorder, nodes, engine, listener, ticker, partial=True)
 
     def explained(message: str) -> str:  # a silent external role is the cause to name first
-        silent = silent_external(recorder, external)
+        silent = silent_external(recorder, external, spec.params_file)
         return message if silent is None else f'{message}; the cause: {silent}'
 
     cleanup = ExitStack()
@@ -181,7 +182,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
                     progress(max(step, 0), total)
             limit_s = stall_s + (spec.options.startup_timeout_s if step < 1 else 0.0)
             if now_s - seen_s > limit_s:
-                silent = silent_external(recorder, external)
+                silent = silent_external(recorder, external, spec.params_file)
                 cause = f': {silent}' if silent else f'; {_waiting(listener)}'
                 raise RunAbortedError(f'{engine}: no progress for {limit_s:g} s (recorder at '
                                       f'step {step}){cause}', partial())
@@ -284,6 +285,7 @@ class ComposedEngine:
         if request.realtime:
             spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
         roles = tuple(r for r in NODE_CLASSES if r not in request.external)
+        external_params_file(spec, request.external, request.log_dir)
         context = Context()
         rclpy.init(context=context, domain_id=request.domain_id)
         try:

@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 import rclpy
-import yaml
 from rclpy.context import Context
 
 from dtwin_ros.engines.composed import run_graph_in_process
@@ -28,7 +27,9 @@ from dtwin_ros.engines.graph import (
     GraphSpec,
     RunAbortedError,
     check_roles,
+    external_params_file,
     prepare,
+    write_params_file,
 )
 from dtwin_ros.engines.launcher import ChildDiedError, ProcessGroup
 from dtwin_ros.engines.request import RunRequest
@@ -45,38 +46,18 @@ CHILD_START_S = 10.0  # allowance for a child process to start (imports, numba c
 REALTIME_LEAD_S = 4.0  # real time: step 0 this long after the children are started
 
 
-def write_params_file(spec: GraphSpec, path: Path) -> Path:
-    """The run's parameters as a ROS 2 parameter file that dtwin_ros.params.load_config reads."""
-    blocks = {role: {'ros__parameters': spec.values[role]} for role in NODE_ROLES}
-    path.write_text(yaml.safe_dump(blocks, sort_keys=False))
-    return path
-
-
-def child_args(spec: GraphSpec, role: str, params_file: Path, domain_id: int | None,
-               models_dir: Path) -> list[str]:
+def child_args(spec: GraphSpec, role: str, params_file: Path, models_dir: Path) -> list[str]:
     """The child's command line: standard ROS 2 arguments only, as a user would start it
-    (nodes/twin/runner.py; the run options are ROS parameters: nodes/twin/run_params.py).
-    The domain comes from the environment (ProcessGroup's env), not an argument."""
-    o = spec.options
-
-    def p(name: str, value: object) -> list[str]:
-        return ['-p', f'{name}:={value}']
-
-    args = ['--ros-args', '--params-file', str(params_file), *p('n_steps', o.n_steps),
-            *p('present', ','.join(o.present)), *p('input_timeout_s', repr(o.input_timeout_s)),
-            *p('startup_timeout_s', repr(o.startup_timeout_s))]
-    if o.realtime:
-        args += [*p('realtime', 'true'), *p('t0_ns', o.t0_ns)]
-    if o.peers:
-        args += p('peers', ','.join(o.peers))
-    if role == 'battery':
-        args += p('initial_v_p_v', repr(spec.initial_v_p_v))
-    if role == 'motor':
-        args += p('initial_speed_rad_s', repr(spec.initial_speed_rad_s))
+    (nodes/twin/runner.py): the run's parameter file, which holds the run options too
+    (graph.role_params), plus the real-time start and prebuilt models. The domain comes from
+    the environment (ProcessGroup's env), not an argument."""
+    args = ['--ros-args', '--params-file', str(params_file)]
+    if spec.options.realtime:
+        args += ['-p', f't0_ns:={spec.options.t0_ns}']
     if spec.models is not None:
         model_path = models_dir / f'{role}_model.pkl'
         model_path.write_bytes(pickle.dumps(getattr(spec.models, role)))
-        args += p('models_file', str(model_path))
+        args += ['-p', f'models_file:={model_path}']
     return args
 
 
@@ -102,7 +83,9 @@ class DistributedEngine:
         tmp = Path(tempfile.mkdtemp(prefix='dtwin_distributed_')) if log_dir is None else None
         run_dir = tmp if tmp is not None else Path(log_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
-        params_file = write_params_file(spec, run_dir / 'params.yaml')
+        # the children's parameters, and what an external role is started with
+        params_file = external_params_file(spec, request.external, run_dir) \
+            or write_params_file(spec, run_dir / 'params.yaml')
         # children then load numba's cache, not compile at once
         compile_s = compile_kernels(spec.built_models())
         domain_id = request.domain_id
@@ -116,7 +99,7 @@ class DistributedEngine:
                 for role in NODE_ROLES:
                     if role not in request.external:
                         group.start(role, f'dtwin_ros.nodes.twin.{role}',
-                                    child_args(spec, role, params_file, domain_id, run_dir))
+                                    child_args(spec, role, params_file, run_dir))
                 # the source and recorder here wait longer than the children: these start later,
                 # and a child whose readers never come must be the one to name the cause
                 spec.options = replace(spec.options, startup_timeout_s=spec.options

@@ -4,8 +4,13 @@ rule and initial state as the fused engine."""
 
 from __future__ import annotations
 
+import sys
+import tempfile
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
@@ -45,6 +50,7 @@ class GraphSpec:
     initial_v_p_v: float
     initial_speed_rad_s: float
     record_every: int
+    params_file: Path | None = None  # the run's parameter file, when one was written
 
     def model(self, role: str) -> Any:
         return None if self.models is None else getattr(self.models, role)
@@ -96,20 +102,65 @@ def check_roles(names: tuple[str, ...], what: str) -> tuple[str, ...]:
     return tuple(names)
 
 
-def start_hint(role: str) -> str:
+def role_params(spec: GraphSpec, role: str) -> dict[str, Any]:
+    """One role's ROS parameters for this run, its run options included
+    (nodes/twin/run_params.py): all a node started with `--params-file` needs to take part in
+    the lockstep run bit for bit (real time: it steps on its own clock, t0_ns unset)."""
+    o = spec.options
+    values = {**spec.values[role], 'n_steps': o.n_steps, 'present': ','.join(o.present),
+              'input_timeout_s': o.input_timeout_s, 'startup_timeout_s': o.startup_timeout_s}
+    if o.peers:  # lockstep: the start handshake (an external role is not waited for)
+        values['peers'] = ','.join(o.peers)
+    if o.realtime:
+        values['realtime'] = True
+    if role == 'battery':
+        values['initial_v_p_v'] = spec.initial_v_p_v
+    if role == 'motor':
+        values['initial_speed_rad_s'] = spec.initial_speed_rad_s
+    return values
+
+
+def write_params_file(spec: GraphSpec, path: Path) -> Path:
+    """The run's ROS 2 parameter file: one block per node role (role_params)."""
+    blocks = {role: {'ros__parameters': role_params(spec, role)} for role in NODE_ROLES}
+    path.write_text(yaml.safe_dump(blocks, sort_keys=False))
+    return path
+
+
+def external_params_file(spec: GraphSpec, external: tuple[str, ...],
+                         folder: str | Path | None) -> Path | None:
+    """With external roles: write the run's parameter file (in `folder`, else a new temporary
+    folder left for the user), record it on `spec` and say on stderr what to start."""
+    if not external:
+        return None
+    folder = Path(folder) if folder is not None else Path(tempfile.mkdtemp(
+        prefix='dtwin_external_'))
+    folder.mkdir(parents=True, exist_ok=True)
+    spec.params_file = write_params_file(spec, folder / 'params.yaml')
+    for role in external:
+        print(f'dtwin: waiting for the external {role} role; {start_hint(role, spec.params_file)}',
+              file=sys.stderr, flush=True)
+    return spec.params_file
+
+
+def start_hint(role: str, params_file: Path | None = None) -> str:
     """What to start for an external role (docs/HARDWARE.md, "The contract an external node
     keeps")."""
-    return (f'start it: `{role} --ros-args --params-file FILE` (`ros2 run dtwin_ros {role} ...` '
-            "under a ROS install; FILE: the run's parameters, e.g. config/roam_air.yaml) "
-            'or a bridge: `dtwin bridge can ...`')
+    file = str(params_file) if params_file is not None else 'FILE'
+    where = '' if params_file is not None else ("; FILE: the run's parameters, e.g. "
+                                                'config/roam_air.yaml')
+    return (f'start it: `{role} --ros-args --params-file {file}` (`ros2 run dtwin_ros {role} '
+            f'...` under a ROS install{where}) or a bridge: `dtwin bridge can ...`')
 
 
-def silent_external(node: Any, external: tuple[str, ...]) -> str | None:
+def silent_external(node: Any, external: tuple[str, ...],
+                    params_file: Path | None = None) -> str | None:
     """The first topic an external role must publish (one the graph reads) that has no
     publisher in the ROS graph as `node` sees it, as a sentence naming what to start; None when
     every such topic has one."""
     for role in external:
         for topic, producer in PRODUCER.items():
             if producer == role and READERS.get(topic) and node.count_publishers(topic) == 0:
-                return f'nobody publishes {topic} (the external {role} role); {start_hint(role)}'
+                return (f'nobody publishes {topic} (the external {role} role); '
+                        + start_hint(role, params_file))
     return None

@@ -100,6 +100,13 @@ def make_node(cls: Any, config: Any, files: Sequence[Path], context: Any) -> Any
 
 
 def node_main(cls: Any, argv: list[str] | None = None) -> int:
+    try:
+        return _node_main(cls, argv)
+    except KeyboardInterrupt:  # a second Ctrl-C / SIGINT while shutting down
+        return EXIT_INTERRUPTED
+
+
+def _node_main(cls: Any, argv: list[str] | None) -> int:
     apply_ros_env_defaults()
     role = cls.ROLE
     import rclpy
