@@ -392,10 +392,15 @@ class TwinNode(Node):
                 return
             producer = PRODUCER.get(topic or '')
             limit_s = ALIVE_PRODUCER_FACTOR * timeout_s if alive else timeout_s
+            gone = '' if alive else (', no longer there' if self._heard(topic) else
+                                     f'; nobody publishes {topic}: start the {producer} role')
             self.fail(f'{self.get_name()}: no {topic} message for step {k} (t = '
                       f'{k * self.dt_s:.3f} s) within {limit_s:g} s'
-                      + (f' (published by {producer}' + ('' if alive else ', no longer there')
-                         + ')' if producer else ''))
+                      + (f' (published by {producer}{gone})' if producer else ''))
+
+    def _heard(self, topic: str | None) -> bool:
+        """Whether any message ever arrived on `topic`."""
+        return any(box.latest is not None for box in self.inboxes if box.topic == topic)
 
     def _producer_alive(self, topic: str | None) -> bool:
         for box in self.inboxes:

@@ -88,6 +88,17 @@ def test_missing_input_from_a_producer_that_is_gone_times_out_naming_topic_and_s
     assert node.done.done()
 
 
+def test_an_input_nobody_ever_published_names_the_role_to_start(spinner, ros_context) -> None:
+    options = RunOptions(DT_S, 1000, present=('battery',), input_timeout_s=0.2,
+                         startup_timeout_s=0.3)
+    node = spinner.add(BatteryNode(node_values(load_config(), 'battery'), options,
+                                   context=ros_context))
+    assert spinner.until(lambda: node.error is not None, timeout_s=5.0)
+    assert node.error == ('battery: no /controller/dc_bus message for step 1 (t = 0.001 s) '
+                          'within 0.3 s (published by controller; nobody publishes '
+                          '/controller/dc_bus: start the controller role)')
+
+
 def test_a_silent_producer_still_there_is_waited_for_longer(spinner, ros_context) -> None:
     """A matched producer may be starved of CPU: the node waits ALIVE_PRODUCER_FACTOR times the
     input timeout before it fails (a busy machine makes a run slower, not dead)."""
