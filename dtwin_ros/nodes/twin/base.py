@@ -392,11 +392,19 @@ class TwinNode(Node):
                 return
             producer = PRODUCER.get(topic or '')
             limit_s = ALIVE_PRODUCER_FACTOR * timeout_s if alive else timeout_s
-            gone = '' if alive else (', no longer there' if self._heard(topic) else
+            heard = self._heard(topic)
+            topic = self._resolved(topic)  # the name on the wire, after -r remaps
+            gone = '' if alive else (', no longer there' if heard else
                                      f'; nobody publishes {topic}: start the {producer} role')
             self.fail(f'{self.get_name()}: no {topic} message for step {k} (t = '
                       f'{k * self.dt_s:.3f} s) within {limit_s:g} s'
                       + (f' (published by {producer}{gone})' if producer else ''))
+
+    def _resolved(self, topic: str | None) -> str | None:
+        for box in self.inboxes:
+            if box.topic == topic and box.subscription is not None:
+                return box.subscription.topic_name
+        return topic
 
     def _heard(self, topic: str | None) -> bool:
         """Whether any message ever arrived on `topic`."""

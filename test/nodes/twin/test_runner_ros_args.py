@@ -95,3 +95,12 @@ def test_params_file_p_and_remaps_set_the_node(tmp_path: Path, spinner, ros_cont
     assert step0.capacity == pytest.approx(30.0)  # -p over the default (no block has it)
     assert step0.percentage == pytest.approx(0.625)  # the bms1 block, not battery's
     assert step0.current == 0.0 and 60.0 < step0.voltage < 90.0
+
+
+def test_a_remapped_input_nobody_publishes_is_named_as_remapped() -> None:
+    done = run_quick('battery', '--ros-args', '-r', '/controller/dc_bus:=/bench/bus',
+                     '-p', 'present:=battery', '-p', 'startup_timeout_s:=0.5')
+    assert done.returncode == 3, done.stderr
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith('dtwin battery: error: battery: no /bench/bus message for step 1')
+    assert 'nobody publishes /bench/bus: start the controller role' in last
