@@ -29,8 +29,8 @@ def main() -> int:
     p.add_argument('--rounds', type=int, default=5)
     args = p.parse_args()
     import rclpy
-    from rclpy.node import Node
     from geometry_msgs.msg import Vector3Stamped
+    from rclpy.node import Node
     from sensor_msgs.msg import BatteryState, JointState
 
     from dtwin_ros.nodes.contract import STREAM_QOS
