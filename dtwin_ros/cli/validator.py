@@ -62,8 +62,9 @@ def main(argv: list[str] | None = None) -> int:
                      distance_m_at=distance)
     executor = EventsExecutor()
     executor.add_node(node)
-    try:
-        executor.spin()
+    try:  # in slices: an EventsExecutor blocked in spin() does not wake on Ctrl-C
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     print(json.dumps(node.snapshot(), indent=1))

@@ -33,3 +33,27 @@ def test_malformed_ros_arguments_are_one_line_and_exit_2(name: str) -> None:
     lines = done.stderr.strip().splitlines()
     assert done.returncode == 2, done.stderr
     assert len(lines) == 1 and 'bad ROS arguments' in lines[0], done.stderr
+
+
+def test_validator_takes_its_node_name_from_ros_arguments(spinner, ros_context) -> None:
+    import signal
+
+    from rclpy.node import Node
+
+    probe = spinner.add(Node('probe', context=ros_context))
+    child = subprocess.Popen([str(LIB / 'validator'), '--ros-args', '-r',
+                              '__node:=bench_validator', '--log-level', 'warn'],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        def ready() -> bool:  # renamed, and constructed to its last subscription
+            if 'bench_validator' not in probe.get_node_names():
+                return False
+            topics = probe.get_subscriber_names_and_types_by_node('bench_validator', '/')
+            return any(name == '/gps/fix' for name, _ in topics)
+
+        seen = spinner.until(ready, timeout_s=30.0)
+    finally:
+        child.send_signal(signal.SIGINT)
+        out, err = child.communicate(timeout=30)
+    assert seen, err
+    assert child.returncode == 0 and out.lstrip().startswith('{'), err
