@@ -54,6 +54,10 @@ def test_validator_takes_its_node_name_from_ros_arguments(spinner, ros_context) 
         seen = spinner.until(ready, timeout_s=30.0)
     finally:
         child.send_signal(signal.SIGINT)
-        out, err = child.communicate(timeout=30)
+        try:
+            out, err = child.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            out, err = child.communicate(timeout=10)
     assert seen, err
     assert child.returncode == 0 and out.lstrip().startswith('{'), err

@@ -86,7 +86,11 @@ def test_params_file_p_and_remaps_set_the_node(tmp_path: Path, spinner, ros_cont
                        strict=True))
     finally:
         child.terminate()
-        _, err = child.communicate(timeout=EXIT_WAIT_S)
+        try:
+            _, err = child.communicate(timeout=EXIT_WAIT_S)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            _, err = child.communicate(timeout=EXIT_WAIT_S)
     assert got['capacity_ah'] == 30 and got['initial_soc'] == 0.625, err
     assert got['gross_mass_kg'] == 250.0 and got['present'] == 'battery,controller'
     assert Path(got['ecm_map_file']).name == 'battery_ecm.csv'
