@@ -200,7 +200,7 @@ def test_a_map_naming_a_missing_signal_fails_configure_with_one_line(ros_context
 def test_bad_frames_and_out_of_range_values_are_flagged_not_passed_on(ros_context,
                                                                       spinner) -> None:
     chan = channel()
-    node = spinner.add(bridge(ros_context, chan))
+    node = spinner.add(bridge(ros_context, chan, on_timeout='hold'))  # no frames flow here
     node.trigger_configure()
     node.trigger_activate()
     sim = can.Bus(interface='virtual', channel=chan)
@@ -211,15 +211,16 @@ def test_bad_frames_and_out_of_range_values_are_flagged_not_passed_on(ros_contex
         assert spinner.until(lambda: node.counts['bad_frames'] == 1
                              and node.counts['error_frames'] == 1
                              and node.counts['unmapped'] == 1, 5.0)
-        assert node.warnings[-1] == 'frame BMS_Pack (0x100): 4 bytes, the DBC says 8'
+        # `in`, not the last warning: under load the watchdog may add its own line (no frames flow)
+        assert 'frame BMS_Pack (0x100): 4 bytes, the DBC says 8' in node.warnings
         assert node.hold.take() is None  # nothing reached the battery topic
         over = bms_frames(np.array([90.0]), np.array([5.0]), np.array([0.5]))[0][1]
         sim.send(can.Message(arbitration_id=0x100, data=over, is_extended_id=False))
         assert spinner.until(lambda: node.counts['flagged'] == 1, 5.0)
     finally:
         sim.shutdown()
-    assert node.warnings[-1] == ('BMS_Pack.BMS_PackVoltage -> voltage_v = 90 outside the limits '
-                                 '[50|84]')
+    assert ('BMS_Pack.BMS_PackVoltage -> voltage_v = 90 outside the limits [50|84]'
+            in node.warnings)
     assert 'voltage_v' not in node.hold.take()  # never passed on (no step is answered without)
     assert node.error is None  # flagged, the bridge goes on
 
