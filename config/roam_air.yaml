@@ -18,6 +18,7 @@ battery:
     initial_soc: 0.8              # estimate; trips give their own (eq. 30 initial condition)
     temperature_c: 25.0           # pack temperature; used only by maps with a temperature_c column
     rest_current_a: 0.0           # 0: eq. 27-29 as printed (maps by the sign of I); a fit sets it
+    ecm_resistance_scale: 1.0     # multiplies the ECM map's R_s and R_p (design studies); 1 = the map
 
 controller:
   ros__parameters:

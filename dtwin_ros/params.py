@@ -33,6 +33,7 @@ class Spec(NamedTuple):
     kind: type
     check: str  # 'positive' | 'nonneg' | 'fraction' | 'file' | 'any'
     doc: str
+    default: Any = None  # a parameter file may leave out a key with a default
 
 
 def _p(doc: str) -> Spec:
@@ -63,6 +64,8 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'initial_soc': Spec(float, 'fraction', 'initial state of charge, 0-1'),
         'rest_current_a': Spec(float, 'nonneg', '|I| below this is rest: the RC branch relaxes '
                                'with the maps of the direction that polarised it, A'),
+        'ecm_resistance_scale': Spec(float, 'positive', 'multiplies R_s and R_p of the ECM map '
+                                     '(both directions; design studies), 1 = the map', 1.0),
     },
     'controller': {
         **MOTOR_ELECTRICAL,
@@ -238,6 +241,9 @@ def load_config(path: str | Path = DEFAULT_CONFIG, *more: str | Path) -> TwinCon
                 if spec is not None and spec.check == 'file':
                     map_files[(node, key)] = _resolve_map(value, layer_path, paths[:i])
     for node in NODES:
+        for key, spec in SCHEMA[node].items():
+            if spec.default is not None:
+                nodes[node].setdefault(key, spec.default)
         missing = [k for k in {**SHARED, **SCHEMA[node]} if k not in nodes[node]]
         if missing:
             raise DtwinError(f'{where}: {node}.{missing[0]}: missing parameter')
@@ -285,6 +291,7 @@ def _positive(path: Path, name: str, values: np.ndarray) -> np.ndarray:
 
 ECM_COLUMNS = ('r_s_discharge_ohm', 'r_p_discharge_ohm', 'tau_p_discharge_s',
                'r_s_charge_ohm', 'r_p_charge_ohm', 'tau_p_charge_s')
+RESISTANCE_ROWS = (0, 1, 3, 4)  # the R_s and R_p columns of ECM_COLUMNS
 
 
 def _by_temperature(path: Path, table: dict[str, np.ndarray], columns: tuple[str, ...]
@@ -320,6 +327,7 @@ def battery_params(config: TwinConfig) -> BatteryParams:
         _positive(ocv_path, 'ocv_v', row)
     for name, rows in zip(ECM_COLUMNS, ecm, strict=True):
         _positive(ecm_path, name, rows)
+    ecm[list(RESISTANCE_ROWS)] *= b['ecm_resistance_scale']  # R_s, R_p of eq. 27-28
     temperature_c = b['temperature_c']
     if len(ocv_t) == 1:  # one temperature: the 1-D maps are the model (as before)
         return BatteryParams(b['capacity_ah'], soc, ocv[0, 0], *ecm[:, 0], temperature_c,

@@ -153,3 +153,21 @@ def test_a_bad_value_in_a_later_layer_names_that_file(tmp_path):
     bad.write_text('motor:\n  ros__parameters:\n    r_s_ohm: -1.0\n')
     with pytest.raises(DtwinError, match=r'bad.yaml: motor.r_s_ohm: must be > 0'):
         load_config(*config_layers([bad]))
+
+
+def test_ecm_resistance_scale_multiplies_r_s_and_r_p_only(config_dir):
+    base = build_models(load_config()).battery
+    scaled = build_models(load_config().with_overrides(
+        {'battery': {'ecm_resistance_scale': 1.5}})).battery
+    for name in ('r_s_discharge_ohm', 'r_p_discharge_ohm', 'r_s_charge_ohm', 'r_p_charge_ohm'):
+        assert np.array_equal(getattr(scaled, name), 1.5 * getattr(base, name)), name
+    for name in ('tau_p_discharge_s', 'tau_p_charge_s', 'ocv_v'):
+        assert np.array_equal(getattr(scaled, name), getattr(base, name)), name
+    # a parameter file without the key gets the default 1 (the map as fitted)
+    path = config_dir / 'roam_air.yaml'
+    edit_yaml(path, 'battery', 'ecm_resistance_scale', None)
+    assert load_config(path).node('battery')['ecm_resistance_scale'] == 1.0
+    assert np.array_equal(build_models(load_config(path)).battery.r_s_discharge_ohm,
+                          base.r_s_discharge_ohm)
+    with pytest.raises(DtwinError, match='ecm_resistance_scale'):
+        load_config().with_overrides({'battery': {'ecm_resistance_scale': 0.0}})
