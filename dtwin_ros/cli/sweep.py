@@ -1,0 +1,121 @@
+"""`dtwin sweep SPEC.yaml`: a design study (docs/SWEEP.md) through Dask distributed.
+
+Every variant of the spec rides every ride with the fused engine, plus one full-throttle run per
+variant; OUT/results.csv (appended as tasks finish), OUT/results.parquet, OUT/report.html (plots
+and the table), OUT/run.json (workers, start-up, throughput). --workers N: an embedded
+LocalCluster of N worker processes on 127.0.0.1 (default: one per CPU; 0: this process);
+--scheduler tcp://HOST:8786: a running Dask cluster instead. Ctrl-C keeps the rows already
+finished (both tables and the report are written) and exits 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from dtwin_ros.progress import Progress, format_duration
+from dtwin_ros.studies.runner import RunStats
+from dtwin_ros.studies.spec import load_spec
+from dtwin_ros.studies.sweep import ride_names, run_study
+from dtwin_ros.studies.sweep_report import number, pareto_front, pareto_points, write_report
+
+EXIT_INTERRUPTED = 130
+
+
+def add_cluster_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--workers', type=int, metavar='N',
+                   help='worker processes of the embedded LocalCluster (default: one per CPU; '
+                        '0: run in this process)')
+    p.add_argument('--scheduler', metavar='ADDRESS',
+                   help='a running Dask scheduler, e.g. tcp://host:8786, instead of a '
+                        'LocalCluster (its workers need dtwin_ros and the same files)')
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        'sweep', help='run a design study (variants x rides) on Dask; table and report',
+        description=__doc__.split('\n\n')[1] if __doc__ else None)
+    p.add_argument('spec', type=Path, metavar='SPEC', help='study spec (YAML, docs/SWEEP.md)')
+    p.add_argument('--out', type=Path, metavar='DIR',
+                   help='output directory (default: dtwin_out/sweep_<spec name>)')
+    add_cluster_arguments(p)
+    p.set_defaults(func=run)
+
+
+def task_progress(label: str, total: int) -> Progress:
+    """done/total and the ETA on one line (terminal only)."""
+    return Progress(total_steps=total, label=label)
+
+
+def print_stats(stats: RunStats, stream: Any = sys.stdout) -> None:
+    where = 'this process' if stats.workers == 0 else f'{stats.workers} worker(s)'
+    warm = [s for s in stats.warm_up_s.values() if number(s) is not None]
+    warm_text = f', worker start-up {max(warm):.2f} s' if warm else ''
+    start_text = (f', cluster start {stats.cluster_start_s:.1f} s'
+                  if stats.cluster_start_s else '')
+    rate = f'{stats.done / stats.wall_s:.2f} tasks/s' if stats.wall_s > 0 else '-'
+    print(f'{stats.done} task(s) on {where} in {format_duration(stats.wall_s)} ({rate})'
+          f'{start_text}{warm_text}', file=stream)
+
+
+def summary_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Per variant: mean Wh/km and range over its rides, 0-50 time, top speed, missed traces."""
+    variants: dict[str, list[Mapping[str, Any]]] = {}
+    for row in rows:
+        variants.setdefault(str(row['variant']), []).append(row)
+    front = set(pareto_front(pareto_points(rows)))
+    width = max([len('variant'), *(len(v) for v in variants)])
+    lines = [f'{"variant":<{width}}  {"Wh/km":>7}  {"range km":>8}  {"0-50 s":>6}  '
+             f'{"top km/h":>8}  notes']
+
+    def mean(key: str, vrows: Sequence[Mapping[str, Any]]) -> str:
+        xs = [x for x in (number(r.get(key)) for r in vrows) if x is not None]
+        return f'{sum(xs) / len(xs):.1f}' if xs else '-'
+
+    for name, vrows in variants.items():
+        t = number(vrows[0].get('t_0_50_s'))
+        top = number(vrows[0].get('top_speed_kmh'))
+        notes = []
+        missed = [str(r['ride']) for r in vrows if r.get('trace_missed')]
+        if missed:
+            notes.append('missed trace: ' + ', '.join(missed))
+        if name in front:
+            notes.append('pareto')
+        lines.append(f'{name:<{width}}  {mean("wh_per_km", vrows):>7}  '
+                     f'{mean("range_km", vrows):>8}  {"-" if t is None else f"{t:.2f}":>6}  '
+                     f'{"-" if top is None else f"{top:.1f}":>8}  {"; ".join(notes)}')
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = load_spec(args.spec)
+    out = args.out if args.out is not None else Path('dtwin_out') / f'sweep_{args.spec.stem}'
+    n_rides = len(ride_names(spec.rides))
+    n_tasks = len(spec.variants) * (n_rides + 1)
+    print(f'{args.spec}: {len(spec.variants)} variant(s) x {n_rides} ride(s) = '
+          f'{len(spec.variants) * n_rides} rows, {n_tasks} tasks', file=sys.stderr)
+    stats = RunStats()
+    progress = task_progress('sweep tasks', n_tasks)
+    interrupted = False
+    try:
+        rows = run_study(spec, out, scheduler=args.scheduler, workers=args.workers,
+                         progress=progress, stats=stats)
+    except KeyboardInterrupt:
+        interrupted = True
+        from dtwin_ros.studies.table import read_table
+        rows = read_table(out / 'results.parquet')
+    finally:
+        progress.finish()
+    note = (f'Interrupted: {len(rows)} of {len(spec.variants) * n_rides} rows finished.'
+            if interrupted else None)
+    report = write_report(out, rows, spec.parameters, f'Design study {args.spec.stem}', note)
+    print('\n'.join(summary_lines(rows)))
+    print_stats(stats)
+    print(f'wrote {out / "results.parquet"}, {out / "results.csv"}, {report}')
+    if interrupted:
+        print(f'dtwin: interrupted; {len(rows)} finished row(s) kept in {out}', file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return 0
