@@ -49,13 +49,13 @@ def _cell(value: Any, digits: int) -> str:
     return f'{x:,.{digits}f}'
 
 
-def _png(fig: Any) -> bytes:
+def png_bytes(fig: Any) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format='png', dpi=90)
     return buffer.getvalue()
 
 
-def _figure(n_axes: int = 1, width_in: float = 10.0, height_in: float = 3.6) -> tuple[Any, Any]:
+def figure(n_axes: int = 1, width_in: float = 10.0, height_in: float = 3.6) -> tuple[Any, Any]:
     from matplotlib.figure import Figure  # Agg canvas, no pyplot state
     fig = Figure(figsize=(width_in, height_in), layout='constrained')
     return fig, [fig.add_subplot(1, n_axes, i + 1) for i in range(n_axes)]
@@ -75,7 +75,7 @@ def _group(rows: Sequence[Mapping[str, Any]], key: str) -> dict[Any, list[Mappin
 
 def parameter_figure(rows: Sequence[Mapping[str, Any]], parameter: str) -> Any:
     """Wh/km and range against `parameter`, one line per ride."""
-    fig, (ax_wh, ax_range) = _figure(2)
+    fig, (ax_wh, ax_range) = figure(2)
     values = list(dict.fromkeys(row.get(parameter) for row in rows))
     numeric = all(number(v) is not None for v in values)
     xs_of = (lambda v: float(v)) if numeric else (lambda v: values.index(v))
@@ -117,7 +117,7 @@ def pareto_points(rows: Sequence[Mapping[str, Any]]) -> list[tuple[str, float, f
 
 
 def pareto_figure(points: Sequence[tuple[str, float, float]]) -> Any:
-    fig, (ax,) = _figure(1, 7.0, 4.2)
+    fig, (ax,) = figure(1, 7.0, 4.2)
     front = set(pareto_front(points))
     for name, t, r in points:
         on = name in front
@@ -138,7 +138,7 @@ def breakdown_figure(rows: Sequence[Mapping[str, Any]]) -> Any | None:
     rides = _group(rows, 'ride')
     if not any(key in row for row in rows for key, _ in BREAKDOWN):
         return None
-    fig, axes = _figure(len(rides), max(6.0, 3.4 * len(rides)), 4.2)
+    fig, axes = figure(len(rides), max(6.0, 3.4 * len(rides)), 4.2)
     colours = ('#1f77b4', '#ff7f0e', '#8c564b', '#7f7f7f', '#2ca02c', '#9467bd', '#d62728')
     for ax, (ride, ride_rows) in zip(axes, rides.items(), strict=True):
         labels = [str(r['variant']) for r in ride_rows]
@@ -208,7 +208,7 @@ def write_report(out_dir: str | Path, rows: Sequence[Mapping[str, Any]],
         body.append(f'<p class="meta" id="pareto-front">Pareto front (range against 0\u201350 '
                     f'km/h): {escape(", ".join(front))}</p>')
     for stem, caption, fig in figures:
-        png = _png(fig)
+        png = png_bytes(fig)
         (out / f'{stem}.png').write_bytes(png)
         body.append(f'<h2>{escape(caption)}</h2><img id="fig-{stem}" alt="{escape(caption)}" '
                     f'src="data:image/png;base64,{base64.b64encode(png).decode()}">')
