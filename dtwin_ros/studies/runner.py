@@ -14,9 +14,10 @@ scheduler's allowed-failures (3); a task raising an exception is retried `retrie
 DtwinError (bad input: one line, at once). Progress: done/total and the ETA (progress.py).
 
 Worker start-up: each worker process loads the compiled kernels once (`warm_up`, a WorkerPlugin
-also run by workers that join or restart later); numba's on-disk cache (models/jit.py) means the
-first worker of a machine compiles and the others load. `RunStats` reports the cluster start and
-each worker's warm-up seconds.
+also run by workers that join or restart later) from numba's on-disk cache (models/jit.py).
+Before a LocalCluster starts, this process warms up first, so a stale cache (kernels edited) is
+compiled once, not by every worker at the same time; on a remote cluster the first worker of
+each machine compiles. `RunStats` reports the cluster start and each worker's warm-up seconds.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ class RunStats:
     workers: int = 0  # 0: in this process
     cluster_start_s: float = 0.0  # LocalCluster + client (0 for --workers 0 / a scheduler)
     warm_up_s: dict[str, float] = field(default_factory=dict)  # per worker address
+    local_warm_up_s: float = 0.0  # LocalCluster: this process compiles/loads first
     wall_s: float = 0.0  # from the first submit to the last result
     done: int = 0
 
@@ -144,6 +146,7 @@ def _client(scheduler: str | None, workers: int | None, stats: RunStats) -> tupl
                 from None
         return client, None
     n = workers if workers is not None else (os.cpu_count() or 1)
+    stats.local_warm_up_s = warm_up()  # a stale cache compiles here once, not in every worker
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
                            dashboard_address=None, silence_logs=logging.ERROR)
     client = Client(cluster)

@@ -34,6 +34,7 @@ from dtwin_ros.studies.variants import (
     Variant,
     apply_variant,
     grid,
+    parameter_value,
     parse_parameter,
     range_bounds,
     sampled,
@@ -186,6 +187,11 @@ def parse_spec(raw: Any, base_dir: Path, where: str,
     layers = _layers(raw.get('config'), base_dir, where)
     presets = _presets(raw.get('presets'), base_dir, layers, where)
     variants, names = _variants(raw, where)
+    if raw.get('variants') is not None:  # a listed variant leaves the others at the base's
+        base = load_config(*layers)
+        variants = [Variant(v.name, {n: v.values[n] if n in v.values else
+                                     parameter_value(base, n) for n in names})
+                    for v in variants]
     seen: set[str] = set()
     for variant in variants:
         if variant.name in seen:

@@ -167,6 +167,14 @@ def sampled(ranges: Mapping[str, tuple[float, float]], n: int, seed: int, method
             for i, row in enumerate(points)]
 
 
+def parameter_value(config: TwinConfig, name: str) -> Any:
+    """The value of a parameter name in `config` ('preset': 'base'; '/**.KEY': the battery's)."""
+    node, key = parse_parameter(name)
+    if node == PRESET:
+        return BASE_PRESET
+    return config.node('battery' if node == '*' else node)[key]
+
+
 def apply_variant(config: TwinConfig, variant: Mapping[str, Any],
                   presets: Mapping[str, Sequence[Path]] | None = None) -> TwinConfig:
     """`config` with {parameter name: value} applied: the preset's layers first (laid over the
