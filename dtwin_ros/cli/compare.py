@@ -24,7 +24,14 @@ from dtwin_ros.params import DEFAULT_CONFIG
 from dtwin_ros.studies.runner import RunStats
 from dtwin_ros.studies.spec import REPO_ROOT, StudySpec, resolve_path
 from dtwin_ros.studies.sweep import ride_names, run_study
-from dtwin_ros.studies.sweep_report import CSS, EXTRA_CSS, figure, number, png_bytes
+from dtwin_ros.studies.sweep_report import (
+    CSS,
+    EXTRA_CSS,
+    figure,
+    number,
+    png_bytes,
+    range_key,
+)
 from dtwin_ros.studies.variants import PRESET, Variant
 
 METRICS = (('wh_per_km', 'Wh/km', 2), ('energy_wh', 'energy (Wh)', 1),
@@ -92,11 +99,14 @@ def change_pct(x: float | None, y: float | None) -> float | None:
 def side_by_side(rows: list[dict[str, Any]], na: str, nb: str) -> list[dict[str, Any]]:
     """(ride, metric, A, B, change %) for every ride and metric, then the performance runs."""
     by = {(r['variant'], r['ride']): r for r in rows}
+    ranged = range_key(rows)
     rides = list(dict.fromkeys(r['ride'] for r in rows))
     table = []
     for ride in rides:
         ra, rb = by.get((na, ride), {}), by.get((nb, ride), {})
         for key, label, digits in METRICS:
+            if key == 'range_km' and ranged != key:
+                key, label = ranged, 'range, usable Wh (km)'
             x, y = number(ra.get(key)), number(rb.get(key))
             table.append({'ride': ride, 'metric': label, 'key': key, 'a': x, 'b': y,
                           'change_pct': change_pct(x, y), 'digits': digits,
@@ -135,7 +145,8 @@ def write_outputs(out: Path, table: list[dict[str, Any]], na: str, nb: str) -> l
     fig, (ax_wh, ax_range) = figure(2, 10.0, 3.8)
     for ax, key, label in ((ax_wh, 'wh_per_km', 'energy per km (Wh/km)'),
                            (ax_range, 'range_km', 'range (km)')):
-        rows = [t for t in table if t['key'] == key]
+        rows = [t for t in table if t['key'] == key or (key == 'range_km' and
+                                                         t['key'] == 'usable_range_km')]
         xs = range(len(rows))
         for offset, name, side in ((-0.2, na, 'a'), (0.2, nb, 'b')):
             ax.bar([x + offset for x in xs], [t[side] or 0.0 for t in rows], width=0.4,

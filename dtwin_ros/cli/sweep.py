@@ -50,7 +50,7 @@ def task_progress(label: str, total: int) -> Progress:
     return Progress(total_steps=total, label=label)
 
 
-def print_stats(stats: RunStats, stream: Any = sys.stdout) -> None:
+def print_stats(stats: RunStats, stream: Any = None) -> None:
     where = 'this process' if stats.workers == 0 else f'{stats.workers} worker(s)'
     warm = [s for s in stats.warm_up_s.values() if number(s) is not None]
     warm_text = f', worker start-up {max(warm):.2f} s' if warm else ''
@@ -58,7 +58,7 @@ def print_stats(stats: RunStats, stream: Any = sys.stdout) -> None:
                   if stats.cluster_start_s else '')
     rate = f'{stats.done / stats.wall_s:.2f} tasks/s' if stats.wall_s > 0 else '-'
     print(f'{stats.done} task(s) on {where} in {format_duration(stats.wall_s)} ({rate})'
-          f'{start_text}{warm_text}', file=stream)
+          f'{start_text}{warm_text}', file=stream or sys.stdout)
 
 
 def summary_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:

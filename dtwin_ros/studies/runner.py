@@ -4,7 +4,8 @@
   scheduler 'tcp://host:8786'  a running cluster (`dask scheduler` + `dask worker`s; every worker
                                needs dtwin_ros installed and the same files at the same paths);
   workers N (default: the CPU count) an embedded LocalCluster of N single-threaded worker
-                               processes on 127.0.0.1, no dashboard, closed at the end;
+                               processes, every port on 127.0.0.1 (the scheduler's HTTP
+                               endpoint on a free one), closed at the end;
   workers 0                    this process, in task order (tests, debugging).
 A task is (key, fn, args, kwargs): fn must be importable (a module-level function) and its
 arguments picklable. Results come back in task order; `on_result(task, result)` is called in
@@ -148,7 +149,7 @@ def _client(scheduler: str | None, workers: int | None, stats: RunStats) -> tupl
     n = workers if workers is not None else (os.cpu_count() or 1)
     stats.local_warm_up_s = warm_up()  # a stale cache compiles here once, not in every worker
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR)
     client = Client(cluster)
     stats.cluster_start_s = time.perf_counter() - start
     return client, cluster

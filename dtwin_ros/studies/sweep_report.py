@@ -73,6 +73,17 @@ def _group(rows: Sequence[Mapping[str, Any]], key: str) -> dict[Any, list[Mappin
     return groups
 
 
+def range_key(rows: Sequence[Mapping[str, Any]]) -> str:
+    """'range_km' (ridden to the cut-off) where the study computed it, else 'usable_range_km'
+    (usable pack energy over the ride's consumption: to_cutoff false)."""
+    return 'range_km' if any(number(r.get('range_km')) is not None for r in rows) \
+        else 'usable_range_km'
+
+
+RANGE_LABELS = {'range_km': 'range to the cut-off (km)',
+                'usable_range_km': 'range, usable Wh / Wh per km (km)'}
+
+
 def parameter_figure(rows: Sequence[Mapping[str, Any]], parameter: str) -> Any:
     """Wh/km and range against `parameter`, one line per ride."""
     fig, (ax_wh, ax_range) = figure(2)
@@ -82,11 +93,12 @@ def parameter_figure(rows: Sequence[Mapping[str, Any]], parameter: str) -> Any:
     for ride, ride_rows in _group(rows, 'ride').items():
         by_value = _group(ride_rows, parameter)
         xs = sorted(by_value, key=xs_of)
-        for ax, key in ((ax_wh, 'wh_per_km'), (ax_range, 'range_km')):
+        for ax, key in ((ax_wh, 'wh_per_km'), (ax_range, range_key(rows))):
             ys = [_mean([r.get(key) for r in by_value[v]]) for v in xs]
             ax.plot([xs_of(v) for v in xs], [math.nan if y is None else y for y in ys],
                     marker='o', label=str(ride))
-    for ax, label in ((ax_wh, 'energy per km (Wh/km)'), (ax_range, 'range (km)')):
+    for ax, label in ((ax_wh, 'energy per km (Wh/km)'),
+                      (ax_range, RANGE_LABELS[range_key(rows)])):
         ax.set_xlabel(parameter)
         ax.set_ylabel(label)
         ax.grid(True, color='#e3e3e3')
@@ -108,15 +120,17 @@ def pareto_front(points: Sequence[tuple[str, float, float]]) -> list[str]:
 
 def pareto_points(rows: Sequence[Mapping[str, Any]]) -> list[tuple[str, float, float]]:
     points = []
+    key = range_key(rows)
     for variant, vrows in _group(rows, 'variant').items():
         t = _mean([r.get('t_0_50_s') for r in vrows])
-        r = _mean([r.get('range_km') for r in vrows])
+        r = _mean([r.get(key) for r in vrows])
         if t is not None and r is not None:
             points.append((str(variant), t, r))
     return points
 
 
-def pareto_figure(points: Sequence[tuple[str, float, float]]) -> Any:
+def pareto_figure(points: Sequence[tuple[str, float, float]],
+                  key: str = 'range_km') -> Any:
     fig, (ax,) = figure(1, 7.0, 4.2)
     front = set(pareto_front(points))
     for name, t, r in points:
@@ -129,7 +143,7 @@ def pareto_figure(points: Sequence[tuple[str, float, float]]) -> Any:
         ax.plot(*zip(*line, strict=True), color='#d62728', lw=1, label='Pareto front')
         ax.legend(fontsize=8)
     ax.set_xlabel('0\u201350 km/h time (s), flat road, full throttle')
-    ax.set_ylabel('range (km), mean over the rides')
+    ax.set_ylabel(RANGE_LABELS[key].replace(' (km)', ', mean over the rides (km)'))
     ax.grid(True, color='#e3e3e3')
     return fig
 
@@ -189,7 +203,8 @@ def write_report(out_dir: str | Path, rows: Sequence[Mapping[str, Any]],
         figures.append((stem, f'Wh/km and range against {p}', parameter_figure(rows, p)))
     points = pareto_points(rows)
     if points:
-        figures.append(('pareto', 'Range against 0\u201350 km/h time', pareto_figure(points)))
+        figures.append(('pareto', 'Range against 0\u201350 km/h time',
+                        pareto_figure(points, range_key(rows))))
     breakdown = breakdown_figure(rows)
     if breakdown is not None:
         figures.append(('breakdown', 'Energy breakdown per ride (Wh/km)', breakdown))
