@@ -123,15 +123,17 @@ def _run_here(tasks: Sequence[Task], progress: Any, on_result: Any,
     stats.warm_up_s = {'local': warm_up()}
     start = time.perf_counter()
     results = []
-    for task in sorted(tasks, key=lambda t: -t.priority):
-        result = task.fn(*task.args, **task.kwargs)
-        results.append((task.key, result))
-        stats.done += 1
-        if on_result is not None:
-            on_result(task, result)
-        if progress is not None:
-            progress.update(stats.done, len(tasks))
-    stats.wall_s = time.perf_counter() - start
+    try:
+        for task in sorted(tasks, key=lambda t: -t.priority):
+            result = task.fn(*task.args, **task.kwargs)
+            results.append((task.key, result))
+            stats.done += 1
+            if on_result is not None:
+                on_result(task, result)
+            if progress is not None:
+                progress.update(stats.done, len(tasks))
+    finally:
+        stats.wall_s = time.perf_counter() - start
     by_key = dict(results)
     return [by_key[t.key] for t in tasks]
 
@@ -161,6 +163,7 @@ def _run_dask(tasks: Sequence[Task], scheduler: str | None, workers: int | None,
     from distributed import as_completed
     client, cluster = _client(scheduler, workers, stats)
     futures: dict[Any, Task] = {}
+    start = time.perf_counter()
     try:
         client.register_plugin(_worker_plugin())
         stats.warm_up_s = client.run(_warm_up_of)
@@ -189,9 +192,9 @@ def _run_dask(tasks: Sequence[Task], scheduler: str | None, workers: int | None,
                 on_result(task, result)
             if progress is not None:
                 progress.update(stats.done, len(tasks))
-        stats.wall_s = time.perf_counter() - start
         return [results[t.key] for t in tasks]
     finally:
+        stats.wall_s = time.perf_counter() - start
         try:
             client.cancel(list(futures))
         except Exception:  # noqa: BLE001 - the client may be gone already (Ctrl-C, lost link)
