@@ -135,9 +135,16 @@ def run(args: argparse.Namespace) -> int:
     else:
         reports, interrupted = _run_here(args, config, engine, prepared_trips, folders)
     summary = {'engine': engine, 'trips': reports, 'summary': summarise(reports)}
+    if len(reports) < len(prepared_trips):  # interrupted
+        summary['summary']['complete'] = False
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / 'summary.json').write_text(
         json.dumps(jsonable(summary), indent=2, allow_nan=False) + '\n')
+    if not reports:  # interrupted before the first trip finished
+        (args.out / 'summary.md').write_text(f'# Validation summary ({engine} engine)\n\n'
+                                             'No trip finished.\n')
+        print('dtwin: interrupted before the first trip finished', file=sys.stderr)
+        return EXIT_INTERRUPTED
     (args.out / 'summary.md').write_text(
         f'# Validation summary ({engine} engine)\n\n' + summary_table(reports, markdown=True)
         + '\n' + tables(reports, markdown=True)
