@@ -175,6 +175,25 @@ def _listed(listed: Any, where: str) -> tuple[list[Variant], list[str]]:
     return variants, names
 
 
+def _check_trip_parameters(rides: Sequence[Any], names: Sequence[str], where: str) -> None:
+    """A trip bag sets mass and road load from its metadata (trips/replay.py, unless
+    trip_metadata: false) and the initial SoC from its log: varying them would change nothing on
+    that ride, silently."""
+    from dtwin_ros.trips.replay import METADATA_OVERRIDES
+    for i, ride in enumerate(rides):
+        if getattr(ride, 'kind', None) != 'trip':
+            continue
+        for name in names:
+            key = name.rpartition('.')[2]
+            if key == 'initial_soc':
+                raise DtwinError(f'{where}: rides[{i}]: {ride.name} starts at the SoC of its '
+                                 f'log, so varying {name} changes nothing on it')
+            if key in METADATA_OVERRIDES and getattr(ride, 'trip_metadata', False):
+                raise DtwinError(f'{where}: rides[{i}]: {ride.name} takes {key} from the bag, '
+                                 f'so varying {name} changes nothing on it; give the ride as '
+                                 '{path: ..., trip_metadata: false}')
+
+
 def parse_spec(raw: Any, base_dir: Path, where: str,
                ride_parser: Callable[[Any, Path], Any] | None = None) -> StudySpec:
     """A StudySpec from the spec's mapping (`where` names it in errors)."""
@@ -212,6 +231,7 @@ def parse_spec(raw: Any, base_dir: Path, where: str,
             rides.append(ride_parser(entry, base_dir))
         except DtwinError as exc:
             raise DtwinError(f'{where}: rides[{i}]: {exc}') from None
+    _check_trip_parameters(rides, names, where)
     to_cutoff = raw.get('to_cutoff', True)
     if not isinstance(to_cutoff, bool):
         raise DtwinError(f'{where}: to_cutoff: expected true or false')

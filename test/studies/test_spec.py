@@ -115,3 +115,13 @@ def test_parameter_names_and_apply_variant():
     assert config.node('vehicle')['gross_mass_kg'] == 300.0
     with pytest.raises(DtwinError, match='closest'):
         parse_parameter('motor.lambda_pm')
+
+
+def test_varying_what_a_trip_bag_sets_itself_is_refused(tmp_path):
+    bag = Path(__file__).resolve().parents[2] / 'bags' / 'trip6_flat_rider_and_passenger.mcap'
+    path = write_spec(tmp_path, bag, vary={'/**.gross_mass_kg': [229.2, 313.2]})
+    with pytest.raises(DtwinError, match='takes gross_mass_kg from the bag.*trip_metadata'):
+        load_spec(path)
+    path.write_text(yaml.safe_dump({'rides': [{'path': str(bag), 'trip_metadata': False}],
+                                    'vary': {'/**.gross_mass_kg': [229.2, 313.2]}}))
+    assert len(load_spec(path).variants) == 2
