@@ -81,7 +81,7 @@ def range_key(rows: Sequence[Mapping[str, Any]]) -> str:
 
 
 RANGE_LABELS = {'range_km': 'range to the cut-off (km)',
-                'usable_range_km': 'range, usable Wh / Wh per km (km)'}
+                'usable_range_km': 'range: usable Wh / Wh per km (km)'}
 
 
 def parameter_figure(rows: Sequence[Mapping[str, Any]], parameter: str) -> Any:
@@ -143,7 +143,8 @@ def pareto_figure(points: Sequence[tuple[str, float, float]],
         ax.plot(*zip(*line, strict=True), color='#d62728', lw=1, label='Pareto front')
         ax.legend(fontsize=8)
     ax.set_xlabel('0\u201350 km/h time (s), flat road, full throttle')
-    ax.set_ylabel(RANGE_LABELS[key].replace(' (km)', ', mean over the rides (km)'))
+    ax.set_ylabel('range (km), mean over the rides')
+    ax.set_title(RANGE_LABELS[key].replace(' (km)', ''), fontsize=9)
     ax.grid(True, color='#e3e3e3')
     return fig
 
