@@ -101,6 +101,7 @@ def parameter_figure(rows: Sequence[Mapping[str, Any]], parameter: str) -> Any:
                       (ax_range, RANGE_LABELS[range_key(rows)])):
         ax.set_xlabel(parameter)
         ax.set_ylabel(label)
+        ax.ticklabel_format(axis='y', useOffset=False)
         ax.grid(True, color='#e3e3e3')
         if not numeric:
             ax.set_xticks(range(len(values)), [str(v) for v in values])
