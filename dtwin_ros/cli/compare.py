@@ -22,7 +22,7 @@ from dtwin_ros.cli.sweep import EXIT_INTERRUPTED, add_cluster_arguments, print_s
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import DEFAULT_CONFIG
 from dtwin_ros.studies.runner import RunStats
-from dtwin_ros.studies.spec import REPO_ROOT, StudySpec, resolve_path
+from dtwin_ros.studies.spec import REPO_ROOT, StudySpec, ignored_on_trips, resolve_path
 from dtwin_ros.studies.sweep import ride_names, run_study
 from dtwin_ros.studies.sweep_report import (
     CSS,
@@ -188,6 +188,8 @@ def run(args: argparse.Namespace) -> int:
     na, nb = names_of(args.a, args.b)
     out = args.out if args.out is not None else Path('dtwin_out') / f'compare_{na}_{nb}'
     print(f'compare {na} against {nb} on {len(ride_names(spec.rides))} ride(s)', file=sys.stderr)
+    for note in ignored_on_trips(spec):
+        print(f'dtwin: note: {note}', file=sys.stderr)
     stats = RunStats()
     from dtwin_ros.cli.sweep import task_progress
     progress = task_progress('compare tasks', 2 * (len(spec.rides) + 1))

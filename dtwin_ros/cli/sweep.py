@@ -18,7 +18,7 @@ from typing import Any
 
 from dtwin_ros.progress import Progress, format_duration
 from dtwin_ros.studies.runner import RunStats
-from dtwin_ros.studies.spec import load_spec
+from dtwin_ros.studies.spec import ignored_on_trips, load_spec
 from dtwin_ros.studies.sweep import ride_names, run_study
 from dtwin_ros.studies.sweep_report import number, pareto_front, pareto_points, write_report
 
@@ -97,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
     n_tasks = len(spec.variants) * (n_rides + 1)
     print(f'{args.spec}: {len(spec.variants)} variant(s) x {n_rides} ride(s) = '
           f'{len(spec.variants) * n_rides} rows, {n_tasks} tasks', file=sys.stderr)
+    for note in ignored_on_trips(spec):
+        print(f'dtwin: note: {note}', file=sys.stderr)
     stats = RunStats()
     progress = task_progress('sweep tasks', n_tasks)
     interrupted = False

@@ -74,6 +74,24 @@ class StudySpec:
         return out
 
 
+def ignored_on_trips(spec: StudySpec) -> list[str]:
+    """Notes for presets (or compared files) that change what a trip bag sets itself (mass,
+    road load; trips/replay.py METADATA_OVERRIDES): on such a ride they change nothing."""
+    from dtwin_ros.trips.replay import METADATA_OVERRIDES
+    trips = [r for r in spec.rides if getattr(r, 'kind', None) == 'trip'
+             and getattr(r, 'trip_metadata', False)]
+    if not trips:
+        return []
+    configs = [c for _, c in spec.configs()]
+    changed = sorted({key for key, node in METADATA_OVERRIDES.items()
+                      for c in configs[1:]
+                      if c.node('vehicle' if node == '*' else node)[key]
+                      != configs[0].node('vehicle' if node == '*' else node)[key]})
+    return [f'{r.name} takes {", ".join(changed)} from the bag: the variants differ there only '
+            'in the rest (ride it with trip_metadata: false to use the configs\' values)'
+            for r in trips] if changed else []
+
+
 def resolve_path(entry: Any, base_dir: Path, where: str) -> Path:
     """A spec path: from the spec's folder, as given, then from the repository root."""
     if not isinstance(entry, (str, Path)) or not str(entry):

@@ -125,3 +125,15 @@ def test_varying_what_a_trip_bag_sets_itself_is_refused(tmp_path):
     path.write_text(yaml.safe_dump({'rides': [{'path': str(bag), 'trip_metadata': False}],
                                     'vary': {'/**.gross_mass_kg': [229.2, 313.2]}}))
     assert len(load_spec(path).variants) == 2
+
+
+def test_a_preset_changing_what_a_bag_sets_gets_a_note(tmp_path):
+    from dtwin_ros.studies.spec import ignored_on_trips
+    bag = Path(__file__).resolve().parents[2] / 'bags' / 'trip6_flat_rider_and_passenger.mcap'
+    (tmp_path / 'heavy.yaml').write_text('/**:\n  ros__parameters:\n    gross_mass_kg: 313.2\n')
+    path = write_spec(tmp_path, bag, presets={'heavy': ['heavy.yaml']},
+                      vary={'preset': ['base', 'heavy']})
+    (note,) = ignored_on_trips(load_spec(path))
+    assert 'takes gross_mass_kg from the bag' in note
+    path = write_spec(tmp_path, bag, vary={'battery.capacity_ah': [30, 60]})
+    assert ignored_on_trips(load_spec(path)) == []
