@@ -94,3 +94,20 @@ def test_validate_on_dask_workers_scores_as_in_this_process(tmp_path, capsys):
                 for trip in summary['trips']]
     assert scores(here) == scores(dask) and len(scores(dask)) == 2
     assert here['summary'] == dask['summary']
+
+
+def test_validate_interrupted_on_workers_keeps_the_finished_trips(tmp_path, monkeypatch, capsys):
+    import dtwin_ros.cli.validate as validate
+
+    def one_then_ctrl_c(tasks, *, on_result, **kwargs):
+        first = tasks[0]
+        on_result(first, first.fn(*first.args, **first.kwargs))
+        raise KeyboardInterrupt
+    monkeypatch.setattr(validate, 'run_tasks', one_then_ctrl_c)
+    bag = ROOT / 'bags' / 'trip2_flat_low_speed.mcap'
+    argv = ['validate', str(bag), str(bag), '--engine', 'fused', '--no-outputs', '--duration',
+            '5', '--out', str(tmp_path), '--workers', '2']
+    assert main(argv) == 130
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert len(summary['trips']) == 1 and summary['summary']['complete'] is False
+    assert '1 of 2 trip(s)' in capsys.readouterr().err
