@@ -64,7 +64,7 @@ def plot_tornado(path: str | Path, method: str, rows: list[dict[str, Any]]) -> P
     fig, axes = plt.subplots(math.ceil(n / cols), cols, squeeze=False,
                              figsize=(4.8 * cols, 0.9 + 0.55 * k * math.ceil(n / cols) + 0.8))
     for ax, (ride, output, group) in zip(axes.flat, panels, strict=False):
-        if group and all(math.isfinite(r['rank']) for r in group) and not group[0]['runs_nonfinite']:
+        if group and not group[0]['runs_nonfinite']:
             _draw(ax, method, group)
         else:
             ax.text(0.5, 0.5, 'not finite in every run', ha='center', transform=ax.transAxes)
