@@ -66,6 +66,10 @@ SCHEMA: dict[str, dict[str, Spec]] = {
                                'with the maps of the direction that polarised it, A'),
         'ecm_resistance_scale': Spec(float, 'positive', 'multiplies R_s and R_p of the ECM map '
                                      '(both directions; design studies), 1 = the map', 1.0),
+        'cutoff_voltage_v': _p('lower operating voltage: a ride to the cut-off ends when the '
+                               'terminal voltage falls below it, V'),
+        'cutoff_soc': Spec(float, 'fraction', 'SoC floor: a ride to the cut-off ends below it, '
+                           '0-1'),
     },
     'controller': {
         **MOTOR_ELECTRICAL,
