@@ -82,12 +82,14 @@ def figure18_rows(config: TwinConfig, bag: str | Path, changes_pct: Sequence[flo
     return sorted(rows, key=lambda r: (INPUTS.index(r['input']), r['change_pct']))
 
 
-def max_changes(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
-    """Per input, the signed change of largest magnitude in energy and in average speed (%)."""
+def extremes(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Per input, the energy and speed changes (%) at its largest decrease and increase
+    (keys energy_minus, energy_plus, speed_minus, speed_plus)."""
     out: dict[str, dict[str, float]] = {}
     for name in INPUTS:
-        mine = [r for r in rows if r['input'] == name]
-        out[name] = {key: max((r[f'{key}_change_pct'] for r in mine), key=abs)
+        mine = sorted((r for r in rows if r['input'] == name), key=lambda r: r['change_pct'])
+        out[name] = {f'{key}_{side}': row[f'{key}_change_pct']
+                     for side, row in (('minus', mine[0]), ('plus', mine[-1]))
                      for key in ('energy', 'speed')}
     return out
 
@@ -102,12 +104,15 @@ def _markdown(rows: list[dict[str, Any]], trip: str) -> str:
         lines.append(f"| {r['input']} | {r['change_pct']:+.0f} | {r['energy_wh']:.2f} | "
                      f"{r['energy_change_pct']:+.3f} | {r['avg_speed_kmh']:.2f} | "
                      f"{r['speed_change_pct']:+.3f} |")
-    lines += ['', '| input | max energy change %: twin | paper | max speed change %: twin | '
-              'paper |', '|---|---:|---:|---:|---:|']
-    for name, got in max_changes(rows).items():
+    low, high = rows[0]['change_pct'], rows[-1]['change_pct']
+    lines += ['', f'| input | energy change % at {low:+.0f} % / {high:+.0f} % | paper (max) | '
+              f'speed change % at {low:+.0f} % / {high:+.0f} % | paper (max) |',
+              '|---|---:|---:|---:|---:|']
+    for name, got in extremes(rows).items():
         paper = PAPER_MAX_PCT[name]
-        lines.append(f"| {name} | {got['energy']:+.2f} | {paper['energy']:+.1f} | "
-                     f"{got['speed']:+.2f} | {paper['speed']:+.1f} |")
+        lines.append(f"| {name} | {got['energy_minus']:+.2f} / {got['energy_plus']:+.2f} | "
+                     f"{paper['energy']:+.1f} | {got['speed_minus']:+.2f} / "
+                     f"{got['speed_plus']:+.2f} | {paper['speed']:+.1f} |")
     return '\n'.join(lines) + '\n'
 
 
