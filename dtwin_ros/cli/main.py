@@ -15,7 +15,7 @@ from dtwin_ros.rosenv import apply_ros_env_defaults
 
 # Sub-command modules, in the order `dtwin --help` lists them.
 SUBCOMMAND_MODULES = ('replay', 'validate', 'cycle', 'component', 'route', 'import_csv',
-                      'characterise', 'dashboard')
+                      'characterise', 'dashboard', 'sensitivity')
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,78 @@
+"""`dtwin sensitivity SPEC.yaml`: a Morris design on the twin, and bad specs (one line, exit 2)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from dtwin_ros.cli.main import main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def short_cycle(path: Path, seconds: int = 40) -> Path:
+    """The first seconds of WMTC part 1: a launch from rest (cheap to ride)."""
+    lines = [ln for ln in (ROOT / 'cycles' / 'wmtc_part1.csv').read_text().splitlines()
+             if ln and not ln.startswith('#')]
+    path.write_text('\n'.join(lines[:seconds + 2]) + '\n')
+    return path
+
+
+def write_spec(tmp_path: Path, vary: str, design: str = '{method: morris, trajectories: 2, '
+               'levels: 4, seed: 1, outputs: [wh_per_km, t_0_50_s]}') -> Path:
+    ride = short_cycle(tmp_path / 'launch.csv')
+    spec = tmp_path / 'spec.yaml'
+    spec.write_text(f'config: [config/roam_air.yaml]\nrides: [{ride.name}]\n'
+                    f'vary:\n{vary}\ndesign: {design}\n')
+    return spec
+
+
+TWO = ('  /**.sprocket_ratio: {from: 3.5, to: 4.5}\n'
+       '  vehicle.drag_coefficient: {from: 0.54, to: 0.82}\n')
+
+
+def test_morris_on_the_twin_gives_finite_indices_and_a_tornado(tmp_path, capsys):
+    spec = write_spec(tmp_path, TWO)
+    out = tmp_path / 'out'
+    assert main(['sensitivity', str(spec), '--out', str(out)]) == 0
+    rows = list(csv.DictReader((out / 'sensitivity.csv').open()))
+    assert len(rows) == 2 * 2  # 2 outputs x 2 parameters
+    assert all(math.isfinite(float(r['mu_star'])) and float(r['mu_star']) > 0 for r in rows)
+    launch = {r['parameter']: r for r in rows if r['output'] == 't_0_50_s'}
+    # a higher sprocket ratio launches quicker (more wheel torque): the gear leads 0-50 km/h
+    assert launch['/**.sprocket_ratio']['rank'] == '1'
+    assert float(launch['/**.sprocket_ratio']['mu']) < 0
+    assert (out / 'tornado.png').read_bytes()[:4] == b'\x89PNG'
+    meta = json.loads((out / 'sensitivity.json').read_text())['design']
+    assert meta['runs'] == 2 * (2 + 1) and meta['method'] == 'morris'
+    runs = list(csv.DictReader((out / 'runs.csv').open()))
+    assert len(runs) == 6 and {'/**.sprocket_ratio', 'wh_per_km'} <= set(runs[0])
+    assert 'sprocket_ratio' in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(('vary', 'message'), [
+    ('  vehicle.drag_coef: {from: 0.5, to: 0.8}\n', 'vary.vehicle.drag_coef: unknown parameter'),
+    ('  motorr.pole_pairs: {from: 4, to: 6}\n', "vary.motorr.pole_pairs: unknown node"),
+    ('  /**.sprocket_ratio: {from: 4.5, to: 3.5}\n', 'vary./**.sprocket_ratio: empty range'),
+    ('  battery.capacity_ah: {from: 40, to: 40}\n', 'vary.battery.capacity_ah: empty range'),
+    ('  battery.capacity_ah: {from: -10, to: 40}\n', 'vary.battery.capacity_ah'),
+])
+def test_a_bad_spec_is_one_line_and_exit_2(tmp_path, capsys, vary, message):
+    spec = write_spec(tmp_path, vary)
+    assert main(['sensitivity', str(spec), '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and message in err and 'Traceback' not in err
+    assert not (tmp_path / 'out').exists()
+
+
+def test_a_missing_ride_or_spec_is_one_line(tmp_path, capsys):
+    spec = write_spec(tmp_path, TWO)
+    spec.write_text(spec.read_text().replace('launch.csv', 'nope.csv'))
+    assert main(['sensitivity', str(spec)]) == 2
+    assert main(['sensitivity', str(tmp_path / 'none.yaml')]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert 'nope.csv: ride file not found' in err[0] and 'spec file not found' in err[1]
