@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import os
+import sys
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,8 +67,8 @@ def _config(spec: Mapping[str, Any], base_dir: Path, where: str) -> TwinConfig:
     paths = []
     for layer in layers:
         path = Path(layer)
-        found = [p for p in ((path,) if path.is_absolute() else (base_dir / path,
-                                                                 PACKAGE_ROOT / path))
+        found = [p for p in ((path,) if path.is_absolute() else (
+            base_dir / path, PACKAGE_ROOT / path, Path(sys.prefix) / 'share' / 'dtwin_ros' / path))
                  if p.is_file()]
         if not found:
             raise DtwinError(f'{where}: config: {layer}: parameter file not found')
