@@ -15,7 +15,8 @@ from dtwin_ros.rosenv import apply_ros_env_defaults
 
 # Sub-command modules, in the order `dtwin --help` lists them.
 SUBCOMMAND_MODULES = ('replay', 'validate', 'cycle', 'component', 'route', 'import_csv',
-                      'characterise', 'dashboard', 'sensitivity')
+                      'sweep', 'compare', 'sensitivity',
+                      'characterise', 'dashboard')
 
 
 def build_parser() -> argparse.ArgumentParser:
