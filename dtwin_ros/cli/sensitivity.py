@@ -13,13 +13,11 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
 
+from dtwin_ros.cli.sweep import add_cluster_arguments, print_stats, task_progress
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import config_layers, load_config
-from dtwin_ros.progress import Progress
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 TRIP6 = PACKAGE_ROOT / 'bags' / 'trip6_flat_rider_and_passenger.mcap'
@@ -31,8 +29,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         'design over a spec\'s parameters, with a tornado plot',
         description=__doc__.split('\n\n')[1] if __doc__ else None)
     p.add_argument('target', metavar='figure18|SPEC.yaml',
-                   help="'figure18', or a spec with config, rides, vary ranges and a design "
-                        'block (e.g. config/studies/morris_roam_air.yaml)')
+                   help="'figure18', or a sweep spec with {from, to} ranges under vary: and "
+                        'sample: {method: morris|sobol|oat, ...} (e.g. '
+                        'config/studies/morris_roam_air.yaml)')
     p.add_argument('bag', nargs='?', type=Path, metavar='BAG',
                    help='figure18: the trip bag (default: the bundled trip 6)')
     p.add_argument('--changes', default='-50,-25,25,50', metavar='PCT,...',
@@ -43,6 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--out', type=Path, metavar='DIR',
                    help='output directory (default dtwin_out/figure18_<trip> or '
                         'dtwin_out/sensitivity_<spec>)')
+    add_cluster_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -53,20 +53,6 @@ def _changes(text: str) -> list[float]:
         raise DtwinError(f'--changes: expected numbers separated by commas, got {text!r}') from None
 
 
-def progress_map(label: str) -> Callable[..., Iterable[Any]]:
-    """The builtin map with a progress line (runs done/total, ETA) on a terminal."""
-    def mapper(func: Callable[..., Any], *iterables: Iterable[Any]) -> list[Any]:
-        args = list(zip(*iterables, strict=True))
-        progress = Progress(total_steps=len(args), label=f'{label} runs')
-        out = []
-        for i, a in enumerate(args):
-            out.append(func(*a))
-            progress.update(i + 1)
-        progress.finish()
-        return out
-    return mapper
-
-
 def _figure18(args: argparse.Namespace) -> int:
     from dtwin_ros.studies.figure18 import figure18_rows, write_figure18
     bag = args.bag or TRIP6
@@ -75,8 +61,13 @@ def _figure18(args: argparse.Namespace) -> int:
     config = load_config(*config_layers(args.config))
     out = args.out or Path('dtwin_out') / f'figure18_{Path(bag).stem}'
     start_s = time.perf_counter()
-    rows = figure18_rows(config, bag, [0.0, *_changes(args.changes)],
-                         mapper=progress_map('figure18'))
+    changes = _changes(args.changes)
+    progress = task_progress('figure18 replays', 2 * len(set(changes) - {0.0}) + 1)
+    try:
+        rows = figure18_rows(config, bag, [0.0, *changes], scheduler=args.scheduler,
+                             workers=args.workers, progress=progress)
+    finally:
+        progress.finish()
     paths = write_figure18(out, rows, Path(bag).stem)
     print(paths['md'].read_text(), end='')
     print(f'\n{len(rows) - 1} replays in {time.perf_counter() - start_s:.1f} s; wrote '
@@ -85,24 +76,30 @@ def _figure18(args: argparse.Namespace) -> int:
 
 
 def _spec(args: argparse.Namespace) -> int:
-    from dtwin_ros.studies.sensitivity import RANK_BY
-    from dtwin_ros.studies.sensitivity_run import load_study, run_study
+    from dtwin_ros.studies.runner import RunStats
+    from dtwin_ros.studies.sensitivity import RANK_BY, SIGNED
+    from dtwin_ros.studies.sensitivity_run import load_sensitivity, run_sensitivity
     if args.bag is not None:
         raise DtwinError(f'{args.bag}: a spec names its rides; BAG is for figure18 only')
-    spec = Path(args.target)
-    study = load_study(spec)
-    out = args.out or Path('dtwin_out') / f'sensitivity_{spec.stem}'
-    start_s = time.perf_counter()
-    rows, paths = run_study(study, out, runner=progress_map(study.design.method))
-    rank_by = RANK_BY[study.design.method]
-    signed = {'morris': 'mu', 'sobol': 'S1', 'oat': 'base'}[study.design.method]
+    path = Path(args.target)
+    spec, design = load_sensitivity(path)
+    out = args.out or Path('dtwin_out') / f'sensitivity_{path.stem}'
+    n_tasks = len(spec.variants) * (len(spec.rides) + 1)
+    stats = RunStats()
+    progress = task_progress(f'{design.method} tasks', n_tasks)
+    try:
+        rows, paths = run_sensitivity(spec, design, out, scheduler=args.scheduler,
+                                      workers=args.workers, progress=progress, stats=stats)
+    finally:
+        progress.finish()
+    rank_by, signed = RANK_BY[design.method], SIGNED[design.method]
     print(f"{'ride':<24} {'output':<14} {'#':>2} {'parameter':<26} {rank_by:>10} {signed:>10}")
     for row in rows:
         print(f"{row['ride']:<24} {row['output']:<14} {row['rank']:>2} {row['parameter']:<26} "
               f"{row[rank_by]:>10.4g} {row[signed]:>10.4g}")
-    print(f'{len(study.design.variants())} variants x {len(study.rides)} rides in '
-          f'{time.perf_counter() - start_s:.1f} s; wrote '
-          + ', '.join(str(p) for p in paths.values()))
+    print(f'{len(spec.variants)} variants x {len(spec.rides)} ride(s)')
+    print_stats(stats)
+    print('wrote ' + ', '.join(str(p) for p in paths.values()))
     return 0
 
 

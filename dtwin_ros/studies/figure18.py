@@ -9,6 +9,7 @@ Outputs per run: battery terminal energy (Wh), average speed (distance / ride ti
 their % change from the unscaled replay (`energy_change_pct`, `speed_change_pct`).
 
 Input: a trip bag path, a TwinConfig (the trip's metadata is applied on top), the changes.
+Runs: one task each (studies/runner.py run_tasks: this process, a LocalCluster or a scheduler).
 Output: `figure18_rows` (plain dicts), `write_figure18` -> figure18.csv, figure18.md (with the
 paper's figures next to the measured maxima), figure18.png and figure18.svg (panels (a) energy,
 (b) average speed, like the paper's). PAPER_MAX_PCT: the paper's "maximum changes".
@@ -19,7 +20,7 @@ from __future__ import annotations
 import csv
 import math
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,7 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import TwinConfig
 from dtwin_ros.studies.metrics import ride_metrics
 from dtwin_ros.studies.rides import RideSpec
+from dtwin_ros.studies.runner import Task, run_tasks
 
 INPUTS = ('wind', 'grade')
 CHANGES_PCT = (-50.0, -25.0, 0.0, 25.0, 50.0)
@@ -35,7 +37,6 @@ CHANGES_PCT = (-50.0, -25.0, 0.0, 25.0, 50.0)
 PAPER_MAX_PCT = {'wind': {'energy': -0.5, 'speed': 4.0}, 'grade': {'energy': -0.2, 'speed': 0.5}}
 COLUMNS = ('input', 'change_pct', 'grade_scale', 'wind_scale', 'energy_wh', 'avg_speed_kmh',
            'wh_per_km', 'distance_km', 'energy_change_pct', 'speed_change_pct')
-Mapper = Callable[[Callable[..., Any], Iterable[Any], Iterable[Any]], Iterable[dict[str, Any]]]
 
 
 def figure18_rides(bag: str | Path, changes_pct: Sequence[float] = CHANGES_PCT
@@ -56,17 +57,15 @@ def figure18_rides(bag: str | Path, changes_pct: Sequence[float] = CHANGES_PCT
     return points
 
 
-def _replay(config: TwinConfig, ride: RideSpec) -> dict[str, Any]:
-    return ride_metrics(config, ride, to_cutoff=False)
-
-
 def figure18_rows(config: TwinConfig, bag: str | Path, changes_pct: Sequence[float] = CHANGES_PCT,
-                  mapper: Mapper | None = None) -> list[dict[str, Any]]:
-    """Run the study (`mapper(func, configs, rides)`, default the builtin map: pass a parallel
-    one to spread the runs) and return one row per (input, change), the base rows included."""
+                  *, scheduler: str | None = None, workers: int | None = 0,
+                  progress: Any = None) -> list[dict[str, Any]]:
+    """Run the study (the sweep's runner: workers 0 in this process, N a LocalCluster, or a
+    scheduler) and return one row per (input, change), the base rows included."""
     points = figure18_rides(bag, changes_pct)
-    run = mapper or map
-    results = list(run(_replay, [config] * len(points), [p[2] for p in points]))
+    tasks = [Task(f'figure18|{ride.name}', ride_metrics, (config, ride), {'to_cutoff': False})
+             for _, _, ride in points]
+    results = run_tasks(tasks, scheduler=scheduler, workers=workers, progress=progress)
     base = results[0]
     rows = []
     for (name, change, ride), metrics in zip(points, results, strict=True):

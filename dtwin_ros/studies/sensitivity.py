@@ -1,12 +1,13 @@
 """Global sensitivity designs with SALib: Morris elementary effects, Sobol indices, and the
-one-at-a-time low/high swing, over parameters named as in a sweep spec.
+one-at-a-time low/high swing, over the parameters a sweep spec varies.
 
-Input: a spec's `design:` mapping (`method: morris | sobol | oat`, `trajectories`, `levels`,
-`seed`, `samples`, `outputs`) and its `vary:` ranges `{spec name: {from: LOW, to: HIGH}}`
-(`parse_design`). `Design.variants()` gives one `{spec name: value}` per model run, in SALib's
-sample order; run them (the sweep's runner, or any loop) and hand the outputs back as
-`{ride: {output: array over the variants}}` to `analyze`, which returns one row per (ride,
-output, parameter):
+Sampling: the designs register with the sweep (studies/variants.py DESIGNS) as `sample: {method:
+morris | sobol | oat, n, seed, ...}` over the spec's `vary:` ranges `{from, to}`; options
+`levels` (Morris grid, default 4) and `outputs` (what `analyze` ranks, default DEFAULT_OUTPUTS).
+  morris: n trajectories x (k + 1) runs;  sobol: Saltelli, n (a power of 2) x (k + 2) runs;
+  oat: the mid-range base, then each parameter at its low and its high end (2k + 1 runs; n unused).
+Analysis: `design_of(method, ranges, matrix, options)` then `analyze(design, {ride: {output:
+array over the variants}})`: one row per (ride, output, parameter):
   morris: mu_star, mu, sigma, mu_star_conf (output units per full range of the parameter);
   sobol:  S1, S1_conf, ST, ST_conf (fractions of the output variance);
   oat:    base (all mid-range), at_low, at_high (the output with one parameter at its low or
@@ -23,23 +24,25 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cached_property
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.studies.variants import register_design
 
 METHODS = ('morris', 'sobol', 'oat')
 DEFAULT_OUTPUTS = ('wh_per_km', 'range_km', 't_0_50_s')
-DESIGN_KEYS = {'method', 'trajectories', 'levels', 'seed', 'samples', 'outputs'}
+OPTIONS = {'morris': ('levels', 'outputs'), 'sobol': ('outputs',), 'oat': ('outputs',)}
 INDEX_COLUMNS = {
     'morris': ('mu_star', 'mu', 'sigma', 'mu_star_conf'),
     'sobol': ('S1', 'S1_conf', 'ST', 'ST_conf'),
     'oat': ('base', 'at_low', 'at_high', 'swing'),
 }
 RANK_BY = {'morris': 'mu_star', 'sobol': 'ST', 'oat': 'swing'}
+SIGNED = {'morris': 'mu', 'sobol': 'S1', 'oat': 'base'}  # printed beside RANK_BY
 
 
 @dataclass(frozen=True)
@@ -57,13 +60,15 @@ class Factor:
 
 @dataclass(frozen=True)
 class Design:
+    """A sampled design: the method, the factors, the design matrix (one row per run, the
+    factors' order) and the options of the analysis."""
+
     method: str
     factors: tuple[Factor, ...]
-    trajectories: int = 10  # Morris: trajectories (SALib's N)
-    levels: int = 4  # Morris: grid levels p
-    samples: int = 64  # Sobol: base samples N (a power of 2)
-    seed: int = 1
+    matrix: np.ndarray
+    levels: int = 4  # Morris grid levels p
     outputs: tuple[str, ...] = DEFAULT_OUTPUTS
+    seed: int = 0  # the analysis' bootstrap (confidence intervals)
 
     @property
     def names(self) -> list[str]:
@@ -74,86 +79,87 @@ class Design:
         return {'num_vars': len(self.factors), 'names': self.names,
                 'bounds': [[f.low, f.high] for f in self.factors]}
 
-    @cached_property
-    def matrix(self) -> np.ndarray:
-        """The design matrix, one row per model run (computed once, deterministic in seed)."""
-        return _sample(self)
 
-    def variants(self) -> list[dict[str, float]]:
-        return [{name: float(x) for name, x in zip(self.names, row, strict=True)}
-                for row in self.matrix]
-
-
-def _int_option(design: Mapping[str, Any], key: str, default: int, minimum: int) -> int:
-    value = design.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise DtwinError(f'design.{key}: expected an integer >= {minimum}, got {value!r}')
-    return value
+def _factors(ranges: Mapping[str, tuple[float, float]]) -> tuple[Factor, ...]:
+    factors = []
+    for name, (low, high) in ranges.items():
+        if not (math.isfinite(low) and math.isfinite(high)) or low >= high:
+            raise DtwinError(f'vary: {name}: empty range (from {low:g} >= to {high:g})')
+        factors.append(Factor(str(name), float(low), float(high)))
+    if not factors:
+        raise DtwinError('vary: a sampled design needs at least one {from, to} range')
+    return tuple(factors)
 
 
-def _factor(name: str, entry: Any) -> Factor:
-    if not isinstance(entry, Mapping) or not {'from', 'to'} <= set(entry):
-        raise DtwinError(f'vary.{name}: a sampled design needs a range {{from: LOW, to: HIGH}}, '
-                         f'got {entry!r}')
-    extra = set(entry) - {'from', 'to', 'steps'}
-    if extra:
-        raise DtwinError(f'vary.{name}: unknown key {sorted(extra)[0]!r} (expected from, to)')
-    try:
-        low, high = float(entry['from']), float(entry['to'])
-    except (TypeError, ValueError):
-        raise DtwinError(f'vary.{name}: from and to must be numbers') from None
-    if not (math.isfinite(low) and math.isfinite(high)) or low >= high:
-        raise DtwinError(f'vary.{name}: empty range (from {low:g} >= to {high:g})')
-    return Factor(str(name), low, high)
+def _levels(options: Mapping[str, Any]) -> int:
+    levels = options.get('levels', 4)
+    if isinstance(levels, bool) or not isinstance(levels, int) or levels < 2:
+        raise DtwinError(f'sample: levels: expected a whole number >= 2, got {levels!r}')
+    return levels
 
 
-def parse_design(design: Any, vary: Any) -> Design:
-    """The `design:` mapping and the `vary:` ranges of a spec as a Design; DtwinError (one line,
-    naming the key) on an unknown method or key, a bad count, or an empty range."""
-    if not isinstance(design, Mapping):
-        raise DtwinError(f'design: expected a mapping (method: morris, ...), got {design!r}')
-    unknown = set(design) - DESIGN_KEYS
-    if unknown:
-        raise DtwinError(f'design: unknown key {sorted(unknown)[0]!r} '
-                         f'(expected one of: {", ".join(sorted(DESIGN_KEYS))})')
-    method = design.get('method')
-    if method not in METHODS:
-        raise DtwinError(f'design.method: {method!r} is not one of {", ".join(METHODS)}')
-    if not isinstance(vary, Mapping) or not vary:
-        raise DtwinError('vary: a sampled design needs at least one parameter range')
-    factors = tuple(_factor(name, entry) for name, entry in vary.items())
-    outputs = design.get('outputs', list(DEFAULT_OUTPUTS))
+def _outputs(options: Mapping[str, Any]) -> tuple[str, ...]:
+    outputs = options.get('outputs', list(DEFAULT_OUTPUTS))
     if isinstance(outputs, str):
         outputs = [outputs]
-    if not outputs or not all(isinstance(o, str) and o for o in outputs):
-        raise DtwinError(f'design.outputs: expected a list of output names, got {outputs!r}')
-    samples = _int_option(design, 'samples', 64, 2)
-    if method == 'sobol' and samples & (samples - 1):
-        raise DtwinError(f'design.samples: Sobol needs a power of 2, got {samples}')
-    return Design(method=method, factors=factors,
-                  trajectories=_int_option(design, 'trajectories', 10, 2),
-                  levels=_int_option(design, 'levels', 4, 2),
-                  samples=samples, seed=_int_option(design, 'seed', 1, 0),
-                  outputs=tuple(outputs))
+    if not isinstance(outputs, list) or not outputs or not all(
+            isinstance(o, str) and o for o in outputs):
+        raise DtwinError(f'sample: outputs: expected a list of output names, got {outputs!r}')
+    return tuple(outputs)
 
 
-def _sample(design: Design) -> np.ndarray:
-    if design.method == 'oat':  # mid-range base, then each factor at its low and high end
-        mid = np.array([f.mid for f in design.factors])
+def _check_options(method: str, options: Mapping[str, Any]) -> None:
+    unknown = sorted(set(options) - set(OPTIONS[method]))
+    if unknown:
+        raise DtwinError(f'sample: {unknown[0]!r}: not an option of {method} '
+                         f'(options: {", ".join(OPTIONS[method])})')
+
+
+def design_of(method: str, ranges: Mapping[str, tuple[float, float]], matrix: Any,
+              options: Mapping[str, Any] | None = None, seed: int = 0) -> Design:
+    """The Design of a sampled study (its variants' values as `matrix`, factor order)."""
+    if method not in METHODS:
+        raise DtwinError(f'sample: method {method!r}: not a sensitivity design (expected one '
+                         f'of {", ".join(METHODS)})')
+    options = dict(options or {})
+    _check_options(method, options)
+    factors = _factors(ranges)
+    x = np.asarray(matrix, dtype=float)
+    if x.ndim != 2 or x.shape[1] != len(factors):
+        raise DtwinError(f'{method}: design matrix of shape {x.shape} for {len(factors)} '
+                         'parameters')
+    return Design(method, factors, x, _levels(options), _outputs(options), int(seed))
+
+
+def sample_design(method: str, ranges: Mapping[str, tuple[float, float]], n: int,
+                  rng: np.random.Generator, **options: Any) -> np.ndarray:
+    """The design matrix of `method` (the sweep's design-function signature)."""
+    _check_options(method, options)
+    factors = _factors(ranges)
+    problem = {'num_vars': len(factors), 'names': [f.name for f in factors],
+               'bounds': [[f.low, f.high] for f in factors]}
+    if method == 'oat':  # mid-range base, then each factor at its low and high end
+        mid = np.array([f.mid for f in factors])
         rows = [mid]
-        for i, f in enumerate(design.factors):
+        for i, f in enumerate(factors):
             for value in (f.low, f.high):
                 row = mid.copy()
                 row[i] = value
                 rows.append(row)
         return np.array(rows)
-    if design.method == 'morris':
+    if method == 'morris':
+        if n < 2:
+            raise DtwinError(f'sample: n {n}: Morris needs at least 2 trajectories')
         from SALib.sample import morris as morris_sample
-        return morris_sample.sample(design.problem(), design.trajectories,
-                                    num_levels=design.levels, seed=design.seed)
+        return morris_sample.sample(problem, n, num_levels=_levels(options), seed=rng)
+    if n < 2 or n & (n - 1):
+        raise DtwinError(f'sample: n {n}: Sobol needs a power of 2 (e.g. 64)')
     from SALib.sample import sobol as sobol_sample
-    return sobol_sample.sample(design.problem(), design.samples, calc_second_order=False,
-                               seed=design.seed)
+    return sobol_sample.sample(problem, n, calc_second_order=False, seed=rng)
+
+
+for _method in METHODS:  # sample: {method: morris | sobol | oat} in a sweep spec
+    register_design(_method)(partial(sample_design, _method))
 
 
 def _indices(design: Design, y: np.ndarray) -> dict[str, np.ndarray]:
@@ -181,7 +187,7 @@ def analyze(design: Design, outputs: Mapping[str, Mapping[str, Sequence[float]]]
     for ride, by_output in outputs.items():
         for output in design.outputs:
             if output not in by_output:
-                raise DtwinError(f'design.outputs: {output!r} is not a result of the runs '
+                raise DtwinError(f'sample: outputs: {output!r} is not a result of the runs '
                                  f'(have: {", ".join(sorted(by_output))})')
             y = np.asarray(by_output[output], dtype=float)
             if y.shape != (n_runs,):
@@ -226,10 +232,11 @@ def write_tables(out_dir: Path, design: Design, rows: list[dict[str, Any]]) -> d
     meta = {'method': design.method, 'seed': design.seed, 'runs': len(design.matrix),
             'factors': [{'name': f.name, 'low': f.low, 'high': f.high} for f in design.factors],
             'outputs': list(design.outputs), 'rank_by': RANK_BY[design.method]}
+    k = len(design.factors)
     if design.method == 'morris':
-        meta.update(trajectories=design.trajectories, levels=design.levels)
+        meta.update(trajectories=len(design.matrix) // (k + 1), levels=design.levels)
     if design.method == 'sobol':
-        meta.update(samples=design.samples)
+        meta.update(samples=len(design.matrix) // (k + 2))
     json_path = out_dir / 'sensitivity.json'
     _atomic_write(json_path, json.dumps({'design': meta, 'rows': rows}, indent=1,
                                         allow_nan=True) + '\n')

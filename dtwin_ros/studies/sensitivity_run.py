@@ -1,23 +1,18 @@
-"""Run a sensitivity study: a spec's sampled design over the twin, then the analysis and files.
+"""Run a sensitivity study: a sweep spec whose `sample:` is a sensitivity design (morris, sobol,
+oat: studies/sensitivity.py), run by the sweep, then analysed.
 
-Input: a `SensitivityStudy` (base config, rides, Design) or a spec file (`load_study`: the sweep
-spec's `config`, `rides` and `vary` keys plus a `design:` block, studies/sensitivity.py).
-For each sampled variant (`Design.variants()`) and ride: `ride_metrics` on the variant's config
-(range to the cut-off only when range_km is an output), plus `performance_metrics` once per
-variant when top_speed_kmh or t_0_50_s is; the runs go through `runner(func, *iterables)`, a
-map (default: the builtin one, in this process; the CLI passes the sweep's Dask runner).
-Output: `{ride: {output: array over the variants}}` for `analyze`, and `run_study` writes
-OUT/sensitivity.csv, sensitivity.json, tornado.png and runs.csv (one row per variant and ride:
-the sampled values and the outputs).
+`load_sensitivity(path)` -> (StudySpec, Design): the spec parsed by the sweep (studies/spec.py;
+the designs are registered there, so the variants are the design's rows, in order) and the
+Design rebuilt from the spec's ranges, the variants' values and the `sample:` options.
+`run_sensitivity(spec, design, out_dir, ...)`: the sweep's run_study (Dask tasks: every variant
+on every ride plus its full-throttle run; OUT/results.csv, results.parquet, run.json), then per
+ride and output the analysis -> OUT/sensitivity.csv, sensitivity.json, tornado.png.
+range_km needs the spec's `to_cutoff: true` (the default), which rides each variant down to the
+pack's cut-off (the costly part).
 """
 
 from __future__ import annotations
 
-import csv
-import os
-import sys
-from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,145 +20,70 @@ import numpy as np
 import yaml
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.params import TwinConfig, load_config
-from dtwin_ros.studies.metrics import performance_metrics, ride_metrics
-from dtwin_ros.studies.rides import PACKAGE_ROOT, RideSpec, ride_spec
-from dtwin_ros.studies.sensitivity import Design, analyze, parse_design, write_sensitivity
+from dtwin_ros.models.breakdown import BREAKDOWN_TERMS
+from dtwin_ros.studies.runner import RunStats
+from dtwin_ros.studies.sensitivity import METHODS, Design, analyze, design_of, write_sensitivity
+from dtwin_ros.studies.spec import StudySpec, load_spec
+from dtwin_ros.studies.sweep import ride_names, run_study
+from dtwin_ros.studies.table import METRICS
+from dtwin_ros.studies.variants import range_bounds
 
-PERFORMANCE_OUTPUTS = ('top_speed_kmh', 't_0_50_s', 'top_speed_drift_kmh')
-Runner = Callable[..., Iterable[Any]]  # map(func, *iterables) -> results in order
-
-
-def apply_variant(config: TwinConfig, variant: Mapping[str, Any]) -> TwinConfig:
-    """{'node.key' or '/**.key': value} applied to config (stand-in for the sweep's
-    studies/variants.py apply_variant until that branch lands)."""
-    for name, value in variant.items():
-        node, _, key = str(name).rpartition('.')
-        if not node or not key:
-            raise DtwinError(f'vary.{name}: expected node.parameter or /**.parameter')
-        node = '*' if node == '/**' else node
-        if node != '*' and node not in config.nodes:
-            raise DtwinError(f'vary.{name}: unknown node {node!r}')
-        try:
-            config = config.with_overrides({node: {key: value}})
-        except DtwinError as exc:
-            raise DtwinError(f'vary.{name}: {str(exc).split(": ", 1)[-1]}') from None
-    return config
+# What a sensitivity study can rank: the numeric results of ride_metrics and performance_metrics
+# (studies/metrics.py, cutoff.py), checked before any run.
+OUTPUTS = (*METRICS, 'distance_km', 'avg_speed_kmh', 'duration_s', 'soc_start',
+           'time_at_current_limit_s', 'trace_max_kmh', 'trace_shortfall_s', 'usable_range_km',
+           'range_cutoff_km', 'range_laps', 'range_ocv_wh', 'range_soc_end',
+           'range_voltage_end_v', 'ocv_side_wh', 'top_speed_drift_kmh',
+           *(f'{term}_wh' for term in BREAKDOWN_TERMS))
 
 
-@dataclass(frozen=True)
-class SensitivityStudy:
-    config: TwinConfig
-    rides: tuple[RideSpec, ...]
-    design: Design
-
-
-def _config(spec: Mapping[str, Any], base_dir: Path, where: str) -> TwinConfig:
-    layers = spec.get('config', [])
-    if isinstance(layers, (str, Path)):
-        layers = [layers]
-    if not isinstance(layers, list):
-        raise DtwinError(f'{where}: config: expected a list of parameter files')
-    paths = []
-    for layer in layers:
-        path = Path(layer)
-        found = [p for p in ((path,) if path.is_absolute() else (
-            base_dir / path, PACKAGE_ROOT / path, Path(sys.prefix) / 'share' / 'dtwin_ros' / path))
-                 if p.is_file()]
-        if not found:
-            raise DtwinError(f'{where}: config: {layer}: parameter file not found')
-        paths.append(found[0])
-    return load_config(*paths) if paths else load_config()
-
-
-def study_from_spec(spec: Any, base_dir: Path, where: str) -> SensitivityStudy:
-    """The study of a parsed spec mapping (DtwinError, one line, on a bad key)."""
-    if not isinstance(spec, Mapping):
-        raise DtwinError(f'{where}: expected a mapping with config, rides, vary, design')
-    for key in ('rides', 'vary', 'design'):
-        if key not in spec:
-            raise DtwinError(f'{where}: missing key {key!r}')
-    rides = spec['rides'] if isinstance(spec['rides'], list) else [spec['rides']]
-    if not rides:
-        raise DtwinError(f'{where}: rides: at least one ride')
-    config = _config(spec, base_dir, where)
-    design = parse_design(spec['design'], spec['vary'])
-    probe = {f.name: f.mid for f in design.factors}
-    apply_variant(config, probe)  # an unknown parameter fails here, before any run
-    for factor in design.factors:  # and so does a range the parameter cannot take
-        for value in (factor.low, factor.high):
-            apply_variant(config, {**probe, factor.name: value})
-    return SensitivityStudy(config, tuple(ride_spec(r, base_dir) for r in rides), design)
-
-
-def load_study(path: str | Path) -> SensitivityStudy:
+def load_sensitivity(path: str | Path) -> tuple[StudySpec, Design]:
     path = Path(path)
-    try:
-        spec = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise DtwinError(f'{path}: spec file not found') from None
-    except IsADirectoryError:
-        raise DtwinError(f'{path}: is a directory, expected a spec file') from None
-    except yaml.YAMLError as exc:
-        raise DtwinError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
-    return study_from_spec(spec, path.parent, str(path))
+    spec = load_spec(path)  # every error of the spec, one line
+    raw = yaml.safe_load(path.read_text())
+    sample = raw.get('sample')
+    if not isinstance(sample, dict) or sample.get('method') not in METHODS:
+        method = sample.get('method') if isinstance(sample, dict) else None
+        raise DtwinError(f'{path}: sample: method {method!r}: dtwin sensitivity needs '
+                         f'{", ".join(METHODS)} (a grid or lhs study is `dtwin sweep`)')
+    ranges = {name: range_bounds(name, raw['vary'][name], f'{path}: vary')
+              for name in spec.parameters}
+    matrix = np.array([[v.values[name] for name in spec.parameters] for v in spec.variants])
+    options = {k: v for k, v in sample.items() if k not in ('n', 'seed', 'method')}
+    design = design_of(sample['method'], ranges, matrix, options, int(sample.get('seed', 0)))
+    unknown = [o for o in design.outputs if o not in OUTPUTS]
+    if unknown:
+        raise DtwinError(f'{path}: sample: outputs: {unknown[0]!r} unknown (expected some of '
+                         f'{", ".join(OUTPUTS)})')
+    if 'range_km' in design.outputs and not spec.to_cutoff:
+        raise DtwinError(f'{path}: sample: outputs: range_km needs to_cutoff: true')
+    return spec, design
 
 
-def _ride_task(config: TwinConfig, variant: dict[str, float], ride: RideSpec,
-               to_cutoff: bool) -> dict[str, Any]:
-    return ride_metrics(apply_variant(config, variant), ride, to_cutoff=to_cutoff)
+def outputs_by_ride(spec: StudySpec, design: Design, rows: list[dict[str, Any]]
+                    ) -> dict[str, dict[str, np.ndarray]]:
+    """{ride: {output: values in the variants' order}} from the sweep's rows (NaN if missing)."""
+    at = {(r['variant'], r['ride']): r for r in rows}
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for ride in ride_names(spec.rides):
+        out[ride] = {}
+        for output in design.outputs:
+            values = [at.get((v.name, ride), {}).get(output) for v in spec.variants]
+            if all(x is None for x in values):
+                continue  # not a result at all: analyze names it
+            out[ride][output] = np.array([np.nan if x is None else float(x) for x in values])
+    return out
 
 
-def _performance_task(config: TwinConfig, variant: dict[str, float]) -> dict[str, Any]:
-    return performance_metrics(apply_variant(config, variant))
-
-
-def evaluate(study: SensitivityStudy, runner: Runner = map
-             ) -> tuple[list[dict[str, Any]], dict[str, dict[str, np.ndarray]]]:
-    """Run every variant on every ride: (the run rows, {ride: {output: values by variant}})."""
-    design, variants = study.design, study.design.variants()
-    outputs = design.outputs
-    to_cutoff = 'range_km' in outputs
-    n, rides = len(variants), study.rides
-    configs = [study.config] * (n * len(rides))
-    task_variants = [v for v in variants for _ in rides]
-    task_rides = [r for _ in variants for r in rides]
-    results = list(runner(_ride_task, configs, task_variants, task_rides,
-                          [to_cutoff] * len(configs)))
-    perf: list[dict[str, Any]] = [{}] * n
-    if any(o in PERFORMANCE_OUTPUTS for o in outputs):
-        perf = list(runner(_performance_task, [study.config] * n, variants))
-    rows = []
-    for i, (variant, ride, metrics) in enumerate(zip(task_variants, task_rides, results,
-                                                     strict=True)):
-        rows.append({'variant': i // len(rides), 'ride': ride.name, **variant, **metrics,
-                     **perf[i // len(rides)]})
-    by_ride: dict[str, dict[str, np.ndarray]] = {}
-    for ride in rides:
-        mine = [r for r in rows if r['ride'] == ride.name]
-        by_ride[ride.name] = {o: np.array([r.get(o, np.nan) for r in mine], dtype=float)
-                              for o in outputs if o in mine[0]}
-    return rows, by_ride
-
-
-def _write_runs(path: Path, design: Design, rows: list[dict[str, Any]]) -> Path:
-    columns = ['variant', 'ride', *design.names,
-               *[o for o in design.outputs if o not in design.names]]
-    tmp = path.with_suffix('.csv.tmp')
-    with tmp.open('w', newline='', encoding='utf-8') as handle:
-        writer = csv.DictWriter(handle, fieldnames=columns, extrasaction='ignore')
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, path)
-    return path
-
-
-def run_study(study: SensitivityStudy, out_dir: str | Path, runner: Runner = map
-              ) -> tuple[list[dict[str, Any]], dict[str, Path]]:
-    """Evaluate, analyze and write the files; (the sensitivity rows, their paths)."""
-    runs, by_ride = evaluate(study, runner)
-    rows = analyze(study.design, by_ride)
+def run_sensitivity(spec: StudySpec, design: Design, out_dir: str | Path, *,
+                    scheduler: str | None = None, workers: int | None = None,
+                    progress: Any = None, stats: RunStats | None = None
+                    ) -> tuple[list[dict[str, Any]], dict[str, Path]]:
+    """The sweep's runs, then the analysis and its files: (sensitivity rows, paths)."""
     out = Path(out_dir)
-    paths = write_sensitivity(out, study.design, rows)
-    paths['runs'] = _write_runs(out / 'runs.csv', study.design, runs)
+    runs = run_study(spec, out, scheduler=scheduler, workers=workers, progress=progress,
+                     stats=stats)
+    rows = analyze(design, outputs_by_ride(spec, design, runs))
+    paths = write_sensitivity(out, design, rows)
+    paths['results'] = out / 'results.csv'
     return rows, paths

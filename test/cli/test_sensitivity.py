@@ -22,12 +22,12 @@ def short_cycle(path: Path, seconds: int = 40) -> Path:
     return path
 
 
-def write_spec(tmp_path: Path, vary: str, design: str = '{method: morris, trajectories: 2, '
-               'levels: 4, seed: 1, outputs: [wh_per_km, t_0_50_s]}') -> Path:
+def write_spec(tmp_path: Path, vary: str, sample: str = '{method: morris, n: 2, levels: 4, '
+               'seed: 1, outputs: [wh_per_km, t_0_50_s]}') -> Path:
     ride = short_cycle(tmp_path / 'launch.csv')
     spec = tmp_path / 'spec.yaml'
     spec.write_text(f'config: [config/roam_air.yaml]\nrides: [{ride.name}]\n'
-                    f'vary:\n{vary}\ndesign: {design}\n')
+                    f'vary:\n{vary}\nsample: {sample}\nto_cutoff: false\n')
     return spec
 
 
@@ -38,7 +38,7 @@ TWO = ('  /**.sprocket_ratio: {from: 3.5, to: 4.5}\n'
 def test_morris_on_the_twin_gives_finite_indices_and_a_tornado(tmp_path, capsys):
     spec = write_spec(tmp_path, TWO)
     out = tmp_path / 'out'
-    assert main(['sensitivity', str(spec), '--out', str(out)]) == 0
+    assert main(['sensitivity', str(spec), '--out', str(out), '--workers', '0']) == 0
     rows = list(csv.DictReader((out / 'sensitivity.csv').open()))
     assert len(rows) == 2 * 2  # 2 outputs x 2 parameters
     assert all(math.isfinite(float(r['mu_star'])) and float(r['mu_star']) > 0 for r in rows)
@@ -49,24 +49,40 @@ def test_morris_on_the_twin_gives_finite_indices_and_a_tornado(tmp_path, capsys)
     assert (out / 'tornado.png').read_bytes()[:4] == b'\x89PNG'
     meta = json.loads((out / 'sensitivity.json').read_text())['design']
     assert meta['runs'] == 2 * (2 + 1) and meta['method'] == 'morris'
-    runs = list(csv.DictReader((out / 'runs.csv').open()))
+    runs = list(csv.DictReader((out / 'results.csv').open()))
     assert len(runs) == 6 and {'/**.sprocket_ratio', 'wh_per_km'} <= set(runs[0])
     assert 'sprocket_ratio' in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(('vary', 'message'), [
-    ('  vehicle.drag_coef: {from: 0.5, to: 0.8}\n', 'vary.vehicle.drag_coef: unknown parameter'),
-    ('  motorr.pole_pairs: {from: 4, to: 6}\n', "vary.motorr.pole_pairs: unknown node"),
-    ('  /**.sprocket_ratio: {from: 4.5, to: 3.5}\n', 'vary./**.sprocket_ratio: empty range'),
-    ('  battery.capacity_ah: {from: 40, to: 40}\n', 'vary.battery.capacity_ah: empty range'),
-    ('  battery.capacity_ah: {from: -10, to: 40}\n', 'vary.battery.capacity_ah'),
+    ('  vehicle.drag_coef: {from: 0.5, to: 0.8}\n', 'vehicle.drag_coef: unknown parameter'),
+    ('  motorr.pole_pairs: {from: 4, to: 6}\n', 'motorr.pole_pairs: unknown parameter'),
+    ('  /**.sprocket_ratio: {from: 4.5, to: 3.5}\n', '/**.sprocket_ratio: empty range'),
+    ('  battery.capacity_ah: {from: 40, to: 40}\n', 'battery.capacity_ah: empty range'),
+    ('  battery.capacity_ah: {from: -10, to: 40}\n', 'battery.capacity_ah'),
+    ('  battery.capacity_ah: [40, 50]\n', 'battery.capacity_ah: a sampled design needs'),
 ])
 def test_a_bad_spec_is_one_line_and_exit_2(tmp_path, capsys, vary, message):
     spec = write_spec(tmp_path, vary)
-    assert main(['sensitivity', str(spec), '--out', str(tmp_path / 'out')]) == 2
+    assert main(['sensitivity', str(spec), '--out', str(tmp_path / 'out'), '--workers',
+                 '0']) == 2
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and message in err and 'Traceback' not in err
     assert not (tmp_path / 'out').exists()
+
+
+@pytest.mark.parametrize(('sample', 'message'), [
+    ('{method: lhs, n: 4}', "method 'lhs': dtwin sensitivity needs morris"),
+    ('{method: morris, n: 2, outputs: [wh_per_kmm]}', "outputs: 'wh_per_kmm' unknown"),
+    ('{method: morris, n: 2, level: 3}', "'level': not an option of morris"),
+    ('{method: sobol, n: 12}', 'Sobol needs a power of 2'),
+    ('{method: morris, n: 2, outputs: [range_km]}', 'range_km needs to_cutoff: true'),
+])
+def test_a_bad_sample_block_is_one_line(tmp_path, capsys, sample, message):
+    spec = write_spec(tmp_path, TWO, sample)
+    assert main(['sensitivity', str(spec), '--workers', '0']) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and message in err
 
 
 def test_a_missing_ride_or_spec_is_one_line(tmp_path, capsys):
