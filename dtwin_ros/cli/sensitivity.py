@@ -6,7 +6,8 @@ the recorded throttle replayed open loop with the wind and the road grade each c
 the table. `dtwin sensitivity SPEC.yaml`: a global design (Morris, Sobol or one-at-a-time, the
 spec's `design:` block) over the parameters the spec's `vary:` ranges name, on its rides;
 writes OUT/sensitivity.csv, sensitivity.json, tornado.png and runs.csv and prints the ranking.
-Bundled specs: config/studies/*.yaml.
+Bundled specs: config/studies/*.yaml. Importing this module registers morris, sobol and oat as
+`sample:` methods, so `dtwin sweep` (whose parser is built with every sub-command) runs them too.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 from dtwin_ros.cli.sweep import add_cluster_arguments, print_stats, task_progress
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import config_layers, load_config
+from dtwin_ros.studies.sensitivity import RANK_BY, SIGNED  # registers the sample methods
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 TRIP6 = PACKAGE_ROOT / 'bags' / 'trip6_flat_rider_and_passenger.mcap'
@@ -77,7 +79,6 @@ def _figure18(args: argparse.Namespace) -> int:
 
 def _spec(args: argparse.Namespace) -> int:
     from dtwin_ros.studies.runner import RunStats
-    from dtwin_ros.studies.sensitivity import RANK_BY, SIGNED
     from dtwin_ros.studies.sensitivity_run import load_sensitivity, run_sensitivity
     if args.bag is not None:
         raise DtwinError(f'{args.bag}: a spec names its rides; BAG is for figure18 only')
