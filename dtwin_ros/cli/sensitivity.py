@@ -94,10 +94,13 @@ def _spec(args: argparse.Namespace) -> int:
     finally:
         progress.finish()
     rank_by, signed = RANK_BY[design.method], SIGNED[design.method]
-    print(f"{'ride':<24} {'output':<14} {'#':>2} {'parameter':<26} {rank_by:>10} {signed:>10}")
+    extra = 'sigma' if design.method == 'morris' else None
+    print(f"{'ride':<20} {'output':<16} {'#':>2} {'parameter':<26} {rank_by:>10} {signed:>10}"
+          + (f' {extra:>10}' if extra else ''))
     for row in rows:
-        print(f"{row['ride']:<24} {row['output']:<14} {row['rank']:>2} {row['parameter']:<26} "
-              f"{row[rank_by]:>10.4g} {row[signed]:>10.4g}")
+        print(f"{row['ride']:<20} {row['output']:<16} {row['rank']:>2} {row['parameter']:<26} "
+              f"{row[rank_by]:>10.4g} {row[signed]:>10.4g}"
+              + (f' {row[extra]:>10.4g}' if extra else ''))
     print(f'{len(spec.variants)} variants x {len(spec.rides)} ride(s)')
     print_stats(stats)
     print('wrote ' + ', '.join(str(p) for p in paths.values()))
