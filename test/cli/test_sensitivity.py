@@ -92,3 +92,21 @@ def test_a_missing_ride_or_spec_is_one_line(tmp_path, capsys):
     assert main(['sensitivity', str(tmp_path / 'none.yaml')]) == 2
     err = capsys.readouterr().err.splitlines()
     assert 'nope.csv: ride file not found' in err[0] and 'spec file not found' in err[1]
+
+
+def test_dtwin_sweep_samples_the_sensitivity_designs(tmp_path, capsys):
+    """The designs register when the CLI is built, so `dtwin sweep` runs an OAT spec too."""
+    spec = write_spec(tmp_path, '  /**.sprocket_ratio: {from: 3.5, to: 4.5}\n',
+                      '{method: oat, n: 1}')
+    out = tmp_path / 'sweep'
+    assert main(['sweep', str(spec), '--out', str(out), '--workers', '0']) == 0
+    rows = list(csv.DictReader((out / 'results.csv').open()))
+    assert [float(r['/**.sprocket_ratio']) for r in rows] == [4.0, 3.5, 4.5]
+    launch_s = [float(r['t_0_50_s']) for r in rows]
+    assert launch_s[2] < launch_s[0] < launch_s[1]  # a higher ratio, a quicker 0-50 km/h
+
+
+def test_figure18_command_needs_an_existing_bag(tmp_path, capsys):
+    """(the study itself: test/studies/test_figure18.py)"""
+    assert main(['sensitivity', 'figure18', str(tmp_path / 'none.mcap'), '--workers', '0']) == 2
+    assert capsys.readouterr().err.count('\n') == 1
