@@ -11,8 +11,8 @@ their % change from the unscaled replay (`energy_change_pct`, `speed_change_pct`
 Input: a trip bag path, a TwinConfig (the trip's metadata is applied on top), the changes.
 Runs: one task each (studies/runner.py run_tasks: this process, a LocalCluster or a scheduler).
 Output: `figure18_rows` (plain dicts), `write_figure18` -> figure18.csv, figure18.md (with the
-paper's maxima next to the changes at the extremes), figure18.png and figure18.svg (panels (a) energy,
-(b) average speed, like the paper's). PAPER_MAX_PCT: the paper's "maximum changes".
+paper's maxima next to the changes at the extremes), figure18.png and figure18.svg (panels (a)
+energy, (b) average speed, like the paper's). PAPER_MAX_PCT: the paper's "maximum changes".
 """
 
 from __future__ import annotations
