@@ -34,6 +34,7 @@ from dtwin_ros.studies.variants import (
     Variant,
     apply_variant,
     grid,
+    parameter_value,
     parse_parameter,
     range_bounds,
     sampled,
@@ -71,6 +72,24 @@ class StudySpec:
             rest = {k: v for k, v in variant.values.items() if k != PRESET}
             out.append((variant, apply_variant(by_preset[preset], rest)))
         return out
+
+
+def ignored_on_trips(spec: StudySpec) -> list[str]:
+    """Notes for presets (or compared files) that change what a trip bag sets itself (mass,
+    road load; trips/replay.py METADATA_OVERRIDES): on such a ride they change nothing."""
+    from dtwin_ros.trips.replay import METADATA_OVERRIDES
+    trips = [r for r in spec.rides if getattr(r, 'kind', None) == 'trip'
+             and getattr(r, 'trip_metadata', False)]
+    if not trips:
+        return []
+    configs = [c for _, c in spec.configs()]
+    changed = sorted({key for key, node in METADATA_OVERRIDES.items()
+                      for c in configs[1:]
+                      if c.node('vehicle' if node == '*' else node)[key]
+                      != configs[0].node('vehicle' if node == '*' else node)[key]})
+    return [f'{r.name} takes {", ".join(changed)} from the bag: the variants differ there only '
+            'in the rest (ride it with trip_metadata: false to use the configs\' values)'
+            for r in trips] if changed else []
 
 
 def resolve_path(entry: Any, base_dir: Path, where: str) -> Path:
@@ -174,6 +193,25 @@ def _listed(listed: Any, where: str) -> tuple[list[Variant], list[str]]:
     return variants, names
 
 
+def _check_trip_parameters(rides: Sequence[Any], names: Sequence[str], where: str) -> None:
+    """A trip bag sets mass and road load from its metadata (trips/replay.py, unless
+    trip_metadata: false) and the initial SoC from its log: varying them would change nothing on
+    that ride, silently."""
+    from dtwin_ros.trips.replay import METADATA_OVERRIDES
+    for i, ride in enumerate(rides):
+        if getattr(ride, 'kind', None) != 'trip':
+            continue
+        for name in names:
+            key = name.rpartition('.')[2]
+            if key == 'initial_soc':
+                raise DtwinError(f'{where}: rides[{i}]: {ride.name} starts at the SoC of its '
+                                 f'log, so varying {name} changes nothing on it')
+            if key in METADATA_OVERRIDES and getattr(ride, 'trip_metadata', False):
+                raise DtwinError(f'{where}: rides[{i}]: {ride.name} takes {key} from the bag, '
+                                 f'so varying {name} changes nothing on it; give the ride as '
+                                 '{path: ..., trip_metadata: false}')
+
+
 def parse_spec(raw: Any, base_dir: Path, where: str,
                ride_parser: Callable[[Any, Path], Any] | None = None) -> StudySpec:
     """A StudySpec from the spec's mapping (`where` names it in errors)."""
@@ -186,6 +224,11 @@ def parse_spec(raw: Any, base_dir: Path, where: str,
     layers = _layers(raw.get('config'), base_dir, where)
     presets = _presets(raw.get('presets'), base_dir, layers, where)
     variants, names = _variants(raw, where)
+    if raw.get('variants') is not None:  # a listed variant leaves the others at the base's
+        base = load_config(*layers)
+        variants = [Variant(v.name, {n: v.values[n] if n in v.values else
+                                     parameter_value(base, n) for n in names})
+                    for v in variants]
     seen: set[str] = set()
     for variant in variants:
         if variant.name in seen:
@@ -206,6 +249,7 @@ def parse_spec(raw: Any, base_dir: Path, where: str,
             rides.append(ride_parser(entry, base_dir))
         except DtwinError as exc:
             raise DtwinError(f'{where}: rides[{i}]: {exc}') from None
+    _check_trip_parameters(rides, names, where)
     to_cutoff = raw.get('to_cutoff', True)
     if not isinstance(to_cutoff, bool):
         raise DtwinError(f'{where}: to_cutoff: expected true or false')
