@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from dtwin_ros.models.jit import njit
+from dtwin_ros.models.lookup import interp
 
 NO_TEMPERATURE_AXIS = np.zeros(0)
 NO_OCV_TABLE = np.zeros((0, 0))
@@ -72,8 +73,8 @@ def _temperature_weight(p: BatteryParams) -> tuple[int, float]:
 def _table_interp(p: BatteryParams, soc: float, table: np.ndarray) -> float:
     """table (n_T, n_SoC) at (p.temperature_c, soc): linear in SoC, then in temperature."""
     j, w = _temperature_weight(p)
-    lo = np.interp(soc, p.soc_axis, table[j])
-    hi = np.interp(soc, p.soc_axis, table[j + 1])
+    lo = interp(soc, p.soc_axis, table[j])
+    hi = interp(soc, p.soc_axis, table[j + 1])
     return (1.0 - w) * lo + w * hi
 
 
@@ -92,7 +93,7 @@ def open_circuit_voltage(p: BatteryParams, soc: float) -> float:
     """V_oc(SoC) by linear interpolation, clamped at the table ends (eq. 26)."""
     if p.temperature_axis_c.shape[0] > 1:
         return _table_interp(p, soc, p.ocv_table_v)
-    return np.interp(soc, p.soc_axis, p.ocv_v)
+    return interp(soc, p.soc_axis, p.ocv_v)
 
 
 @njit
@@ -107,14 +108,14 @@ def ecm_parameters(p: BatteryParams, soc: float, current_a: float) -> tuple[floa
         )
     if current_a >= 0.0:
         return (
-            np.interp(soc, p.soc_axis, p.r_s_discharge_ohm),
-            np.interp(soc, p.soc_axis, p.r_p_discharge_ohm),
-            np.interp(soc, p.soc_axis, p.tau_p_discharge_s),
+            interp(soc, p.soc_axis, p.r_s_discharge_ohm),
+            interp(soc, p.soc_axis, p.r_p_discharge_ohm),
+            interp(soc, p.soc_axis, p.tau_p_discharge_s),
         )
     return (
-        np.interp(soc, p.soc_axis, p.r_s_charge_ohm),
-        np.interp(soc, p.soc_axis, p.r_p_charge_ohm),
-        np.interp(soc, p.soc_axis, p.tau_p_charge_s),
+        interp(soc, p.soc_axis, p.r_s_charge_ohm),
+        interp(soc, p.soc_axis, p.r_p_charge_ohm),
+        interp(soc, p.soc_axis, p.tau_p_charge_s),
     )
 
 

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from dtwin_ros.models.jit import njit
+from dtwin_ros.models.lookup import bracket, interp
 from dtwin_ros.models.motor import copper_loss_w
 from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 
@@ -147,9 +148,9 @@ def torque_reference(
 ) -> float:
     """Algorithm 1, evaluated at the rider rate (1 Hz). brake > 0.5 means the electrical brake."""
     if brake > 0.5 and soc < p.soc_threshold and omega_m_rad_s >= p.regen_min_speed_rad_s:
-        return np.interp(omega_m_rad_s, p.brake_speed_axis_rad_s, p.brake_torque_nm)
+        return interp(omega_m_rad_s, p.brake_speed_axis_rad_s, p.brake_torque_nm)
     if throttle > 0.0:
-        return np.interp(omega_m_rad_s, p.prop_speed_axis_rad_s, p.prop_torque_nm) * throttle
+        return interp(omega_m_rad_s, p.prop_speed_axis_rad_s, p.prop_torque_nm) * throttle
     return 0.0
 
 
@@ -160,8 +161,8 @@ def inverter_efficiency(p: ControllerParams, torque_nm: float, speed_rpm: float)
     sp = p.eff_speed_axis_rpm
     x = min(max(abs(torque_nm), tq[0]), tq[-1])
     y = min(max(abs(speed_rpm), sp[0]), sp[-1])
-    i = min(max(np.searchsorted(tq, x) - 1, 0), tq.size - 2)
-    j = min(max(np.searchsorted(sp, y) - 1, 0), sp.size - 2)
+    i = bracket(x, tq)
+    j = bracket(y, sp)
     fx = (x - tq[i]) / (tq[i + 1] - tq[i])
     fy = (y - sp[j]) / (sp[j + 1] - sp[j])
     e = p.eff_map
@@ -206,8 +207,8 @@ def current_references(
     """(i_d*, i_q*) by Algorithm 2: MTPA tables below base speed, eq. 33 above."""
     t_abs = abs(torque_nm)
     if abs(omega_e_rad_s) <= p.base_speed_e_rad_s:
-        i_d = np.interp(t_abs, p.mtpa_torque_nm, p.mtpa_i_d_a)
-        i_q = np.interp(t_abs, p.mtpa_torque_nm, p.mtpa_i_q_a)
+        i_d = interp(t_abs, p.mtpa_torque_nm, p.mtpa_i_d_a)
+        i_q = interp(t_abs, p.mtpa_torque_nm, p.mtpa_i_q_a)
         return i_d, math.copysign(i_q, torque_nm)
     i_s_max = p.stator_current_max_a
     ld, lq, lam = p.l_d_h, p.l_q_h, p.lambda_pm_wb
