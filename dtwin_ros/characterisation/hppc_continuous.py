@@ -169,7 +169,7 @@ def segment(log: CyclerLog, opts: Options) -> tuple[list[SocStep], float, float,
     return steps, capacity, thr, notes
 
 
-@njit
+@njit(nrt=True)
 def _simulate(dt_s: np.ndarray, current_a: np.ndarray, v_p0: float, r_p_ohm: float,
               tau_p_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """V_p by eq. 47 per interval (ZOH), and its derivatives by R_p and tau_p."""

@@ -2,6 +2,9 @@
 
 Kernels are compiled without fast-math, so IEEE semantics hold and the fused engine (one compiled
 loop) and the nodes (which call the same compiled kernels one step at a time) agree to the bit.
+They are compiled without numba's runtime (NRT) too: a kernel allocates no array (the lookups
+of models/lookup.py exist for that), and so does no reference counting (`njit(nrt=True)` for a
+function that must allocate).
 Set DTWIN_NO_JIT=1 to run the kernels as plain Python (slow; for debugging).
 
 numba's on-disk cache is keyed by each file's own timestamp, so an edit to a kernel that another
@@ -44,8 +47,16 @@ if JIT_ENABLED and not os.environ.get('NUMBA_CACHE_DIR'):
     numba.config.CACHE_DIR = str(_cache_dir())
 
 
-def njit(fn: F) -> F:
-    """Compile `fn` with numba (cached on disk) when numba is available."""
+def njit(fn: F | None = None, *, nrt: bool = False) -> F:
+    """Compile `fn` with numba (cached on disk) when numba is available.
+
+    Without numba's runtime (nrt=False, the default) the kernel may not allocate arrays, and
+    then carries no reference counting: with it, every array taken from a parameter tuple and
+    passed on costs an incref/decref pair of calls, which was most of a fused step
+    (docs/PERFORMANCE.md). A function that allocates says @njit(nrt=True).
+    """
+    if fn is None:
+        return lambda f: njit(f, nrt=nrt)
     if _numba_njit is None:
         return fn
-    return _numba_njit(cache=True)(fn)
+    return _numba_njit(cache=True, _nrt=nrt)(fn)

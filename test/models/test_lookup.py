@@ -7,7 +7,7 @@ from dtwin_ros.models.jit import njit
 from dtwin_ros.models.lookup import bracket, interp
 
 
-@njit
+@njit(nrt=True)  # numba's np.interp allocates
 def _numba_interp_all(xs, xp, fp, out):
     for k in range(xs.size):
         out[k] = np.interp(xs[k], xp, fp)
