@@ -107,6 +107,35 @@ def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
     return r
 
 
+def fused_steps(drive: DriveInputs, dt_s: float, steps_per_rider: int,
+                duration_s: float | None, record_every: int) -> int:
+    """Fast steps of a run (the whole ride by default, never beyond it); DtwinError otherwise."""
+    available_s = drive.rider_steps * steps_per_rider * dt_s
+    duration_s = available_s if duration_s is None else float(duration_s)
+    if duration_s <= 0 or duration_s > available_s + 1e-9:
+        raise DtwinError(f'{drive.name}: duration {duration_s:g} s outside the ride\'s '
+                         f'{available_s:g} s')
+    if record_every < 1:
+        raise DtwinError('record_every must be >= 1')
+    return int(round(duration_s / dt_s))
+
+
+def drive_arguments(drive: DriveInputs) -> tuple:
+    """The ride's arguments of `_fused_loop` (throttle ... use_rider), shared by all variants."""
+    use_rider = drive.target_speed_mps is not None
+    target = drive.target_speed_mps if use_rider else np.zeros(0)
+    return drive.throttle, drive.brake, drive.grade_rad, drive.headwind_mps, target, use_rider
+
+
+def initial_states(models: TwinModels, drive: DriveInputs) -> tuple:
+    """(battery, controller, motor, vehicle) states of step 0 for this ride."""
+    omega0 = drive.initial_speed_mps * models.vehicle.sprocket_ratio / models.vehicle.wheel_radius_m
+    return (battery.initial_state(models.battery, drive.initial_soc, drive.initial_v_p_v),
+            controller.initial_state(models.controller),
+            motor.initial_state(models.motor, omega0),
+            vehicle.initial_state(models.vehicle))
+
+
 def run_fused(models: TwinModels, drive: DriveInputs, dt_s: float, steps_per_rider: int,
               duration_s: float | None = None, record_every: int = 1,
               rider: RiderParams = DEFAULT_RIDER) -> RunResult:
@@ -114,27 +143,12 @@ def run_fused(models: TwinModels, drive: DriveInputs, dt_s: float, steps_per_rid
 
     Memory is the output arrays only: (len(CHANNELS) x steps / record_every) float64.
     """
-    available_s = drive.rider_steps * steps_per_rider * dt_s
-    duration_s = available_s if duration_s is None else float(duration_s)
-    if duration_s <= 0 or duration_s > available_s + 1e-9:
-        raise DtwinError(f'{drive.name}: duration {duration_s:g} s outside the ride\'s '
-                         f'{available_s:g} s')
-    n_steps = int(round(duration_s / dt_s))
-    if record_every < 1:
-        raise DtwinError('record_every must be >= 1')
+    n_steps = fused_steps(drive, dt_s, steps_per_rider, duration_s, record_every)
     out = np.empty((len(CHANNELS), n_steps // record_every + 1))
     energy = np.zeros(len(ENERGY_KEYS))
-    omega0 = drive.initial_speed_mps * models.vehicle.sprocket_ratio / models.vehicle.wheel_radius_m
     start = time.perf_counter()
-    use_rider = drive.target_speed_mps is not None
-    target = drive.target_speed_mps if use_rider else np.zeros(0)
     r = _fused_loop(models.battery, models.controller, models.motor, models.vehicle, rider,
-                    drive.throttle, drive.brake, drive.grade_rad, drive.headwind_mps, target,
-                    use_rider,
-                    battery.initial_state(models.battery, drive.initial_soc, drive.initial_v_p_v),
-                    controller.initial_state(models.controller),
-                    motor.initial_state(models.motor, omega0),
-                    vehicle.initial_state(models.vehicle),
+                    *drive_arguments(drive), *initial_states(models, drive),
                     n_steps, float(dt_s), int(steps_per_rider), int(record_every), out, energy)
     wall_s = time.perf_counter() - start
     totals = dict(zip(ENERGY_KEYS, energy.tolist(), strict=True))

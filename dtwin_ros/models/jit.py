@@ -29,8 +29,10 @@ try:
         raise ImportError('disabled by DTWIN_NO_JIT')
     import numba
     from numba import njit as _numba_njit
+    from numba import prange
 except ImportError:  # pragma: no cover - exercised only without numba
     _numba_njit = None
+    prange = range
 
 JIT_ENABLED = _numba_njit is not None
 
@@ -47,16 +49,17 @@ if JIT_ENABLED and not os.environ.get('NUMBA_CACHE_DIR'):
     numba.config.CACHE_DIR = str(_cache_dir())
 
 
-def njit(fn: F | None = None, *, nrt: bool = False) -> F:
+def njit(fn: F | None = None, *, nrt: bool = False, parallel: bool = False) -> F:
     """Compile `fn` with numba (cached on disk) when numba is available.
 
     Without numba's runtime (nrt=False, the default) the kernel may not allocate arrays, and
     then carries no reference counting: with it, every array taken from a parameter tuple and
     passed on costs an incref/decref pair of calls, which was most of a fused step
-    (docs/PERFORMANCE.md). A function that allocates says @njit(nrt=True).
+    (docs/PERFORMANCE.md). A function that allocates says @njit(nrt=True). parallel=True:
+    `prange` loops run on numba's threads.
     """
     if fn is None:
-        return lambda f: njit(f, nrt=nrt)
+        return lambda f: njit(f, nrt=nrt, parallel=parallel)
     if _numba_njit is None:
         return fn
-    return _numba_njit(cache=True, _nrt=nrt)(fn)
+    return _numba_njit(cache=True, _nrt=nrt, parallel=parallel)(fn)

@@ -1,0 +1,101 @@
+"""Batch entry of the fused engine: many variants (parameter sets) on one ride in one compiled
+call, the variants spread over numba's threads (prange).
+
+`run_fused_batch(models_list, request, threads=None) -> list[RunResult]`: variant i's result is
+bit for bit `run_fused(models_list[i], request.drive, ...)` with the request's rates, duration,
+record_every and rider; each variant runs the same `_fused_loop` (engines/fused.py), so there is
+no second copy of any equation. `request.models` is not used (the variants replace it).
+What may differ between variants: any parameter, map values and map sizes. What may not: the
+numba types of the parameter tuples (a field that is a scalar in one variant and an array in
+another, or an array of another dimension) -> DtwinError naming the field (run such variants in
+separate batches).
+Memory: one (variants x len(CHANNELS) x records) float64 block; pick `record_every` for sweeps
+(a 10-minute ride at 1 kHz is 77 MB a variant with every step, 77 kB at record_every=1000).
+Each RunResult's wall_s is the batch's wall time shared equally among its variants.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from dtwin_ros.engines.fused import _fused_loop, drive_arguments, fused_steps, initial_states
+from dtwin_ros.engines.request import RunRequest
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.jit import JIT_ENABLED, njit, prange
+from dtwin_ros.models.recording import ENERGY_KEYS
+from dtwin_ros.models.rider import DEFAULT_RIDER
+from dtwin_ros.models.run import CHANNELS, RunResult
+from dtwin_ros.params import TwinModels
+
+if JIT_ENABLED:
+    import numba
+    from numba.typed import List as _List
+else:  # pragma: no cover - exercised only without numba
+    numba = None
+    _List = list
+
+
+@njit(nrt=True, parallel=True)
+def _batch_loop(bps, cps, mps, vps, rp, throttle, brake, grade, wind, target, use_rider, bss,
+                css, mss, vss, n_steps, dt_s, steps_per_rider, record_every, out, energy,
+                records):
+    for k in prange(len(bps)):
+        i = np.int64(k)  # prange counts unsigned; the typed lists take a signed index
+        records[i] = _fused_loop(bps[i], cps[i], mps[i], vps[i], rp, throttle, brake, grade,
+                                 wind, target, use_rider, bss[i], css[i], mss[i], vss[i],
+                                 n_steps, dt_s, steps_per_rider, record_every, out[i], energy[i])
+
+
+def check_same_types(models_list: Sequence[TwinModels]) -> None:
+    """DtwinError naming the first parameter whose numba type differs between variants."""
+    if numba is None:
+        return
+    first = models_list[0]
+    for k, models in enumerate(models_list[1:], start=1):
+        for part, a, b in zip(TwinModels._fields, first, models, strict=True):
+            for name, x, y in zip(type(a)._fields, a, b, strict=True):
+                if numba.typeof(x) != numba.typeof(y):
+                    raise DtwinError(f'batch variant {k}: {part}.{name} is '
+                                     f'{numba.typeof(y)}, variant 0 has {numba.typeof(x)}; '
+                                     'run them in separate batches')
+
+
+def run_fused_batch(models_list: Sequence[TwinModels], request: RunRequest,
+                    threads: int | None = None) -> list[RunResult]:
+    """One result per variant, as run_fused on each (see the module docstring). threads: numba
+    threads to use (None: numba's default, all cores)."""
+    if not models_list:
+        raise DtwinError('batch: no variants to run')
+    unsupported = request.graph_only()
+    if unsupported:
+        raise DtwinError(f'{", ".join(unsupported)}: need a graph engine, not the fused batch')
+    check_same_types(models_list)
+    drive = request.drive
+    n_steps = fused_steps(drive, request.dt_s, request.steps_per_rider, request.duration_s,
+                          request.record_every)
+    n = len(models_list)
+    out = np.empty((n, len(CHANNELS), n_steps // request.record_every + 1))
+    energy = np.zeros((n, len(ENERGY_KEYS)))
+    records = np.zeros(n, dtype=np.int64)
+    states = [initial_states(m, drive) for m in models_list]
+    parts = [_List(m[i] for m in models_list) for i in range(4)]
+    state_lists = [_List(s[i] for s in states) for i in range(4)]
+    rider = DEFAULT_RIDER if request.rider is None else request.rider
+    previous = numba.get_num_threads() if numba is not None else 1
+    if numba is not None and threads is not None:
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        start = time.perf_counter()
+        _batch_loop(*parts, rider, *drive_arguments(drive), *state_lists, n_steps,
+                    float(request.dt_s), int(request.steps_per_rider),
+                    int(request.record_every), out, energy, records)
+        wall_s = (time.perf_counter() - start) / n
+    finally:
+        if numba is not None:
+            numba.set_num_threads(previous)
+    return [RunResult(out[i, :, :records[i]], dict(zip(ENERGY_KEYS, energy[i].tolist(),
+                                                       strict=True)),
+                      n_steps, wall_s, 'fused_batch') for i in range(n)]
