@@ -35,14 +35,19 @@ def main() -> None:
     duration_s = args.minutes * 60.0
     drive = synthetic_ride(duration_s)
     best = None
+    best_cpu_s = float('inf')  # process CPU time: robust to other jobs sharing the cores
     for _ in range(args.repeat):
+        cpu_s = time.process_time()
         result = run_fused(models, drive, dt_s, spr)
+        best_cpu_s = min(best_cpu_s, time.process_time() - cpu_s)
         best = result if best is None or result.wall_s < best.wall_s else best
     print(f'fused, {args.minutes:g}-minute ride at 1 kHz, every step recorded:')
     print(f'  steps          {best.steps}')
     print(f'  wall time      {best.wall_s:.3f} s (best of {args.repeat})')
     print(f'  steps/s        {best.steps / best.wall_s:,.0f}')
     print(f'  real-time x    {best.realtime_factor:,.0f}')
+    print(f'  CPU time       {best_cpu_s:.3f} s: {best.steps / best_cpu_s:,.0f} steps/s, '
+          f'{duration_s / best_cpu_s:,.0f}x real time per core')
     print(f'  output arrays  {best.channels.nbytes / 1e6:.1f} MB')
 
     for minutes in (args.minutes, 2 * args.minutes):
