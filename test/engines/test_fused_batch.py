@@ -58,3 +58,19 @@ def test_a_variant_of_another_type_is_refused_in_one_line():
         run_fused_batch([models, other], RunRequest(None, synthetic_ride(2.0), DT_S, SPR))
     with pytest.raises(DtwinError, match='no variants'):
         run_fused_batch([], RunRequest(None, synthetic_ride(2.0), DT_S, SPR))
+
+
+def test_variants_may_start_from_their_own_state_but_not_ride_other_inputs():
+    models = build_models(CONFIG)
+    base = synthetic_ride(20.0)
+    warm = synthetic_ride(20.0, initial_soc=0.5)
+    request = RunRequest(None, base, DT_S, SPR, record_every=10)
+    got = run_fused_batch([models, models], request, drives=[base, warm])
+    for drive, result in zip((base, warm), got, strict=True):
+        single = run_fused(models, drive, DT_S, SPR, record_every=10)
+        assert np.array_equal(result.channels, single.channels)
+    assert got[1]['soc'][0] < got[0]['soc'][0]
+    windy = synthetic_ride(20.0)
+    windy.headwind_mps = windy.headwind_mps + 1.0
+    with pytest.raises(DtwinError, match='^batch variant 1: ride input headwind_mps differs'):
+        run_fused_batch([models, models], request, drives=[base, windy])
