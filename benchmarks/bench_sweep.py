@@ -82,21 +82,16 @@ def best(runs) -> tuple[float, str]:
 
 def dask_rates(config, drive, n, workers, repeat) -> tuple[str, float, str]:
     try:
-        from dtwin_ros.studies.runner import Task, run_tasks
+        from dtwin_ros.studies.runner import RunStats, Task, run_tasks
     except ImportError:
         return pool_rates(config, drive, n, workers, repeat)
-    tasks = [Task(f'v{k}', ride_variant, (config, variant_overrides(k, n), drive))
+    tasks = [Task(f'v{k}', ride_variant, (config, variant_overrides(k % n, n), drive))
              for k in range(n * repeat)]
-    start = time.perf_counter()
-    stats = {}
-    try:
-        run_tasks(tasks, workers=workers, stats=stats)  # type: ignore[call-arg]
-    except TypeError:  # a runner without the stats keyword
-        run_tasks(tasks, workers=workers)
-    wall_s = time.perf_counter() - start
-    note = f'(wall incl. cluster start and warm-up: {wall_s:.1f} s)'
-    run_wall_s = getattr(stats.get('stats'), 'wall_s', 0.0) or wall_s
-    return 'Dask LocalCluster', len(tasks) / run_wall_s, note
+    stats = RunStats()
+    run_tasks(tasks, workers=workers, stats=stats)
+    warm = max(stats.warm_up_s.values(), default=float('nan'))
+    return ('Dask LocalCluster', len(tasks) / stats.wall_s,
+            f'(+ cluster start {stats.cluster_start_s:.1f} s, worker warm-up {warm:.1f} s)')
 
 
 def pool_rates(config, drive, n, workers, repeat) -> tuple[str, float, str]:
