@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from dtwin_ros.errors import DtwinError
 from dtwin_ros.progress import Progress, format_duration
 from dtwin_ros.studies.runner import RunStats
 from dtwin_ros.studies.spec import load_spec
@@ -42,6 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--out', type=Path, metavar='DIR',
                    help='output directory (default: dtwin_out/sweep_<spec name>)')
     add_cluster_arguments(p)
+    p.add_argument('--batch', type=int, default=0, metavar='N',
+                   help='ride N variants per task through the fused batch entry (same rows; '
+                        'engines/fused_batch.py); 0: one task per variant and ride (default)')
     p.set_defaults(func=run)
 
 
@@ -95,6 +99,10 @@ def run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path('dtwin_out') / f'sweep_{args.spec.stem}'
     n_rides = len(ride_names(spec.rides))
     n_tasks = len(spec.variants) * (n_rides + 1)
+    if args.batch < 0:
+        raise DtwinError(f'--batch {args.batch}: must be >= 0')
+    if args.batch > 0:
+        n_tasks = len(spec.variants) + n_rides * -(-len(spec.variants) // args.batch)
     print(f'{args.spec}: {len(spec.variants)} variant(s) x {n_rides} ride(s) = '
           f'{len(spec.variants) * n_rides} rows, {n_tasks} tasks', file=sys.stderr)
     stats = RunStats()
@@ -102,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     interrupted = False
     try:
         rows = run_study(spec, out, scheduler=args.scheduler, workers=args.workers,
-                         progress=progress, stats=stats)
+                         progress=progress, stats=stats, batch=args.batch)
     except KeyboardInterrupt:
         interrupted = True
         from dtwin_ros.studies.table import read_table

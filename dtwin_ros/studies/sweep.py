@@ -41,20 +41,31 @@ def ride_names(rides: Sequence[Any]) -> list[str]:
     return names
 
 
-def study_tasks(spec: StudySpec) -> tuple[list[Task], dict[str, tuple[str, str | None]]]:
-    """The tasks of a study and, per task, (variant name, ride name or None for performance)."""
+def study_tasks(spec: StudySpec, batch: int = 0) -> tuple[list[Task], dict[str, tuple[Any, Any]]]:
+    """The tasks of a study and, per task, (variant name, ride name or None for performance).
+    batch N > 0: each ride's variants N at a time in one task (studies/batch.py
+    ride_metrics_batch, the same rows), tagged (variant names, ride name)."""
+    from dtwin_ros.studies.batch import ride_metrics_batch
     from dtwin_ros.studies.rides import performance_metrics, ride_metrics
     names = ride_names(spec.rides)
     tasks, tags = [], {}
-    for variant, config in spec.configs():
+    configs = list(spec.configs())
+    for variant, config in configs:
         perf = Task(f'{variant.name}|performance', performance_metrics, (config,), priority=1)
         tasks.append(perf)
         tags[perf.key] = (variant.name, None)
-        for ride, name in zip(spec.rides, names, strict=True):
+        for ride, name in zip(spec.rides, names, strict=True) if batch <= 0 else ():
             task = Task(f'{variant.name}|{name}', ride_metrics, (config, ride),
                         {'to_cutoff': spec.to_cutoff})
             tasks.append(task)
             tags[task.key] = (variant.name, name)
+    for start in range(0, len(configs), batch) if batch > 0 else ():
+        chunk = configs[start:start + batch]
+        for ride, name in zip(spec.rides, names, strict=True):
+            task = Task(f'{chunk[0][0].name}..{chunk[-1][0].name}|{name}', ride_metrics_batch,
+                        ([c for _, c in chunk], ride), {'to_cutoff': spec.to_cutoff})
+            tasks.append(task)
+            tags[task.key] = (tuple(v.name for v, _ in chunk), name)
     return tasks, tags
 
 
@@ -76,11 +87,18 @@ class _Rows:
 
     def __call__(self, task: Task, result: Any) -> None:
         variant, ride = self.tags[task.key]
-        if ride is None:
+        if isinstance(variant, tuple):  # a batch task: one row a variant
+            for name, metrics in zip(variant, result, strict=True):
+                self.ride_row(name, ride, metrics)
+        elif ride is None:
             self.performance[variant] = dict(result)
             for name, metrics in self.waiting.pop(variant, []):
                 self.table.add(self.row(variant, name, metrics, result))
-        elif variant in self.performance:
+        else:
+            self.ride_row(variant, ride, result)
+
+    def ride_row(self, variant: str, ride: str, result: Any) -> None:
+        if variant in self.performance:
             self.table.add(self.row(variant, ride, dict(result), self.performance[variant]))
         else:
             self.waiting[variant].append((ride, dict(result)))
@@ -95,11 +113,11 @@ class _Rows:
 
 def run_study(spec: StudySpec, out_dir: str | Path, *, scheduler: str | None = None,
               workers: int | None = None, progress: Any = None,
-              stats: RunStats | None = None) -> list[dict[str, Any]]:
+              stats: RunStats | None = None, batch: int = 0) -> list[dict[str, Any]]:
     """Run the study into out_dir (results.csv, results.parquet, run.json); returns the rows in
-    variant, ride order."""
+    variant, ride order. batch: variants per ride task (study_tasks)."""
     out = Path(out_dir)
-    tasks, tags = study_tasks(spec)
+    tasks, tags = study_tasks(spec, batch)
     order = [(v.name, r) for v in spec.variants for r in ride_names(spec.rides)]
     table = ResultsTable(out, spec.parameters,
                          {'spec': str(spec.path) if spec.path else None,
