@@ -94,6 +94,26 @@ def dask_rates(config, drive, n, workers, repeat) -> tuple[str, float, str]:
             f'(+ cluster start {stats.cluster_start_s:.1f} s, worker warm-up {warm:.1f} s)')
 
 
+def batch_task(config, overrides_list, drive) -> list[float]:
+    """A chunk of variant-rides through the batch entry in one task (one thread a worker)."""
+    dt_s, spr = rates(config)
+    models = [build_models(config.with_overrides(o)) for o in overrides_list]
+    results = run_fused_batch(models, RunRequest(None, drive, dt_s, spr,
+                                                 record_every=RECORD_EVERY), threads=1)
+    return [r.energy_j['battery'] for r in results]
+
+
+def dask_batch_rate(config, drive, n, workers, repeat) -> tuple[str, float, str]:
+    from dtwin_ros.studies.runner import RunStats, Task, run_tasks
+    chunk = max(1, n // workers)
+    tasks = [Task(f'b{i}', batch_task,
+                  (config, [variant_overrides(k % n, n) for k in range(i, i + chunk)], drive))
+             for i in range(0, n * repeat, chunk)]
+    stats = RunStats()
+    run_tasks(tasks, workers=workers, stats=stats)
+    return (f'Dask, batch tasks of {chunk}', n * repeat / stats.wall_s, '')
+
+
 def pool_rates(config, drive, n, workers, repeat) -> tuple[str, float, str]:
     ctx = multiprocessing.get_context('fork')
     with ctx.Pool(workers) as pool:
@@ -127,6 +147,9 @@ def main() -> None:
     for workers in (1, 2):
         label, rate, note = dask_rates(config, drive, n, workers, args.repeat)
         rows.append((f'{label}, {workers} worker(s)', rate, note))
+    if label.startswith('Dask'):
+        label, rate, note = dask_batch_rate(config, drive, n, 2, args.repeat)
+        rows.append((f'{label}, 2 worker(s)', rate, note))
     total_sim_s = PROJECT_VARIANTS * sum(trip_s)
     print(f'projection: {PROJECT_VARIANTS} variants x {len(trip_s)} trips = '
           f'{total_sim_s / 3600:,.0f} h simulated ({sum(trip_s):g} s a variant)')
