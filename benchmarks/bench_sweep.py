@@ -104,14 +104,21 @@ def batch_task(config, overrides_list, drive) -> list[float]:
 
 
 def dask_batch_rate(config, drive, n, workers, repeat) -> tuple[str, float, str]:
+    """Batch tasks of n / workers variants. A worker's first batch task also builds numba's
+    typed lists for the parameter tuples (compiled in each process, 3-8 s): the rate counts
+    the tasks done after each worker's first."""
     from dtwin_ros.studies.runner import RunStats, Task, run_tasks
     chunk = max(1, n // workers)
     tasks = [Task(f'b{i}', batch_task,
                   (config, [variant_overrides(k % n, n) for k in range(i, i + chunk)], drive))
-             for i in range(0, n * repeat, chunk)]
-    stats = RunStats()
-    run_tasks(tasks, workers=workers, stats=stats)
-    return (f'Dask, batch tasks of {chunk}', n * repeat / stats.wall_s, '')
+             for i in range(0, n * (repeat + 1), chunk)]
+    done_s: list[float] = []
+    run_tasks(tasks, workers=workers, stats=RunStats(),
+              on_result=lambda task, result: done_s.append(time.perf_counter()))
+    later = len(done_s) - workers
+    rate = later * chunk / (done_s[-1] - done_s[workers - 1]) if later > 0 else float('nan')
+    return (f'Dask, batch tasks of {chunk}', rate,
+            f'(after each worker\'s first task: {done_s[workers - 1] - done_s[0]:.1f} s apart)')
 
 
 def pool_rates(config, drive, n, workers, repeat) -> tuple[str, float, str]:

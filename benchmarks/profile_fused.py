@@ -5,8 +5,8 @@ alone in its own compiled loop over the same 1 kHz inputs (so it takes the branc
 takes): the battery step, the controller step and inside it the torque limiting, the current
 references (MTPA tables / flux weakening), the inverter-efficiency map and the dq transforms,
 the motor step, the recording of the channels and the energy terms. Prints ns per step per part
-(min of --repeat), their sum and the whole fused loop; "rest" is the loop itself (rider-rate
-work, float32 rounding, state plumbing). Timings are minima, the machine is shared.
+(process CPU time, min of --repeat), their sum and the whole fused loop; "rest" is the loop
+itself (rider-rate work, float32 rounding, state plumbing). CPU time, as the machine is shared.
 
 Run: .venv/bin/python benchmarks/profile_fused.py [--minutes 5] [--repeat 7]
 """
@@ -134,9 +134,10 @@ def best_ns(fn, n, repeat) -> float:
 
 
 def _timed(fn) -> float:
-    start = time.perf_counter()
+    """Process CPU time of fn(): other jobs holding the core do not count."""
+    start = time.process_time()
     fn()
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 def main() -> None:
@@ -149,7 +150,7 @@ def main() -> None:
     dt_s, spr = rates(config)
     drive = synthetic_ride(args.minutes * 60.0)
     run_fused(m, synthetic_ride(2.0), dt_s, spr)
-    whole = min(run_fused(m, drive, dt_s, spr).wall_s for _ in range(args.repeat))
+    whole = min(_timed(lambda: run_fused(m, drive, dt_s, spr)) for _ in range(args.repeat))
     ch = np.ascontiguousarray(run_fused(m, drive, dt_s, spr).channels)
     n = ch.shape[1]
     v, i, soc, omega = ch[CH['battery_voltage_v']], ch[CH['battery_current_a']], ch[CH['soc']], \
