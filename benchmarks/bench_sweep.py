@@ -118,7 +118,7 @@ def dask_batch_rate(config, drive, n, workers, repeat) -> tuple[str, float, str]
     later = len(done_s) - workers
     rate = later * chunk / (done_s[-1] - done_s[workers - 1]) if later > 0 else float('nan')
     return (f'Dask, batch tasks of {chunk}', rate,
-            f'(after each worker\'s first task: {done_s[workers - 1] - done_s[0]:.1f} s apart)')
+            "(counted after each worker's first task)")
 
 
 def pool_rates(config, drive, n, workers, repeat) -> tuple[str, float, str]:
