@@ -4,7 +4,8 @@
   scheduler 'tcp://host:8786'  a running cluster (`dask scheduler` + `dask worker`s; every worker
                                needs dtwin_ros installed and the same files at the same paths);
   workers N (default: the CPU count) an embedded LocalCluster of N single-threaded worker
-                               processes on 127.0.0.1, no dashboard, closed at the end;
+                               processes, every port on 127.0.0.1 (the scheduler's HTTP
+                               endpoint on a free one), closed at the end;
   workers 0                    this process, in task order (tests, debugging).
 A task is (key, fn, args, kwargs): fn must be importable (a module-level function) and its
 arguments picklable. Results come back in task order; `on_result(task, result)` is called in
@@ -14,9 +15,10 @@ scheduler's allowed-failures (3); a task raising an exception is retried `retrie
 DtwinError (bad input: one line, at once). Progress: done/total and the ETA (progress.py).
 
 Worker start-up: each worker process loads the compiled kernels once (`warm_up`, a WorkerPlugin
-also run by workers that join or restart later); numba's on-disk cache (models/jit.py) means the
-first worker of a machine compiles and the others load. `RunStats` reports the cluster start and
-each worker's warm-up seconds.
+also run by workers that join or restart later) from numba's on-disk cache (models/jit.py).
+Before a LocalCluster starts, this process warms up first, so a stale cache (kernels edited) is
+compiled once, not by every worker at the same time; on a remote cluster the first worker of
+each machine compiles. `RunStats` reports the cluster start and each worker's warm-up seconds.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ class RunStats:
     workers: int = 0  # 0: in this process
     cluster_start_s: float = 0.0  # LocalCluster + client (0 for --workers 0 / a scheduler)
     warm_up_s: dict[str, float] = field(default_factory=dict)  # per worker address
+    local_warm_up_s: float = 0.0  # LocalCluster: this process compiles/loads first
     wall_s: float = 0.0  # from the first submit to the last result
     done: int = 0
 
@@ -120,15 +123,17 @@ def _run_here(tasks: Sequence[Task], progress: Any, on_result: Any,
     stats.warm_up_s = {'local': warm_up()}
     start = time.perf_counter()
     results = []
-    for task in sorted(tasks, key=lambda t: -t.priority):
-        result = task.fn(*task.args, **task.kwargs)
-        results.append((task.key, result))
-        stats.done += 1
-        if on_result is not None:
-            on_result(task, result)
-        if progress is not None:
-            progress.update(stats.done, len(tasks))
-    stats.wall_s = time.perf_counter() - start
+    try:
+        for task in sorted(tasks, key=lambda t: -t.priority):
+            result = task.fn(*task.args, **task.kwargs)
+            results.append((task.key, result))
+            stats.done += 1
+            if on_result is not None:
+                on_result(task, result)
+            if progress is not None:
+                progress.update(stats.done, len(tasks))
+    finally:
+        stats.wall_s = time.perf_counter() - start
     by_key = dict(results)
     return [by_key[t.key] for t in tasks]
 
@@ -144,8 +149,9 @@ def _client(scheduler: str | None, workers: int | None, stats: RunStats) -> tupl
                 from None
         return client, None
     n = workers if workers is not None else (os.cpu_count() or 1)
+    stats.local_warm_up_s = warm_up()  # a stale cache compiles here once, not in every worker
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR)
     client = Client(cluster)
     stats.cluster_start_s = time.perf_counter() - start
     return client, cluster
@@ -157,6 +163,7 @@ def _run_dask(tasks: Sequence[Task], scheduler: str | None, workers: int | None,
     from distributed import as_completed
     client, cluster = _client(scheduler, workers, stats)
     futures: dict[Any, Task] = {}
+    start = time.perf_counter()
     try:
         client.register_plugin(_worker_plugin())
         stats.warm_up_s = client.run(_warm_up_of)
@@ -185,9 +192,9 @@ def _run_dask(tasks: Sequence[Task], scheduler: str | None, workers: int | None,
                 on_result(task, result)
             if progress is not None:
                 progress.update(stats.done, len(tasks))
-        stats.wall_s = time.perf_counter() - start
         return [results[t.key] for t in tasks]
     finally:
+        stats.wall_s = time.perf_counter() - start
         try:
             client.cancel(list(futures))
         except Exception:  # noqa: BLE001 - the client may be gone already (Ctrl-C, lost link)
