@@ -105,7 +105,7 @@ def batch_task(config, overrides_list, drive) -> list[float]:
 
 def dask_batch_rate(config, drive, n, workers, repeat) -> tuple[str, float, str]:
     """Batch tasks of n / workers variants. A worker's first batch task also builds numba's
-    typed lists for the parameter tuples (compiled in each process, 3-8 s): the rate counts
+    typed list of the parameter tuples (compiled in each process, 1-2 s): the rate counts
     the tasks done after each worker's first."""
     from dtwin_ros.studies.runner import RunStats, Task, run_tasks
     chunk = max(1, n // workers)

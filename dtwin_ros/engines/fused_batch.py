@@ -41,14 +41,14 @@ else:  # pragma: no cover - exercised only without numba
 
 
 @njit(nrt=True, parallel=True)
-def _batch_loop(bps, cps, mps, vps, rp, throttle, brake, grade, wind, target, use_rider, bss,
-                css, mss, vss, n_steps, dt_s, steps_per_rider, record_every, out, energy,
-                records):
-    for k in prange(len(bps)):
-        i = np.int64(k)  # prange counts unsigned; the typed lists take a signed index
-        records[i] = _fused_loop(bps[i], cps[i], mps[i], vps[i], rp, throttle, brake, grade,
-                                 wind, target, use_rider, bss[i], css[i], mss[i], vss[i],
-                                 n_steps, dt_s, steps_per_rider, record_every, out[i], energy[i])
+def _batch_loop(variants, rp, throttle, brake, grade, wind, target, use_rider, n_steps, dt_s,
+                steps_per_rider, record_every, out, energy, records):
+    for k in prange(len(variants)):
+        i = np.int64(k)  # prange counts unsigned; the typed list takes a signed index
+        v = variants[i]  # (battery, controller, motor, vehicle params, then their states)
+        records[i] = _fused_loop(v[0], v[1], v[2], v[3], rp, throttle, brake, grade, wind,
+                                 target, use_rider, v[4], v[5], v[6], v[7], n_steps, dt_s,
+                                 steps_per_rider, record_every, out[i], energy[i])
 
 
 def check_same_types(models_list: Sequence[TwinModels]) -> None:
@@ -100,18 +100,18 @@ def run_fused_batch(models_list: Sequence[TwinModels], request: RunRequest,
     out = np.empty((n, len(CHANNELS), n_steps // request.record_every + 1))
     energy = np.zeros((n, len(ENERGY_KEYS)))
     records = np.zeros(n, dtype=np.int64)
-    states = [initial_states(m, d) for m, d in zip(models_list, drives, strict=True)]
-    parts = [_List(m[i] for m in models_list) for i in range(4)]
-    state_lists = [_List(s[i] for s in states) for i in range(4)]
+    # one typed list of one item type: numba compiles its methods once per process
+    variants = _List((*m, *initial_states(m, d)) for m, d in zip(models_list, drives,
+                                                                  strict=True))
     rider = DEFAULT_RIDER if request.rider is None else request.rider
     previous = numba.get_num_threads() if numba is not None else 1
     if numba is not None and threads is not None:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
     try:
         start = time.perf_counter()
-        _batch_loop(*parts, rider, *drive_arguments(drive), *state_lists, n_steps,
-                    float(request.dt_s), int(request.steps_per_rider),
-                    int(request.record_every), out, energy, records)
+        _batch_loop(variants, rider, *drive_arguments(drive), n_steps, float(request.dt_s),
+                    int(request.steps_per_rider), int(request.record_every), out, energy,
+                    records)
         wall_s = (time.perf_counter() - start) / n
     finally:
         if numba is not None:
