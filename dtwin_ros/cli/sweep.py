@@ -44,8 +44,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='output directory (default: dtwin_out/sweep_<spec name>)')
     add_cluster_arguments(p)
     p.add_argument('--batch', type=int, default=0, metavar='N',
-                   help='ride N variants per task through the fused batch entry (same rows; '
-                        'engines/fused_batch.py); 0: one task per variant and ride (default)')
+                   help='ride N variants per task in one batch call of the fused engine (the '
+                        'same rows); 0: one task per variant and ride (default)')
     p.set_defaults(func=run)
 
 
