@@ -23,7 +23,7 @@ from dtwin_ros.models import battery, controller, motor
 from dtwin_ros.models.controller import ControllerInputs, ControllerState
 from dtwin_ros.models.jit import njit
 from dtwin_ros.models.motor import MotorInputs, MotorState
-from dtwin_ros.models.recording import CH, add_step_energy, battery_power_w
+from dtwin_ros.models.recording import CH, ENERGY_KEYS, add_step_energy, battery_power_w
 from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 from dtwin_ros.models.vehicle import NO_LOAD
 from dtwin_ros.params import build_models, load_config, rates
@@ -161,7 +161,7 @@ def main() -> None:
     _phase_currents(m.motor, ch[CH['i_d_a']], ch[CH['i_q_a']], theta, i_abc)
     v_abc = np.empty((3, n))
     out = np.empty_like(ch)
-    energy = np.zeros(8)
+    energy = np.zeros(len(ENERGY_KEYS))
     cp = m.controller
     parts = {
         'battery.step (ECM maps, exp)': lambda: _battery(m.battery, i, dt_s),
