@@ -18,9 +18,8 @@ from dtwin_ros.engines.fused_batch import check_same_series, check_same_types, r
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
-from dtwin_ros.studies.cutoff import NO_RANGE, range_to_cutoff
 from dtwin_ros.studies.loading import LoadedRide, load_ride
-from dtwin_ros.studies.metrics import record_every, run_metrics
+from dtwin_ros.studies.metrics import record_every, ride_row
 from dtwin_ros.studies.ridespec import RideSpec
 
 
@@ -64,13 +63,5 @@ def ride_metrics_batch(configs: Sequence[TwinConfig], ride: RideSpec, *,
         results = run_fused_batch([models[k] for k in group], request, threads=threads,
                                   drives=[loaded[k].drive for k in group])
         for k, result in zip(group, results, strict=True):
-            item = loaded[k]
-            row = {'ride': ride.name, 'ride_kind': item.kind, 'ride_mode': ride.mode,
-                   **run_metrics(result, item.trace_mps, models[k], item.config, every)}
-            if to_cutoff:
-                row.update(range_to_cutoff(item, models[k], lap_ocv_wh=row['ocv_side_wh'],
-                                           first_lap_missed=row['trace_missed']))
-            else:
-                row.update(NO_RANGE)
-            rows[k] = row
+            rows[k] = ride_row(ride, loaded[k], models[k], result, every, to_cutoff)
     return [row for row in rows if row is not None]

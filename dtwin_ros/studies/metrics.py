@@ -85,13 +85,9 @@ def run_metrics(result: RunResult, trace_mps: np.ndarray, models: TwinModels,
     }
 
 
-def ride_metrics(config: TwinConfig, ride: RideSpec, *, to_cutoff: bool = True) -> dict[str, Any]:
-    """Ride `ride` once on `config` (fused engine), plus (to_cutoff) the range to the pack's
-    cut-off. Keys: the module docstring."""
-    loaded: LoadedRide = load_ride(config, ride)
-    models = build_models(loaded.config)
-    every = record_every(loaded.config)
-    result = fused_run(models, loaded.config, loaded.drive, every)
+def ride_row(ride: RideSpec, loaded: LoadedRide, models: TwinModels, result: RunResult,
+             every: int, to_cutoff: bool) -> dict[str, Any]:
+    """One ride's row from its run: run_metrics, then (to_cutoff) the range to the cut-off."""
     row: dict[str, Any] = {'ride': ride.name, 'ride_kind': loaded.kind, 'ride_mode': ride.mode,
                            **run_metrics(result, loaded.trace_mps, models, loaded.config, every)}
     if to_cutoff:
@@ -100,6 +96,16 @@ def ride_metrics(config: TwinConfig, ride: RideSpec, *, to_cutoff: bool = True) 
     else:
         row.update(NO_RANGE)
     return row
+
+
+def ride_metrics(config: TwinConfig, ride: RideSpec, *, to_cutoff: bool = True) -> dict[str, Any]:
+    """Ride `ride` once on `config` (fused engine), plus (to_cutoff) the range to the pack's
+    cut-off. Keys: the module docstring."""
+    loaded: LoadedRide = load_ride(config, ride)
+    models = build_models(loaded.config)
+    every = record_every(loaded.config)
+    result = fused_run(models, loaded.config, loaded.drive, every)
+    return ride_row(ride, loaded, models, result, every, to_cutoff)
 
 
 def performance_metrics(config: TwinConfig) -> dict[str, float]:
