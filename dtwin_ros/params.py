@@ -171,16 +171,21 @@ class TwinConfig:
         return (self.path.parent / self.nodes[node][key]).resolve()
 
 
-def _read_layer(path: Path) -> dict[str, dict[str, Any]]:
-    """One parameter file as {node: values} with its `/**` block merged into every node."""
+def read_yaml(path: Path, what: str) -> Any:
+    """The YAML content of `path` (a `what`, e.g. 'parameter file'); DtwinError in one line."""
     try:
-        raw = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text())
     except FileNotFoundError:
-        raise DtwinError(f'{path}: parameter file not found') from None
+        raise DtwinError(f'{path}: {what} not found') from None
     except IsADirectoryError:
-        raise DtwinError(f'{path}: is a directory, expected a parameter file') from None
+        raise DtwinError(f'{path}: is a directory, expected a {what}') from None
     except yaml.YAMLError as exc:
         raise DtwinError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
+
+
+def _read_layer(path: Path) -> dict[str, dict[str, Any]]:
+    """One parameter file as {node: values} with its `/**` block merged into every node."""
+    raw = read_yaml(path, 'parameter file')
     if not isinstance(raw, dict):
         raise DtwinError(f'{path}: expected node blocks with ros__parameters')
 

@@ -24,10 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, load_config
+from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, load_config, read_yaml
 from dtwin_ros.studies.variants import (
     BASE_PRESET,
     PRESET,
@@ -265,14 +263,7 @@ def parse_spec(raw: Any, base_dir: Path, where: str,
 def load_spec(path: str | Path,
               ride_parser: Callable[[Any, Path], Any] | None = None) -> StudySpec:
     path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise DtwinError(f'{path}: spec file not found') from None
-    except IsADirectoryError:
-        raise DtwinError(f'{path}: is a directory, expected a spec file') from None
-    except yaml.YAMLError as exc:
-        raise DtwinError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
+    raw = read_yaml(path, 'spec file')
     spec = parse_spec(raw, path.resolve().parent, str(path), ride_parser)
     return StudySpec(path, spec.layers, spec.rides, spec.variants, spec.parameters,
                      spec.presets, spec.to_cutoff)
