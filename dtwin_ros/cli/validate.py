@@ -168,7 +168,8 @@ def _run_on_workers(args: argparse.Namespace, engine: str, prepared_trips: list[
              for i, (prepared, folder) in enumerate(zip(prepared_trips, folders, strict=True))]
     done: dict[str, dict[str, Any]] = {}
     progress = Progress(total_steps=len(tasks), label='validate trips')
-    workers = args.workers if args.workers is not None else min(len(tasks), os.cpu_count() or 1)
+    workers = (args.workers if args.workers is not None or args.scheduler
+               else min(len(tasks), os.cpu_count() or 1))
     interrupted = False
     try:
         run_tasks(tasks, scheduler=args.scheduler, workers=workers, progress=progress,

@@ -113,6 +113,9 @@ def run_tasks(tasks: Sequence[Task], *, scheduler: str | None = None, workers: i
     stats = stats if stats is not None else RunStats()
     if workers is not None and workers < 0:
         raise DtwinError(f'--workers {workers}: must be >= 0')
+    if scheduler is not None and workers is not None:
+        raise DtwinError(f'--workers {workers} with --scheduler {scheduler}: the cluster has its '
+                         'own workers; give one or the other')
     if scheduler is None and workers == 0:
         return _run_here(tasks, progress, on_result, stats)
     return _run_dask(tasks, scheduler, workers, progress, on_result, retries, stats)

@@ -112,3 +112,22 @@ def test_ctrl_c_keeps_the_rows_already_finished(tmp_path):
     assert all(r['wh_per_km'] > 0 and r['ride'] == 'wmtc_part1' for r in rows)
     assert [r['variant'] for r in read_table(out / 'results.csv')] == [r['variant'] for r in rows]
     assert 'id="incomplete"' in (out / 'report.html').read_text()
+
+
+def test_a_running_scheduler_gives_the_same_bits_as_this_process(tmp_path, short_cycle):
+    # a cluster started apart from the sweep, joined by its address as `--scheduler` would be
+    from distributed import LocalCluster
+
+    from dtwin_ros.errors import DtwinError
+
+    spec = load_spec(spec_file(tmp_path, short_cycle, {'/**.sprocket_ratio': [3.5, 4.5]},
+                               to_cutoff=False))
+    here = run_study(spec, tmp_path / 'here', workers=0)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host='127.0.0.1',
+                      dashboard_address=None) as cluster:
+        there = run_study(spec, tmp_path / 'there', scheduler=cluster.scheduler_address)
+        with pytest.raises(DtwinError, match='give one or the other'):
+            run_study(spec, tmp_path / 'both', scheduler=cluster.scheduler_address, workers=2)
+    assert len(here) == len(there) == 2
+    for a, b in zip(here, there, strict=True):
+        assert all(same(a[k], b[k]) for k in a), [k for k in a if not same(a[k], b[k])]
