@@ -29,3 +29,5 @@ frames:
     signals:
       MCU_MotorSpeed: {topic: /telemetry/motor, field: speed_rpm}
       MCU_MotorTorque: {topic: /telemetry/motor, field: torque_nm}
+      MCU_DcCurrent: {topic: /controller/dc_bus, field: current_a}   # drives the twin's battery
+      MCU_DcVoltage: {topic: /controller/dc_bus, field: voltage_v}

@@ -34,6 +34,7 @@ TOPIC_FIELDS: dict[tuple[str, str], tuple[str, ...]] = {
     ('read', '/telemetry/battery'): ('voltage_v', 'current_a'),
     ('read', '/telemetry/motor'): ('speed_rpm', 'torque_nm'),
     ('read', '/telemetry/motor_currents'): ('i_a_a', 'i_b_a', 'i_c_a'),
+    ('read', '/controller/dc_bus'): ('current_a', 'voltage_v'),  # HIL: a bench controller's draw
     ('write', '/battery/state'): ('voltage_v', 'current_a', 'soc'),
     ('write', '/controller/torque'): ('torque_ref_nm', 'torque_cmd_nm'),
     ('write', '/motor/joint_state'): ('speed_rpm', 'torque_nm'),
@@ -43,6 +44,7 @@ REQUIRED_FIELDS: dict[str, tuple[str, ...]] = {
     '/battery/state': ('voltage_v', 'current_a'),
     '/telemetry/battery': ('voltage_v', 'current_a'),
     '/telemetry/motor': ('speed_rpm',),
+    '/controller/dc_bus': ('current_a',),
 }
 SIGNAL_KEYS = {'topic', 'field', 'scale', 'sign', 'min', 'max', 'value'}
 FRAME_KEYS = {'direction', 'period_s', 'signals'}

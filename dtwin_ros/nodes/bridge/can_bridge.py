@@ -12,8 +12,10 @@ on /diagnostics naming the cause; a bus error also takes the node back to unconf
 Reading: frames feeding /battery/state answer each /controller/dc_bus stamp k with a
 /battery/state stamped k (step 0 once its readers are matched), the frames held between
 arrivals (hardware/can_hold.py); /telemetry/* are published on each frame, stamped with the
-newest graph step seen. Writing: write frames go out at their period_s (wall clock) with the
-newest values of their topics (current in paper sign, converted in nodes/contract.py).
+newest graph step seen; /controller/dc_bus read from a bench controller's frames (HIL) drives
+the twin's battery, published on each frame. Writing: write frames go out at their period_s
+(wall clock) with the newest values of their topics (current in paper sign, converted in
+nodes/contract.py).
 """
 
 from __future__ import annotations
@@ -44,7 +46,10 @@ from dtwin_ros.nodes.contract import (
     raw_stamp_ns,
     required_readers,
 )
+from dtwin_ros.nodes.twin.handshake import Handshake
 
+STEP0_PEERS = ('controller', 'recorder')  # readers of /battery/state that take part in the
+# twin's start handshake (nodes/twin/handshake.py); the source has none in every run
 POLL_S = 0.02  # watchdog, step-0 and bus-error poll, wall clock
 REPORT_S = 1.0  # counters on /diagnostics this often while active
 OK, ERROR = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -96,6 +101,7 @@ class CanBridge(LifecycleNode):
         self.watchdog: Watchdog | None = None
         self.by_id: dict[tuple[int, bool], FrameRule] = {}
         self.holding: set[str] = set()  # frames gone quiet, held (on_timeout=hold)
+        self.handshake: Handshake | None = None  # lockstep in a graph: step 0 after its readers
 
     # ---- lifecycle --------------------------------------------------------------------------
 
@@ -130,13 +136,20 @@ class CanBridge(LifecycleNode):
         for topic in self.map.topics('read'):
             self.pubs[topic] = self.create_lifecycle_publisher(MSG_TYPES[topic], topic,
                                                                STREAM_QOS)
-        if self.map.reads():  # the graph's step: battery answers and the telemetry's stamps
+        # the graph's step: battery answers and the telemetry's stamps (unless the bridge is the
+        # graph's DC bus itself: a bench controller driving the twin's battery, HIL)
+        if self.map.reads() and Topic.DC_BUS not in self.pubs:
             self.subs.append(self.create_subscription(BatteryState, Topic.DC_BUS, self._on_dc_bus,
                                                       STREAM_QOS, raw=True))
         for topic in self.map.topics('write'):
             self.subs.append(self.create_subscription(
                 MSG_TYPES[topic], topic, lambda m, t=topic: self._on_twin(t, m), STREAM_QOS,
                 raw=True))
+        if (Topic.BATTERY in self.pubs and not self.p['realtime']
+                and int(self.p['battery_readers']) < 0):
+            # the twin's start handshake as its battery: step 0 only once the controller and the
+            # recorder have matched this writer from their side too (else it can be lost)
+            self.handshake = Handshake(self, 'battery', ROLES, STEP0_PEERS)
         for rule in self.map.writes():
             self.send_timers.append(self.create_timer(rule.period_s, partial(self._send, rule),
                                                       clock=self.steady))
@@ -184,6 +197,8 @@ class CanBridge(LifecycleNode):
         for timer in self.send_timers:
             timer.cancel()
             self.destroy_timer(timer)
+        if self.handshake is not None:
+            self.handshake.destroy()
         self.bus = self.notifier = None
         self._reset()
 
@@ -309,7 +324,8 @@ class CanBridge(LifecycleNode):
             need = int(self.p['battery_readers'])
             if need < 0:
                 need = required_readers(Topic.BATTERY, ROLES, bool(self.p['realtime']))
-            if self.pubs[Topic.BATTERY].get_subscription_count() >= need:
+            if self.pubs[Topic.BATTERY].get_subscription_count() >= need and (
+                    self.handshake is None or self.handshake.poll()):
                 self.step0_sent = True
                 with self.lock:
                     self.pending.insert(0, 0)

@@ -17,6 +17,7 @@ from dtwin_ros.nodes.contract import (
     TELEMETRY_MOTOR_CURRENTS,
     Topic,
     battery_state_bytes,
+    dc_bus_bytes,
     joint_state_bytes,
     parse_battery_state,
     parse_joint_state,
@@ -27,7 +28,7 @@ from dtwin_ros.nodes.contract import (
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 MSG_TYPES = {Topic.BATTERY: BatteryState, TELEMETRY_BATTERY: BatteryState,
              TELEMETRY_MOTOR: JointState, TELEMETRY_MOTOR_CURRENTS: Vector3Stamped,
-             Topic.TORQUE: Vector3Stamped, Topic.JOINT: JointState}
+             Topic.TORQUE: Vector3Stamped, Topic.JOINT: JointState, Topic.DC_BUS: BatteryState}
 
 
 def telemetry_bytes(topic: str, t_ns: int, v: dict[str, float]) -> bytes:
@@ -38,6 +39,8 @@ def telemetry_bytes(topic: str, t_ns: int, v: dict[str, float]) -> bytes:
                                  v.get('torque_nm', nan))
     if topic == TELEMETRY_BATTERY:
         return battery_state_bytes(t_ns, v['voltage_v'], v['current_a'], nan, nan)
+    if topic == Topic.DC_BUS:  # HIL: the bench controller's draw drives the twin's battery
+        return dc_bus_bytes(t_ns, v.get('voltage_v', nan), v['current_a'])
     return vector_bytes(t_ns, v.get('i_a_a', nan), v.get('i_b_a', nan), v.get('i_c_a', nan))
 
 

@@ -78,6 +78,12 @@ class Handshake:
         self.waiting = ''
         return True
 
+    def destroy(self) -> None:
+        """Release the handshake's own endpoints (a node that outlives it)."""
+        if self.peers:
+            self.node.destroy_publisher(self._pub)
+            self.node.destroy_subscription(self._sub)
+
     def progress(self) -> int:
         """Grows with every step towards completion (a startup watchdog resets on it)."""
         return matched_endpoints(self.node) + len(self.heard) + int(self.announced)
