@@ -29,13 +29,18 @@ def test_battery_executable_as_external_role_matches_composed_bit_for_bit(tmp_pa
     pre = write_params_file(prepare(RunRequest(config, drive, dt_s, spr,
                                                external=('battery',))),
                             tmp_path / 'pre' / 'params.yaml')
+    # n_steps 0: the node runs until stopped, so it does not leave the graph while the engine
+    # tears its own nodes down (a participant leaving during rcl_node_fini has deadlocked
+    # Fast DDS here once: docs/HARDWARE.md "The contract", known issues)
     battery = subprocess.Popen([sys.executable, '-m', 'dtwin_ros.nodes.twin.battery',
-                                '--ros-args', '--params-file', str(pre)],
+                                '--ros-args', '--params-file', str(pre), '-p', 'n_steps:=0'],
                                stderr=subprocess.PIPE, text=True)
     try:
         result = run_composed(config, drive, dt_s, spr, external=('battery',),
                               log_dir=tmp_path / 'run')
-        assert battery.wait(timeout=30) == 0  # n_steps from the file: it ends with the run
+        assert battery.poll() is None  # still serving: stopped below, as a user stops it
+        battery.terminate()
+        assert battery.wait(timeout=30) == 130  # EXIT_INTERRUPTED (nodes/twin/runner.py)
     finally:
         if battery.poll() is None:
             battery.kill()
