@@ -39,9 +39,9 @@ from dtwin_ros.engines.graph import prepare
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.nodes.dashboard.node import spawn_dashboard, start_dashboard
 from dtwin_ros.params import build_models, load_config, rates
+from dtwin_ros.replay.pipeline import RECORD_EVERY
 from dtwin_ros.rosenv import apply_ros_env_defaults
-from dtwin_ros.trips.pipeline import RECORD_EVERY
-from dtwin_ros.trips.synthetic import synthetic_ride
+from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 BASE = 'no dashboard'

@@ -60,7 +60,7 @@ def bench() -> None:
     from dtwin_ros.engines.distributed import run_distributed
     from dtwin_ros.engines.request import RunRequest, engine
     from dtwin_ros.params import build_models, load_config, rates
-    from dtwin_ros.trips.synthetic import synthetic_ride
+    from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
     config = load_config()
     dt_s, spr = rates(config)

@@ -16,7 +16,7 @@ import tracemalloc
 
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.params import build_models, load_config, rates
-from dtwin_ros.trips.synthetic import synthetic_ride
+from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
 
 def main() -> None:

@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from dtwin_ros.io.route_input import parse_map, read_route
 from dtwin_ros.params import build_models, load_config, rates
-from dtwin_ros.trips.route import predict_route, profile_route
-from dtwin_ros.trips.route_html import profile_csv, render_route_html
-from dtwin_ros.trips.route_input import parse_map, read_route
+from dtwin_ros.replay.reports.route_html import profile_csv, render_route_html
+from dtwin_ros.replay.route import predict_route, profile_route
 
 REPO = Path(__file__).resolve().parents[1]
 STAGES = ('read', 'preprocess', 'engine', 'report')

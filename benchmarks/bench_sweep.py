@@ -27,7 +27,7 @@ from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.engines.fused_batch import run_fused_batch
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.params import build_models, rates
-from dtwin_ros.trips.replay import prepare_trip
+from dtwin_ros.replay.prepare import prepare_trip
 
 ROOT = Path(__file__).resolve().parents[1]
 TRIPS = sorted((ROOT / 'bags').glob('trip*.mcap'))

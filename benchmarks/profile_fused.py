@@ -27,7 +27,7 @@ from dtwin_ros.models.recording import CH, ENERGY_KEYS, add_step_energy, battery
 from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 from dtwin_ros.models.vehicle import NO_LOAD
 from dtwin_ros.params import build_models, load_config, rates
-from dtwin_ros.trips.synthetic import synthetic_ride
+from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
 
 @njit

@@ -10,7 +10,7 @@ nothing) when the stream is not a TTY, so logs, pipes and CI output stay clean.
 
 A batch (`dtwin validate`): `Progress(overall_steps=sum of the trips' steps)`, then
 `progress.start('[2/6] trip2', total_steps=...)` per trip; the ETA then covers the whole batch.
-`progress(stage, done, total)` is the `trips.pipeline.Progress` callback, so a Progress can be
+`progress(stage, done, total)` is the `replay.pipeline.Progress` callback, so a Progress can be
 passed wherever that is taken.
 """
 
@@ -85,7 +85,7 @@ class Progress:
         self.update(self.done_steps + steps)
 
     def __call__(self, stage: str, done: int, total: int) -> None:
-        """The (stage, done, total) callback of trips.pipeline: a new stage of the current item
+        """The (stage, done, total) callback of replay.pipeline: a new stage of the current item
         gets its own line, timer and ETA (`sim_s_per_unit[stage]` turns counts into sim s).
         The item's first stage keeps the item's timer (from `start`), so an engine that reports
         its first count late (after starting its graph) is not credited with that wait."""

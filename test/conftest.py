@@ -8,14 +8,17 @@ stays on this machine.
 from __future__ import annotations
 
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import pytest
 
 from dtwin_ros.engines.domains import acquire_domain
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # test/support, --import-mode=importlib
 apply_ros_env_defaults()
 TEST_DOMAIN_ID, _DOMAIN_LOCK = acquire_domain()  # held until this process exits
 os.environ['ROS_DOMAIN_ID'] = str(TEST_DOMAIN_ID)  # never the user's graph, nor another run's

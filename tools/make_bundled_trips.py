@@ -1,9 +1,9 @@
-"""Write the six bundled synthetic trips (dtwin_ros/trips/table10.py) into bags/.
+"""Write the six bundled synthetic trips (dtwin_ros/synthetic/table10.py) into bags/.
 
 Usage: .venv/bin/python tools/make_bundled_trips.py [--out bags] [--only trip2_flat_low_speed]
 
 Each trip is one zstd-compressed MCAP file, bags/<name>.mcap, read by
-`dtwin_ros.trips.bagfile.read_trip_bag`. Seeded: running it twice gives identical files. Prints a
+`dtwin_ros.io.bag.read_trip_bag`. Seeded: running it twice gives identical files. Prints a
 summary per trip (Table 10's columns and the measured energy of Table 12) and rewrites the table
 between the markers in bags/README.md.
 """
@@ -14,10 +14,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from dtwin_ros.io.bag import write_trip_bag
 from dtwin_ros.params import load_config
-from dtwin_ros.trips.bagfile import write_trip_bag
-from dtwin_ros.trips.generator import COULOMB_FRICTION_NM, GeneratedTrip, generate_trip
-from dtwin_ros.trips.table10 import TRIPS
+from dtwin_ros.synthetic.generator import COULOMB_FRICTION_NM, GeneratedTrip, generate_trip
+from dtwin_ros.synthetic.table10 import TRIPS
 
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = '<!-- trips table: tools/make_bundled_trips.py -->', '<!-- end trips table -->'

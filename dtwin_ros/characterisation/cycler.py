@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.trips.importer import check_map_targets, csv_rows, is_number
+from dtwin_ros.io.csv_import import check_map_targets, csv_rows, is_number
 
 OURS = ('time_s', 'current_a', 'voltage_v', 'step', 'capacity_ah')
 REQUIRED = ('time_s', 'current_a', 'voltage_v')

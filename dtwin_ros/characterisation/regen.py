@@ -41,8 +41,8 @@ from dtwin_ros.characterisation.regen_events import (
     load_telemetry,
 )
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.record import TOPIC_RIDER
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, load_config
-from dtwin_ros.trips.bagfile import TOPIC_RIDER
 
 TOPIC_HINT = f'{TOPIC_RIDER} buttons[0] (brake)'
 ENVELOPE_TOP_RPM = 6000.0  # as config/torque_envelope_regen.csv: beyond the motor's top speed

@@ -37,8 +37,8 @@ from typing import NamedTuple
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.bag import read_trip_bag
 from dtwin_ros.params import TwinConfig
-from dtwin_ros.trips.bagfile import read_trip_bag
 
 WINDOW_KMH = 5.0  # Section 4.3: from the initial speed to 5 km/h below it
 BIN_KMH = 10.0  # Section 4.3: initial speeds in 10 km/h increments

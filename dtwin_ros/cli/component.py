@@ -14,7 +14,7 @@ it predicts the load force at the wheel and the torque at the motor, the road-lo
 distance. With a measured load_force_n column (a dynamometer, a coast-down: m dv/dt) the force is
 scored the same way (N).
 
-Code: reading in trips/measured.py, the fused loop in engines/battery_only.py, the node graph in
+Code: reading in io/measured.py, the fused loop in engines/battery_only.py, the node graph in
 engines/component.py, outputs in cli/component_output.py.
 """
 
@@ -30,10 +30,10 @@ from dtwin_ros.cli.component_output import fmt_r, note, pyplot, report, thin, wr
 from dtwin_ros.cli.import_csv import _pairs
 from dtwin_ros.engines.battery_only import rest_soc, run_battery_only
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.measured import read_measured, score
 from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.params import TwinConfig, battery_params, config_layers, load_config, rates
 from dtwin_ros.progress import Progress
-from dtwin_ros.trips.measured import read_measured, score
 
 REST_C_RATE = 0.01  # |I| <= C/100 counts as rest for the initial SoC
 ENGINES = ('fused', 'composed')

@@ -22,8 +22,8 @@ import numpy as np
 from dtwin_ros.cli.component_output import fmt_r, pyplot, report, thin, write_outputs
 from dtwin_ros.engines.component import hold_at
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.measured import read_measured, score
 from dtwin_ros.params import TwinConfig, build_models, rates
-from dtwin_ros.trips.measured import read_measured, score
 
 
 def vehicle(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]) -> int:

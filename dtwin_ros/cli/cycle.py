@@ -1,11 +1,11 @@
 """`dtwin cycle CSV`: ride a speed-time drive cycle (e.g. WMTC) with the twin and its rider model.
 
-The rider model (`models/rider.py`) follows the trace (timing: trips/cycle.py); the twin reports
+The rider model (`models/rider.py`) follows the trace (timing: io/cycle.py); the twin reports
 the energy drawn from the battery (Wh, Wh/km: the paper's Table 12 quantities), where it went
 (the breakdown, models/breakdown.py), how closely the trace was followed and whether it was
 MISSED (studies/trace.py: a warning in the terminal and `trace.missed` in the report, since a bike
 that cannot keep up rides a slower, cheaper ride and its Wh/km is not comparable), and the range.
-OUT: report.json, timeseries.csv, cycle.png (trips/cycle_outputs.py).
+OUT: report.json, timeseries.csv, cycle.png (replay/reports/cycle_outputs.py).
 
 Range: `range_km` is the old estimate, usable pack energy over the cycle's consumption at the
 OCV (E_usable = C * integral of OCV dSoC from SoC 0.1 to 1.0, Table 6 capacity, eq. 26 map;
@@ -29,17 +29,22 @@ from dtwin_ros.cli.ride import USABLE_SOC, ride_config, ride_energy
 from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.engines.request import ENGINES, RunRequest, engine
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.cycle import cycle_drive, read_cycle
 from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.progress import Progress
+from dtwin_ros.replay.reports.cycle_outputs import (
+    FIGURE_NAME,
+    TIMESERIES_NAME,
+    plot_cycle,
+    write_timeseries,
+)
+from dtwin_ros.replay.reports.report import jsonable
 from dtwin_ros.studies.cutoff import range_to_cutoff
 from dtwin_ros.studies.metrics import record_every, run_metrics
 from dtwin_ros.studies.rides import LoadedRide
 from dtwin_ros.studies.trace import MISS_KMH, MISS_S
-from dtwin_ros.trips.cycle import cycle_drive, read_cycle
-from dtwin_ros.trips.cycle_outputs import FIGURE_NAME, TIMESERIES_NAME, plot_cycle, write_timeseries
-from dtwin_ros.trips.report import jsonable
 
 __all__ = ['make_report', 'read_cycle', 'register', 'run']
 

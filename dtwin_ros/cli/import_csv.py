@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.trips import importer
+from dtwin_ros.io import csv_import
 
 COLUMNS_HELP = """\
 CSV columns (header row first; units in the names):
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         raise DtwinError('--wind-speed-mps and --wind-from-deg go together')
     wind = None if args.wind_speed_mps is None else (args.wind_speed_mps, args.wind_from_deg)
     notes: list[str] = []
-    trip = importer.import_csv(
+    trip = csv_import.import_csv(
         args.csv, args.out, column_map=_pairs(args.map, '--map'), overwrite=args.force,
         compress=not args.no_compress, fill=args.fill, scale=scale, max_gap_s=args.max_gap_s,
         brake_levels=(released, pressed), wind=wind, metadata=_metadata(args),

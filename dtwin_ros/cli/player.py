@@ -81,7 +81,7 @@ def run_player(argv: list[str] | None = None) -> int:
     from dtwin_ros.nodes.twin.base import RunOptions
     from dtwin_ros.params import config_layers, load_config, rates
     from dtwin_ros.progress import Progress
-    from dtwin_ros.trips.replay import prepare_trip
+    from dtwin_ros.replay.prepare import prepare_trip
 
     try:
         if args.window < 1:

@@ -12,7 +12,7 @@ Ctrl-C: outputs.mcap is finished and report.json says complete: false; the exit 
 ends. A port in use is an error naming it (exit 2). Progress (steps, sim time, real-time
 factor, ETA) is drawn on stderr only when it is a terminal.
 
-Code: `trips/replay.py` prepares the trip, `trips/validation.py` scores it, `trips/pipeline.py`
+Code: `replay/prepare.py` prepares the trip, `replay/scoring.py` scores it, `replay/pipeline.py`
 runs the engine and writes the files (Ctrl-C handling there), `dtwin_ros.progress.Progress`
 draws the progress line.
 """
@@ -31,11 +31,11 @@ import numpy as np
 from dtwin_ros.engines.domains import isolated_domain, join_hint
 from dtwin_ros.engines.request import ENGINES
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.outputs import OutputsWriter
 from dtwin_ros.models import metrics
 from dtwin_ros.params import TwinConfig, config_layers, load_config, rates
 from dtwin_ros.progress import Progress
-from dtwin_ros.trips.outputs import OutputsWriter
-from dtwin_ros.trips.pipeline import (
+from dtwin_ros.replay.pipeline import (
     DEFAULT_ENGINE,
     RECORD_EVERY,
     engine_request,
@@ -43,9 +43,9 @@ from dtwin_ros.trips.pipeline import (
     replay_prepared,
     run_engine,
 )
-from dtwin_ros.trips.replay import RPM_PER_RAD_S, prepare_trip
-from dtwin_ros.trips.report import tables
-from dtwin_ros.trips.synthetic import synthetic_ride
+from dtwin_ros.replay.prepare import RPM_PER_RAD_S, prepare_trip
+from dtwin_ros.replay.reports.report import tables
+from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 SYNTHETIC_DURATION_S = 600.0
@@ -257,7 +257,7 @@ def compile_note(compile_s: float | None) -> str:
 
 def print_stamp_issues(prepared: Any) -> None:
     """One line per bag topic with repeated or out-of-order stamps (handled: see bagfile.py)."""
-    from dtwin_ros.trips.pipeline import stamp_report
+    from dtwin_ros.replay.pipeline import stamp_report
     for topic, counts in stamp_report(prepared).items():
         print(f'dtwin: note: {prepared.source}: {topic}: {counts["repeated"]} repeated stamps '
               f'(first message kept), {counts["out_of_order"]} out of order (sorted)',

@@ -1,7 +1,7 @@
 """`dtwin route FILE`: predict a ride along a recorded or planned route (GPX 1.1 or CSV).
 
 The route's GPS fixes go through the paper's preprocessing made robust to real GPS faults
-(`trips/route.py`); the twin's rider model follows the recorded speed (or, without timestamps,
+(`replay/route.py`); the twin's rider model follows the recorded speed (or, without timestamps,
 its cruise speed) on the fused engine, with the grade from the smoothed altitude and the headwind
 from the wind columns. Prints distance, ascent, descent, duration, energy, Wh/km, SoC change and
 the range the pack gives at that consumption (`--json`: those keys and more); `--out DIR` writes
@@ -25,14 +25,14 @@ import numpy as np
 
 from dtwin_ros.cli.ride import ride_config, ride_energy
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.route_input import OURS, RouteFixes, parse_map, read_route
 from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.params import TwinConfig, build_models, rates
 from dtwin_ros.progress import Progress
+from dtwin_ros.replay.reports.route_html import profile_csv, render_route_html
+from dtwin_ros.replay.route import CRUISE_KMH, RouteProfile, predict_route, profile_route
 from dtwin_ros.studies.trace import MISS_KMH, trace_verdict
-from dtwin_ros.trips.route import CRUISE_KMH, RouteProfile, predict_route, profile_route
-from dtwin_ros.trips.route_html import profile_csv, render_route_html
-from dtwin_ros.trips.route_input import OURS, RouteFixes, parse_map, read_route
 
 JSON_KEYS = ('distance_m', 'ascent_m', 'descent_m', 'duration_s', 'energy_wh', 'wh_per_km',
              'soc_change_pct', 'range_km', 'max_grade_pct')

@@ -41,10 +41,10 @@ from dtwin_ros.cli.sweep import add_cluster_arguments
 from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.params import rates
 from dtwin_ros.progress import Progress
+from dtwin_ros.replay.pipeline import get_engine, replay_prepared
+from dtwin_ros.replay.prepare import prepare_trip
+from dtwin_ros.replay.reports.report import breakdown_summary, jsonable, summary_table, tables
 from dtwin_ros.studies.runner import Task, run_tasks
-from dtwin_ros.trips.pipeline import get_engine, replay_prepared
-from dtwin_ros.trips.replay import prepare_trip
-from dtwin_ros.trips.report import breakdown_summary, jsonable, summary_table, tables
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -44,8 +44,8 @@ def main(argv: list[str] | None = None) -> int:
         distance = None
         if args.bag is not None:
             from dtwin_ros.nodes.harness.player import played_span
-            from dtwin_ros.trips.live import trip_distance
-            from dtwin_ros.trips.replay import prepare_trip
+            from dtwin_ros.replay.live import trip_distance
+            from dtwin_ros.replay.prepare import prepare_trip
             prepared = prepare_trip(args.bag, load_config(*config_layers(args.config)))
             config = prepared.config
             first, _ = played_span(prepared, args.start_offset)

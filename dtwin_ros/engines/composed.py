@@ -196,7 +196,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
             executor.spin_once(timeout_sec=0.0)
         return _result(recorder, nodes, engine, listener, ticker)
     except KeyboardInterrupt as exc:
-        exc.partial = partial()  # type: ignore[attr-defined]  # scored by trips/pipeline.py
+        exc.partial = partial()  # type: ignore[attr-defined]  # scored by replay/pipeline.py
         raise
     finally:
         cleanup.close()

@@ -12,14 +12,15 @@ import numpy as np
 
 from dtwin_ros.engines.request import RunRequest, engine
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.bag import read_trip_bag
+from dtwin_ros.io.cycle import cycle_drive, read_cycle
+from dtwin_ros.io.record import TripRecord
+from dtwin_ros.io.route_input import read_route
 from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, TwinModels, load_config, rates
+from dtwin_ros.replay.prepare import METADATA_OVERRIDES, RPM_PER_RAD_S, prepare_trip
+from dtwin_ros.replay.route import CRUISE_KMH, drive_inputs, profile_route
 from dtwin_ros.studies.ridespec import RideSpec
-from dtwin_ros.trips.bagfile import TripRecord, read_trip_bag
-from dtwin_ros.trips.cycle import cycle_drive, read_cycle
-from dtwin_ros.trips.replay import METADATA_OVERRIDES, RPM_PER_RAD_S, prepare_trip
-from dtwin_ros.trips.route import CRUISE_KMH, drive_inputs, profile_route
-from dtwin_ros.trips.route_input import read_route
 
 
 @dataclass

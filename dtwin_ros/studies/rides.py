@@ -4,14 +4,14 @@ configuration; studies/loading.py) and the per-ride metrics `ride_metrics` and
 `performance_metrics` (studies/metrics.py), importable from here or from their homes.
 
 Three kinds, by file:
-- trip bag (.mcap or a bag directory; trips/replay.py prepare_trip, the trip's metadata and
+- trip bag (.mcap or a bag directory; replay/prepare.py prepare_trip, the trip's metadata and
   initial state applied to the config). mode 'follow': the rider model (models/rider.py) follows
   the bag's measured speed (motor speed through the recording bike's r_wheel / N_sprocket, the
   bundled config/roam_air.yaml, Table 5), so a design change (sprocket, mass) changes the ride as
   it would for a real rider; 'replay': the recorded throttle and brake, open loop;
   trip_metadata False keeps the config's mass and road-load coefficients instead of the bag's;
-- drive cycle CSV (trips/cycle.py read_cycle, the format of `dtwin cycle`): follow only;
-- route (GPX, or a ride CSV: trips/route_input.py, trips/route.py profile_route): follow only.
+- drive cycle CSV (io/cycle.py read_cycle, the format of `dtwin cycle`): follow only;
+- route (GPX, or a ride CSV: io/route_input.py, replay/route.py profile_route): follow only.
 Cycles and routes start at the config's battery.initial_soc.
 
 grade_scale multiplies the grade's rise/run (tan theta), wind_scale the headwind (eq. 43): the

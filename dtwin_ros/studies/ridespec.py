@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.trips.cycle import is_cycle_csv
+from dtwin_ros.io.cycle import is_cycle_csv
 
 MODES = ('follow', 'replay')
 OPTIONS = ('path', 'mode', 'grade_scale', 'wind_scale', 'trip_metadata')

@@ -74,8 +74,8 @@ class StudySpec:
 
 def ignored_on_trips(spec: StudySpec) -> list[str]:
     """Notes for presets (or compared files) that change what a trip bag sets itself (mass,
-    road load; trips/replay.py METADATA_OVERRIDES): on such a ride they change nothing."""
-    from dtwin_ros.trips.replay import METADATA_OVERRIDES
+    road load; replay/prepare.py METADATA_OVERRIDES): on such a ride they change nothing."""
+    from dtwin_ros.replay.prepare import METADATA_OVERRIDES
     trips = [r for r in spec.rides if getattr(r, 'kind', None) == 'trip'
              and getattr(r, 'trip_metadata', False)]
     if not trips:
@@ -192,10 +192,10 @@ def _listed(listed: Any, where: str) -> tuple[list[Variant], list[str]]:
 
 
 def _check_trip_parameters(rides: Sequence[Any], names: Sequence[str], where: str) -> None:
-    """A trip bag sets mass and road load from its metadata (trips/replay.py, unless
+    """A trip bag sets mass and road load from its metadata (replay/prepare.py, unless
     trip_metadata: false) and the initial SoC from its log: varying them would change nothing on
     that ride, silently."""
-    from dtwin_ros.trips.replay import METADATA_OVERRIDES
+    from dtwin_ros.replay.prepare import METADATA_OVERRIDES
     for i, ride in enumerate(rides):
         if getattr(ride, 'kind', None) != 'trip':
             continue

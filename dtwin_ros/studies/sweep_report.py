@@ -22,7 +22,7 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
-from dtwin_ros.trips.html_report import CSS
+from dtwin_ros.replay.reports.html_report import CSS
 
 BREAKDOWN = (('aero_wh', 'aerodynamic'), ('rolling_wh', 'rolling'), ('grade_wh', 'grade'),
              ('friction_wh', 'friction'), ('copper_wh', 'copper'), ('inverter_wh', 'inverter'),

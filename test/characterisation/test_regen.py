@@ -15,8 +15,8 @@ from twin_runs import BRAKING_RIDE, BRAKING_START_KMH, write_bag
 
 from dtwin_ros.characterisation import regen
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.bag import TYPESTORE, read_trip_bag, write_trip_bag
 from dtwin_ros.params import load_config
-from dtwin_ros.trips.bagfile import TYPESTORE, read_trip_bag, write_trip_bag
 
 TRUE_TORQUE_NM = -17.0  # config/torque_envelope_regen.csv
 TRUE_MIN_SPEED_KMH = 10.0  # controller.regen_min_speed_kmh

@@ -13,16 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from dtwin_ros.engines.fused import run_fused
+from dtwin_ros.io.bag import write_trip_bag
+from dtwin_ros.io.record import BatteryLog, GpsTrack, MotorLog, RiderLog, TripRecord
 from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinConfig, build_models, rates
-from dtwin_ros.trips.bagfile import (
-    BatteryLog,
-    GpsTrack,
-    MotorLog,
-    RiderLog,
-    TripRecord,
-    write_trip_bag,
-)
 
 RECORD_HZ = 50.0
 NOISE = {'omega_radps': 0.5, 'voltage_v': 0.05, 'current_a': 0.2}  # 1 sigma, estimates

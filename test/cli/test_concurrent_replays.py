@@ -9,10 +9,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from support.from_run import synthetic_trip_record
 
 from dtwin_ros.engines.domains import ISOLATED_DOMAINS, acquire_domain, isolated_domain
-from dtwin_ros.trips.bagfile import write_trip_bag
-from dtwin_ros.trips.from_run import synthetic_trip_record
+from dtwin_ros.io.bag import write_trip_bag
 
 TOGETHER = 3
 SCORES = ('battery_power', 'motor_speed', 'terminal_voltage', 'energy')

@@ -8,11 +8,11 @@ import shutil
 from pathlib import Path
 
 import pytest
+from support.from_run import synthetic_trip_record
 
 from dtwin_ros.cli.main import main
+from dtwin_ros.io.bag import write_trip_bag
 from dtwin_ros.params import DEFAULT_CONFIG
-from dtwin_ros.trips.bagfile import write_trip_bag
-from dtwin_ros.trips.from_run import synthetic_trip_record
 
 WMTC1 = Path(__file__).resolve().parents[1] / 'data' / 'wmtc_part1.csv'
 

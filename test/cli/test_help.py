@@ -45,7 +45,7 @@ def test_help_names_no_internal_module(words, capsys) -> None:
 
 
 def test_the_pattern_catches_what_it_should() -> None:
-    for bad in ('see trips/pipeline.py', 'dtwin_ros.nodes.dashboard', '`dtwin_ros.progress`',
+    for bad in ('see replay/pipeline.py', 'dtwin_ros.nodes.dashboard', '`dtwin_ros.progress`',
                 '(see characterisation/motor_tests)', 'nodes/live'):
         assert INTERNAL.search(bad), bad
     for fine in ('config/roam_air.yaml', 'docs/DASHBOARD.md', 'report.json', 'OUT/report.md',

@@ -9,20 +9,20 @@ import sys
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.writer import Writer as McapRos2Writer
+from support.from_run import synthetic_trip_record
 
 from dtwin_ros.cli import replay as replay_cli
 from dtwin_ros.cli.main import main
 from dtwin_ros.engines import request
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.bag import write_trip_bag
+from dtwin_ros.io.outputs import OutputsWriter, iter_outputs
 from dtwin_ros.nodes.dashboard import live as dashboard_live
 from dtwin_ros.nodes.dashboard import server as dashboard_server
 from dtwin_ros.progress import Progress
-from dtwin_ros.trips import pipeline
-from dtwin_ros.trips.bagfile import write_trip_bag
-from dtwin_ros.trips.from_run import synthetic_trip_record
-from dtwin_ros.trips.outputs import OutputsWriter, iter_outputs
-from dtwin_ros.trips.validation import REPORT_KEYS
+from dtwin_ros.replay import pipeline
+from dtwin_ros.replay.scoring import REPORT_KEYS
 
 
 @pytest.fixture(scope='module')

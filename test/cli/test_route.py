@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from dtwin_ros.cli.main import main
+from dtwin_ros.io.route_input import read_route
 from dtwin_ros.models.road import haversine_m
-from dtwin_ros.trips.route_input import read_route
 
 REPO = Path(__file__).resolve().parents[2]
 KEYS = ('distance_m', 'ascent_m', 'descent_m', 'duration_s', 'energy_wh', 'wh_per_km',

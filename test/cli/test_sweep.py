@@ -8,9 +8,9 @@ import pytest
 import yaml
 
 from dtwin_ros.cli.main import main
+from dtwin_ros.io.cycle import read_cycle
 from dtwin_ros.studies.spec import load_spec
 from dtwin_ros.studies.table import read_table
-from dtwin_ros.trips.cycle import read_cycle
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -16,7 +16,7 @@ def main() -> int:
     from dtwin_ros.engines.distributed import run_distributed
     from dtwin_ros.engines.graph import RunAbortedError
     from dtwin_ros.params import load_config, rates
-    from dtwin_ros.trips.synthetic import synthetic_ride
+    from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
     config = load_config()
     dt_s, spr = rates(config)

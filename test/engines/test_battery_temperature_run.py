@@ -16,7 +16,7 @@ from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.models.battery import battery_step, terminal_voltage
 from dtwin_ros.nodes.contract import f32
 from dtwin_ros.params import DEFAULT_CONFIG, build_models, load_config, rates
-from dtwin_ros.trips.synthetic import synthetic_ride
+from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
 R_SCALE = {0.0: 1.6, 40.0: 0.8}  # resistances at 0 and 40 C relative to the default maps
 

@@ -9,7 +9,7 @@ from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import DriveInputs
 from dtwin_ros.params import build_models, load_config, rates
-from dtwin_ros.trips.synthetic import synthetic_ride
+from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
 CONFIG = load_config()
 MODELS = build_models(CONFIG)

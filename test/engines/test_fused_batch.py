@@ -8,7 +8,7 @@ from dtwin_ros.engines.fused_batch import run_fused_batch
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import build_models, load_config, rates
-from dtwin_ros.trips.synthetic import synthetic_ride
+from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
 CONFIG = load_config()
 DT_S, SPR = rates(CONFIG)

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from dtwin_ros.engines.request import RunRequest, engine
+from dtwin_ros.io.cycle import cycle_drive, read_cycle
 from dtwin_ros.models.breakdown import BREAKDOWN_TERMS, breakdown_rows, energy_breakdown
 from dtwin_ros.params import build_models, load_config, rates
-from dtwin_ros.trips.cycle import cycle_drive, read_cycle
 
 CYCLES = Path(__file__).resolve().parents[2] / 'cycles'
 GRADE = 0.02  # rise/run

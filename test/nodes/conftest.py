@@ -18,8 +18,9 @@ TRIP_S = 12.0  # synthetic trip length, s (the player and validator tests)
 @pytest.fixture(scope='session')
 def trip_bag(tmp_path_factory: pytest.TempPathFactory) -> object:
     """A 12 s synthetic trip (fused twin + noise) written as an MCAP trip bag."""
-    from dtwin_ros.trips.bagfile import write_trip_bag
-    from dtwin_ros.trips.from_run import synthetic_trip_record
+    from support.from_run import synthetic_trip_record
+
+    from dtwin_ros.io.bag import write_trip_bag
 
     return write_trip_bag(tmp_path_factory.mktemp('trip') / 'trip.mcap',
                           synthetic_trip_record(TRIP_S, noise=0.5, seed=3))
@@ -27,7 +28,7 @@ def trip_bag(tmp_path_factory: pytest.TempPathFactory) -> object:
 
 @pytest.fixture(scope='session')
 def prepared_trip(trip_bag: object) -> object:
-    from dtwin_ros.trips.replay import prepare_trip
+    from dtwin_ros.replay.prepare import prepare_trip
 
     return prepare_trip(trip_bag)
 

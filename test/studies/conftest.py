@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dtwin_ros.trips.cycle import read_cycle
+from dtwin_ros.io.cycle import read_cycle
 
 ROOT = Path(__file__).resolve().parents[2]
 CYCLES = ROOT / 'cycles'

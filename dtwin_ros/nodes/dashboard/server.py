@@ -259,7 +259,7 @@ def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None, Inputs | None]:
     fixes = None
     grade = np.asarray(prepared.drive.grade_rad, dtype=np.float64)
     inputs: Inputs = {'grade': (np.arange(grade.size) * prepared.rider_period_s, grade)}
-    road = prepared.road  # the smoothed GPS path, as the validator's Wh/km (trips/live.py)
+    road = prepared.road  # the smoothed GPS path, as the validator's Wh/km (replay/live.py)
     x0_m = float(np.interp(prepared.sim_start_s, road.time_s, road.distance_m))
     inputs['distance'] = (road.time_s - prepared.sim_start_s, road.distance_m - x0_m)
     inputs['battery'] = battery_params(prepared.config)  # the battery model alone

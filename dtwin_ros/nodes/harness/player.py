@@ -3,7 +3,7 @@
     python -m dtwin_ros.cli.player BAG [--rate R | --as-fast-as-possible] [--free-running]
         [--start-offset S] [--duration S] [--loop] [--remap FROM:=TO ...] [--start-paused]
 
-The bag goes through `trips.replay.prepare_trip` (road preprocessing, 1 Hz rider inputs, initial
+The bag goes through `replay.prepare.prepare_trip` (road preprocessing, 1 Hz rider inputs, initial
 state). The twin's inputs (/rider/input, /road/grade, /environment/wind, /clock) are published
 exactly as `DriveSource` does (this class is one); the measured signals go out on
 /telemetry/battery (BatteryState, ROS sign), /telemetry/motor (JointState 'motor', rad/s),
@@ -61,8 +61,8 @@ from dtwin_ros.nodes.contract import (
 from dtwin_ros.nodes.harness.source import DriveSource
 from dtwin_ros.nodes.twin.base import RunOptions
 
-if TYPE_CHECKING:  # the harness plays a trip prepared above it (trips/replay.py)
-    from dtwin_ros.trips.replay import PreparedTrip
+if TYPE_CHECKING:  # the harness plays a trip prepared above it (replay/prepare.py)
+    from dtwin_ros.replay.prepare import PreparedTrip
 
 CONTROL_TOPIC = '~/control'  # /trip_player/control
 Progress = Callable[[int, int], None]  # (steps done, steps in total; 0 = open-ended)

@@ -1,6 +1,6 @@
 """The one validation scorer (no ROS): a run's predicted records against the measured telemetry,
 fed in time order, in batches of any size. The validator node feeds it message by message, the
-live dashboard column by column, the offline report (`trips.validation.score_run`) whole series.
+live dashboard column by column, the offline report (`replay.scoring.score_run`) whole series.
 
 `Scorer(battery)`: `predicted_battery(t_s, power_w, voltage_v)`, `predicted_motor(t_s,
 speed_rpm)`, `measured_battery(t_s, voltage_v, current_a)`, `measured_motor(t_s, speed_rpm)`

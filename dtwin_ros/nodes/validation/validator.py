@@ -3,7 +3,7 @@
 Subscribes to the predicted /battery/state and /motor/joint_state (1 kHz, raw bytes: only the
 stamp is read, and the values of every `record_every`-th step, the records the offline score
 uses) and the measured /telemetry/battery and /telemetry/motor, and feeds them to the one scorer
-(scorer.py, as trips/validation.py's offline report does), so the final values agree with the
+(scorer.py, as replay/scoring.py's offline report does), so the final values agree with the
 report (report.json) of the same run. Signals (scorer.SIGNALS: mae, rmse, range, nrmse, r, n):
 battery_power (W), motor_speed (rpm), terminal_voltage (V, the battery model alone, when battery
 parameters are given), terminal_voltage_twin (V); energy: predicted and measured Wh, both per km
@@ -12,7 +12,7 @@ else the raw /gps/fix path), error %.
 
 Published every `publish_period_s` of sim time (the predicted stamps), stamped with that time:
 a DiagnosticArray of one DiagnosticStatus per signal, named 'validation: <signal>', with the
-numbers as KeyValue strings ('nan' while undefined). The final report is still trips/report.py's.
+numbers as KeyValue strings ('nan' while undefined). The final report is replay/reports/report.py's.
 """
 
 from __future__ import annotations

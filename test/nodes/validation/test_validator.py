@@ -24,9 +24,9 @@ from dtwin_ros.nodes.contract import (
 )
 from dtwin_ros.nodes.validation.validator import METRICS_TOPIC, SIGNALS, Validator
 from dtwin_ros.params import battery_params, rates
-from dtwin_ros.trips.live import LiveReplay, trip_distance
-from dtwin_ros.trips.pipeline import engine_request, replay_prepared, run_engine
-from dtwin_ros.trips.validation import score_run
+from dtwin_ros.replay.live import LiveReplay, trip_distance
+from dtwin_ros.replay.pipeline import engine_request, replay_prepared, run_engine
+from dtwin_ros.replay.scoring import score_run
 
 RPM_PER_RAD_S = 30.0 / math.pi
 KEYS = ('mae', 'rmse', 'range', 'nrmse', 'r')

@@ -1,0 +1,211 @@
+"""Turn a trip bag into what an engine runs (paper Sections 3 and 5.3): `prepare_trip`.
+
+Time base. Trip times (TripRecord) count from the earliest stamp of the bag. The simulation starts
+at `sim_start_s`, the first whole rider period (1 s) at which GPS, rider, battery and motor logs
+have all begun, and runs for the whole rider periods until the first of those logs ends. Sim time
+t = 0 is trip time `sim_start_s`; the measured series are kept on the sim time base.
+
+Inputs at the rider rate (index j covers sim time [j, j+1) periods):
+- throttle and brake: over the samples inside each period [t_j, t_j + 1 s), the mean throttle and
+  the brake pressed if it is pressed in at least half of them (brake stays logical); a period
+  without samples takes the sample in force (latest stamp <= t_j). Not the single sample in
+  force at t_j: loggers stamp a 1 Hz command a few ms AFTER the second at which it changed (the
+  bundled trips: 1-23 ms), so the sample in force at t_j is still the previous command and the
+  whole ride would lag by one rider period. The mean is also the down-sample of a throttle that
+  moves within the second (Section 3's "down-sampling ... from approximately 50 Hz to 1 Hz");
+- grade: `road_profile_from_gps` (down-sample to 1 Hz, Table 2 smoothing, eq. 25, slope rules),
+  the 1 Hz value in force at each period;
+- headwind: the wind report in force (zero-order hold) projected on the GPS heading (eq. 43).
+
+Initial state (Section 5.3: "initialising the terminal voltage and motor speed with their
+measured values"):
+- SoC from the metadata `initial_soc`, else the logged SoC at the start, else the first measured
+  voltage inverted through the OCV map (`soc_from_rest_voltage`), after adding back the series
+  drop I*R_s when the pack is under load at that moment (identical to the plain inversion at rest);
+- speed from the measured motor speed at the start, converted to m/s with r_wheel / N_sprocket.
+
+The trip's metadata (mass, C_d, A, C_rr, air density) and the initial state are applied to the
+configuration with `TwinConfig.with_overrides`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.bag import read_trip_bag
+from dtwin_ros.io.record import TripRecord
+from dtwin_ros.models.battery_alone import soc_matching_voltage, steady_polarisation_v
+from dtwin_ros.models.road import RoadProfile, headwind_mps, road_profile_from_gps, wind_at_times
+from dtwin_ros.models.run import DriveInputs
+from dtwin_ros.params import TwinConfig, battery_params, load_config
+
+# Trip metadata key -> configuration node (the '*' node reaches the shared '/**' block).
+METADATA_OVERRIDES = {
+    'gross_mass_kg': '*',
+    'frontal_area_m2': 'vehicle',
+    'drag_coefficient': 'vehicle',
+    'rolling_resistance_coefficient': 'vehicle',
+    'air_density_kgpm3': 'vehicle',
+}
+RPM_PER_RAD_S = 30.0 / math.pi
+
+
+@dataclass
+class MeasuredSeries:
+    """The measured signals on the sim time base (s), restricted to [0, duration_s]."""
+
+    battery_time_s: np.ndarray
+    terminal_voltage_v: np.ndarray
+    battery_current_a: np.ndarray  # paper sign: > 0 discharging
+    battery_power_w: np.ndarray  # V * I, paper sign
+    soc: np.ndarray  # fraction 0-1, NaN where not logged
+    motor_time_s: np.ndarray
+    motor_speed_rpm: np.ndarray
+
+    @property
+    def soc_logged(self) -> bool:
+        return bool(np.any(np.isfinite(self.soc)))
+
+
+@dataclass
+class PreparedTrip:
+    """Everything a replay needs: engine inputs, the configuration for this trip, measurements."""
+
+    name: str
+    source: str  # the bag path (or '<record>')
+    config: TwinConfig  # with the trip's metadata and initial state applied
+    drive: DriveInputs
+    road: RoadProfile  # on the trip time base
+    sim_start_s: float  # trip time of sim t = 0
+    duration_s: float  # whole rider periods covered by every log
+    measured: MeasuredSeries
+    measured_distance_m: float  # GPS path length (smoothed, Table 2) over the sim span
+    initial_soc_source: str  # 'metadata' | 'logged' | 'voltage'
+    metadata: dict[str, Any] = field(default_factory=dict)
+    trip: TripRecord | None = None
+
+    @property
+    def rider_period_s(self) -> float:
+        return 1.0 / self.config.node('vehicle')['rider_rate_hz']
+
+
+def _in_force(sample_time_s: np.ndarray, values: np.ndarray, at_s: np.ndarray) -> np.ndarray:
+    """The latest sample with stamp <= t (the first sample before the log begins)."""
+    index = np.clip(np.searchsorted(sample_time_s, at_s + 1e-9, side='right') - 1, 0,
+                    sample_time_s.size - 1)
+    return values[index]
+
+
+def _period_mean(sample_time_s: np.ndarray, values: np.ndarray, start_s: np.ndarray,
+                 period_s: float) -> np.ndarray:
+    """Mean of the samples with start <= t < start + period; the sample in force if none."""
+    lo = np.searchsorted(sample_time_s, start_s - 1e-9, side='left')
+    hi = np.searchsorted(sample_time_s, start_s + period_s - 1e-9, side='left')
+    held = _in_force(sample_time_s, values, start_s)
+    return np.array([values[a:b].mean() if b > a else h for a, b, h in zip(lo, hi, held,
+                                                                           strict=True)])
+
+
+def _span(trip: TripRecord, period_s: float, source: str) -> tuple[float, int]:
+    logs = {'/gps/fix': trip.gps.t_s, '/telemetry/rider': trip.rider.t_s,
+            '/telemetry/battery': trip.battery.t_s, '/telemetry/motor': trip.motor.t_s}
+    begin_s = max(float(t[0]) for t in logs.values())
+    end_s = min(float(t[-1]) for t in logs.values())
+    start_s = math.ceil(begin_s / period_s - 1e-9) * period_s
+    steps = int(math.floor((end_s - start_s) / period_s + 1e-9))
+    if steps < 2:
+        raise DtwinError(f'{source}: the logs overlap for {max(end_s - begin_s, 0.0):.2f} s only; '
+                         f'need at least {2 * period_s:g} s of GPS, rider, battery and motor data')
+    return start_s, steps
+
+
+def _initial_soc(trip: TripRecord, config: TwinConfig, start_s: float) -> tuple[float, str]:
+    if 'initial_soc' in trip.metadata:
+        return float(trip.metadata['initial_soc']), 'metadata'
+    b = trip.battery
+    logged = np.isfinite(b.soc)
+    if np.any(logged):
+        return float(np.interp(start_s, b.t_s[logged], b.soc[logged])), 'logged'
+    voltage_v = float(np.interp(start_s, b.t_s, b.voltage_v))
+    current_a = float(np.interp(start_s, b.t_s, b.current_a))
+    return soc_matching_voltage(battery_params(config), voltage_v, current_a), 'voltage'
+
+
+def _measured(trip: TripRecord, start_s: float, duration_s: float) -> MeasuredSeries:
+    b, m = trip.battery, trip.motor
+    keep_b = (b.t_s >= start_s - 1e-9) & (b.t_s <= start_s + duration_s + 1e-9)
+    keep_m = (m.t_s >= start_s - 1e-9) & (m.t_s <= start_s + duration_s + 1e-9)
+    voltage_v = b.voltage_v[keep_b]
+    current_a = b.current_a[keep_b]
+    return MeasuredSeries(
+        battery_time_s=b.t_s[keep_b] - start_s,
+        terminal_voltage_v=voltage_v,
+        battery_current_a=current_a,
+        battery_power_w=voltage_v * current_a,
+        soc=b.soc[keep_b],
+        motor_time_s=m.t_s[keep_m] - start_s,
+        motor_speed_rpm=m.speed_rad_s[keep_m] * RPM_PER_RAD_S,
+    )
+
+
+def prepare_trip(path_or_record: str | Path | TripRecord,
+                 config: TwinConfig | str | Path | None = None) -> PreparedTrip:
+    """Read a trip bag (or take a TripRecord) and build the engine inputs, the trip's
+    configuration and the measured series (see the module docstring for every choice)."""
+    if isinstance(path_or_record, TripRecord):
+        trip, source = path_or_record, '<record>'
+    else:
+        source = str(path_or_record)
+        trip = read_trip_bag(path_or_record)
+    if not isinstance(config, TwinConfig):
+        config = load_config(config) if config is not None else load_config()
+    name = str(trip.metadata.get('name') or Path(source).stem)
+    overrides: dict[str, dict[str, Any]] = {}
+    for key, node in METADATA_OVERRIDES.items():
+        if key in trip.metadata:
+            overrides.setdefault(node, {})[key] = trip.metadata[key]
+    config = config.with_overrides(overrides)
+    period_s = 1.0 / config.node('vehicle')['rider_rate_hz']
+    start_s, steps = _span(trip, period_s, source)
+    grid_s = start_s + period_s * np.arange(steps)
+    g = trip.gps
+    try:
+        road = road_profile_from_gps(g.t_s, g.lat_deg, g.lon_deg, g.alt_m, period_s=period_s)
+    except ValueError as exc:
+        raise DtwinError(f'{source}: /gps/fix: {exc}') from None
+    heading_deg = _in_force(road.time_s, road.heading_deg, grid_s)
+    w = trip.wind
+    wind_mps = headwind_mps(wind_at_times(grid_s, w.t_s, w.speed_mps),
+                            wind_at_times(grid_s, w.t_s, w.from_deg), heading_deg)
+    soc0, soc_source = _initial_soc(trip, config, start_s)
+    vehicle = config.node('vehicle')
+    speed0_rad_s = max(float(np.interp(start_s, trip.motor.t_s, trip.motor.speed_rad_s)), 0.0)
+    speed0_mps = speed0_rad_s * vehicle['wheel_radius_m'] / vehicle['sprocket_ratio']
+    config = config.with_overrides({'battery': {'initial_soc': soc0},
+                                    'motor': {'initial_speed_rpm': speed0_rad_s * RPM_PER_RAD_S}})
+    drive = DriveInputs(
+        throttle=np.clip(_period_mean(trip.rider.t_s, trip.rider.throttle, grid_s, period_s),
+                         0.0, 1.0),
+        brake=_period_mean(trip.rider.t_s, trip.rider.brake.astype(np.float64), grid_s,
+                           period_s) >= 0.5,
+        grade_rad=_in_force(road.time_s, road.grade_rad, grid_s),
+        headwind_mps=wind_mps,
+        initial_soc=soc0,
+        initial_speed_mps=speed0_mps,
+        initial_v_p_v=steady_polarisation_v(
+            battery_params(config), soc0, float(np.interp(start_s, trip.battery.t_s,
+                                                          trip.battery.current_a))),
+        name=name,
+    )
+    duration_s = steps * period_s
+    distance_m = float(np.diff(np.interp([start_s, start_s + duration_s], road.time_s,
+                                         road.distance_m))[0])
+    return PreparedTrip(name, source, config, drive, road, start_s, duration_s,
+                        _measured(trip, start_s, duration_s), distance_m, soc_source,
+                        dict(trip.metadata), trip)
