@@ -1,4 +1,4 @@
-"""HPPC fits on the real Nissan Leaf cell (Bitrode exports, ../shared/data/real/nissan_leaf_cell).
+"""HPPC fits on the real Nissan Leaf cell (Bitrode exports, data/real/nissan_leaf_cell).
 
 Prints per temperature: read time, fit time per SoC step (median and max, after one warm-up fit
 that compiles the numba kernel), RMS voltage residual of the fit, R_s at 50 % SoC (cell level,
@@ -11,7 +11,6 @@ Run: .venv/bin/python benchmarks/bench_hppc_real.py
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -22,8 +21,7 @@ from dtwin_ros.characterisation.hppc_continuous import fit_continuous
 from dtwin_ros.models.battery import BatteryParams, battery_step
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get('DTWIN_SHARED_DIR', REPO.parent / 'shared'))
-LEAF = SHARED / 'data' / 'real' / 'nissan_leaf_cell'
+LEAF = REPO / 'data' / 'real' / 'nissan_leaf_cell'
 FILES = {10: 'NissanLeaf-cell-Low-Current-HPPC-10C.csv.gz',
          25: 'NissanLeaf-cell-Low-Current-HPPC-25C-2.csv.gz',
          40: 'NissanLeaf-cell-Low-Current-HPPC-40C-1.csv.gz'}

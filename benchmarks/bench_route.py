@@ -1,12 +1,12 @@
 """Benchmark `dtwin route`: wall time per ride hour, by stage, on the real rides.
 
-Rides: DualEMobilityData (Dublin City University, MIT licence; shared/data/real/dualemobility):
+Rides: DualEMobilityData (Dublin City University, MIT licence; data/real/dualemobility):
 the 18 e-bike trips (1 Hz) and the 30 e-scooter trips (~0.5 Hz), plus one synthetic 1-hour
 ride at 1 Hz. Stages: read (CSV parse), preprocess (GPS faults, Table 2, grade), engine (the
 fused twin at 1 kHz with the rider model), report (report.html, route.csv). Prints seconds per
 ride hour for each stage and in total, and the peak memory of the process.
 
-Run: .venv/bin/python benchmarks/bench_route.py [--shared DIR] [--repeat 1]
+Run: .venv/bin/python benchmarks/bench_route.py [--data DIR] [--repeat 1]
 """
 
 from __future__ import annotations
@@ -72,13 +72,11 @@ def time_ride(path: Path, column_map: dict[str, str], models, config, dt_s, spr,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--shared', type=Path, default=None,
-                        help='the shared directory (default: beside the repo or its parent)')
+    parser.add_argument('--data', type=Path, default=REPO / 'data' / 'real' / 'dualemobility',
+                        help='the DualEMobilityData folder (default: the copy in data/real)')
     parser.add_argument('--repeat', type=int, default=1)
     args = parser.parse_args()
-    shared = args.shared or next(p for p in (REPO.parent / 'shared', REPO.parents[1] / 'shared')
-                                 if p.is_dir())
-    real = shared / 'data' / 'real' / 'dualemobility'
+    real = args.data
     config = load_config()
     models = build_models(config)
     dt_s, spr = rates(config)

@@ -1,7 +1,7 @@
 # Roam Air powertrain defaults, in ROS 2 parameter-file form: one block per node under
 # ros__parameters; `/**` holds what several nodes share. Units are in the names.
 # Provenance: "Table N" = the paper (Adams, Botha, Booysen, Roam Air digital twin); "estimate" =
-# DESIGN.md §4 with the reasoning given. Map files are relative to this file.
+# docs/DESIGN.md §4 with the reasoning given. Map files are relative to this file.
 /**:
   ros__parameters:
     fast_rate_hz: 1000.0          # Sections 3.1-3.3: battery, controller and motor at 1 kHz
@@ -13,7 +13,7 @@
 battery:
   ros__parameters:
     capacity_ah: 45.0             # Table 6 nominal capacity; aged capacity C_aged unknown (estimate: nominal)
-    ocv_map_file: battery_ocv.csv # fitted from shared/data/hppc by tools/fit_hppc.py (Section 4.1 method)
+    ocv_map_file: battery_ocv.csv # fitted from data/hppc_pybamm_20s9p by tools/fit_hppc.py (Section 4.1 method)
     ecm_map_file: battery_ecm.csv # R_s, R_p, tau_p per SoC and direction, same fit (eq. 26-29)
     initial_soc: 0.8              # estimate; trips give their own (eq. 30 initial condition)
     temperature_c: 25.0           # pack temperature; used only by maps with a temperature_c column

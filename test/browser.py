@@ -1,8 +1,7 @@
 """Headless Chromium for tests that look at a page as a person would (Debian's `chromium`).
 
-`ensure_chromium()` finds /usr/bin/chromium and, when it is missing and we may, installs it
-with APT_COMMAND (as .ci/run does); a test that needs the browser fails, never skips, when
-neither works.
+`ensure_chromium()` finds /usr/bin/chromium; tests never install it (.ci/run does, and the README
+says how). A test that needs the browser fails, never skips, when it is missing.
 """
 
 from __future__ import annotations
@@ -19,7 +18,6 @@ import pytest
 CANDIDATES = ('/usr/bin/chromium', '/usr/bin/chromium-browser')
 APT_COMMAND = 'apt-get update && apt-get install -y chromium'
 RUN_TIMEOUT_S = 90.0
-INSTALL_TIMEOUT_S = 900.0
 FLAGS = ('--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
          '--disable-background-networking', '--disable-component-update', '--disable-sync',
          '--hide-scrollbars', '--mute-audio')
@@ -33,14 +31,8 @@ def find_chromium() -> str | None:
 
 
 def ensure_chromium() -> str:
-    """The chromium binary; installs Debian's package first if it is missing and we are root."""
+    """The chromium binary, or the test fails with the command that installs it."""
     found = find_chromium()
-    if found is None and os.geteuid() == 0 and shutil.which('apt-get'):
-        subprocess.run(['sh', '-c', APT_COMMAND], check=False, stdin=subprocess.DEVNULL,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                       timeout=INSTALL_TIMEOUT_S, env={**os.environ,
-                                                       'DEBIAN_FRONTEND': 'noninteractive'})
-        found = find_chromium()
     if found is None:
         pytest.fail(f'headless Chromium not found at {CANDIDATES[0]}; install it: {APT_COMMAND}')
     return found

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 from pathlib import Path
 
@@ -75,12 +74,7 @@ def test_soc_axis_per_temperature_must_agree(config: Path) -> None:
 def test_fitted_leaf_fragment_lays_over_the_defaults(config: Path) -> None:
     """characterise hppc --out on the three Leaf temperatures: battery.yaml over roam_air.yaml."""
     from dtwin_ros.cli.main import main
-    shared = os.environ.get('DTWIN_SHARED_DIR')
-    repo = Path(__file__).resolve().parents[1]
-    leaf = (Path(shared) if shared else repo.parent / 'shared') / 'data' / 'real' / \
-        'nissan_leaf_cell'
-    if not leaf.is_dir():
-        pytest.fail(f'real data not found at {leaf}')
+    leaf = Path(__file__).resolve().parents[1] / 'data' / 'real' / 'nissan_leaf_cell'
     files = [str(leaf / f'NissanLeaf-cell-Low-Current-HPPC-{t}.csv.gz')
              for t in ('10C', '25C-2', '40C-1')]
     assert main(['characterise', 'hppc', *files, '--temperature-c', '10', '--temperature-c',

@@ -1,7 +1,7 @@
-"""Fit the HPPC data in ../shared/data/hppc and write config/battery_ocv.csv, battery_ecm.csv.
+"""Fit the HPPC data in data/hppc_pybamm_20s9p and write config/battery_ocv.csv, battery_ecm.csv.
 
 Usage: .venv/bin/python tools/fit_hppc.py [HPPC_DIR | TEST_FILE] [OUT_DIR]
-Defaults: HPPC_DIR = $DTWIN_SHARED_DIR/data/hppc or <repo>/../shared/data/hppc, OUT_DIR = config.
+Defaults: HPPC_DIR = <repo>/data/hppc_pybamm_20s9p, OUT_DIR = <repo>/config.
 A TEST_FILE is one continuous cycler test (e.g. a Bitrode export, see README "HPPC from real
 cyclers"); its maps are written the same way. All fitting lives in dtwin_ros.characterisation
 (one implementation, also behind `dtwin characterise hppc`, which has the options).
@@ -9,7 +9,6 @@ cyclers"); its maps are written the same way. All fitting lives in dtwin_ros.cha
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -20,15 +19,14 @@ from dtwin_ros.characterisation.cycler import read_cycler_csv  # noqa: E402
 from dtwin_ros.characterisation.hppc import fit_directory, write_config_csvs  # noqa: E402
 from dtwin_ros.characterisation.hppc_continuous import fit_continuous  # noqa: E402
 
-PROVENANCE = ('tools/fit_hppc.py on ../shared/data/hppc (simulated PyBaMM Chen2020 20S9P pack, '
-              'see ../shared/data/README.md); paper Section 4.1 method: OCV = mean rest voltage '
+PROVENANCE = ('tools/fit_hppc.py on data/hppc_pybamm_20s9p (simulated PyBaMM Chen2020 20S9P '
+              'pack, see data/README.md); paper Section 4.1 method: OCV = mean rest voltage '
               'before the first pulse; 37-sample moving average; Thevenin eq. 1 + eq. 47 fitted '
               'per pulse with scipy least_squares; repeats averaged after MAD outlier removal')
 
 
 def default_hppc_dir() -> Path:
-    shared = os.environ.get('DTWIN_SHARED_DIR')
-    return (Path(shared) if shared else REPO.parent / 'shared') / 'data' / 'hppc'
+    return REPO / 'data' / 'hppc_pybamm_20s9p'
 
 
 def main(argv: list[str]) -> int:

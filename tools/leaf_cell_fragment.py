@@ -1,6 +1,6 @@
 """Write test/data/nissan_leaf_cell/: a cell-level battery fragment for `dtwin component battery`
-tests on the real Nissan Leaf cell data (../shared/data/real/nissan_leaf_cell, ORNL, MIT licence,
-doi:10.5281/zenodo.2580327). A stand-in until the HPPC fitter fits these files (issue 10 §1).
+tests on the real Nissan Leaf cell data (data/real/nissan_leaf_cell, ORNL, MIT licence,
+doi:10.5281/zenodo.2580327): a hand fit, independent of the HPPC fitter, for component tests.
 
 - OCV map: mean of the C/15 discharge and the following C/15 charge of cycle 2 of
   NissanLeaf-cell-Cycling-10C-24C-40C.csv.gz at equal SoC (the mean cancels the ohmic drop and
@@ -21,9 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-DATA = Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'real' / 'nissan_leaf_cell'
-if not DATA.is_dir():
-    DATA = Path('/work/shared/data/real/nissan_leaf_cell')
+DATA = Path(__file__).resolve().parents[1] / 'data' / 'real' / 'nissan_leaf_cell'
 OUT = Path(__file__).resolve().parents[1] / 'test' / 'data' / 'nissan_leaf_cell'
 CAPACITY_AH = 33.1  # rated capacity (SOURCE_README.md)
 CREDIT = ('Nissan Leaf cell data, Wiggins, Allu, Wang, ORNL, doi:10.5281/zenodo.2580327, MIT '

@@ -5,7 +5,7 @@
   switching losses proportional to V_dc I f_sw, and a fixed gate-drive/logic load. Replace it with a
   measured map (same layout) when you have one.
 - torque_envelope_propulsion.csv: tau_prop(omega) = min(54 N m, P_max / omega), P_max = 8.6 kW
-  (Table 3 controller rating, Table 7 maximum torque; DESIGN.md §4).
+  (Table 3 controller rating, Table 7 maximum torque; docs/DESIGN.md §4).
 - torque_envelope_regen.csv: a constant -17 N m from 10 km/h up (Section 4.3, Figure 14).
 
 Run: .venv/bin/python tools/make_default_maps.py
@@ -61,7 +61,7 @@ def main() -> None:
     torque = np.minimum(54.0, np.divide(8600.0, omega, out=np.full_like(omega, 1e9),
                                         where=omega > 0))
     rows = [
-        '# provenance: min(54 N m (Table 7), 8600 W (Table 3) / omega); DESIGN.md §4',
+        '# provenance: min(54 N m (Table 7), 8600 W (Table 3) / omega); docs/DESIGN.md §4',
         'speed_rpm,torque_nm',
     ] + [f'{n:g},{t:.4f}' for n, t in zip(speed_rpm, torque, strict=True)]
     (CONFIG / 'torque_envelope_propulsion.csv').write_text('\n'.join(rows) + '\n')

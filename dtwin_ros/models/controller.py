@@ -27,7 +27,7 @@ SQRT3 = math.sqrt(3.0)
 
 
 class ControllerParams(NamedTuple):
-    # Motor parameters as the controller knows them (Table 8, DESIGN.md §4).
+    # Motor parameters as the controller knows them (Table 8, docs/DESIGN.md §4).
     r_s_ohm: float
     l_d_h: float
     l_q_h: float

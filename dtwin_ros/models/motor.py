@@ -27,7 +27,7 @@ class MotorParams(NamedTuple):
     l_d_h: float  # d-axis inductance (Table 8)
     l_q_h: float  # q-axis inductance (Table 8)
     lambda_pm_wb: float  # permanent-magnet flux linkage (Table 8)
-    pole_pairs: float  # P (estimate, DESIGN.md §4)
+    pole_pairs: float  # P (estimate, docs/DESIGN.md §4)
     inertia_kgm2: float  # J of the loaded motorcycle at the motor shaft (eq. 38)
     coulomb_friction_nm: float  # tau_f (Table 9)
     viscous_friction_nms: float  # B (Section 4.4: negligible)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import gzip
 import importlib.util
-import os
 from pathlib import Path
 
 import numpy as np
@@ -19,9 +18,7 @@ TRUTH = {'discharge': (0.060, 0.025, 15.0), 'charge': (0.055, 0.030, 20.0)}  # R
 OCV_V = 75.0
 
 
-def shared_hppc_dir() -> Path:
-    shared = os.environ.get('DTWIN_SHARED_DIR')
-    return (Path(shared) if shared else REPO.parent / 'shared') / 'data' / 'hppc'
+HPPC_PACK = REPO / 'data' / 'hppc_pybamm_20s9p'  # the simulated 20S9P pack (data/README.md)
 
 
 def thevenin_log(rng: np.random.Generator, scale: dict[str, float] | None = None,
@@ -153,9 +150,7 @@ def read_config_csv(path: Path) -> tuple[str, list[str], np.ndarray]:
 
 
 def test_tool_reproduces_committed_battery_maps(tmp_path: Path) -> None:
-    hppc_dir = shared_hppc_dir()
-    if not hppc_dir.is_dir():
-        pytest.fail(f'shared HPPC data not found at {hppc_dir} (set DTWIN_SHARED_DIR)')
+    hppc_dir = HPPC_PACK
     spec = importlib.util.spec_from_file_location('fit_hppc', REPO / 'tools' / 'fit_hppc.py')
     tool = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tool)

@@ -1,7 +1,7 @@
 """HPPC from continuous cycler tests: the real Nissan Leaf cell (Bitrode exports) and synthetic
 Thevenin truth with uneven sampling, repeated stamps, several currents and no charge pulses.
 
-Real data: ../shared/data/real/nissan_leaf_cell (Oak Ridge National Laboratory, Wiggins, Allu,
+Real data: data/real/nissan_leaf_cell (Oak Ridge National Laboratory, Wiggins, Allu,
 Wang, "Nissan Leaf cell data", doi:10.5281/zenodo.2580327, MIT licence; see the README there).
 """
 
@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import gzip
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -34,15 +33,11 @@ DIRECTIONS = ('discharge', 'charge')
 
 
 def leaf_dir() -> Path:
-    shared = os.environ.get('DTWIN_SHARED_DIR')
-    return (Path(shared) if shared else REPO.parent / 'shared') / 'data' / 'real' / \
-        'nissan_leaf_cell'
+    return REPO / 'data' / 'real' / 'nissan_leaf_cell'
 
 
 @pytest.fixture(scope='module')
 def leaf() -> dict[float, ContinuousResult]:
-    if not leaf_dir().is_dir():
-        pytest.fail(f'real data not found at {leaf_dir()} (set DTWIN_SHARED_DIR)')
     return {t: fit_continuous(read_cycler_csv(leaf_dir() / name)) for t, name in LEAF.items()}
 
 

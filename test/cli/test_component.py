@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import gzip
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -228,11 +227,9 @@ def test_our_column_names_units_and_a_logged_soc(tmp_path, capsys):
     assert result['measured_soc_change_pct'] == pytest.approx(-1.0)
 
 
-def shared_leaf_hppc() -> Path:
-    """The whole 25 C Leaf HPPC export (../shared/data/real, ORNL, MIT; DTWIN_SHARED_DIR)."""
-    shared = os.environ.get('DTWIN_SHARED_DIR')
-    root = Path(shared) if shared else Path(__file__).resolve().parents[2].parent / 'shared'
-    leaf = root / 'data' / 'real' / 'nissan_leaf_cell'
+def leaf_hppc() -> Path:
+    """The whole 25 C Leaf HPPC export (data/real/nissan_leaf_cell: ORNL, MIT)."""
+    leaf = Path(__file__).resolve().parents[2] / 'data' / 'real' / 'nissan_leaf_cell'
     return leaf / 'NissanLeaf-cell-Low-Current-HPPC-25C-2.csv.gz'
 
 
@@ -241,8 +238,7 @@ def test_the_cells_own_hppc_fit_predicts_its_last_steps_and_says_where_the_map_e
     """characterise hppc -> its fragment as a --config layer -> component battery on the last two
     SoC steps and the discharge to 3.0 V: inside the map the error stays small; below the map's
     lowest SoC (V_oc held there, eq. 26) it does not, and the output says so."""
-    test = shared_leaf_hppc()
-    assert test.exists(), f'real data missing: {test} (set DTWIN_SHARED_DIR)'
+    test = leaf_hppc()
     assert main(['characterise', 'hppc', str(test), '--out', str(tmp_path / 'fit')]) == 0
     capsys.readouterr()
     fragment = (tmp_path / 'fit' / 'battery.yaml').read_text()

@@ -1,5 +1,5 @@
 """`dtwin route` on real rides: DualEMobilityData (Dublin City University, MIT licence, see
-shared/data/real/dualemobility/LICENSE): 18 e-bike trips against the bike computer's odometer,
+data/real/dualemobility/LICENSE): 18 e-bike trips against the bike computer's odometer,
 30 e-scooter trips, GPX round trips, bad input."""
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ import csv
 import io
 import json
 import math
-import os
 import re
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -31,15 +30,8 @@ SCOOTER_MAP = ['--map', 'Wind_speed=wind_speed_mps']  # data_summary.csv: wind_s
 
 
 def real_dir() -> Path:
-    """shared/data/real/dualemobility beside the clone (CI), or beside its parent (worktrees)."""
-    env = os.environ.get('DTWIN_SHARED_DIR')
-    candidates = [Path(env)] if env else [REPO.parent / 'shared', REPO.parents[1] / 'shared']
-    for shared in candidates:
-        path = shared / 'data' / 'real' / 'dualemobility'
-        if path.is_dir():
-            return path
-    pytest.fail('real ride data not found: shared/data/real/dualemobility beside the repo '
-                '(or set DTWIN_SHARED_DIR)')
+    """The DualEMobilityData copy in the repository."""
+    return REPO / 'data' / 'real' / 'dualemobility'
 
 
 def route_json(capsys: pytest.CaptureFixture[str], *args: str) -> dict:
