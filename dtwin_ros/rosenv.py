@@ -1,4 +1,5 @@
-"""Environment defaults for every entry point: ROS 2 discovery stays on this machine (docs/DESIGN.md §5).
+"""Environment defaults for every entry point: ROS 2 discovery stays on this machine
+(docs/DESIGN.md §5).
 
 A user who spreads the graph over several machines sets ROS_AUTOMATIC_DISCOVERY_RANGE themselves
 (for example to SUBNET); we never override a value that is already set.

@@ -1,4 +1,5 @@
-"""Fused engine: one compiled loop stepping the four models in the dataflow order of docs/DESIGN.md §2.
+"""Fused engine: one compiled loop stepping the four models in the dataflow order of
+docs/DESIGN.md §2.
 
 Per fast step k (sim time t_k = k dt; k = 0 is the initial state):
   1. at rider steps ((k-1) % steps_per_rider == 0): Algorithm 1 from the rider sample, the motor

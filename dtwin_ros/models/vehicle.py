@@ -92,5 +92,6 @@ def step(
 
 
 def motor_inertia_kgm2(p: VehicleParams, drivetrain_inertia_kgm2: float) -> float:
-    """J at the motor shaft of the loaded motorcycle: m (r/N)^2 + rotating parts (docs/DESIGN.md §4)."""
+    """J at the motor shaft of the loaded motorcycle: m (r/N)^2 + rotating parts
+    (docs/DESIGN.md §4)."""
     return p.mass_kg * (p.wheel_radius_m / p.sprocket_ratio) ** 2 + drivetrain_inertia_kgm2
