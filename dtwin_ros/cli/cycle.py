@@ -7,8 +7,8 @@ MISSED (studies/trace.py: a warning in the terminal and `trace.missed` in the re
 that cannot keep up rides a slower, cheaper ride and its Wh/km is not comparable), and the range.
 OUT: report.json, timeseries.csv, cycle.png (replay/reports/cycle_outputs.py).
 
-Range: `range_km` is the old estimate, usable pack energy over the cycle's consumption at the
-OCV (E_usable = C * integral of OCV dSoC from SoC 0.1 to 1.0, Table 6 capacity, eq. 26 map;
+Range: `range_km` is the usable-energy estimate: usable pack energy over the cycle's consumption
+at the OCV (E_usable = C * integral of OCV dSoC from SoC 0.1 to 1.0, Table 6 capacity, eq. 26 map;
 range = distance * E_usable / the OCV-side energy the cycle used). --to-cutoff rides the cycle
 again and again from a full pack down to the pack's cut-off instead (studies/cutoff.py:
 voltage sag, current limit and SoC floor) and reports it under `range.to_cutoff_km`.

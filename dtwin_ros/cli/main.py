@@ -27,13 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     sub.required = True
     for name in SUBCOMMAND_MODULES:
-        try:
-            module = importlib.import_module(f'dtwin_ros.cli.{name}')
-        except ModuleNotFoundError as exc:  # a sub-command not written yet
-            if exc.name == f'dtwin_ros.cli.{name}':
-                continue
-            raise
-        module.register(sub)
+        importlib.import_module(f'dtwin_ros.cli.{name}').register(sub)
     return parser
 
 

@@ -34,9 +34,6 @@ from dtwin_ros.replay.reports.route_html import profile_csv, render_route_html
 from dtwin_ros.replay.route import CRUISE_KMH, RouteProfile, predict_route, profile_route
 from dtwin_ros.studies.trace import MISS_KMH, trace_verdict
 
-JSON_KEYS = ('distance_m', 'ascent_m', 'descent_m', 'duration_s', 'energy_wh', 'wh_per_km',
-             'soc_change_pct', 'range_km', 'max_grade_pct')
-
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(

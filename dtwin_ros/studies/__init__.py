@@ -1,1 +1,1 @@
-"""Design studies (issue #13): rides, per-ride metrics, range to cut-off, performance."""
+"""Design studies: rides, per-ride metrics, range to cut-off, performance."""

@@ -10,9 +10,9 @@ the trace), trace_shortfall_s and trace_missed (studies/trace.py), avg_speed_kmh
 the ride's time), the breakdown (models/breakdown.py: aero_wh ... regen_wh), and with to_cutoff
 the range by riding the ride down to the pack's cut-off (studies/cutoff.py: range_km,
 range_cutoff_km, range_laps, range_stop, range_ocv_wh, range_soc_end, range_voltage_end_v;
-without it the same keys, NaN, range_stop 'not computed'), next to the old estimate
-usable_range_km (usable pack Wh over the ride's OCV-side Wh, cli/ride.py's rule). No run time
-in the dict (it would break the bit-for-bit rule): time the call to measure it.
+without it the same keys, NaN, range_stop 'not computed'), next to the simple
+estimate usable_range_km (usable pack Wh over the ride's OCV-side Wh, cli/ride.py's rule). No run
+time in the dict (it would break the bit-for-bit rule): time the call to measure it.
 
 performance_metrics: full throttle (1.0) from rest on a flat road in still air for PERF_DURATION_S
 at the config's initial SoC. t_0_50_s: the first time the bike reaches 50 km/h (linear between
@@ -39,7 +39,7 @@ RECORDS_PER_S = 100  # record every fast_rate / 100 steps (10 at 1 kHz): peaks a
 CURRENT_LIMIT_BAND = 0.02  # "at the limit": I >= (1 - 2 %) * bus_current_upper_a
 PERF_DURATION_S = 120.0  # long enough for the Roam Air to settle at its top speed
 TOP_WINDOW_S = 5.0
-USABLE_SOC = (0.1, 1.0)  # the old estimate's window (cli/ride.py)
+USABLE_SOC = (0.1, 1.0)  # the usable-energy estimate's window (cli/ride.py)
 
 
 def record_every(config: TwinConfig) -> int:

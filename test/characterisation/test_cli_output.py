@@ -1,5 +1,5 @@
 """`dtwin characterise regen` prints a short summary in words (no NaN walls); `characterise
-coastdown` rejects a run given twice (issue 11, section 7)."""
+coastdown` rejects a run given twice."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Every `dtwin ... --help` speaks of user-level things: no internal module paths, no Python
-names (issue 11, section 7). Walks the real parser, so a new sub-command is checked too."""
+names. Walks the real parser, so a new sub-command is checked too."""
 
 from __future__ import annotations
 

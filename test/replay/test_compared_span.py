@@ -1,5 +1,5 @@
 """The compared span: scores, plots (report.html, PNG) cover it only, and a short one is said to
-be short on the terminal, in report.json, report.md and report.html (issue 11, section 7)."""
+be short on the terminal, in report.json, report.md and report.html."""
 
 from __future__ import annotations
 

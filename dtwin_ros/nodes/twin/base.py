@@ -183,7 +183,7 @@ class TwinNode(Node):
         self.dt_s = options.dt_s
         self.dt_ns = step_ns(options.dt_s)
         self.spr = options.steps_per_rider
-        self.model = model if model is not None else self._build_checked(self.values)
+        self.model = model if model is not None else self.build_model(self.values)
         if self.has_parameter('input_timeout_s'):
             self.input_timeout_s = float(self.get_parameter('input_timeout_s').value)
         else:
@@ -226,9 +226,6 @@ class TwinNode(Node):
                 value = resolve(key, value)
             declared[key] = value
         return declared
-
-    def _build_checked(self, values: dict[str, Any]) -> Any:
-        return self.build_model(values)
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         values = dict(self.values)
@@ -495,5 +492,3 @@ class TwinNode(Node):
         """Real time: whether the node can take its first step (beyond one of each input)."""
         return True
 
-
-Factory = Callable[..., TwinNode]

@@ -1,5 +1,5 @@
 """report.html as a reader sees it: a headline with Wh/km, the reason of an incomplete run,
-legends off the data, 5-8 nice ticks per axis (issue 11, section 7)."""
+legends off the data, 5-8 nice ticks per axis."""
 
 from __future__ import annotations
 
