@@ -17,6 +17,7 @@ setup(
         ('share/' + package_name + '/config/studies', glob('config/studies/*.yaml')),
         ('share/' + package_name + '/bags', glob('bags/*')),
         ('share/' + package_name + '/cycles', glob('cycles/*')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.xml')),
     ],
     package_data={package_name: ['py.typed']},
     install_requires=['setuptools'],

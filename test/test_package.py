@@ -48,3 +48,74 @@ def test_licence_file_matches_setup_and_manifest() -> None:
     assert "license='Apache-2.0'" in (REPO / 'setup.py').read_text()
     text = (REPO / 'LICENSE').read_text()
     assert 'Apache License' in text and 'Version 2.0, January 2004' in text
+
+
+def setup_kwargs(monkeypatch) -> dict:  # noqa: ANN001
+    """What setup.py hands setuptools.setup (run from the repo root, as pip does)."""
+    import runpy
+
+    import setuptools
+
+    seen: dict = {}
+    monkeypatch.setattr(setuptools, 'setup', lambda **kw: seen.update(kw))
+    monkeypatch.chdir(REPO)
+    runpy.run_path(str(REPO / 'setup.py'), run_name='__main__')
+    return seen
+
+
+def console_scripts(kwargs: dict) -> dict[str, str]:
+    return dict(line.replace(' ', '').split('=', 1)
+                for line in kwargs['entry_points']['console_scripts'])
+
+
+def known_parameters(executable: str) -> set[str]:
+    from dtwin_ros.cli.player import PARAMETERS as PLAYER
+    from dtwin_ros.cli.validator import PARAMETERS as VALIDATOR
+    from dtwin_ros.nodes.dashboard.node import PARAMETERS as DASHBOARD
+    from dtwin_ros.nodes.twin.run_params import run_parameters
+    from dtwin_ros.params import SCHEMA, SHARED
+
+    harness = {'trip_player': PLAYER, 'validator': VALIDATOR, 'dashboard': DASHBOARD}
+    if executable in harness:
+        return set(harness[executable])
+    return {*SCHEMA[executable], *SHARED, *run_parameters(executable)}
+
+
+def substitute(text: str, args: dict[str, str]) -> str:
+    """launch's $(find-pkg-share dtwin_ros) -> the repository (what setup.py installs there),
+    $(var NAME) -> the argument's default."""
+    for _ in range(5):
+        text = text.replace('$(find-pkg-share dtwin_ros)', str(REPO))
+        text = re.sub(r'\$\(var (\w+)\)', lambda m: args[m.group(1)], text)
+    assert '$(' not in text, f'unresolved substitution in {text!r}'
+    return text
+
+
+def test_twin_launch_file_runs_installed_executables_with_existing_files(monkeypatch) -> None:
+    launch = REPO / 'launch' / 'twin.launch.xml'
+    root = ET.parse(launch).getroot()
+    assert root.tag == 'launch'
+    args = {a.get('name'): a.get('default') for a in root.iter('arg')}
+    kwargs = setup_kwargs(monkeypatch)
+    scripts = console_scripts(kwargs)
+    installed = {dest: files for dest, files in kwargs['data_files']}
+    assert 'launch/twin.launch.xml' in installed['share/dtwin_ros/launch']
+    nodes = root.findall('node')
+    assert {n.get('exec') for n in nodes} == {'battery', 'controller', 'motor', 'vehicle',
+                                               'trip_player', 'validator', 'dashboard'}
+    for node in nodes:
+        exe = node.get('exec')
+        assert node.get('pkg') == 'dtwin_ros'
+        assert exe in scripts, f'{exe}: not a console script of setup.py'
+        known = known_parameters(exe)
+        for param in node.findall('param'):
+            if param.get('from') is not None:
+                path = Path(substitute(param.get('from'), args))
+                assert path.is_file(), f'{exe}: parameter file {path} does not exist'
+                installed_as = str(path.relative_to(REPO))
+                assert any(installed_as in files for files in installed.values()), \
+                    f'{installed_as}: not installed by setup.py'
+            else:
+                assert param.get('name') in known, f'{exe}: unknown parameter {param.get("name")}'
+                substitute(param.get('value'), args)
+    assert Path(substitute(args['bag'], args)).is_file()

@@ -1,8 +1,10 @@
 """`python -m dtwin_ros.cli.player BAG [options]`: the trip player as its own process, feeding a
 graph started elsewhere (another process, another machine that opted in to wider discovery, or
 hardware). Options follow `ros2 bag play` where they mean the same; see nodes/harness/player.py
-for the pacing rules. Exit codes: 0 played to the end, 2 bad arguments or bag, 3 the player failed
-(no subscribers within --wait-timeout), 130 stopped early (Ctrl-C).
+for the pacing rules. Every option is also a ROS parameter of the `trip_player` node
+(PARAMETERS; `--ros-args -p rate:=2.0 --params-file config/harness.yaml`), which overrides the
+option. Exit codes: 0 played to the end, 2 bad arguments or bag, 3 the player failed (no
+subscribers within --wait-timeout), 130 stopped early (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -13,12 +15,28 @@ import sys
 from pathlib import Path
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.nodes.parameters import Param
 from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
 
 EXIT_FAILED = 3
 EXIT_INTERRUPTED = 130
 DEFAULT_WAIT_FOR = 'controller,vehicle'
 FLUSH_S = 2.0
+PARAMETERS = {
+    'bag': Param('', 'trip bag (.mcap or rosbag2 directory)'),
+    'config': Param([], 'parameter files layered over config/roam_air.yaml'),
+    'rate': Param(0.0, 'pace at R x real time (0: lockstep as fast as the graph goes, '
+                       'free-running at 1)'),
+    'free_running': Param(False, 'publish on the wall clock without waiting for the graph'),
+    'start_offset_s': Param(0.0, 'start this far into the trip, s'),
+    'duration_s': Param(0.0, 'play this long, s (0: to the end)'),
+    'loop': Param(False, 'play the span again and again'),
+    'start_paused': Param(False, 'start paused (resume on /trip_player/control)'),
+    'window': Param(5, 'lockstep: rider periods published ahead of the graph'),
+    'wait_for': Param(DEFAULT_WAIT_FOR, 'roles whose subscriptions to wait for ("none")'),
+    'wait_timeout_s': Param(60.0, 'fail when the subscribers are not there after this, s'),
+    'remap': Param([], 'topic remapping rules FROM:=TO'),
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 'telemetry (/telemetry/battery, /telemetry/motor, '
                                 '/telemetry/rider, /gps/fix), stamped in sim time.',
                                 epilog=ROS_ARGS_HELP)
-    p.add_argument('bag', type=Path, help='trip bag (.mcap or rosbag2 directory)')
+    p.add_argument('bag', type=Path, nargs='?',
+                   help='trip bag (.mcap or rosbag2 directory; or the ROS parameter bag)')
     p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
                    help='parameter file layered over config/roam_air.yaml (repeatable: later '
                    'files override earlier ones)')
@@ -78,41 +97,51 @@ def run_player(argv: list[str] | None = None) -> int:
 
     from dtwin_ros.nodes.contract import ROLES
     from dtwin_ros.nodes.harness.player import TripPlayer, initial_state_at, played_span
+    from dtwin_ros.nodes.parameters import declare_values, read_parameters
     from dtwin_ros.nodes.twin.base import RunOptions
     from dtwin_ros.params import config_layers, load_config, rates
     from dtwin_ros.progress import Progress
     from dtwin_ros.replay.prepare import prepare_trip
 
+    context = Context()
+    rclpy.init(context=context, args=ros_argv)
     try:
-        if args.window < 1:
-            raise DtwinError(f'--window must be >= 1, got {args.window}')
-        prepared = prepare_trip(args.bag, load_config(*config_layers(args.config)))
+        values = read_parameters(context, 'trip_player', PARAMETERS, option_values(args))
+        if not values['bag']:
+            raise DtwinError('no trip bag: give BAG or the ROS parameter bag')
+        if values['window'] < 1:
+            raise DtwinError(f'window must be >= 1, got {values["window"]}')
+        rate = values['rate'] or None
+        duration = values['duration_s'] or None
+        prepared = prepare_trip(Path(values['bag']),
+                                load_config(*config_layers(values['config'])))
         dt_s, spr = rates(prepared.config)
-        _, span_s = played_span(prepared, args.start_offset, args.duration)
-        n_steps = 0 if args.loop else int(round(span_s / dt_s))
-        present = tuple(r for r in args.wait_for.split(',') if r and r != 'none')
+        _, span_s = played_span(prepared, values['start_offset_s'], duration)
+        n_steps = 0 if values['loop'] else int(round(span_s / dt_s))
+        present = tuple(r for r in values['wait_for'].split(',') if r and r != 'none')
         unknown = [r for r in present if r not in ROLES]
         if unknown:
-            raise DtwinError(f'--wait-for: unknown role {unknown[0]!r} (expected any of '
+            raise DtwinError(f'wait_for: unknown role {unknown[0]!r} (expected any of '
                              + ', '.join(ROLES) + ' or none)')
-        options = RunOptions(dt_s, spr, n_steps, bool(args.free_running), present,
-                             startup_timeout_s=args.wait_timeout)
+        options = RunOptions(dt_s, spr, n_steps, values['free_running'], present,
+                             startup_timeout_s=values['wait_timeout_s'])
     except DtwinError as exc:
+        rclpy.try_shutdown(context=context)
         print(f'dtwin player: error: {exc}', file=sys.stderr)
         return 2
     progress = Progress(total_steps=n_steps, dt_s=dt_s, label=prepared.name)
-    context = Context()
-    rclpy.init(context=context, args=ros_argv)
     player = None
     try:
-        player = TripPlayer(prepared, options, start_offset_s=args.start_offset,
-                            duration_s=args.duration, rate=args.rate, loop=args.loop,
-                            remap=args.remap, start_paused=args.start_paused, window=args.window,
+        player = TripPlayer(prepared, options, start_offset_s=values['start_offset_s'],
+                            duration_s=duration, rate=rate, loop=values['loop'],
+                            remap=values['remap'], start_paused=values['start_paused'],
+                            window=values['window'],
                             progress=lambda done, _total: progress.update(done), context=context)
+        declare_values(player, PARAMETERS, values)
         state = initial_state_at(prepared, player.start_offset_s)
         player.get_logger().info(
             f'{prepared.name}: {span_s:g} s from {player.start_offset_s:g} s'
-            f'{" (looped)" if args.loop else ""}; the graph starts from initial_soc='
+            f'{" (looped)" if values["loop"] else ""}; the graph starts from initial_soc='
             f'{state["initial_soc"]:.4f}, initial_speed_rpm={state["initial_speed_rpm"]:.1f}')
         executor = EventsExecutor(context=context)
         executor.add_node(player)
@@ -137,6 +166,16 @@ def run_player(argv: list[str] | None = None) -> int:
         print(f'dtwin player: error: {player.error}', file=sys.stderr)
         return EXIT_FAILED
     return 0
+
+
+def option_values(args: argparse.Namespace) -> dict[str, object]:
+    """The command-line options as the defaults of PARAMETERS."""
+    return {'bag': str(args.bag or ''), 'config': [str(c) for c in args.config],
+            'rate': float(args.rate or 0.0), 'free_running': bool(args.free_running),
+            'start_offset_s': float(args.start_offset), 'duration_s': float(args.duration or 0.0),
+            'loop': bool(args.loop), 'start_paused': bool(args.start_paused),
+            'window': int(args.window), 'wait_for': args.wait_for,
+            'wait_timeout_s': float(args.wait_timeout), 'remap': list(args.remap)}
 
 
 if __name__ == '__main__':

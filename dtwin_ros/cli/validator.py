@@ -1,9 +1,18 @@
 """`python -m dtwin_ros.cli.validator [--bag BAG]`: the validator node (nodes/validation/) as its
-own process, scoring a graph and a player running elsewhere; prints the final values as JSON."""
+own process, scoring a graph and a player running elsewhere; prints the final values as JSON.
+Every option is also a ROS parameter of the `validator` node (PARAMETERS), which overrides it."""
 
 from __future__ import annotations
 
+from dtwin_ros.nodes.parameters import Param
 from dtwin_ros.nodes.validation.validator import Validator
+
+PARAMETERS = {
+    'bag': Param('', 'the trip being played: Wh/km over its smoothed GPS path'),
+    'config': Param([], 'parameter files layered over config/roam_air.yaml'),
+    'start_offset_s': Param(0.0, "the player's start_offset_s (with bag)"),
+    'record_every': Param(10, 'score every N-th fast step of the predicted topics'),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -19,6 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.experimental import EventsExecutor
 
     from dtwin_ros.errors import DtwinError
+    from dtwin_ros.nodes.parameters import declare_values, read_parameters
     from dtwin_ros.params import battery_params, config_layers, load_config, rates
     from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
 
@@ -40,26 +50,34 @@ def main(argv: list[str] | None = None) -> int:
         print(f'dtwin validator: error: {exc}', file=sys.stderr)
         return 2
     args = p.parse_args(rest)
+    rclpy.init(args=ros_argv)
     try:
+        values = read_parameters(None, 'validator', PARAMETERS, {
+            'bag': str(args.bag or ''), 'config': [str(c) for c in args.config],
+            'start_offset_s': float(args.start_offset), 'record_every': int(args.record_every)})
+        if values['record_every'] < 1:
+            raise DtwinError(f'record_every must be >= 1, got {values["record_every"]}')
         distance = None
-        if args.bag is not None:
+        layers = config_layers(values['config'])
+        if values['bag']:
             from dtwin_ros.nodes.harness.player import played_span
             from dtwin_ros.replay.live import trip_distance
             from dtwin_ros.replay.prepare import prepare_trip
-            prepared = prepare_trip(args.bag, load_config(*config_layers(args.config)))
+            prepared = prepare_trip(Path(values['bag']), load_config(*layers))
             config = prepared.config
-            first, _ = played_span(prepared, args.start_offset)
+            first, _ = played_span(prepared, values['start_offset_s'])
             distance = trip_distance(prepared, first * prepared.rider_period_s)
         else:
-            config = load_config(*config_layers(args.config))
+            config = load_config(*layers)
         dt_s, _ = rates(config)
         battery = battery_params(config)
     except DtwinError as exc:
+        rclpy.try_shutdown()
         print(f'dtwin validator: error: {exc}', file=sys.stderr)
         return 2
-    rclpy.init(args=ros_argv)
-    node = Validator(dt_s, record_every=args.record_every, battery=battery,
+    node = Validator(dt_s, record_every=values['record_every'], battery=battery,
                      distance_m_at=distance)
+    declare_values(node, PARAMETERS, values)
     executor = EventsExecutor()
     executor.add_node(node)
     try:  # in slices: an EventsExecutor blocked in spin() does not wake on Ctrl-C

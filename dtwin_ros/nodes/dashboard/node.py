@@ -4,6 +4,8 @@
 
 then open Foxglove, "Open connection" -> Foxglove WebSocket -> ws://127.0.0.1:8765, and import
 config/foxglove_layout.json. What is served, and in which time base: `dashboard_feed.py`.
+The options are also ROS parameters of the `dashboard` node (PARAMETERS: port, host, rate_hz;
+`--ros-args -p port:=0 --params-file config/harness.yaml`), which override them.
 
 The WebSocket server is the Foxglove SDK's, in `dashboard_server.DashboardServer`, behind a
 front (dashboard_front.py) that owns the port, binds 127.0.0.1 unless told otherwise and lets in
@@ -65,11 +67,17 @@ from dtwin_ros.nodes.dashboard.server import (
     DashboardServer,
     LiveDashboard,
 )
+from dtwin_ros.nodes.parameters import Param, declare_values, read_parameters
 from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
 
 __all__ = ['DashboardNode', 'DashboardProcess', 'LiveDashboard', 'main', 'serve',
            'spawn_dashboard', 'start_dashboard']
 
+PARAMETERS = {
+    'port': Param(DEFAULT_PORT, 'WebSocket port (0: any free port)'),
+    'host': Param(DEFAULT_HOST, 'address to bind'),
+    'rate_hz': Param(DEFAULT_RATE_HZ, 'most messages per channel per second of sim time'),
+}
 SPIN_SLICE_S = 0.1  # how often serve() looks at its stop flag
 # An observer's QoS: best effort, so a reliable publisher never waits for the dashboard.
 DASHBOARD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -245,7 +253,10 @@ def serve(port: int, host: str, rate_hz: float, domain_id: int | None = None,
     rclpy.init(context=context, domain_id=domain_id, args=ros_args or ['dashboard'],
                signal_handler_options=SignalHandlerOptions.NO)
     try:
-        node = DashboardNode(port, host, rate_hz, context=context)
+        values = read_parameters(context, 'dashboard', PARAMETERS,
+                                 {'port': int(port), 'host': host, 'rate_hz': float(rate_hz)})
+        node = DashboardNode(values['port'], values['host'], values['rate_hz'], context=context)
+        declare_values(node, PARAMETERS, values)
         executor = EventsExecutor(context=context)
         executor.add_node(node)
         print(f'dashboard: serving {node.url} (Foxglove WebSocket)', flush=True)

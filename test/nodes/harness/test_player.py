@@ -214,3 +214,7 @@ def test_cli_plays_a_bag_to_the_end_and_rejects_bad_arguments(trip_bag):
     bad = subprocess.run([*command, '--remap', 'nonsense'], capture_output=True, text=True,
                          timeout=60, env=env)
     assert bad.returncode == 2 and "--remap 'nonsense': expected FROM:=TO" in bad.stderr
+    bad = subprocess.run([*command, '--ros-args', '-p', 'window:=0'], capture_output=True,
+                         text=True, timeout=60, env=env)  # a ROS parameter overrides --window
+    assert bad.returncode == 2 and bad.stderr.strip() == 'dtwin player: error: window must be ' \
+        '>= 1, got 0'
