@@ -5,7 +5,8 @@ the energy drawn from the battery (Wh, Wh/km: the paper's Table 12 quantities), 
 (the breakdown, models/breakdown.py), how closely the trace was followed and whether it was
 MISSED (studies/trace.py: a warning in the terminal and `trace.missed` in the report, since a bike
 that cannot keep up rides a slower, cheaper ride and its Wh/km is not comparable), and the range.
-OUT: report.json, timeseries.csv, cycle.png (replay/reports/cycle_outputs.py).
+OUT: report.json, report.html (replay/reports/cycle_html.py), timeseries.csv, cycle.png
+(replay/reports/cycle_outputs.py).
 
 Range: `range_km` is the usable-energy estimate: usable pack energy over the cycle's consumption
 at the OCV (E_usable = C * integral of OCV dSoC from SoC 0.1 to 1.0, Table 6 capacity, eq. 26 map;
@@ -34,12 +35,14 @@ from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.progress import Progress
+from dtwin_ros.replay.reports.cycle_html import render_cycle_html
 from dtwin_ros.replay.reports.cycle_outputs import (
     FIGURE_NAME,
     TIMESERIES_NAME,
     plot_cycle,
     write_timeseries,
 )
+from dtwin_ros.replay.reports.modelled import modelled_text, modelled_vehicle
 from dtwin_ros.replay.reports.report import jsonable
 from dtwin_ros.studies.cutoff import range_to_cutoff
 from dtwin_ros.studies.metrics import record_every, run_metrics
@@ -113,6 +116,11 @@ def run(args: argparse.Namespace) -> int:
         partial = out / 'report.json.partial'
         partial.write_text(json.dumps(jsonable(report), indent=2, allow_nan=False) + '\n')
         os.replace(partial, out / 'report.json')
+        partial = out / 'report.html.partial'
+        partial.write_text(render_cycle_html(report, result, trace_mps, spr * dt_s,
+                                             modelled_text(report['vehicle'])),
+                           encoding='utf-8')
+        os.replace(partial, out / 'report.html')
     except OSError as exc:
         raise DtwinError(f'--out {out}: cannot write ({exc.strerror or exc})') from None
     e, tr = report['energy'], report['trace']
@@ -173,6 +181,7 @@ def make_report(name: str, engine: str, result: RunResult, trace_mps: np.ndarray
         'range': {'usable_estimate_km': range_km, 'to_cutoff_km': None},
         'distance_km': m['distance_km'],
         'gross_mass_kg': m['gross_mass_kg'],
+        'vehicle': modelled_vehicle(config, models.battery),
         'soc': {'start': float(soc[0]), 'end': float(soc[-1])},
         'trace': {'rms_error_kmh': m['trace_rms_kmh'], 'max_error_kmh': m['trace_max_kmh'],
                   'time_outside_2kmh_s': m['time_outside_2kmh_s'],

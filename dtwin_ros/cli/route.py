@@ -30,6 +30,7 @@ from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.params import TwinConfig, build_models, rates
 from dtwin_ros.progress import Progress
+from dtwin_ros.replay.reports.modelled import modelled_vehicle
 from dtwin_ros.replay.reports.route_html import profile_csv, render_route_html
 from dtwin_ros.replay.route import CRUISE_KMH, RouteProfile, predict_route, profile_route
 from dtwin_ros.studies.trace import MISS_KMH, trace_verdict
@@ -92,6 +93,7 @@ def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: Run
         'soc_start': float(soc[0]), 'soc_end': float(soc[-1]),
         'usable_pack_wh': ride.usable_pack_wh,
         'gross_mass_kg': float(config.node('vehicle')['gross_mass_kg']),
+        'vehicle': modelled_vehicle(config, bp),
         'engine': 'fused', 'steps': int(result.steps), 'wall_s': float(result.wall_s),
         'notes': [*fixes.notes, *profile.notes],
         'breakdown': energy_breakdown(result.energy_j, bp, float(soc[0]), float(soc[-1])),
@@ -108,6 +110,8 @@ def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: Run
         recorded['odometer_m'] = float(fixes.odometer_m[-1] - fixes.odometer_m[0])
     if fixes.soc_pct is not None:
         recorded['soc_change_pct'] = float(fixes.soc_pct[-1] - fixes.soc_pct[0])
+        recorded['soc_start_pct'] = float(fixes.soc_pct[0])
+        recorded['soc_end_pct'] = float(fixes.soc_pct[-1])
     if recorded:
         report['recorded'] = recorded  # the logging vehicle's own figures, for reference
     return report
@@ -141,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
             args.out.mkdir(parents=True, exist_ok=True)
             _write(args.out / 'route.csv', profile_csv(profile, result))
             _write(args.out / 'report.json', json.dumps(report, indent=2) + '\n')
-            _write(args.out / 'report.html', render_route_html(report, profile, result))
+            _write(args.out / 'report.html', render_route_html(report, profile, result, fixes))
         except OSError as exc:
             raise DtwinError(f'--out {args.out}: cannot write ({exc.strerror or exc})') from None
     for note in report['notes']:

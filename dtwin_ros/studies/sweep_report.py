@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from dtwin_ros.replay.reports.html_report import CSS
+from dtwin_ros.studies.variants import display_name
 
 BREAKDOWN = (('aero_wh', 'aerodynamic'), ('rolling_wh', 'rolling'), ('grade_wh', 'grade'),
              ('friction_wh', 'friction'), ('copper_wh', 'copper'), ('inverter_wh', 'inverter'),
@@ -99,7 +100,7 @@ def parameter_figure(rows: Sequence[Mapping[str, Any]], parameter: str) -> Any:
                     marker='o', label=str(ride))
     for ax, label in ((ax_wh, 'energy per km (Wh/km)'),
                       (ax_range, RANGE_LABELS[range_key(rows)])):
-        ax.set_xlabel(parameter)
+        ax.set_xlabel(display_name(parameter))
         ax.set_ylabel(label)
         ax.ticklabel_format(axis='y', useOffset=False)
         ax.grid(True, color='#e3e3e3')
@@ -150,34 +151,49 @@ def pareto_figure(points: Sequence[tuple[str, float, float]],
     return fig
 
 
+def variant_label(name: str) -> str:
+    """'sprocket_ratio=3.5,capacity_ah=30' -> 'sprocket_ratio = 3.5, capacity_ah = 30'."""
+    return ', '.join(part.replace('=', ' = ', 1) for part in str(name).split(','))
+
+
 def breakdown_figure(rows: Sequence[Mapping[str, Any]]) -> Any | None:
+    """Per ride, one horizontal stacked bar per variant (its name on the left, in full)."""
     rides = _group(rows, 'ride')
     if not any(key in row for row in rows for key, _ in BREAKDOWN):
         return None
-    fig, axes = figure(len(rides), max(6.0, 3.4 * len(rides)), 4.2)
+    variants = list(dict.fromkeys(str(r['variant']) for r in rows))  # one row of bars each
+    at = {v: len(variants) - 1 - i for i, v in enumerate(variants)}  # the first at the top
+    longest = max(len(variant_label(v)) for v in variants)
+    fig, axes = figure(len(rides), max(7.0, 0.07 * longest + 3.2 * len(rides)),
+                       max(2.6, 1.2 + 0.28 * len(variants)))
     colours = ('#1f77b4', '#ff7f0e', '#8c564b', '#7f7f7f', '#2ca02c', '#9467bd', '#d62728')
-    for ax, (ride, ride_rows) in zip(axes, rides.items(), strict=True):
-        labels = [str(r['variant']) for r in ride_rows]
+    for i, (ax, (ride, ride_rows)) in enumerate(zip(axes, rides.items(), strict=True)):
+        y = [at[str(r['variant'])] for r in ride_rows]
         per_km = [1.0 / d if (d := number(r.get('distance_km'))) else math.nan for r in ride_rows]
-        bottom = [0.0] * len(ride_rows)
+        left = [0.0] * len(ride_rows)
         for (key, label), colour in zip(BREAKDOWN, colours, strict=True):
-            heights = [(number(r.get(key)) or 0.0) * k for r, k in zip(ride_rows, per_km,
-                                                                       strict=True)]
-            ax.bar(labels, heights, bottom=bottom, color=colour, label=label)
-            bottom = [b + h for b, h in zip(bottom, heights, strict=True)]
+            widths = [(number(r.get(key)) or 0.0) * k for r, k in zip(ride_rows, per_km,
+                                                                      strict=True)]
+            ax.barh(y, widths, left=left, color=colour, label=label)
+            left = [a + w for a, w in zip(left, widths, strict=True)]
         regen = [-(number(r.get(REGEN[0])) or 0.0) * k for r, k in zip(ride_rows, per_km,
                                                                         strict=True)]
-        ax.bar(labels, regen, color='#17becf', label=REGEN[1])
-        ax.axhline(0.0, color='#444', lw=0.8)
+        ax.barh(y, regen, color='#17becf', label=REGEN[1])
+        ax.axvline(0.0, color='#444', lw=0.8)
         ax.set_title(str(ride), fontsize=10)
-        ax.set_ylabel('Wh/km')
-        ax.tick_params(axis='x', labelrotation=60, labelsize=7)
+        ax.set_xlabel('energy per km (Wh/km)')
+        ax.set_ylim(-0.6, len(variants) - 0.4)
+        ax.set_yticks([at[v] for v in variants],
+                      [variant_label(v) for v in variants] if i == 0 else [''] * len(variants),
+                      fontsize=8)
+        ax.grid(axis='x', color='#e3e3e3')
     axes[-1].legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.0, 1.0))
     return fig
 
 
 def results_table(rows: Sequence[Mapping[str, Any]], parameters: Sequence[str]) -> str:
-    head = ''.join(f'<th>{escape(h)}</th>' for h in ('variant', 'ride', *parameters,
+    head = ''.join(f'<th>{escape(h)}</th>' for h in ('variant', 'ride',
+                                                     *map(display_name, parameters),
                                                      *(c[1] for c in TABLE_COLUMNS),
                                                      'trace'))
     lines = [f'<table id="results"><caption>Results, one row per variant and ride</caption>'
@@ -202,7 +218,8 @@ def write_report(out_dir: str | Path, rows: Sequence[Mapping[str, Any]],
     figures: list[tuple[str, str, Any]] = []
     for p in parameters:
         stem = 'vs_' + ''.join(c if c.isalnum() else '_' for c in p).strip('_')
-        figures.append((stem, f'Wh/km and range against {p}', parameter_figure(rows, p)))
+        figures.append((stem, f'Wh/km and range against {display_name(p)}',
+                        parameter_figure(rows, p)))
     points = pareto_points(rows)
     if points:
         figures.append(('pareto', 'Range against 0\u201350 km/h time',

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from dtwin_ros.studies.variants import display_name
+
 
 def _panels(rows: list[dict[str, Any]]) -> list[tuple[str, str, list[dict[str, Any]]]]:
     panels: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -46,7 +48,8 @@ def _draw(ax: Any, method: str, group: list[dict[str, Any]]) -> None:
         ax.barh(y, col['at_high'] - base, color='tab:orange', label='parameter at high end')
         ax.axvline(0.0, color='black', lw=0.8)
         ax.set_xlabel(f'change from base {base[0]:.4g}')
-    ax.set_yticks(y, [f"{r['parameter']}\n[{r['low']:g}, {r['high']:g}]" for r in group][::-1],
+    ax.set_yticks(y, [f"{display_name(r['parameter'])}\n[{r['low']:g}, {r['high']:g}]"
+                      for r in group][::-1],
                   fontsize=8)
     ax.grid(axis='x', alpha=0.3)
 

@@ -114,6 +114,12 @@ def variant_name(values: Mapping[str, Any]) -> str:
     return ','.join(f'{name.rpartition(".")[2]}={_label(v)}' for name, v in values.items())
 
 
+def display_name(parameter: str) -> str:
+    """A parameter as figures and tables show it: '/**.gross_mass_kg' -> 'gross_mass_kg' (a
+    shared key), 'battery.capacity_ah' as it is."""
+    return str(parameter).removeprefix('/**.')
+
+
 def grid(axes: Mapping[str, Sequence[Any]]) -> list[Variant]:
     """The product of the axes' values, the last axis varying fastest."""
     names = list(axes)

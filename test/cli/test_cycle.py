@@ -1,6 +1,8 @@
-"""`dtwin cycle`: WMTC part 1 through the twin with the rider model; report.json; bad CSVs."""
+"""`dtwin cycle`: WMTC part 1 through the twin with the rider model; report.json, report.html,
+cycle.png; bad CSVs."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,7 @@ from dtwin_ros.cli.main import main
 from dtwin_ros.cli.ride import usable_energy_wh
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import build_models, load_config
+from dtwin_ros.replay.reports import cycle_outputs
 
 WMTC1 = Path(__file__).resolve().parents[1] / 'data' / 'wmtc_part1.csv'  # see test/data/README.md
 WMTC2 = Path(__file__).resolve().parents[2] / 'cycles' / 'wmtc_part2.csv'  # bundled, cycles/
@@ -83,6 +86,38 @@ def test_wmtc_part2_flags_the_missed_trace_at_313_kg(tmp_path, capsys, mass_kg, 
     if missed:  # the shortfall and its duration are in the report, named
         assert report['trace']['shortfall_kmh'] > 15.0 and report['trace']['shortfall_s'] >= 30
         assert 'not comparable' in report['trace']['missed_reason']
+    html = (tmp_path / 'report.html').read_text()
+    assert ('id="missed"' in html) is missed
+    assert f'gross mass {mass_kg:.1f} kg' in html
+
+
+def test_wmtc_part1_writes_an_html_report_like_the_others(wmtc_out, wmtc_report):
+    html = (wmtc_out / 'report.html').read_text()
+    for element in ('table id="cycle-summary"', 'table id="breakdown"', 'p class="meta" '
+                    'id="modelled"', 'svg id="plot-speed"', 'svg id="plot-power"',
+                    'svg id="plot-voltage"', 'svg id="plot-soc"'):
+        assert f'<{element}' in html, element
+    assert 'http' not in html.replace('http://www.w3.org/2000/svg', '')  # self-contained
+    wh_per_km = wmtc_report['energy']['predicted_wh_per_km']
+    assert f'<th scope="row">consumption (Wh/km)</th><td>{wh_per_km:,.1f}</td>' in html
+    assert re.search(r'modelled: roam_air\.yaml; gross mass 229\.2 kg; pack 45 Ah', html)
+    assert wmtc_report['vehicle']['gross_mass_kg'] == 229.2
+    assert 'id="missed"' not in html and 'id="incomplete"' not in html
+
+
+def test_cycle_png_has_a_legend_on_every_panel(tmp_path, monkeypatch):
+    figures = []
+    build = cycle_outputs.cycle_figure
+    monkeypatch.setattr(cycle_outputs, 'cycle_figure',
+                        lambda *a, **k: figures.append(build(*a, **k)) or figures[-1])
+    assert main(['cycle', str(slice_csv(tmp_path / 'c.csv', 60)), '--out', str(tmp_path)]) == 0
+    speed, power, voltage, soc = figures[0].axes  # soc: the voltage panel's right axis
+    labels = {name: [t.get_text() for t in ax.get_legend().get_texts()]
+              for name, ax in (('speed', speed), ('power', power), ('voltage', soc))}
+    assert labels['speed'][:2] == ['trace', 'twin (rider model)']
+    assert labels['power'] == ['battery power (+ discharging)']
+    assert labels['voltage'] == ['terminal voltage (left)', 'SoC (right)']
+    assert voltage.get_legend() is None  # one legend for the panel's two axes
 
 
 def test_to_cutoff_rides_the_cycle_down_to_the_cutoff(tmp_path):

@@ -182,6 +182,33 @@ def test_out_writes_the_report(tmp_path, capsys):
     assert r['breakdown']['terminal_wh'] == pytest.approx(r['energy_wh'], rel=1e-12)
     assert r['breakdown']['aero_wh'] > 0 and r['breakdown']['rolling_wh'] > 0
     assert r['trace']['trace_missed'] is False
+    # what it modelled, and the bike computer's odometer beside the prediction
+    assert r['vehicle'] == {'parameter_files': ['roam_air.yaml'], 'gross_mass_kg': 229.2,
+                            'pack_capacity_ah': 45.0, 'pack_ocv_v': pytest.approx([65.9, 84.0],
+                                                                                  abs=0.1),
+                            'pack_cutoff_v': 63.0}
+    modelled = re.search(r'<p class="meta" id="modelled">(.*?)</p>', html).group(1)
+    assert modelled.startswith('modelled: roam_air.yaml; gross mass 229.2 kg; pack 45 Ah, OCV ')
+    recorded = re.search(r'<table id="recorded">.*?</table>', html).group(0)
+    odometer = r['recorded']['odometer_m'] / 1000
+    assert f'<th scope="row">distance (km)</th><td>{odometer:,.2f}</td>' in recorded
+    assert 'SoC' not in recorded and 'id="plot-soc"' not in html  # the bike logs no SoC
+
+
+def test_the_report_shows_the_recorded_soc_beside_the_predicted(tmp_path, capsys):
+    out = tmp_path / 'out'
+    trip = real_dir() / 'e-scooter' / 'trip_1.csv'
+    r = route_json(capsys, str(trip), *SCOOTER_MAP, '--mass-kg', '100', '--out', str(out))
+    assert r['vehicle']['gross_mass_kg'] == 100.0
+    soc = [float(row['SoC']) for row in csv.DictReader(trip.open())]
+    assert r['recorded']['soc_start_pct'] == soc[0] and r['recorded']['soc_end_pct'] == soc[-1]
+    html = (out / 'report.html').read_text()
+    assert 'gross mass 100.0 kg' in html
+    recorded = re.search(r'<table id="recorded">.*?</table>', html).group(0)
+    assert f'<th scope="row">SoC at the start (%)</th><td>{soc[0]:.1f}</td>' in recorded
+    assert f'<td>{100 * r["soc_start"]:.1f}</td>' in recorded
+    plot = re.search(r'<svg[^>]*id="plot-soc".*?</svg>', html, re.S).group(0)
+    assert 'recorded by the vehicle' in plot and 'predicted' in plot
 
 
 def test_mass_and_wind_change_the_energy_the_right_way(tmp_path, capsys):

@@ -14,7 +14,12 @@ import yaml
 
 from dtwin_ros.studies.spec import load_spec
 from dtwin_ros.studies.sweep import run_study
-from dtwin_ros.studies.sweep_report import pareto_front, write_report
+from dtwin_ros.studies.sweep_report import (
+    breakdown_figure,
+    pareto_front,
+    parameter_figure,
+    write_report,
+)
 from dtwin_ros.studies.table import METRICS, parameters_of, read_table
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -80,6 +85,31 @@ def test_report_has_the_plots_and_flags_a_missed_trace(tmp_path):
         assert selector in html
     assert 'b on hill' in html
     assert set(pareto_front([('a', 7.0, 95.0), ('b', 6.0, 90.0), ('d', 9.0, 50.0)])) == {'a', 'b'}
+
+
+def test_report_axes_and_breakdown_labels_are_readable(tmp_path):
+    """Axes name the parameter as a user writes it, without the `/**.` of a shared key; the
+    breakdown's bars carry each variant's full name, horizontally, once per variant."""
+    names = [f'gross_mass_kg={m:g},capacity_ah={c:g}' for m in (229.2, 313.2) for c in (30, 45)]
+    rows = [{'variant': v, 'ride': ride, '/**.gross_mass_kg': float(v.split(',')[0][14:]),
+             'battery.capacity_ah': 30.0, 'wh_per_km': 40.0 + i, 'range_km': 80.0 - i,
+             'distance_km': 2.0, 'aero_wh': 20.0, 'rolling_wh': 10.0, 'regen_wh': 3.0}
+            for i, v in enumerate(names) for ride in ('flat', 'hill')]
+    fig = parameter_figure(rows, '/**.gross_mass_kg')
+    assert [ax.get_xlabel() for ax in fig.axes] == ['gross_mass_kg', 'gross_mass_kg']
+    fig = breakdown_figure(rows)
+    first, second = fig.axes
+    ticks = [t.get_text() for t in first.get_yticklabels()]
+    assert sorted(ticks) == sorted(n.replace('=', ' = ').replace(',', ', ') for n in names)
+    top = max(zip(first.get_yticks(), ticks, strict=True))[1]
+    assert top == 'gross_mass_kg = 229.2, capacity_ah = 30'  # the first variant at the top
+    assert all(t.get_rotation() == 0 for t in first.get_yticklabels())
+    assert {t.get_text() for t in second.get_yticklabels()} == {''}  # shared rows, named once
+    assert first.get_xlabel() == 'energy per km (Wh/km)'
+    html = write_report(tmp_path, rows, ['/**.gross_mass_kg', 'battery.capacity_ah'],
+                        'labels').read_text()
+    assert '/**.' not in html and 'against gross_mass_kg' in html
+    assert '<th>battery.capacity_ah</th>' in html
 
 
 def test_ctrl_c_keeps_the_rows_already_finished(tmp_path):

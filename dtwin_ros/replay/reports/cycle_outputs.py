@@ -4,14 +4,16 @@ timeseries.csv: one row every 1 / TIMESERIES_HZ s of sim time (the run's records
 time_s, target_speed_kmh (the trace, linear between its samples), speed_kmh, battery_voltage_v,
 battery_current_a (+ discharging), battery_power_w, soc, motor_speed_rpm, motor_torque_nm,
 throttle, brake. cycle.png: bike speed against the trace (shortfalls beyond the missed-trace
-threshold shaded), battery power, terminal voltage and SoC. Both are written whole to a
-.partial file, then renamed into place, so an interrupt never leaves half a file.
+threshold shaded), battery power, terminal voltage and SoC, each panel with its legend
+(`cycle_figure`). Both are written whole to a .partial file, then renamed into place, so an
+interrupt never leaves half a file.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -63,6 +65,13 @@ def write_timeseries(path: Path, result: RunResult, trace_mps: np.ndarray,
 def plot_cycle(path: Path, name: str, result: RunResult, trace_mps: np.ndarray,
                rider_dt_s: float, miss_kmh: float, missed: bool) -> Path:
     """cycle.png (see the module docstring)."""
+    fig = cycle_figure(name, result, trace_mps, rider_dt_s, miss_kmh, missed)
+    return _replace(path, lambda p: fig.savefig(p, dpi=110, format='png'))
+
+
+def cycle_figure(name: str, result: RunResult, trace_mps: np.ndarray, rider_dt_s: float,
+                 miss_kmh: float, missed: bool) -> Any:
+    """The matplotlib Figure of cycle.png: three panels sharing the time axis."""
     from matplotlib.figure import Figure  # Agg canvas, no pyplot state
 
     t = result['time_s']
@@ -75,17 +84,22 @@ def plot_cycle(path: Path, name: str, result: RunResult, trace_mps: np.ndarray,
     ax_s.fill_between(t, speed, target, where=target - speed > miss_kmh, color='tab:red',
                       alpha=0.35, label=f'more than {miss_kmh:g} km/h slower')
     ax_s.set_ylabel('speed (km/h)')
-    ax_p.plot(t, result['battery_power_w'], color='tab:blue', lw=0.8)
+    ax_p.plot(t, result['battery_power_w'], color='tab:blue', lw=0.8,
+              label='battery power (+ discharging)')
     ax_p.set_ylabel('battery power (W)')
-    ax_v.plot(t, result['battery_voltage_v'], color='tab:orange', lw=0.8, label='voltage')
+    ax_v.plot(t, result['battery_voltage_v'], color='tab:orange', lw=0.8,
+              label='terminal voltage (left)')
     ax_v.set_ylabel('terminal voltage (V)')
     ax_soc = ax_v.twinx()
-    ax_soc.plot(t, 100.0 * result['soc'], color='tab:green', lw=1.0, label='SoC')
+    ax_soc.plot(t, 100.0 * result['soc'], color='tab:green', lw=1.0, label='SoC (right)')
     ax_soc.set_ylabel('SoC (%)')
     ax_v.set_xlabel('time (s)')
     ax_v.set_xlim(0.0, max(float(t[-1]), 1e-3))
     for ax in (ax_s, ax_p, ax_v):
         ax.grid(alpha=0.3)
-    ax_s.legend(loc='lower right', bbox_to_anchor=(1.0, 1.0), ncol=3, fontsize=8, frameon=False)
+    ax_s.legend(loc='best', fontsize=8)
+    ax_p.legend(loc='best', fontsize=8)
+    lines = ax_v.get_lines() + ax_soc.get_lines()  # both axes of the panel in one legend
+    ax_soc.legend(lines, [line.get_label() for line in lines], loc='lower left', fontsize=8)
     fig.suptitle(f'{name}: {result.engine} engine' + (' - TRACE MISSED' if missed else ''))
-    return _replace(path, lambda p: fig.savefig(p, dpi=110, format='png'))
+    return fig

@@ -2,8 +2,10 @@
 
 The route's map (svg#map, local east-north projection), the elevation profile (1 Hz GPS altitude
 and the Table 2 smoothed one, svg#plot-elevation), the speed recorded and followed by the rider
-model (svg#plot-speed), the predicted battery power (svg#plot-power), and the summary table
-(table#route-summary) of the report dict.
+model (svg#plot-speed), the predicted battery power (svg#plot-power), the summary table
+(table#route-summary) of the report dict, what was modelled (p#modelled: parameter files, mass,
+pack) and, when the file has them, the vehicle's own odometer and SoC beside the prediction
+(table#recorded, svg#plot-soc).
 """
 
 from __future__ import annotations
@@ -15,8 +17,10 @@ from typing import Any
 
 import numpy as np
 
+from dtwin_ros.io.route_input import RouteFixes
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.replay.reports.html_report import CSS
+from dtwin_ros.replay.reports.modelled import modelled_text
 from dtwin_ros.replay.reports.svg import line_plot, track_map
 from dtwin_ros.replay.route import RouteProfile
 
@@ -33,8 +37,36 @@ def _cell(value: Any, scale: float, digits: int) -> str:
     return f'{value * scale:,.{digits}f}'.replace('-', '\u2212')
 
 
+def _modelled(vehicle: Mapping[str, Any] | None) -> str:
+    if not vehicle:
+        return ''
+    return f'<p class="meta" id="modelled">{escape(modelled_text(vehicle))}</p>'
+
+
+def _recorded(report: Mapping[str, Any]) -> str:
+    rec = report.get('recorded') or {}
+    rows = []
+    if 'odometer_m' in rec:
+        rows.append(('distance (km)', _cell(rec['odometer_m'], 1e-3, 2),
+                     _cell(report.get('distance_m'), 1e-3, 2)))
+    if 'soc_change_pct' in rec:
+        rows.append(('SoC at the start (%)', _cell(rec['soc_start_pct'], 1, 1),
+                     _cell(report.get('soc_start'), 100, 1)))
+        rows.append(('SoC at the end (%)', _cell(rec['soc_end_pct'], 1, 1),
+                     _cell(report.get('soc_end'), 100, 1)))
+        rows.append(('SoC change (%)', _cell(rec['soc_change_pct'], 1, 2),
+                     _cell(report.get('soc_change_pct'), 1, 2)))
+    if not rows:
+        return ''
+    body = ''.join(f'<tr><th scope="row">{escape(label)}</th><td>{a}</td><td>{b}</td></tr>'
+                   for label, a, b in rows)
+    return ('<table id="recorded"><caption>Recorded by the vehicle and '
+            'predicted</caption><thead><tr><th></th><th>recorded</th><th>predicted</th></tr>'
+            f'</thead><tbody>{body}</tbody></table>')
+
+
 def render_route_html(report: Mapping[str, Any], profile: RouteProfile,
-                      result: RunResult) -> str:
+                      result: RunResult, fixes: RouteFixes | None = None) -> str:
     name = escape(str(report.get('trip')))
     rows = ''.join(f'<tr><th scope="row">{escape(label)}</th><td>{_cell(report.get(key), s, d)}'
                    '</td></tr>' for label, key, s, d in SUMMARY_ROWS)
@@ -51,8 +83,10 @@ def render_route_html(report: Mapping[str, Any], profile: RouteProfile,
         f'<p class="meta">source: {escape(str(report.get("source")))}; speed followed: '
         f'{escape(str(report.get("speed_source")))}; wind: {escape(str(report.get("wind")))}'
         '</p>',
+        _modelled(report.get('vehicle')),
         '<table id="route-summary"><caption>Predicted ride</caption><tbody>' + rows +
         '</tbody></table>',
+        _recorded(report),
         '<h2>Map</h2>', track_map('map', profile.lat_deg, profile.lon_deg),
         '<p class="meta">GPS track (1 Hz, jumps left out) in a local east\u2013north '
         'projection; circle: start, square: end.</p>',
@@ -64,6 +98,10 @@ def render_route_html(report: Mapping[str, Any], profile: RouteProfile,
         line_plot('plot-power', 'Predicted battery power (+ discharging)', 'battery power (W)',
                   [('predicted', t_sim, result['battery_power_w'])]),
     ]
+    if fixes is not None and fixes.soc_pct is not None and fixes.time_s is not None:
+        body.append(line_plot('plot-soc', 'State of charge: recorded and predicted', 'SoC (%)',
+                              [('recorded by the vehicle', fixes.time_s, fixes.soc_pct),
+                               ('predicted', t_sim, result['soc'] * 100.0)]))
     if notes:
         body.append(f'<h2>Notes</h2><ul id="notes">{notes}</ul>')
     body.append('<footer>dtwin_ros route report; self-contained page (no network).</footer>')
