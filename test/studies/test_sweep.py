@@ -16,8 +16,8 @@ from dtwin_ros.studies.spec import load_spec
 from dtwin_ros.studies.sweep import run_study
 from dtwin_ros.studies.sweep_report import (
     breakdown_figure,
-    pareto_front,
     parameter_figure,
+    pareto_front,
     write_report,
 )
 from dtwin_ros.studies.table import METRICS, parameters_of, read_table
