@@ -24,6 +24,7 @@ from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.controller import ControllerParams, mtpa_tables
 from dtwin_ros.models.motor import MotorParams
 from dtwin_ros.models.vehicle import VehicleParams, motor_inertia_kgm2
+from dtwin_ros.textfile import read_text
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'roam_air.yaml'
 NODES = ('battery', 'controller', 'motor', 'vehicle')
@@ -173,12 +174,9 @@ class TwinConfig:
 
 def read_yaml(path: Path, what: str) -> Any:
     """The YAML content of `path` (a `what`, e.g. 'parameter file'); DtwinError in one line."""
+    text = read_text(path, what)
     try:
-        return yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise DtwinError(f'{path}: {what} not found') from None
-    except IsADirectoryError:
-        raise DtwinError(f'{path}: is a directory, expected a {what}') from None
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise DtwinError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
 
@@ -263,10 +261,8 @@ def load_config(path: str | Path = DEFAULT_CONFIG, *more: str | Path) -> TwinCon
 
 def read_csv_map(path: Path, columns: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
     """Read a numeric CSV with a header row ('#' lines are comments); check for NaN and columns."""
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and ln[0] != '#']
-    except FileNotFoundError:
-        raise DtwinError(f'{path}: map file not found') from None
+    lines = [ln for ln in read_text(path, 'map file').splitlines()
+             if ln.strip() and ln[0] != '#']
     if len(lines) < 3:
         raise DtwinError(f'{path}: needs a header and at least two rows')
     header = [h.strip() for h in lines[0].split(',')]

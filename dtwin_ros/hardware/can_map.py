@@ -27,6 +27,7 @@ from typing import Any
 import yaml
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.textfile import read_text
 
 # Fields a topic carries, per direction (units in the names; currents paper sign, + = discharge).
 TOPIC_FIELDS: dict[tuple[str, str], tuple[str, ...]] = {
@@ -123,10 +124,9 @@ def load_dbc(path: str | Path) -> Any:
 def load_map(map_path: str | Path, dbc_path: str | Path) -> CanMap:
     """Read the signal map and check it against the DBC (every frame and signal it names)."""
     mp = Path(map_path)
-    if not mp.is_file():
-        raise DtwinError(f'{mp}: signal map not found')
+    text = read_text(mp, 'signal map')
     try:
-        doc = yaml.safe_load(mp.read_text())
+        doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise DtwinError(f'{mp}: not valid YAML ({" ".join(str(exc).split())[:120]})') from None
     if not isinstance(doc, dict) or not isinstance(doc.get('frames'), dict) or not doc['frames']:

@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.breakdown import BREAKDOWN_TERMS
+from dtwin_ros.params import read_yaml
 from dtwin_ros.studies.runner import RunStats
 from dtwin_ros.studies.sensitivity import METHODS, Design, analyze, design_of, write_sensitivity
 from dtwin_ros.studies.spec import StudySpec, load_spec
@@ -40,7 +40,7 @@ OUTPUTS = (*METRICS, 'distance_km', 'avg_speed_kmh', 'duration_s', 'soc_start',
 def load_sensitivity(path: str | Path) -> tuple[StudySpec, Design]:
     path = Path(path)
     spec = load_spec(path)  # every error of the spec, one line
-    raw = yaml.safe_load(path.read_text())
+    raw = read_yaml(path, 'spec file')
     sample = raw.get('sample')
     if not isinstance(sample, dict) or sample.get('method') not in METHODS:
         method = sample.get('method') if isinstance(sample, dict) else None
