@@ -106,6 +106,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    choices=('battery', 'controller', 'motor', 'vehicle'),
                    help='graph engines: leave this node out; another process (a BMS driver, a '
                         'motor-controller bridge) publishes its topics (repeatable)')
+    p.add_argument('--keep-temp', action='store_true',
+                   help='graph engines: keep the run\'s temporary folder (the parameter file an '
+                        'external node reads, the distributed children\'s logs); by default it '
+                        'is removed when the run ends')
     p.set_defaults(func=run)
 
 
@@ -119,6 +123,8 @@ def graph_hooks(args: argparse.Namespace, engine: str) -> dict[str, Any]:
     if hooks and engine == 'fused':
         raise DtwinError('--realtime and --external need a graph engine (--engine composed or '
                          'distributed)')
+    if getattr(args, 'keep_temp', False) and engine != 'fused':
+        hooks['keep_temp'] = True
     return hooks
 
 

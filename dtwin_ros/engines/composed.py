@@ -7,6 +7,7 @@ distributed graph. Lockstep by default (outputs identical to the fused engine, b
 
 from __future__ import annotations
 
+import shutil
 import signal
 import threading
 import time
@@ -22,6 +23,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
+from dtwin_ros.engines.departure import wait_for_departures
 from dtwin_ros.engines.graph import (
     GraphRunResult,
     GraphSpec,
@@ -103,7 +105,8 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     stall_limit_s; the startup timeout is added before the first step) and, only if given,
     after `run_timeout_s` in total. Ctrl-C raises KeyboardInterrupt with `.partial`. When it
     aborts while a topic of an `external` role has no publisher, the error names that topic
-    and what to start (graph.silent_external).
+    and what to start (graph.silent_external). Before its nodes are destroyed, external nodes
+    that finished leave the graph first (engines/departure.py).
     """
     models = spec.built_models()
     nodes = [make_node(role, spec, context) for role in roles]
@@ -194,6 +197,7 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
             while not settle() and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=SPIN_SLICE_S)
             executor.spin_once(timeout_sec=0.0)
+        wait_for_departures(executor, recorder, listener, external, SPIN_SLICE_S)
         return _result(recorder, nodes, engine, listener, ticker)
     except KeyboardInterrupt as exc:
         exc.partial = partial()  # type: ignore[attr-defined]  # scored by replay/pipeline.py
@@ -293,7 +297,9 @@ class ComposedEngine:
         if request.realtime:
             spec.start_at(time.monotonic_ns() + int(REALTIME_LEAD_S * 1e9))
         roles = tuple(r for r in NODE_CLASSES if r not in request.external)
-        external_params_file(spec, request.external, request.log_dir)
+        params_file = external_params_file(spec, request.external, request.log_dir)
+        temporary = params_file.parent if params_file is not None and request.log_dir is None \
+            and not request.keep_temp else None
         context = Context()
         rclpy.init(context=context, domain_id=request.domain_id)
         try:
@@ -307,6 +313,8 @@ class ComposedEngine:
                                           live=request.live, external=request.external)
         finally:
             rclpy.shutdown(context=context)
+            if temporary is not None:
+                shutil.rmtree(temporary, ignore_errors=True)
         result.compile_s = compile_s
         return result
 

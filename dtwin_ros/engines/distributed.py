@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import pickle
 import shutil
+import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -81,6 +82,8 @@ class DistributedEngine:
         spec = prepare(request)
         log_dir = request.log_dir
         tmp = Path(tempfile.mkdtemp(prefix='dtwin_distributed_')) if log_dir is None else None
+        if tmp is not None and request.keep_temp:
+            print(f'dtwin: run folder (kept): {tmp}', file=sys.stderr, flush=True)
         run_dir = tmp if tmp is not None else Path(log_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
         # the children's parameters, and what an external role is started with
@@ -140,7 +143,7 @@ class DistributedEngine:
                 return result
         finally:
             rclpy.shutdown(context=context)
-            if tmp is not None:
+            if tmp is not None and not request.keep_temp:
                 shutil.rmtree(tmp, ignore_errors=True)
 
 

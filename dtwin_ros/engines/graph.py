@@ -130,7 +130,8 @@ def write_params_file(spec: GraphSpec, path: Path) -> Path:
 def external_params_file(spec: GraphSpec, external: tuple[str, ...],
                          folder: str | Path | None) -> Path | None:
     """With external roles: write the run's parameter file (in `folder`, else a new temporary
-    folder left for the user), record it on `spec` and say on stderr what to start."""
+    folder /tmp/dtwin_external_*, which the caller removes after the run unless asked to keep
+    it), record it on `spec` and say on stderr what to start."""
     if not external:
         return None
     folder = Path(folder) if folder is not None else Path(tempfile.mkdtemp(

@@ -45,6 +45,7 @@ class RunRequest:
     run_timeout_s: float | None = None
     stall_timeout_s: float | None = None
     log_dir: str | Path | None = None  # distributed: children's logs (default: a temp dir)
+    keep_temp: bool = False  # graph engines: keep the temporary folder (params.yaml, logs)
     progress: Progress | None = None
     live: Callable[..., None] | None = None  # graph engines: live(channels, complete_columns)
     source_factory: Callable[..., Any] | None = None  # graph engines: replaces the DriveSource
