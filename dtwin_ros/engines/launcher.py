@@ -1,7 +1,9 @@
 """The project's own launcher (there is no `ros2 launch` here): start node processes, watch them,
 stop them cleanly.
 
-- Each child runs `python -m <module> <args>` with stdout+stderr in `<log_dir>/<name>.log`.
+- Each child runs `python -X faulthandler -m <module> <args>` with stdout+stderr in
+  `<log_dir>/<name>.log`: a child that crashes (SIGSEGV, SIGABRT) leaves its threads' Python
+  tracebacks there, and ChildDiedError names the signal, the innermost frame and the log.
 - On Linux a child gets SIGTERM if the launcher itself dies (PR_SET_PDEATHSIG), so no orphans.
 - `check()` raises ChildDiedError (name, exit code, last log line) for a child that exited with a
   non-zero code (0 means it finished its part of the run).
@@ -28,10 +30,36 @@ PR_SET_PDEATHSIG = 1
 
 class ChildDiedError(DtwinError):
     def __init__(self, name: str, returncode: int, last_line: str) -> None:
-        super().__init__(f'node {name} exited with code {returncode}'
+        super().__init__(f'node {name} {exit_text(returncode)}'
                          + (f': {last_line}' if last_line else ''))
         self.name = name
         self.returncode = returncode
+
+
+def exit_text(returncode: int) -> str:
+    """'exited with code 3', or for a signal 'died of SIGSEGV (signal 11)'."""
+    if returncode >= 0:
+        return f'exited with code {returncode}'
+    try:
+        name = signal.Signals(-returncode).name
+    except ValueError:
+        name = 'an unknown signal'
+    return f'died of {name} (signal {-returncode})'
+
+
+def crash_summary(text: str) -> str:
+    """From a faulthandler dump: 'Fatal Python error: Segmentation fault, in FILE, line N in
+    FUNC' (the crashing thread's innermost frame); '' when the text holds no dump."""
+    lines = text.splitlines()
+    fatal = next((i for i, ln in enumerate(lines) if ln.startswith('Fatal Python error:')), None)
+    if fatal is None:
+        return ''
+    frame = ''
+    for ln in lines[fatal + 1:]:
+        if ln.strip().startswith('File "'):
+            frame = ln.strip().removeprefix('File ').replace('"', '')
+            break  # faulthandler lists the innermost frame first
+    return lines[fatal].strip() + (f', in {frame}' if frame else '')
 
 
 def _die_with_parent() -> None:  # runs in the child between fork and exec
@@ -50,10 +78,13 @@ class Child:
 
     def last_line(self) -> str:
         try:
-            lines = [ln for ln in self.log_path.read_text(errors='replace').splitlines()
-                     if ln.strip()]
+            text = self.log_path.read_text(errors='replace')
         except OSError:
             return ''
+        crash = crash_summary(text)
+        if crash:
+            return f'{crash} (traceback in {self.log_path})'
+        lines = [ln for ln in text.splitlines() if ln.strip()]
         errors = [ln for ln in lines if 'error:' in ln]
         return (errors or lines or [''])[-1].strip()
 
@@ -71,7 +102,8 @@ class ProcessGroup:
         log_path = self.log_dir / f'{name}.log'
         log = log_path.open('wb')
         preexec = _die_with_parent if sys.platform.startswith('linux') else None
-        process = subprocess.Popen([sys.executable, '-m', module, *args], stdout=log,
+        process = subprocess.Popen([sys.executable, '-X', 'faulthandler', '-m', module, *args],
+                                   stdout=log,
                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                    env=self.env, preexec_fn=preexec)
         log.close()

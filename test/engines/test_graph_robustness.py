@@ -98,7 +98,7 @@ def test_a_killed_child_stops_the_run_within_2_s_naming_it_and_its_exit_code(
     with pytest.raises(RunAbortedError) as info:
         run_distributed(config, brake_test_ride(20), dt_s, spr, progress=progress)
     assert killed_at and stopping_at[0] - killed_at[0] < 2.0
-    assert str(info.value).startswith('distributed: node motor exited with code -9')
+    assert str(info.value).startswith('distributed: node motor died of SIGKILL (signal 9)')
     assert info.value.partial is not None and info.value.partial.steps >= 1000
 
 

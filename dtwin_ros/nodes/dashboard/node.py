@@ -185,8 +185,8 @@ def spawn_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *,
     the port if it cannot (port in use). The child joins the ROS domain `domain_id` (default:
     this process's ROS_DOMAIN_ID). For a replay in this process, `start_dashboard` is cheaper."""
     env = apply_ros_env_defaults(dict(os.environ))
-    cmd = [sys.executable, '-m', 'dtwin_ros.nodes.dashboard.node', '--port', str(port),
-           '--host', host, '--rate-hz', repr(float(rate_hz))]
+    cmd = [sys.executable, '-X', 'faulthandler', '-m', 'dtwin_ros.nodes.dashboard.node',
+           '--port', str(port), '--host', host, '--rate-hz', repr(float(rate_hz))]
     if domain_id is not None:
         cmd += ['--domain-id', str(domain_id)]
     log = tempfile.TemporaryFile()
