@@ -111,7 +111,10 @@ def csv_rows(path: Path) -> tuple[list[list[str]], str]:
     try:
         with opener(path, 'rt', newline='', encoding='utf-8-sig') as stream:
             lines = [line for line in stream if line.strip() and not line.startswith('#')]
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
+        bad = exc.object[exc.start:exc.start + 1].hex()
+        raise DtwinError(f'{path}: not UTF-8 text (byte 0x{bad}), expected a CSV') from None
+    except (OSError, EOFError) as exc:
         raise DtwinError(f'{path}: cannot read CSV ({exc.__class__.__name__}: {exc})'
                          .splitlines()[0]) from None
     if not lines:

@@ -18,6 +18,7 @@ import numpy as np
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import DriveInputs
+from dtwin_ros.textfile import read_text
 
 TIME_COLUMNS = ('cycSecs', 'time_s')
 SPEED_COLUMNS = {'cycMps': 1.0, 'speed_mps': 1.0, 'speed_kmh': 1.0 / 3.6}  # -> m/s
@@ -35,12 +36,8 @@ def _number(text: str, where: str) -> float:
 
 
 def _rows(path: Path) -> list[list[str]]:
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and ln[0] != '#']
-    except FileNotFoundError:
-        raise DtwinError(f'{path}: cycle file not found') from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DtwinError(f'{path}: cannot read ({exc})') from None
+    lines = [ln for ln in read_text(path, 'cycle file').splitlines()
+             if ln.strip() and ln[0] != '#']
     return list(csv.reader(lines))
 
 

@@ -65,3 +65,17 @@ def test_a_non_utf8_signal_map_is_one_line(bad: Path) -> None:
     with pytest.raises(DtwinError, match=r'not UTF-8 text \(byte 0xe9 at offset \d+\), '
                                          r'expected a signal map$'):
         load_map(bad, REPO / 'config' / 'can' / 'generic.dbc')
+
+
+@pytest.mark.parametrize('command', [['component', 'battery'], ['import'], ['route'],
+                                     ['characterise', 'hppc'], ['cycle']])
+def test_a_non_utf8_csv_is_one_line_without_python_names(command: list[str], tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]
+                                                         ) -> None:
+    path = tmp_path / 'latin1.csv'
+    path.write_bytes('time_s,current_a,voltage_v,\u00e9t\u00e9\n0,1,3.7,0\n1,1,3.7,0\n'
+                     .encode('latin-1'))
+    assert main([*command, str(path), '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and 'not UTF-8 text (byte 0xe9' in err and str(path) in err
+    assert 'UnicodeDecodeError' not in err and 'codec' not in err
