@@ -82,6 +82,7 @@ class Graph:
         self.executor.add_node(self.dash)
         self.executor.add_node(self.pub_node)
         self.stop = threading.Event()
+        self.stop_feed = threading.Event()
         self.spinner = threading.Thread(target=self._spin, daemon=True)
         self.spinner.start()
         self.feeder: threading.Thread | None = None
@@ -95,7 +96,8 @@ class Graph:
         """Publish BatteryState at t = k step_ns (and a GPS fix every 20 ms) in a thread."""
         def run() -> None:
             battery, fix, k = BatteryState(), NavSatFix(), 0
-            while not self.stop.is_set() and (until_ns is None or k * step_ns <= until_ns):
+            while not (self.stop.is_set() or self.stop_feed.is_set()) and (
+                    until_ns is None or k * step_ns <= until_ns):
                 t_ns = k * step_ns
                 battery.header.stamp.sec, battery.header.stamp.nanosec = divmod(t_ns, 10**9)
                 battery.voltage, battery.current, battery.percentage = 80.0, -25.0, 0.9
@@ -224,9 +226,14 @@ def test_a_stalled_client_never_blocks_the_dashboard(ros_context: Context) -> No
     stalled = Client(g.dash.url, receive_buffer_bytes=16384)
     try:
         stalled.subscribe('/battery/state', 1)  # ... which reads nothing while the graph runs
-        end_ns = 60_000 * MS  # 60 k messages, 13 MB: well beyond what socket buffers can hold
-        g.feed(until_ns=end_ns)
-        deadline_s = time.monotonic() + TIMEOUT_S
+        # Fed until the dashboard kept 40 k messages (13 MB: beyond what socket buffers hold),
+        # however many a loaded machine's DDS queue dropped on the way.
+        g.feed()
+        deadline_s = time.monotonic() + 6 * TIMEOUT_S
+        while g.dash.counters()['kept'] < 40_000:
+            assert time.monotonic() < deadline_s, g.dash.counters()
+            time.sleep(0.05)
+        g.stop_feed.set()
         while g.feeder is not None and g.feeder.is_alive():
             assert time.monotonic() < deadline_s, g.dash.counters()
             time.sleep(0.05)
@@ -240,7 +247,7 @@ def test_a_stalled_client_never_blocks_the_dashboard(ros_context: Context) -> No
         g.close()
     # The dashboard went on to the end, and the SDK dropped what the stalled client missed.
     # On the way, the kernel buffers up to 4 MB (tcp_wmem) in the SDK's socket, ~19 k messages.
-    assert kept > 30_000 and received < kept / 2, (kept, received)
+    assert kept >= 40_000 and received < kept / 2, (kept, received)
 
 
 def test_port_in_use_is_a_one_line_error_naming_it(ros_context: Context,
