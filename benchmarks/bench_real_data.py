@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dtwin_ros.engines.battery_only import run_battery_only
+from dtwin_ros.models.battery_alone import run_on_current
 from dtwin_ros.params import build_models, load_config, rates
 
 DTWIN = Path(sys.executable).with_name('dtwin')
@@ -44,7 +44,7 @@ def drive_cycle_log(path: Path, minutes: float) -> int:
     current_a[time_s < 60.0] = 0.0
     config = load_config()
     dt_s, _ = rates(config)
-    run = run_battery_only(build_models(config).battery, time_s, current_a, dt_s, 0.9)
+    run = run_on_current(build_models(config).battery, time_s, current_a, 0.9, dt_s=dt_s)
     voltage_v = run.voltage_v + 0.005 * rng.standard_normal(n)
     np.savetxt(path, np.column_stack([time_s, current_a, voltage_v]), delimiter=',',
                header='time_s,current_a,voltage_v', comments='', fmt='%.4f')
@@ -65,12 +65,12 @@ def component(args: argparse.Namespace) -> None:
         best = float('inf')
         for _ in range(args.repeat):
             start = time.perf_counter()
-            run_battery_only(params, data[:, 0], data[:, 1], dt_s, 0.9)
+            run_on_current(params, data[:, 0], data[:, 1], 0.9, dt_s=dt_s)
             best = min(best, time.perf_counter() - start)
         print(f'  fused loop     {best:.3f} s (best of {args.repeat}), {steps / best:,.0f} '
               f'steps/s, {steps * dt_s / best:,.0f}x real time')
         tracemalloc.start()
-        run_battery_only(params, data[:, 0], data[:, 1], dt_s, 0.9)
+        run_on_current(params, data[:, 0], data[:, 1], 0.9, dt_s=dt_s)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         print(f'  fused loop peak traced memory {peak / 1e6:.2f} MB (O(samples), not O(steps))')

@@ -14,7 +14,7 @@ it predicts the load force at the wheel and the torque at the motor, the road-lo
 distance. With a measured load_force_n column (a dynamometer, a coast-down: m dv/dt) the force is
 scored the same way (N).
 
-Code: reading in io/measured.py, the fused loop in engines/battery_only.py, the node graph in
+Code: reading in io/measured.py, the battery loop in models/battery_alone.py, both engines in
 engines/component.py, outputs in cli/component_output.py.
 """
 
@@ -28,10 +28,11 @@ import numpy as np
 
 from dtwin_ros.cli.component_output import fmt_r, note, pyplot, report, thin, write_outputs
 from dtwin_ros.cli.import_csv import _pairs
-from dtwin_ros.engines.battery_only import rest_soc, run_battery_only
+from dtwin_ros.engines.component import run_component
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.measured import read_measured, score
 from dtwin_ros.models.battery import BatteryParams
+from dtwin_ros.models.battery_alone import rest_soc
 from dtwin_ros.params import TwinConfig, battery_params, config_layers, load_config, rates
 from dtwin_ros.progress import Progress
 
@@ -131,15 +132,10 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
     record = np.minimum(np.round((t_s - t_s[0]) / dt_s), np.floor((t_s[-1] - t_s[0]) / dt_s
                                                                   + 1e-9)).astype(np.int64)
     progress = Progress(dt_s=dt_s, label=f'component battery {args.csv.name}')
-    if args.engine == 'fused':
-        run_ = run_battery_only(params, t_s, i_a, dt_s, soc0, record_steps=record,
-                                progress=lambda done, total: progress.update(done, total))
-        v_pred, soc_pred, steps = run_.voltage_v, run_.soc, run_.steps
-    else:
-        from dtwin_ros.engines.component import run_component
-        out = run_component('battery', config, {'current_a': i_a}, t_s, initial_soc=soc0)
-        v_pred, soc_pred = out['voltage_v'][record], out['soc'][record]
-        steps = out['voltage_v'].size - 1
+    out = run_component('battery', config, {'current_a': i_a}, t_s, engine=args.engine,
+                        initial_soc=soc0, record_steps=record,
+                        progress=lambda done, total: progress.update(done, total))
+    v_pred, soc_pred, steps = out['voltage_v'], out['soc'], int(record[-1])
     progress.finish()
     result: dict[str, Any] = {
         'component': 'battery', 'engine': args.engine, 'csv': str(args.csv),

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from dtwin_ros.cli.component_output import fmt_r, pyplot, report, thin, write_outputs
-from dtwin_ros.engines.component import hold_at
+from dtwin_ros.engines.component import hold_at, run_component
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.measured import read_measured, score
 from dtwin_ros.params import TwinConfig, build_models, rates
@@ -46,12 +46,7 @@ def vehicle(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, 
                          f'{t_s[np.flatnonzero(omega < 0)[0]]:.3f} s)')
     signals = {'motor_speed_rad_s': omega}
     signals.update({k: cols[k] for k in ('grade_rad', 'headwind_mps') if k in cols})
-    if args.engine == 'fused':
-        from dtwin_ros.engines.vehicle_only import run_vehicle_only
-        out = run_vehicle_only(vp, signals, t_s, dt_s, spr)
-    else:
-        from dtwin_ros.engines.component import run_component
-        out = run_component('vehicle', config, signals, t_s)
+    out = run_component('vehicle', config, signals, t_s, engine=args.engine)
     rider_dt_s = dt_s * spr
     at_s = t_s[0] + rider_dt_s * np.arange(out['load_force_n'].size)
     speed_mps = hold_at(t_s, omega, at_s) / shaft_per_mps

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dtwin_ros.engines.component import run_component
+from dtwin_ros.engines.component import COMPONENTS, run_component
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import battery_step, terminal_voltage
 from dtwin_ros.models.vehicle import road_load
@@ -53,3 +53,31 @@ def test_component_rejects_a_missing_signal() -> None:
         run_component('battery', None, {'voltage_v': np.ones(3)}, np.arange(3.0))
     with pytest.raises(DtwinError, match='unknown role'):
         run_component('motor', None, {}, np.arange(3.0))
+
+
+def test_the_fused_loop_and_the_node_graph_agree() -> None:
+    config = load_config()
+    rng = np.random.default_rng(3)
+    time_s = np.cumsum(rng.uniform(0.005, 0.2, 60))  # uneven, ~6 s
+    current_a = 40.0 + 30.0 * rng.standard_normal(time_s.size)
+    signals = {'current_a': current_a}
+    fused = run_component('battery', config, signals, time_s, engine='fused', initial_soc=0.6)
+    graph = run_component('battery', config, signals, time_s, initial_soc=0.6)
+    assert graph['voltage_v'].size == fused['voltage_v'].size == int((time_s[-1] - time_s[0])
+                                                                    / 0.001) + 1
+    # the node graph carries V_t and SoC as float32: that is all that separates them
+    assert np.array_equal(graph['voltage_v'], fused['voltage_v'].astype(np.float32))
+    assert np.max(np.abs(graph['soc'] - fused['soc'])) < 1e-7
+    assert np.allclose(graph['time_s'], fused['time_s'], rtol=0.0, atol=1e-9)
+    speed = {'motor_speed_rad_s': np.linspace(0.0, 300.0, 60), 'grade_rad': 0.03 * np.ones(60)}
+    fused = run_component('vehicle', config, speed, time_s, engine='fused')
+    graph = run_component('vehicle', config, speed, time_s)
+    for key in ('load_torque_nm', 'load_force_n'):
+        assert np.array_equal(graph[key], fused[key].astype(np.float64)), key
+    assert np.allclose(graph['time_s'], fused['time_s'], rtol=0.0, atol=1e-9)
+
+
+def test_every_registered_component_names_its_signals() -> None:
+    for role in COMPONENTS:
+        with pytest.raises(DtwinError, match=f'component {role}: missing signal'):
+            run_component(role, None, {}, np.arange(3.0), engine='fused')

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dtwin_ros.models import battery, controller, motor, recording, vehicle
-from dtwin_ros.models.battery_alone import BatteryAlone, run_battery_alone
+from dtwin_ros.models.battery_alone import BatteryAlone, battery_loop
 
 if TYPE_CHECKING:
     from dtwin_ros.params import TwinModels
@@ -37,7 +37,7 @@ def kernels() -> dict[str, Any]:
             'f32', 'battery_power_w', 'record_battery', 'record_motor', 'record_currents',
             'record_torques', 'add_energy_steps', 'set_kinetic_energy')},
         # the validator's battery model alone (nodes/validation/scorer.py)
-        'run_battery_alone': run_battery_alone, 'battery.ecm_parameters': battery.ecm_parameters,
+        'battery_loop': battery_loop, 'battery.ecm_parameters': battery.ecm_parameters,
     }
 
 
