@@ -17,8 +17,14 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
-from dtwin_ros.cli.replay import bundled_bag_dirs
-from dtwin_ros.cli.sweep import EXIT_INTERRUPTED, add_cluster_arguments, print_stats
+from dtwin_ros.cli.common import (
+    EXIT_INTERRUPTED,
+    add_cluster_arguments,
+    bundled_bag_dirs,
+    default_out,
+    print_stats,
+    task_progress,
+)
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import DEFAULT_CONFIG
 from dtwin_ros.studies.runner import RunStats
@@ -186,12 +192,11 @@ def run(args: argparse.Namespace) -> int:
     rides = list(args.rides) or default_rides()
     spec = compare_spec(args.a, args.b, rides, not args.no_cutoff)
     na, nb = names_of(args.a, args.b)
-    out = args.out if args.out is not None else Path('dtwin_out') / f'compare_{na}_{nb}'
+    out = args.out if args.out is not None else default_out('compare', f'{na}_{nb}')
     print(f'compare {na} against {nb} on {len(ride_names(spec.rides))} ride(s)', file=sys.stderr)
     for note in ignored_on_trips(spec):
         print(f'dtwin: note: {note}', file=sys.stderr)
     stats = RunStats()
-    from dtwin_ros.cli.sweep import task_progress
     progress = task_progress('compare tasks', 2 * (len(spec.rides) + 1))
     interrupted = False
     try:

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.ride import USABLE_SOC, ride_config, ride_energy
+from dtwin_ros.cli.common import USABLE_SOC, default_out, ride_config, ride_energy
 from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.engines.request import ENGINES, RunRequest, engine
 from dtwin_ros.errors import DtwinError
@@ -59,7 +59,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--engine', choices=ENGINES, default='fused',
                    help='fused (default); composed/distributed replay the rider commands of a '
                    'fused run through the node graph')
-    p.add_argument('--out', type=Path, help='output directory (default out/cycle_<name>)')
+    p.add_argument('--out', type=Path, help='output directory (default dtwin_out/cycle_<name>)')
     p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
                    help='parameter file layered over config/roam_air.yaml (repeatable: later '
                         'files override earlier ones)')
@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     report = make_report(name, args.engine, result, trace_mps, models, config, every)
     if args.to_cutoff:
         report['range'].update(_to_cutoff(name, config, models, drive, trace_mps, report))
-    out = args.out if args.out is not None else Path('out') / f'cycle_{name}'
+    out = args.out if args.out is not None else default_out('cycle', name)
     try:
         out.mkdir(parents=True, exist_ok=True)
         write_timeseries(out / TIMESERIES_NAME, result, trace_mps, spr * dt_s)

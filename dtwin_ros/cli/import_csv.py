@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from dtwin_ros.cli.common import pairs
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io import csv_import
 
@@ -84,16 +85,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _pairs(items: list[str], flag: str) -> dict[str, str]:
-    pairs = {}
-    for item in items:
-        key, sep, value = item.partition('=')
-        if not sep or not key.strip() or not value.strip():
-            raise DtwinError(f'{flag} {item!r}: expected NAME=VALUE')
-        pairs[key.strip()] = value.strip()
-    return pairs
-
-
 def _metadata(args: argparse.Namespace) -> dict[str, Any]:
     metadata: dict[str, Any] = {}
     if args.metadata is not None:
@@ -114,7 +105,7 @@ def _metadata(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     scale = {}
-    for name, text in _pairs(args.scale, '--scale').items():
+    for name, text in pairs(args.scale, '--scale').items():
         try:
             scale[name] = float(text)
         except ValueError:
@@ -129,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
     wind = None if args.wind_speed_mps is None else (args.wind_speed_mps, args.wind_from_deg)
     notes: list[str] = []
     trip = csv_import.import_csv(
-        args.csv, args.out, column_map=_pairs(args.map, '--map'), overwrite=args.force,
+        args.csv, args.out, column_map=pairs(args.map, '--map'), overwrite=args.force,
         compress=not args.no_compress, fill=args.fill, scale=scale, max_gap_s=args.max_gap_s,
         brake_levels=(released, pressed), wind=wind, metadata=_metadata(args),
         start_unix_s=args.start_unix_s, notes=notes)

@@ -21,25 +21,32 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dtwin_ros.engines.domains import isolated_domain, join_hint
-from dtwin_ros.engines.request import ENGINES
+from dtwin_ros.cli.common import (
+    EXIT_INTERRUPTED,
+    add_common_arguments,
+    bundled_bag_dirs,
+    choose_engine,
+    dashboard,
+    dashboard_hooks,
+    default_out,
+    load,
+    print_stamp_issues,
+    progress_printer,
+    run_domain,
+    serve_result,
+)
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.outputs import OutputsWriter
 from dtwin_ros.models import metrics
-from dtwin_ros.params import TwinConfig, config_layers, load_config, rates
-from dtwin_ros.progress import Progress
+from dtwin_ros.params import TwinConfig
 from dtwin_ros.replay.pipeline import (
-    DEFAULT_ENGINE,
     RECORD_EVERY,
     engine_request,
-    get_engine,
     replay_prepared,
     run_engine,
 )
@@ -47,20 +54,7 @@ from dtwin_ros.replay.prepare import RPM_PER_RAD_S, prepare_trip
 from dtwin_ros.replay.reports.report import tables
 from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
-PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 SYNTHETIC_DURATION_S = 600.0
-EXIT_INTERRUPTED = 130
-DASHBOARD_PORT = 8765  # `--dashboard` without a port
-
-
-def bundled_bag_dirs() -> list[Path]:
-    dirs = [PACKAGE_ROOT / 'bags', Path(sys.prefix) / 'share' / 'dtwin_ros' / 'bags']
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        dirs.append(Path(get_package_share_directory('dtwin_ros')) / 'bags')
-    except Exception:  # noqa: BLE001 - no ament index here, or the package is not installed
-        pass
-    return dirs
 
 
 def default_bag() -> Path | None:
@@ -72,24 +66,6 @@ def default_bag() -> Path | None:
     return None
 
 
-def add_common_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument('--engine', choices=tuple(ENGINES),
-                   help=f'engine to run (default: {DEFAULT_ENGINE}, or fused if {DEFAULT_ENGINE} '
-                        'is not installed)')
-    p.add_argument('--duration', type=float, metavar='S',
-                   help='replay only the first S seconds of each trip')
-    p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
-                   help='parameter file layered over config/roam_air.yaml (repeatable: later '
-                        'files override earlier ones)')
-    p.add_argument('--dashboard', nargs='?', type=int, const=DASHBOARD_PORT, metavar='PORT',
-                   help='serve the run live to Foxglove on ws://127.0.0.1:PORT '
-                        f'(default port {DASHBOARD_PORT}; 0: any free port; give BAG before '
-                        'a bare --dashboard)')
-    p.add_argument('--domain-id', type=int, metavar='N',
-                   help='graph engines: run on ROS domain N (default: a free private domain, '
-                        'printed at the start; with --external or --realtime: ROS_DOMAIN_ID)')
-
-
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         'replay', help='replay a trip bag through the twin and score it against the bag',
@@ -98,7 +74,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='trip bag (.mcap or rosbag2 directory); default: the first bundled trip')
     add_common_arguments(p)
     p.add_argument('--out', type=Path, metavar='DIR',
-                   help='output directory (default: dtwin_out/<trip>)')
+                   help='output directory (default: dtwin_out/replay_<trip>)')
     p.add_argument('--realtime', action='store_true',
                    help='graph engines: step on wall-clock timers (hardware in the loop) instead '
                         'of lockstep; deadline overruns are counted and reported')
@@ -122,88 +98,6 @@ def graph_hooks(args: argparse.Namespace, engine: str) -> dict[str, Any]:
     return hooks
 
 
-@contextmanager
-def run_domain(args: argparse.Namespace, engine: str) -> Iterator[int | None]:
-    """The ROS domain of a graph run: --domain-id N, the user's (ROS_DOMAIN_ID: None) for
-    --external / --realtime runs that meet hardware, else a private one held for the run
-    (engines/domains.py). Printed with how to join; None for the fused engine (no ROS)."""
-    explicit = getattr(args, 'domain_id', None)
-    if not get_engine(engine).graph:
-        yield None
-        return
-    if explicit is not None:
-        if not 0 <= explicit <= 232:
-            raise DtwinError(f'--domain-id {explicit}: must be within 0-232 (0-101 on Linux)')
-        print(f'dtwin: ROS domain {explicit}; join it with: ROS_DOMAIN_ID={explicit} '
-              'dtwin dashboard', file=sys.stderr)
-        yield explicit
-        return
-    if getattr(args, 'external', None) or getattr(args, 'realtime', False):
-        yield None  # hardware in the loop: the user's domain
-        return
-    with isolated_domain() as domain_id:
-        print(f'dtwin: {join_hint(domain_id)}', file=sys.stderr)
-        yield domain_id
-
-
-def choose_engine(requested: str | None) -> str:
-    """The requested engine (DtwinError if unavailable); by default composed, else fused."""
-    if requested is not None:
-        get_engine(requested)
-        return requested
-    try:
-        get_engine(DEFAULT_ENGINE)
-        return DEFAULT_ENGINE
-    except DtwinError as exc:
-        print(f'dtwin: note: {exc}; using the fused engine', file=sys.stderr)
-        return 'fused'
-
-
-def load(paths: list[Path] | None) -> TwinConfig:
-    """The --config layers over the bundled defaults."""
-    return load_config(*config_layers(paths))
-
-
-def progress_printer(config: TwinConfig, overall_steps: int = 0) -> Progress:
-    """The progress line of a replay (`overall_steps`: of a batch); silent off a terminal."""
-    dt_s, _ = rates(config)
-    return Progress(dt_s=dt_s, overall_steps=overall_steps,
-                    sim_s_per_unit={'engine': dt_s, 'outputs': dt_s * RECORD_EVERY})
-
-
-@contextmanager
-def dashboard(port: int | None) -> Iterator[Any]:
-    """The live dashboard on `port` (None: no dashboard, yields None), stopped on the way out;
-    DtwinError naming the port if it is taken."""
-    if port is None:
-        yield None
-        return
-    from dtwin_ros.nodes.dashboard.live import start_dashboard
-    dash = start_dashboard(port)
-    print(f'dtwin: dashboard on {dash.url} (Foxglove WebSocket; layout '
-          'config/foxglove_layout.json)', file=sys.stderr)
-    try:
-        yield dash
-    finally:
-        dash.stop()
-
-
-def dashboard_hooks(dash: Any, prepared: Any = None) -> dict[str, Callable[..., Any]]:
-    """Engine hooks serving a run to `dash` (none without one): `live=dash.update`, which the
-    graph engines call as they record; the fused engine takes none and is served afterwards
-    (`serve_result`)."""
-    if dash is None:
-        return {}
-    dash.new_run(prepared)
-    return {'live': dash.update}
-
-
-def serve_result(dash: Any, result: Any) -> None:
-    """After a run: whatever the live hook has not served yet (a fused run: all of it)."""
-    if dash is not None and result is not None:
-        dash.publish_result(result)
-
-
 def run(args: argparse.Namespace) -> int:
     config = load(args.config)
     engine = choose_engine(args.engine)
@@ -211,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     if bag is None:
         return run_synthetic(args, config, engine)
     prepared = prepare_trip(bag, config)
-    out = args.out if args.out is not None else Path('dtwin_out') / Path(bag).stem
+    out = args.out if args.out is not None else default_out('replay', Path(bag).stem)
     print_stamp_issues(prepared)
     with dashboard(args.dashboard) as dash, run_domain(args, engine) as domain_id:
         progress = progress_printer(config)
@@ -255,21 +149,12 @@ def compile_note(compile_s: float | None) -> str:
     return f'; compile/cache load {compile_s:.2f} s before the run' if shown else ''
 
 
-def print_stamp_issues(prepared: Any) -> None:
-    """One line per bag topic with repeated or out-of-order stamps (handled: see bagfile.py)."""
-    from dtwin_ros.replay.pipeline import stamp_report
-    for topic, counts in stamp_report(prepared).items():
-        print(f'dtwin: note: {prepared.source}: {topic}: {counts["repeated"]} repeated stamps '
-              f'(first message kept), {counts["out_of_order"]} out of order (sorted)',
-              file=sys.stderr)
-
-
 def run_synthetic(args: argparse.Namespace, config: TwinConfig, engine: str) -> int:
     """No bundled trip: the built-in synthetic ride through the engine, and a short summary."""
     duration_s = args.duration or SYNTHETIC_DURATION_S
     battery = config.node('battery')
     drive = synthetic_ride(duration_s, battery['rider_rate_hz'], battery['initial_soc'])
-    out = args.out if args.out is not None else Path('dtwin_out') / 'synthetic'
+    out = args.out if args.out is not None else default_out('replay', 'synthetic')
     print(f'dtwin: no bundled trip found in {bundled_bag_dirs()[0]}; running the built-in '
           f'synthetic ride ({duration_s:g} s)', file=sys.stderr)
     progress = progress_printer(config)

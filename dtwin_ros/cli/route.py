@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.ride import ride_config, ride_energy
+from dtwin_ros.cli.common import ride_config, ride_energy
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.route_input import OURS, RouteFixes, parse_map, read_route
 from dtwin_ros.models.breakdown import energy_breakdown

@@ -16,7 +16,7 @@ import argparse
 import time
 from pathlib import Path
 
-from dtwin_ros.cli.sweep import add_cluster_arguments, print_stats, task_progress
+from dtwin_ros.cli.common import add_cluster_arguments, default_out, print_stats, task_progress
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import config_layers, load_config
 from dtwin_ros.studies.sensitivity import RANK_BY, SIGNED  # registers the sample methods
@@ -61,7 +61,7 @@ def _figure18(args: argparse.Namespace) -> int:
     if not Path(bag).exists():
         raise DtwinError(f'{bag}: trip bag not found')
     config = load_config(*config_layers(args.config))
-    out = args.out or Path('dtwin_out') / f'figure18_{Path(bag).stem}'
+    out = args.out or default_out('figure18', Path(bag).stem)
     start_s = time.perf_counter()
     changes = _changes(args.changes)
     progress = task_progress('figure18 replays', 2 * len(set(changes) - {0.0}) + 1)
@@ -84,7 +84,7 @@ def _spec(args: argparse.Namespace) -> int:
         raise DtwinError(f'{args.bag}: a spec names its rides; BAG is for figure18 only')
     path = Path(args.target)
     spec, design = load_sensitivity(path)
-    out = args.out or Path('dtwin_out') / f'sensitivity_{path.stem}'
+    out = args.out or default_out('sensitivity', path.stem)
     n_tasks = len(spec.variants) * (len(spec.rides) + 1)
     stats = RunStats()
     progress = task_progress(f'{design.method} tasks', n_tasks)

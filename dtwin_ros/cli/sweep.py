@@ -16,23 +16,18 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from dtwin_ros.cli.common import (
+    EXIT_INTERRUPTED,
+    add_cluster_arguments,
+    default_out,
+    print_stats,
+    task_progress,
+)
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.progress import Progress, format_duration
 from dtwin_ros.studies.runner import RunStats
 from dtwin_ros.studies.spec import ignored_on_trips, load_spec
 from dtwin_ros.studies.sweep import ride_names, run_study
 from dtwin_ros.studies.sweep_report import number, pareto_front, pareto_points, write_report
-
-EXIT_INTERRUPTED = 130
-
-
-def add_cluster_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument('--workers', type=int, metavar='N',
-                   help='worker processes of the embedded LocalCluster (default: one per CPU; '
-                        '0: run in this process)')
-    p.add_argument('--scheduler', metavar='ADDRESS',
-                   help='a running Dask scheduler, e.g. tcp://host:8786, instead of a '
-                        'LocalCluster (its workers need dtwin_ros and the same files)')
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -47,22 +42,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='ride N variants per task in one batch call of the fused engine (the '
                         'same rows); 0: one task per variant and ride (default)')
     p.set_defaults(func=run)
-
-
-def task_progress(label: str, total: int) -> Progress:
-    """done/total and the ETA on one line (terminal only)."""
-    return Progress(total_steps=total, label=label)
-
-
-def print_stats(stats: RunStats, stream: Any = None) -> None:
-    where = 'this process' if stats.workers == 0 else f'{stats.workers} worker(s)'
-    warm = [s for s in stats.warm_up_s.values() if number(s) is not None]
-    warm_text = f', worker start-up {max(warm):.2f} s' if warm else ''
-    start_text = (f', cluster start {stats.cluster_start_s:.1f} s'
-                  if stats.cluster_start_s else '')
-    rate = f'{stats.done / stats.wall_s:.2f} tasks/s' if stats.wall_s > 0 else '-'
-    print(f'{stats.done} task(s) on {where} in {format_duration(stats.wall_s)} ({rate})'
-          f'{start_text}{warm_text}', file=stream or sys.stdout)
 
 
 def summary_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -96,7 +75,7 @@ def summary_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
-    out = args.out if args.out is not None else Path('dtwin_out') / f'sweep_{args.spec.stem}'
+    out = args.out if args.out is not None else default_out('sweep', args.spec.stem)
     n_rides = len(ride_names(spec.rides))
     n_tasks = len(spec.variants) * (n_rides + 1)
     if args.batch < 0:

@@ -25,19 +25,20 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-from dtwin_ros.cli.replay import (
+from dtwin_ros.cli.common import (
     EXIT_INTERRUPTED,
+    add_cluster_arguments,
     add_common_arguments,
     choose_engine,
     dashboard,
     dashboard_hooks,
+    default_out,
     load,
     print_stamp_issues,
     progress_printer,
     run_domain,
     serve_result,
 )
-from dtwin_ros.cli.sweep import add_cluster_arguments
 from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.params import rates
 from dtwin_ros.progress import Progress
@@ -54,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     'summary.json and a report folder per trip.')
     p.add_argument('bags', nargs='+', type=Path, metavar='BAG', help='trip bags')
     add_common_arguments(p)
-    p.add_argument('--out', type=Path, default=Path('dtwin_out') / 'validate', metavar='DIR',
+    p.add_argument('--out', type=Path, default=default_out('validate'), metavar='DIR',
                    help='output directory (default: dtwin_out/validate)')
     p.add_argument('--no-outputs', action='store_true',
                    help='skip outputs.mcap (faster; reports and plots only)')

@@ -8,8 +8,8 @@ import pytest
 
 from dtwin_ros.cli.cycle import read_cycle
 from dtwin_ros.cli.main import main
-from dtwin_ros.cli.ride import usable_energy_wh
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.breakdown import ocv_energy_wh as usable_energy_wh
 from dtwin_ros.params import build_models, load_config
 
 WMTC1 = Path(__file__).resolve().parents[1] / 'data' / 'wmtc_part1.csv'  # see test/data/README.md

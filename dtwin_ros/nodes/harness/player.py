@@ -1,6 +1,6 @@
 """Trip player: a trip bag as the twin's inputs plus the measured telemetry, in sim time.
 
-    python -m dtwin_ros.cli.player BAG [--rate R | --as-fast-as-possible] [--free-running]
+    python -m dtwin_ros.replay.player_main BAG [--rate R | --as-fast-as-possible] [--free-running]
         [--start-offset S] [--duration S] [--loop] [--remap FROM:=TO ...] [--start-paused]
 
 The bag goes through `replay.prepare.prepare_trip` (road preprocessing, 1 Hz rider inputs, initial

@@ -204,7 +204,7 @@ def test_span_initial_state_and_bad_options(prepared_trip, ros_context):
 
 
 def test_cli_plays_a_bag_to_the_end_and_rejects_bad_arguments(trip_bag):
-    command = [sys.executable, '-m', 'dtwin_ros.cli.player', str(trip_bag)]
+    command = [sys.executable, '-m', 'dtwin_ros.replay.player_main', str(trip_bag)]
     env = dict(os.environ)
     done = subprocess.run([*command, '--free-running', '--rate', '20', '--duration', '2',
                            '--wait-for', 'none'], capture_output=True, text=True, timeout=60,

@@ -16,10 +16,10 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 
 from dtwin_ros.characterisation import coastdown, motor_tests, regen
-from dtwin_ros.cli import characterise_hppc
+from dtwin_ros.cli.characterise import hppc as characterise_hppc
+from dtwin_ros.cli.common import pyplot
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import config_layers, load_config, yaml_fragment
 
@@ -138,13 +138,6 @@ def _layers(paths: list[Path]) -> str:
     return ' + '.join(str(p) for p in config_layers(paths))
 
 
-def _agg_pyplot() -> ModuleType:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def _hppc(args: argparse.Namespace) -> Outcome:
     fits = characterise_hppc.fit_paths(args)
     summary = characterise_hppc.summary_lines(fits)
@@ -158,7 +151,7 @@ def _hppc(args: argparse.Namespace) -> Outcome:
         written, params = characterise_hppc.write_outputs(fits, args.out, provenance)
         summary += [f'wrote {path}' for path in written]
     return Outcome(characterise_hppc.results_json(fits), summary, 'battery', params, provenance,
-                   lambda png: characterise_hppc.plot(fits, png, _agg_pyplot()), yaml_name)
+                   lambda png: characterise_hppc.plot(fits, png, pyplot()), yaml_name)
 
 
 def _coastdown(args: argparse.Namespace) -> Outcome:
@@ -195,7 +188,7 @@ def _coastdown(args: argparse.Namespace) -> Outcome:
         summary.append(f'wrote {path}')
 
     def plot(png: Path) -> None:
-        plt = _agg_pyplot()
+        plt = pyplot()
         fig, ax = plt.subplots(figsize=(7, 4.5))
         for r in res.runs:
             x = r.time_s if res.unloaded else r.v_bike_mps ** 2
@@ -239,7 +232,7 @@ def _motor(args: argparse.Namespace) -> Outcome:
         summary.append(f'wrote {path}')
 
     def plot(png: Path) -> None:
-        plt = _agg_pyplot()
+        plt = pyplot()
         fig, axes = plt.subplots(1, 4, figsize=(12, 3))
         for ax, (k, e) in zip(axes, estimates.items(), strict=True):
             ax.plot(range(1, len(e.values) + 1), e.values, 'o')
@@ -344,7 +337,7 @@ def _regen(args: argparse.Namespace) -> Outcome:
             summary.append(f'wrote {path}')
 
     def plot(png: Path) -> None:
-        plt = _agg_pyplot()
+        plt = pyplot()
         fig, (ax_v, ax_soc) = plt.subplots(1, 2, figsize=(11, 4.2))
         measured = [e for e in res.braking if math.isfinite(e.torque_nm)]
         ax_v.plot([e.start_kmh for e in measured], [e.torque_nm for e in measured], '.',

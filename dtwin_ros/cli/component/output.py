@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import tempfile
@@ -13,10 +12,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-
-def fmt_r(value: float | None) -> str:
-    return 'n/a' if value is None else f'{value:.4f}'
 
 
 def note(text: str) -> None:
@@ -52,13 +47,5 @@ def write_outputs(out: Path, result: dict[str, Any], series: dict[str, np.ndarra
     return [out / n for n in names]
 
 
-def pyplot() -> Any:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    return plt
 
 
-def thin(series: dict[str, np.ndarray], most: int = 20000) -> dict[str, np.ndarray]:
-    step = max(1, math.ceil(next(iter(series.values())).size / most))
-    return {k: v[::step] for k, v in series.items()}

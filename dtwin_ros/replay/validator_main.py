@@ -1,5 +1,6 @@
-"""`python -m dtwin_ros.cli.validator [--bag BAG]`: the validator node (nodes/validation/) as its
-own process, scoring a graph and a player running elsewhere; prints the final values as JSON."""
+"""`validator [--bag BAG]` (python -m dtwin_ros.replay.validator_main): the validator node
+(nodes/validation/) as its own process, scoring a graph and a player running elsewhere; prints
+the final values as JSON."""
 
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ def main(argv: list[str] | None = None) -> int:
     from dtwin_ros.params import battery_params, config_layers, load_config, rates
     from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
 
-    p = argparse.ArgumentParser(prog='python -m dtwin_ros.cli.validator',
+    p = argparse.ArgumentParser(prog='python -m dtwin_ros.replay.validator_main',
                                 description='Running validation metrics on /validation/metrics.',
                                 epilog=ROS_ARGS_HELP)
     p.add_argument('--bag', type=Path, help='the trip being played: Wh/km over its smoothed '

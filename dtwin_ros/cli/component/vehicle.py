@@ -19,14 +19,15 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.component_output import fmt_r, pyplot, report, thin, write_outputs
+from dtwin_ros.cli.common import fmt_r, pyplot, thin
+from dtwin_ros.cli.component.output import report, write_outputs
 from dtwin_ros.engines.component import hold_at, run_component
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.measured import read_measured, score
 from dtwin_ros.params import TwinConfig, build_models, rates
 
 
-def vehicle(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]) -> int:
+def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]) -> int:
     if args.mass_kg is not None:
         config = config.with_overrides({'*': {'gross_mass_kg': args.mass_kg}})
     measured = read_measured(args.csv, 'vehicle', column_map, start_s=args.start_s,

@@ -20,6 +20,7 @@ import numpy as np
 from dtwin_ros.characterisation import ecm_result, hppc
 from dtwin_ros.characterisation.cycler import SIGNS, read_cycler_csv
 from dtwin_ros.characterisation.hppc_continuous import ContinuousResult, Options, fit_continuous
+from dtwin_ros.cli.common import pairs
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import yaml_fragment
 
@@ -52,11 +53,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--filter-s', type=float, default=d.filter_s,
                    help=f'moving-average window, s (default {d.filter_s:g}: the paper\'s 37 '
                    'samples at 1 kHz)')
-
-
-def _pairs(items: list[str]) -> dict[str, str]:
-    from dtwin_ros.cli.import_csv import _pairs as pairs  # the same --map parsing as import
-    return pairs(items, '--map')
 
 
 @dataclass
@@ -99,7 +95,7 @@ def fit_paths(args: argparse.Namespace) -> list[Fitted]:
             continue
         if not path.is_file():
             raise DtwinError(f'{path}: no such file or directory')
-        log = read_cycler_csv(path, _pairs(args.map), columns, args.current_sign,
+        log = read_cycler_csv(path, pairs(args.map, '--map'), columns, args.current_sign,
                               args.time_unit, args.current_unit, args.voltage_unit)
         cont = fit_continuous(log, opts)
         cont.notes[:0] = log.notes

@@ -1,8 +1,8 @@
-"""`python -m dtwin_ros.cli.player BAG [options]`: the trip player as its own process, feeding a
-graph started elsewhere (another process, another machine that opted in to wider discovery, or
-hardware). Options follow `ros2 bag play` where they mean the same; see nodes/harness/player.py
-for the pacing rules. Exit codes: 0 played to the end, 2 bad arguments or bag, 3 the player failed
-(no subscribers within --wait-timeout), 130 stopped early (Ctrl-C).
+"""`trip_player BAG [options]` (python -m dtwin_ros.replay.player_main): the trip player as its own
+process, feeding a graph started elsewhere (another process, another machine that opted in to
+wider discovery, or hardware). Options follow `ros2 bag play` where they mean the same; see
+nodes/harness/player.py for the pacing rules. Exit codes: 0 played to the end, 2 bad arguments
+or bag, 3 the player failed (no subscribers within --wait-timeout), 130 stopped early (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ FLUSH_S = 2.0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='python -m dtwin_ros.cli.player',
+    p = argparse.ArgumentParser(prog='python -m dtwin_ros.replay.player_main',
                                 description='Play a trip bag as the twin\'s inputs (/rider/input, '
                                 '/road/grade, /environment/wind, /clock) and its measured '
                                 'telemetry (/telemetry/battery, /telemetry/motor, '

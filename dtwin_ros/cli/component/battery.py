@@ -1,22 +1,5 @@
-"""`dtwin component {battery,vehicle} CSV`: one twin component alone on measured data (Table 11).
-
-battery: the measured current drives the battery (zero-order hold of each logged sample onto the
-fast step, 1 ms by default, uneven sampling and repeated stamps handled); the
-predicted terminal voltage is scored against the measured one at every logged sample: MAE, RMSE,
-largest |error| (mV), NRMSE, Pearson r, and the SoC it ends at. Initial SoC: --initial-soc, else
-the OCV map inverted at the last sample of the rest the log starts with (the paper initialises
-from the first measured voltage, Section 5.2). Engines: fused (one compiled loop of the battery
-kernel) or composed (the battery node with a component player); both give the same V_t up to
-the float32 of the ROS message.
-
-vehicle: the measured speed drives the vehicle's road-load model (eq. 41-46) at the rider rate;
-it predicts the load force at the wheel and the torque at the motor, the road-load energy and
-distance. With a measured load_force_n column (a dynamometer, a coast-down: m dv/dt) the force is
-scored the same way (N).
-
-Code: reading in io/measured.py, the battery loop in models/battery_alone.py, both engines in
-engines/component.py, outputs in cli/component_output.py.
-"""
+"""`dtwin component battery CSV`: the measured current drives the battery, the predicted
+terminal voltage is scored against the measured one (the sub-command's doc: __init__.py)."""
 
 from __future__ import annotations
 
@@ -26,82 +9,20 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.component_output import fmt_r, note, pyplot, report, thin, write_outputs
-from dtwin_ros.cli.import_csv import _pairs
+from dtwin_ros.cli.common import fmt_r, pyplot, thin
+from dtwin_ros.cli.component.output import note, report, write_outputs
 from dtwin_ros.engines.component import run_component
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.measured import read_measured, score
 from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.battery_alone import rest_soc
-from dtwin_ros.params import TwinConfig, battery_params, config_layers, load_config, rates
+from dtwin_ros.params import TwinConfig, battery_params, rates
 from dtwin_ros.progress import Progress
 
 REST_C_RATE = 0.01  # |I| <= C/100 counts as rest for the initial SoC
-ENGINES = ('fused', 'composed')
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        'component', help='run one component (battery, vehicle) alone on measured data and '
-        'score it (paper Table 11)', description=__doc__.split('\n\n')[0] if __doc__ else None)
-    sub = parser.add_subparsers(dest='role', metavar='COMPONENT')
-    sub.required = True
-
-    def common(p: argparse.ArgumentParser) -> None:
-        p.add_argument('csv', type=Path, metavar='CSV', help='measured signals (.csv or .csv.gz)')
-        p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
-                       help='parameter file layered over config/roam_air.yaml (repeatable: '
-                       'later files override earlier ones)')
-        p.add_argument('--map', action='append', default=[], metavar='THEIRS=OURS',
-                       help="rename a CSV column to one of ours, e.g. --map 'Time(s)=time_s' "
-                       '(repeatable)')
-        p.add_argument('--start-s', type=float, help='use samples from this time (file time, s)')
-        p.add_argument('--duration-s', type=float, help='use this many seconds from the start')
-        p.add_argument('--engine', choices=ENGINES, default='fused',
-                       help='fused: one compiled loop (default, fast); composed: the ROS node '
-                       'with a component player (slow)')
-        p.add_argument('--out', type=Path, metavar='DIR',
-                       help='write predicted.csv, the plot (PNG) and score.json here')
-        p.add_argument('--json', action='store_true', help='print the score as JSON')
-        p.set_defaults(func=run)
-
-    p = sub.add_parser(
-        'battery', help='measured current in, terminal voltage scored',
-        description='Drive the battery with a measured current and score the terminal voltage. '
-        'CSV columns: time_s (s), current_a (A, + = discharge), voltage_v (V), optional soc '
-        '(0-1); other names through --map.', epilog=__doc__.split('\n\n')[1] if __doc__ else None)
-    common(p)
-    p.add_argument('--capacity-ah', type=float, help='capacity, A h (default: from --config)')
-    p.add_argument('--initial-soc', type=float,
-                   help='initial SoC 0-1 (default: from the first rested voltage via the OCV map)')
-    p.add_argument('--current-positive', choices=('discharge', 'charge'), default='discharge',
-                   help='which direction the CSV counts positive (cyclers: charge)')
-    p.add_argument('--current-unit', choices=('A', 'mA'), default='A')
-    p.add_argument('--voltage-unit', choices=('V', 'mV'), default='V')
-
-    p = sub.add_parser(
-        'vehicle', help='measured speed in, road load (force, torque, energy) out',
-        description='Drive the vehicle road-load model with a measured speed. CSV columns: '
-        'time_s (s), speed_mps, speed_kmh or motor_rpm; optional grade_rad, headwind_mps, '
-        'load_force_n (a measured load force to score against, N).',
-        epilog=__doc__.split('\n\n')[2] if __doc__ else None)
-    common(p)
-    p.add_argument('--mass-kg', type=float, help='gross mass, kg (default: from --config)')
-    p.add_argument('--coastdown', action='store_true',
-                   help='the log is a coast-down (no drive, no brake): score the road load '
-                   'against the measured one, -m_eff dv/dt - tau_f N / r_wheel')
-
-
-def run(args: argparse.Namespace) -> int:
-    config = load_config(*config_layers(args.config))
-    column_map = _pairs(args.map, '--map')
-    if args.role == 'battery':
-        return _battery(args, config, column_map)
-    from dtwin_ros.cli.component_vehicle import vehicle
-    return vehicle(args, config, column_map)
-
-
-def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]) -> int:
+def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]) -> int:
     if args.capacity_ah is not None:
         config = config.with_overrides({'battery': {'capacity_ah': args.capacity_ah}})
     if args.initial_soc is not None and not 0.0 <= args.initial_soc <= 1.0:
