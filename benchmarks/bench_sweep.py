@@ -26,7 +26,7 @@ import numpy as np
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.engines.fused_batch import run_fused_batch
 from dtwin_ros.engines.request import RunRequest
-from dtwin_ros.params import build_models, rates
+from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.replay.prepare import prepare_trip
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,9 +139,9 @@ def main() -> None:
     parser.add_argument('--variants', type=int, default=8)
     parser.add_argument('--repeat', type=int, default=2)
     args = parser.parse_args()
-    trip = prepare_trip(RIDE)
+    trip = prepare_trip(RIDE, load_config())
     config, drive, n = trip.config, trip.drive, args.variants
-    trip_s = [prepare_trip(p).duration_s for p in TRIPS]
+    trip_s = [prepare_trip(p, load_config()).duration_s for p in TRIPS]
     MEAN_TRIP_OVER_RIDE[0] = float(np.mean(trip_s)) / trip.duration_s
     print(f'ride: {RIDE.name}, {trip.duration_s:g} s at 1 kHz; {n} variants '
           f'(sprocket_ratio 3.5-4.5, capacity_ah 30-60), record every {RECORD_EVERY} steps')

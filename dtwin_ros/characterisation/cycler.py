@@ -5,7 +5,8 @@ THEIRS -> OURS and the known vendor layouts below) or without one (then `columns
 layout by column count). Output: `CyclerLog` with time_s (s, increasing, repeated stamps merged),
 current_a (A, paper sign: positive while discharging), voltage_v (V), and the cycler's step
 number and Ah counter where present. Units: --current-unit A|mA, --voltage-unit V|mV,
---time-unit s|ms|min|h; the current sign is taken from the voltage response unless given.
+--time-unit s|ms|min|h; the current sign is taken from the voltage response unless given
+(io/battery_columns.py, shared with `dtwin component battery`).
 Why no PyProBE/cellpy/galvani here: see README "HPPC from real cyclers" (none reads Bitrode).
 """
 
@@ -18,17 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.battery_columns import SIGNS, VENDOR_NAMES, to_paper_sign
 from dtwin_ros.io.csv_import import check_map_targets, csv_rows, is_number
 
 OURS = ('time_s', 'current_a', 'voltage_v', 'step', 'capacity_ah')
 REQUIRED = ('time_s', 'current_a', 'voltage_v')
-# Known vendor header names -> ours (applied unless --map says otherwise).
-VENDOR_NAMES = {
-    'Time(s)': 'time_s', 'Current(A)': 'current_a', 'Voltage(V)': 'voltage_v',
-    'Step': 'step', 'Capacity(Ah)': 'capacity_ah',  # Bitrode
-    'Test Time (s)': 'time_s', 'Current (A)': 'current_a', 'Voltage (V)': 'voltage_v',
-    'Step Index': 'step',  # Arbin csv
-}
 # Headerless exports: the column layout a known cycler writes, by number of cells per row.
 KNOWN_LAYOUTS = {
     16: ('Bitrode', ('Exclude', 'Time(s)', 'Cycle', 'Loop', 'Loop', 'Loop', 'Step',
@@ -38,7 +33,6 @@ KNOWN_LAYOUTS = {
 TIME_UNITS = {'s': 1.0, 'ms': 1e-3, 'min': 60.0, 'h': 3600.0}
 CURRENT_UNITS = {'A': 1.0, 'mA': 1e-3}
 VOLTAGE_UNITS = {'V': 1.0, 'mV': 1e-3}
-SIGNS = ('auto', 'discharge-positive', 'discharge-negative')
 
 
 @dataclass
@@ -144,22 +138,9 @@ def read_cycler_csv(path: str | Path, column_map: Mapping[str, str] | None = Non
     if np.ptp(dt) > 0.01 * np.median(dt):
         notes.append(f'uneven sampling: {dt.min():.3g}-{dt.max():.3g} s between samples '
                      '(fitted sample by sample, no resampling)')
-    sign = _current_sign(path, i_a, v) if current_sign == 'auto' else current_sign
-    if current_sign == 'auto':
-        notes.append(f'current sign from the voltage response: {sign}')
-    if sign == 'discharge-negative':
-        i_a = -i_a
-        cap = -cap if cap is not None else None
+    i_a, factor, note = to_paper_sign(path, current_sign, i_a, v)
+    if note:
+        notes.append(note)
+    cap = cap * factor if cap is not None else None
     return CyclerLog(str(path), t, i_a, v, step, cap, notes)
 
-
-def _current_sign(path: Path, current_a: np.ndarray, voltage_v: np.ndarray) -> str:
-    """Discharging lowers the terminal voltage: the sign of dV/dI at current steps tells."""
-    di, dv = np.diff(current_a), np.diff(voltage_v)
-    peak = float(np.max(np.abs(current_a)))
-    big = np.abs(di) > 0.3 * peak
-    if peak == 0.0 or not np.any(big):
-        raise DtwinError(f'{path}: no current step to tell the current sign from; '
-                         'pass --current-sign')
-    slope = float(np.median(dv[big] / di[big]))
-    return 'discharge-positive' if slope < 0 else 'discharge-negative'

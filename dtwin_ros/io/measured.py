@@ -1,16 +1,19 @@
 """Measured signals for a component run (paper Table 11): read, clean, score.
 
 A CSV (or .csv.gz) with a header row; our column names, or theirs through `column_map`
-(`--map THEIRS=OURS`, the reader of `dtwin import`, io/csv_import.py):
+(`--map THEIRS=OURS`, the reader of `dtwin import`, io/csv_import.py); a battery log's known
+cycler names (Bitrode, Arbin) are recognised without a map (io/battery_columns.py):
 
 | role | required | optional |
 |---|---|---|
 | battery | time_s (s), current_a (A, + = discharge), voltage_v (V) | soc (0-1) |
 | vehicle | time_s (s), speed_mps, speed_kmh or motor_rpm | grade_rad, headwind_mps, load_force_n |
 
-`current_sign=-1` flips a cycler's sign (current + = charge); `current_scale`, `voltage_scale`
-convert units (mA: 0.001). Rows stay in file order: time must not go backwards (DtwinError);
-repeated stamps keep the last row at that stamp (the latest reading) and are counted in the notes.
+`current_sign` says how the file counts current: 'discharge-positive' (ours), 'discharge-negative'
+(most cyclers) or 'auto' (from the voltage response, the detector `characterise hppc` uses);
+`current_scale`, `voltage_scale` convert units (mA: 0.001). Rows stay in file order: time must
+not go backwards (DtwinError); repeated stamps keep the last row at that stamp (the latest
+reading) and are counted in the notes.
 NaN/blank cells in a used column are an error naming the column and the first time (blank soc
 cells: not logged there).
 """
@@ -24,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.battery_columns import to_paper_sign, with_vendor_names
 from dtwin_ros.io.csv_import import read_csv_columns
 from dtwin_ros.models import metrics
 
@@ -44,7 +48,7 @@ class Measured:
 
 
 def read_measured(path: str | Path, role: str, column_map: dict[str, str] | None = None, *,
-                  current_sign: float = 1.0, current_scale: float = 1.0,
+                  current_sign: str = 'discharge-positive', current_scale: float = 1.0,
                   voltage_scale: float = 1.0, start_s: float | None = None,
                   duration_s: float | None = None) -> Measured:
     """The role's columns of a measured CSV, cleaned (module doc); `start_s`/`duration_s` cut
@@ -52,6 +56,7 @@ def read_measured(path: str | Path, role: str, column_map: dict[str, str] | None
     path = Path(path)
     if role == 'battery':
         required, known = BATTERY_REQUIRED, BATTERY_REQUIRED + BATTERY_OPTIONAL
+        column_map = with_vendor_names(column_map, known)
     else:
         required, known = ('time_s',), ('time_s', *SPEED_COLUMNS, *VEHICLE_OPTIONAL)
     raw = read_csv_columns(path, column_map, required=required, known=known)
@@ -86,13 +91,16 @@ def read_measured(path: str | Path, role: str, column_map: dict[str, str] | None
         if name != 'soc':  # blank SoC cells = not logged at that sample (as dtwin import)
             _finite(path, name, values[window], t_s[window])
         columns[name] = values[window]
-    if 'current_a' in columns:
-        columns['current_a'] = columns['current_a'] * current_sign * current_scale
     if 'voltage_v' in columns:
         columns['voltage_v'] = columns['voltage_v'] * voltage_scale
         if np.any(columns['voltage_v'] <= 0):
             raise DtwinError(f'{path}: column voltage_v: values must be > 0 (unit: V, or '
                              '--voltage-unit mV)')
+    if 'current_a' in columns:
+        columns['current_a'], _, note = to_paper_sign(path, current_sign, columns['current_a']
+                                                      * current_scale, columns['voltage_v'])
+        if note:
+            notes.append(note)
     time_s = t_s[window]
     periods = np.diff(time_s)
     notes.append(f'{time_s.size} samples over {time_s[-1] - time_s[0]:.1f} s, sample period '

@@ -14,7 +14,6 @@ from rclpy.context import Context
 from dtwin_ros.engines.graph import GraphSpec
 from dtwin_ros.nodes.harness.player import Progress, TripPlayer
 from dtwin_ros.nodes.validation.validator import Validator
-from dtwin_ros.params import battery_params
 from dtwin_ros.replay.prepare import PreparedTrip
 
 
@@ -49,7 +48,7 @@ class LiveReplay:
 
     def make_validator(self, spec: GraphSpec, context: Context) -> Validator:
         self.validator = Validator(spec.options.dt_s, record_every=spec.record_every,
-                                   battery=battery_params(self.prepared.config),
+                                   battery=self.prepared.models.battery,
                                    distance_m_at=trip_distance(self.prepared), context=context)
         return self.validator
 

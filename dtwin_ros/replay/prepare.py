@@ -40,10 +40,11 @@ import numpy as np
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.bag import read_trip_bag
 from dtwin_ros.io.record import TripRecord
+from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.battery_alone import soc_matching_voltage, steady_polarisation_v
 from dtwin_ros.models.road import RoadProfile, headwind_mps, road_profile_from_gps, wind_at_times
 from dtwin_ros.models.run import DriveInputs
-from dtwin_ros.params import TwinConfig, battery_params, load_config
+from dtwin_ros.params import TwinConfig, TwinModels, build_models
 
 # Trip metadata key -> configuration node (the '*' node reaches the shared '/**' block).
 METADATA_OVERRIDES = {
@@ -87,6 +88,7 @@ class PreparedTrip:
     measured: MeasuredSeries
     measured_distance_m: float  # GPS path length (smoothed, Table 2) over the sim span
     initial_soc_source: str  # 'metadata' | 'logged' | 'voltage'
+    models: TwinModels  # built once from `config`, for everything that scores or steps the trip
     metadata: dict[str, Any] = field(default_factory=dict)
     trip: TripRecord | None = None
 
@@ -125,7 +127,7 @@ def _span(trip: TripRecord, period_s: float, source: str) -> tuple[float, int]:
     return start_s, steps
 
 
-def _initial_soc(trip: TripRecord, config: TwinConfig, start_s: float) -> tuple[float, str]:
+def _initial_soc(trip: TripRecord, battery: BatteryParams, start_s: float) -> tuple[float, str]:
     if 'initial_soc' in trip.metadata:
         return float(trip.metadata['initial_soc']), 'metadata'
     b = trip.battery
@@ -134,7 +136,7 @@ def _initial_soc(trip: TripRecord, config: TwinConfig, start_s: float) -> tuple[
         return float(np.interp(start_s, b.t_s[logged], b.soc[logged])), 'logged'
     voltage_v = float(np.interp(start_s, b.t_s, b.voltage_v))
     current_a = float(np.interp(start_s, b.t_s, b.current_a))
-    return soc_matching_voltage(battery_params(config), voltage_v, current_a), 'voltage'
+    return soc_matching_voltage(battery, voltage_v, current_a), 'voltage'
 
 
 def _measured(trip: TripRecord, start_s: float, duration_s: float) -> MeasuredSeries:
@@ -155,22 +157,22 @@ def _measured(trip: TripRecord, start_s: float, duration_s: float) -> MeasuredSe
 
 
 def prepare_trip(path_or_record: str | Path | TripRecord,
-                 config: TwinConfig | str | Path | None = None) -> PreparedTrip:
+                 config: TwinConfig) -> PreparedTrip:
     """Read a trip bag (or take a TripRecord) and build the engine inputs, the trip's
-    configuration and the measured series (see the module docstring for every choice)."""
+    configuration (the caller's, loaded once at its entry point, with the trip's metadata) and
+    its models (built once here), and the measured series (module docstring for every choice)."""
     if isinstance(path_or_record, TripRecord):
         trip, source = path_or_record, '<record>'
     else:
         source = str(path_or_record)
         trip = read_trip_bag(path_or_record)
-    if not isinstance(config, TwinConfig):
-        config = load_config(config) if config is not None else load_config()
     name = str(trip.metadata.get('name') or Path(source).stem)
     overrides: dict[str, dict[str, Any]] = {}
     for key, node in METADATA_OVERRIDES.items():
         if key in trip.metadata:
             overrides.setdefault(node, {})[key] = trip.metadata[key]
     config = config.with_overrides(overrides)
+    models = build_models(config)  # the initial-state overrides below change no model
     period_s = 1.0 / config.node('vehicle')['rider_rate_hz']
     start_s, steps = _span(trip, period_s, source)
     grid_s = start_s + period_s * np.arange(steps)
@@ -183,7 +185,7 @@ def prepare_trip(path_or_record: str | Path | TripRecord,
     w = trip.wind
     wind_mps = headwind_mps(wind_at_times(grid_s, w.t_s, w.speed_mps),
                             wind_at_times(grid_s, w.t_s, w.from_deg), heading_deg)
-    soc0, soc_source = _initial_soc(trip, config, start_s)
+    soc0, soc_source = _initial_soc(trip, models.battery, start_s)
     vehicle = config.node('vehicle')
     speed0_rad_s = max(float(np.interp(start_s, trip.motor.t_s, trip.motor.speed_rad_s)), 0.0)
     speed0_mps = speed0_rad_s * vehicle['wheel_radius_m'] / vehicle['sprocket_ratio']
@@ -199,7 +201,7 @@ def prepare_trip(path_or_record: str | Path | TripRecord,
         initial_soc=soc0,
         initial_speed_mps=speed0_mps,
         initial_v_p_v=steady_polarisation_v(
-            battery_params(config), soc0, float(np.interp(start_s, trip.battery.t_s,
+            models.battery, soc0, float(np.interp(start_s, trip.battery.t_s,
                                                           trip.battery.current_a))),
         name=name,
     )
@@ -207,5 +209,5 @@ def prepare_trip(path_or_record: str | Path | TripRecord,
     distance_m = float(np.diff(np.interp([start_s, start_s + duration_s], road.time_s,
                                          road.distance_m))[0])
     return PreparedTrip(name, source, config, drive, road, start_s, duration_s,
-                        _measured(trip, start_s, duration_s), distance_m, soc_source,
+                        _measured(trip, start_s, duration_s), distance_m, soc_source, models,
                         dict(trip.metadata), trip)

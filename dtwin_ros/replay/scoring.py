@@ -40,7 +40,6 @@ from dtwin_ros.models.battery_alone import BatteryAlone
 from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.nodes.validation.scorer import Scorer
-from dtwin_ros.params import TwinConfig, battery_params
 from dtwin_ros.replay.prepare import RPM_PER_RAD_S, PreparedTrip
 
 __all__ = ['BatteryOnly', 'SHORT_SPAN_S', 'battery_only_voltage',
@@ -62,13 +61,13 @@ class BatteryOnly(NamedTuple):
     soc: np.ndarray
 
 
-def battery_only_voltage(prepared: PreparedTrip, config: TwinConfig | None = None) -> BatteryOnly:
+def battery_only_voltage(prepared: PreparedTrip) -> BatteryOnly:
     """Section 5.2: the battery model initialised with the measured terminal voltage at the first
     stamp (soc_matching_voltage, V_p at its steady state for the first current) and driven by
     the measured battery current."""
     m = prepared.measured
     time_s = np.ascontiguousarray(m.battery_time_s, dtype=np.float64)
-    voltage_v, soc = BatteryAlone(battery_params(config or prepared.config)).step(
+    voltage_v, soc = BatteryAlone(prepared.models.battery).step(
         time_s, m.battery_current_a, m.terminal_voltage_v)
     return BatteryOnly(time_s, voltage_v, soc)
 
@@ -140,7 +139,7 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
     if battery_only is None:
         battery_only = battery_only_voltage(prepared)
     keep_b = _window(m.battery_time_s, 0.0, stop_s)
-    scorer = Scorer(battery_params(prepared.config))
+    scorer = Scorer(prepared.models.battery)
     scorer.predicted_battery(pred_t, result['battery_power_w'], result['battery_voltage_v'])
     scorer.predicted_motor(pred_t, result['motor_speed_rad_s'] * RPM_PER_RAD_S)
     scorer.measured_battery(m.battery_time_s[keep_b], m.terminal_voltage_v[keep_b],
@@ -186,7 +185,7 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
     report['span'] = span_info(stop_s, prepared.duration_s, prepared.rider_period_s)
     report['complete'] = bool(complete)
     # where the twin's energy went over the whole run (models/breakdown.py)
-    report['breakdown'] = {**energy_breakdown(result.energy_j, battery_params(prepared.config),
+    report['breakdown'] = {**energy_breakdown(result.energy_j, prepared.models.battery,
                                               float(result['soc'][0]), float(result['soc'][-1])),
                            'covers_s': float(result['time_s'][-1])}
     return report

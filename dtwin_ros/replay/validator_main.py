@@ -48,13 +48,13 @@ def main(argv: list[str] | None = None) -> int:
             from dtwin_ros.replay.live import trip_distance
             from dtwin_ros.replay.prepare import prepare_trip
             prepared = prepare_trip(args.bag, load_config(*config_layers(args.config)))
-            config = prepared.config
+            config, battery = prepared.config, prepared.models.battery
             first, _ = played_span(prepared, args.start_offset)
             distance = trip_distance(prepared, first * prepared.rider_period_s)
         else:
             config = load_config(*config_layers(args.config))
+            battery = battery_params(config)
         dt_s, _ = rates(config)
-        battery = battery_params(config)
     except DtwinError as exc:
         print(f'dtwin validator: error: {exc}', file=sys.stderr)
         return 2

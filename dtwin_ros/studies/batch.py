@@ -17,7 +17,7 @@ from typing import Any
 from dtwin_ros.engines.fused_batch import check_same_series, check_same_types, run_fused_batch
 from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
+from dtwin_ros.params import TwinConfig, TwinModels, rates
 from dtwin_ros.studies.loading import LoadedRide, load_ride
 from dtwin_ros.studies.metrics import record_every, ride_row
 from dtwin_ros.studies.ridespec import RideSpec
@@ -54,7 +54,7 @@ def ride_metrics_batch(configs: Sequence[TwinConfig], ride: RideSpec, *,
     """ride_metrics of each config on `ride` (module docstring). threads: numba threads of the
     batch (1 under a Dask worker, which is one single-threaded process a core)."""
     loaded = [load_ride(config, ride) for config in configs]
-    models = [build_models(item.config) for item in loaded]
+    models = [item.built_models() for item in loaded]
     keys = [(*rates(item.config), record_every(item.config)) for item in loaded]
     rows: list[dict[str, Any] | None] = [None] * len(loaded)
     for group in batch_groups(keys, models, loaded):

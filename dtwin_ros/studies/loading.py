@@ -17,7 +17,14 @@ from dtwin_ros.io.cycle import cycle_drive, read_cycle
 from dtwin_ros.io.record import TripRecord
 from dtwin_ros.io.route_input import read_route
 from dtwin_ros.models.run import DriveInputs, RunResult
-from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, TwinModels, load_config, rates
+from dtwin_ros.params import (
+    DEFAULT_CONFIG,
+    TwinConfig,
+    TwinModels,
+    build_models,
+    load_config,
+    rates,
+)
 from dtwin_ros.replay.prepare import METADATA_OVERRIDES, RPM_PER_RAD_S, prepare_trip
 from dtwin_ros.replay.route import CRUISE_KMH, drive_inputs, profile_route
 from dtwin_ros.studies.ridespec import RideSpec
@@ -33,6 +40,10 @@ class LoadedRide:
     config: TwinConfig
     drive: DriveInputs
     trace_mps: np.ndarray
+    models: TwinModels | None = None  # built once where the ride was loaded (a trip's)
+
+    def built_models(self) -> TwinModels:
+        return self.models if self.models is not None else build_models(self.config)
 
 
 @lru_cache(maxsize=1)
@@ -80,7 +91,8 @@ def _trip(config: TwinConfig, ride: RideSpec) -> LoadedRide:
                         name=ride.name)
     else:
         drive = replace(drive, throttle=drive.throttle.copy(), name=ride.name)
-    return LoadedRide(ride.name, 'trip', trip.config, _scaled(drive, ride), trace_mps)
+    return LoadedRide(ride.name, 'trip', trip.config, _scaled(drive, ride), trace_mps,
+                      trip.models)
 
 
 def load_ride(config: TwinConfig, ride: RideSpec) -> LoadedRide:

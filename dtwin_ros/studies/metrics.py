@@ -102,7 +102,7 @@ def ride_metrics(config: TwinConfig, ride: RideSpec, *, to_cutoff: bool = True) 
     """Ride `ride` once on `config` (fused engine), plus (to_cutoff) the range to the pack's
     cut-off. Keys: the module docstring."""
     loaded: LoadedRide = load_ride(config, ride)
-    models = build_models(loaded.config)
+    models = loaded.built_models()
     every = record_every(loaded.config)
     result = fused_run(models, loaded.config, loaded.drive, every)
     return ride_row(ride, loaded, models, result, every, to_cutoff)

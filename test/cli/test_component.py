@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dtwin_ros.characterisation.cycler import read_cycler_csv
 from dtwin_ros.cli.main import main
 from dtwin_ros.models import battery
 from dtwin_ros.params import DEFAULT_CONFIG, build_models, load_config
@@ -18,7 +19,7 @@ LEAF = Path(__file__).resolve().parents[1] / 'data' / 'nissan_leaf_cell'  # test
 CELL = LEAF / 'cell.yaml'
 BITRODE = 'Exclude,Time(s),Cycle,Loop,Loop,Loop,Step,StepTime(s),Current(A),Voltage(V),Power(W)'
 BITRODE_MAP = ['--map', 'Time(s)=time_s', '--map', 'Current(A)=current_a',
-               '--map', 'Voltage(V)=voltage_v', '--current-positive', 'charge']
+               '--map', 'Voltage(V)=voltage_v', '--current-sign', 'discharge-negative']
 
 
 def pack_log(soc0: float = 0.8, seconds: float = 12.0) -> tuple[np.ndarray, np.ndarray,
@@ -71,9 +72,19 @@ def test_a_bitrode_export_through_map_and_sign(tmp_path, capsys):
     assert result['soc_end'] == pytest.approx(0.8 - charge_ah / 45.0, abs=2e-4)
     assert '1 repeated time stamp(s), the last row of each kept' in err
     # the sign option matters: read as discharge-positive, the pack charges instead
-    flipped, _ = run_json(capsys, ['component', 'battery', str(path), *BITRODE_MAP[:-2],
-                                   '--json', '--initial-soc', '0.8'])
+    flipped, _ = run_json(capsys, ['component', 'battery', str(path), *BITRODE_MAP[:-1],
+                                   'discharge-positive', '--json', '--initial-soc', '0.8'])
     assert flipped['soc_end'] > 0.8 and flipped['rmse_mv'] > 100.0
+
+
+def test_the_cycler_names_and_the_sign_are_detected_as_characterise_hppc_does(tmp_path, capsys):
+    path = write_bitrode(tmp_path / 'pack.csv.gz', *pack_log())
+    given, _ = run_json(capsys, ['component', 'battery', str(path), *BITRODE_MAP, '--json'])
+    found, err = run_json(capsys, ['component', 'battery', str(path), '--json'])
+    assert found == given
+    assert 'current sign from the voltage response: discharge-negative' in err
+    log = read_cycler_csv(path)  # the reader of characterise hppc: the same names and sign
+    assert log.current_a[30] == pytest.approx(pack_log()[1][30], abs=1e-9)
 
 
 def test_the_composed_engine_scores_the_same(tmp_path, capfd):  # capfd: rclpy wants fileno
@@ -117,13 +128,11 @@ def test_a_fitted_fragment_lays_over_the_defaults(tmp_path, capsys):
 
 
 @pytest.mark.parametrize('edit, argv, message', [
-    (None, [], "missing required column 'time_s' (and 'current_a', 'voltage_v') (header: "
-               "Exclude, Time(s), Cycle"),
-    (None, [], "rename with --map 'Time(s)=time_s' --map 'Current(A)=current_a' "
-               "--map 'Voltage(V)=voltage_v')"),
+    ('foreign', [], "missing required column 'time_s' (and 'current_a', 'voltage_v') (header: "
+                    "Exclude, secs, Cycle"),
     ('headerless', BITRODE_MAP, 'no header row (the first row is numbers: No,0.0,1,1...)'),
-    (None, ['--map', 'Time(s)=time_s'], "rename with --map 'Current(A)=current_a'"),
-    (None, BITRODE_MAP[:6] + ['--map', 'Power(W)=watts'], "--map Power(W)=watts: unknown"),
+    ('foreign', ['--map', 'secs=time_s'], "missing required column 'current_a'"),
+    (None, BITRODE_MAP + ['--map', 'Power(W)=watts'], "--map Power(W)=watts: unknown"),
     ('nan', BITRODE_MAP, 'column current_a: 1 blank, NaN or non-numeric value(s), first at t='),
     ('backwards', BITRODE_MAP, 'column time_s goes backwards at row'),
     ('moving', BITRODE_MAP, '--initial-soc is needed: the log does not start at rest'),
@@ -138,6 +147,11 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, edit, argv, message)
     if edit == 'moving':
         current_a = current_a + 10.0
     path = write_bitrode(tmp_path / 'log.csv.gz', time_s, current_a, voltage_v)
+    if edit == 'foreign':
+        lines = gzip.open(path, 'rt').read().splitlines()
+        lines[0] = lines[0].replace('Time(s)', 'secs').replace('Current(A)', 'amps').replace(
+            'Voltage(V)', 'volts')
+        path.write_bytes(gzip.compress(('\n'.join(lines) + '\n').encode()))
     if edit == 'headerless':
         lines = gzip.open(path, 'rt').read().splitlines()[1:]
         path.write_bytes(gzip.compress(('\n'.join(lines) + '\n').encode()))

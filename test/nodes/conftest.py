@@ -28,9 +28,10 @@ def trip_bag(tmp_path_factory: pytest.TempPathFactory) -> object:
 
 @pytest.fixture(scope='session')
 def prepared_trip(trip_bag: object) -> object:
+    from dtwin_ros.params import load_config
     from dtwin_ros.replay.prepare import prepare_trip
 
-    return prepare_trip(trip_bag)
+    return prepare_trip(trip_bag, load_config())
 
 
 @pytest.fixture

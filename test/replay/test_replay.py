@@ -153,3 +153,15 @@ def test_logs_that_barely_overlap_are_rejected(config):
     trip = northbound(n_s=1.5)
     with pytest.raises(DtwinError, match='overlap for 1.48 s'):
         prepare_trip(trip, config)
+
+
+def test_a_trip_builds_its_battery_parameters_once(monkeypatch) -> None:
+    import dtwin_ros.params as params
+    from dtwin_ros.replay.scoring import battery_only_voltage
+    built = []
+    real = params.battery_params
+    monkeypatch.setattr(params, 'battery_params', lambda config: built.append(1) or real(config))
+    prepared = prepare_trip(northbound(), CONFIG)  # initial SoC from the voltage: uses the pack
+    battery_only_voltage(prepared)
+    assert prepared.initial_soc_source == 'voltage' and len(built) == 1
+    assert prepared.models.battery.capacity_ah == CONFIG.node('battery')['capacity_ah']

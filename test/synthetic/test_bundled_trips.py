@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from dtwin_ros.engines.fused import run_fused
-from dtwin_ros.params import build_models, rates
+from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.replay.pipeline import replay_prepared
 from dtwin_ros.replay.prepare import prepare_trip
 from dtwin_ros.replay.scoring import REPORT_KEYS, score_run
@@ -22,7 +22,7 @@ def test_six_trips_are_bundled():
 
 @pytest.mark.parametrize('bag', BAGS, ids=lambda b: b.stem)
 def test_bundled_trip_replays_with_r_above_0_9(bag):
-    prepared = prepare_trip(bag)
+    prepared = prepare_trip(bag, load_config())
     dt_s, spr = rates(prepared.config)
     result = run_fused(build_models(prepared.config), prepared.drive, dt_s, spr, record_every=10)
     report = score_run(prepared, result)
@@ -33,7 +33,7 @@ def test_bundled_trip_replays_with_r_above_0_9(bag):
 
 
 def test_replaying_a_bundled_trip_writes_every_report_key(tmp_path):
-    prepared = prepare_trip(BAGS[1])
+    prepared = prepare_trip(BAGS[1], load_config())
     replay_prepared(prepared, 'fused', tmp_path, write_outputs=False)
     report = json.loads((tmp_path / 'report.json').read_text())
     for key, inner in REPORT_KEYS.items():

@@ -27,6 +27,7 @@ from pathlib import Path
 from dtwin_ros.cli.common import add_config_argument, load, pairs
 from dtwin_ros.cli.component import battery, vehicle
 from dtwin_ros.engines.component import ENGINES
+from dtwin_ros.io.battery_columns import SIGNS
 
 ROLES = {'battery': battery, 'vehicle': vehicle}  # role -> module with run(args, config, map)
 
@@ -58,13 +59,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         'battery', help='measured current in, terminal voltage scored',
         description='Drive the battery with a measured current and score the terminal voltage. '
         'CSV columns: time_s (s), current_a (A, + = discharge), voltage_v (V), optional soc '
-        '(0-1); other names through --map.', epilog=__doc__.split('\n\n')[1] if __doc__ else None)
+        '(0-1); known cycler names (Bitrode, Arbin) need no --map, others go through --map.',
+        epilog=__doc__.split('\n\n')[1] if __doc__ else None)
     common(p)
     p.add_argument('--capacity-ah', type=float, help='capacity, A h (default: from --config)')
     p.add_argument('--initial-soc', type=float,
                    help='initial SoC 0-1 (default: from the first rested voltage via the OCV map)')
-    p.add_argument('--current-positive', choices=('discharge', 'charge'), default='discharge',
-                   help='which direction the CSV counts positive (cyclers: charge)')
+    p.add_argument('--current-sign', choices=SIGNS, default='auto',
+                   help='sign of a discharge current in the file (default: from the voltage '
+                   'response, as characterise hppc)')
     p.add_argument('--current-unit', choices=('A', 'mA'), default='A')
     p.add_argument('--voltage-unit', choices=('V', 'mV'), default='V')
 

@@ -29,7 +29,7 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
         raise DtwinError(f'--initial-soc {args.initial_soc:g}: must be within 0-1')
     measured = read_measured(
         args.csv, 'battery', column_map,
-        current_sign=-1.0 if args.current_positive == 'charge' else 1.0,
+        current_sign=args.current_sign,
         current_scale=1e-3 if args.current_unit == 'mA' else 1.0,
         voltage_scale=1e-3 if args.voltage_unit == 'mV' else 1.0,
         start_s=args.start_s, duration_s=args.duration_s)

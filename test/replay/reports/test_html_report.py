@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from dtwin_ros.params import load_config
 from dtwin_ros.replay.prepare import prepare_trip
 from dtwin_ros.replay.reports import svg
 from dtwin_ros.replay.reports.html_report import (
@@ -141,7 +142,7 @@ def test_renders_in_headless_chromium(tmp_path: Path) -> None:
 def test_series_and_track_from_a_bundled_trip() -> None:
     bags = sorted((REPO / 'bags').glob('*.mcap'))
     assert bags, 'the bundled trips are part of the repository'
-    prepared = prepare_trip(bags[0])
+    prepared = prepare_trip(bags[0], load_config())
     series = series_from_replay(prepared, None)
     t, v = series['terminal_voltage']['measured']
     assert t.size == v.size > 100 and 60.0 < float(np.median(v)) < 90.0
