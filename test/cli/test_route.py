@@ -1,5 +1,5 @@
 """`dtwin route` on real rides: DualEMobilityData (Dublin City University, MIT licence, see
-shared/data/real/dualemobility/LICENSE): 18 e-bike trips against the bike computer's odometer,
+data/real/dualemobility/LICENSE): 18 e-bike trips against the bike computer's odometer,
 30 e-scooter trips, GPX round trips, bad input."""
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ import csv
 import io
 import json
 import math
-import os
 import re
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -31,15 +30,8 @@ SCOOTER_MAP = ['--map', 'Wind_speed=wind_speed_mps']  # data_summary.csv: wind_s
 
 
 def real_dir() -> Path:
-    """shared/data/real/dualemobility beside the clone (CI), or beside its parent (worktrees)."""
-    env = os.environ.get('DTWIN_SHARED_DIR')
-    candidates = [Path(env)] if env else [REPO.parent / 'shared', REPO.parents[1] / 'shared']
-    for shared in candidates:
-        path = shared / 'data' / 'real' / 'dualemobility'
-        if path.is_dir():
-            return path
-    pytest.fail('real ride data not found: shared/data/real/dualemobility beside the repo '
-                '(or set DTWIN_SHARED_DIR)')
+    """The DualEMobilityData copy in the repository."""
+    return REPO / 'data' / 'real' / 'dualemobility'
 
 
 def route_json(capsys: pytest.CaptureFixture[str], *args: str) -> dict:
@@ -190,6 +182,33 @@ def test_out_writes_the_report(tmp_path, capsys):
     assert r['breakdown']['terminal_wh'] == pytest.approx(r['energy_wh'], rel=1e-12)
     assert r['breakdown']['aero_wh'] > 0 and r['breakdown']['rolling_wh'] > 0
     assert r['trace']['trace_missed'] is False
+    # what it modelled, and the bike computer's odometer beside the prediction
+    assert r['vehicle'] == {'parameter_files': ['roam_air.yaml'], 'gross_mass_kg': 229.2,
+                            'pack_capacity_ah': 45.0, 'pack_ocv_v': pytest.approx([65.9, 84.0],
+                                                                                  abs=0.1),
+                            'pack_cutoff_v': 63.0}
+    modelled = re.search(r'<p class="meta" id="modelled">(.*?)</p>', html).group(1)
+    assert modelled.startswith('modelled: roam_air.yaml; gross mass 229.2 kg; pack 45 Ah, OCV ')
+    recorded = re.search(r'<table id="recorded">.*?</table>', html).group(0)
+    odometer = r['recorded']['odometer_m'] / 1000
+    assert f'<th scope="row">distance (km)</th><td>{odometer:,.2f}</td>' in recorded
+    assert 'SoC' not in recorded and 'id="plot-soc"' not in html  # the bike logs no SoC
+
+
+def test_the_report_shows_the_recorded_soc_beside_the_predicted(tmp_path, capsys):
+    out = tmp_path / 'out'
+    trip = real_dir() / 'e-scooter' / 'trip_1.csv'
+    r = route_json(capsys, str(trip), *SCOOTER_MAP, '--mass-kg', '100', '--out', str(out))
+    assert r['vehicle']['gross_mass_kg'] == 100.0
+    soc = [float(row['SoC']) for row in csv.DictReader(trip.open())]
+    assert r['recorded']['soc_start_pct'] == soc[0] and r['recorded']['soc_end_pct'] == soc[-1]
+    html = (out / 'report.html').read_text()
+    assert 'gross mass 100.0 kg' in html
+    recorded = re.search(r'<table id="recorded">.*?</table>', html).group(0)
+    assert f'<th scope="row">SoC at the start (%)</th><td>{soc[0]:.1f}</td>' in recorded
+    assert f'<td>{100 * r["soc_start"]:.1f}</td>' in recorded
+    plot = re.search(r'<svg[^>]*id="plot-soc".*?</svg>', html, re.S).group(0)
+    assert 'recorded by the vehicle' in plot and 'predicted' in plot
 
 
 def test_mass_and_wind_change_the_energy_the_right_way(tmp_path, capsys):
