@@ -69,11 +69,11 @@ def console_scripts(kwargs: dict) -> dict[str, str]:
 
 
 def known_parameters(executable: str) -> set[str]:
-    from dtwin_ros.cli.player import PARAMETERS as PLAYER
-    from dtwin_ros.cli.validator import PARAMETERS as VALIDATOR
     from dtwin_ros.nodes.dashboard.node import PARAMETERS as DASHBOARD
     from dtwin_ros.nodes.twin.run_params import run_parameters
     from dtwin_ros.params import SCHEMA, SHARED
+    from dtwin_ros.replay.player_main import PARAMETERS as PLAYER
+    from dtwin_ros.replay.validator_main import PARAMETERS as VALIDATOR
 
     harness = {'trip_player': PLAYER, 'validator': VALIDATOR, 'dashboard': DASHBOARD}
     if executable in harness:

@@ -9,11 +9,11 @@ import rclpy
 import yaml
 from rclpy.context import Context
 
-from dtwin_ros.cli.player import PARAMETERS as PLAYER
-from dtwin_ros.cli.validator import PARAMETERS as VALIDATOR
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.nodes.dashboard.node import PARAMETERS as DASHBOARD
 from dtwin_ros.nodes.parameters import declare_values, read_parameters
+from dtwin_ros.replay.player_main import PARAMETERS as PLAYER
+from dtwin_ros.replay.validator_main import PARAMETERS as VALIDATOR
 
 REPO = Path(__file__).resolve().parents[2]
 HARNESS = REPO / 'config' / 'harness.yaml'
