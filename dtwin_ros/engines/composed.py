@@ -91,7 +91,8 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
                          settle: Callable[[], bool] | None = None,
                          stall_timeout_s: float | None = None,
                          live: Live | None = None,
-                         external: tuple[str, ...] = ()) -> GraphRunResult:
+                         external: tuple[str, ...] = (),
+                         departing: tuple[str, ...] | None = None) -> GraphRunResult:
     """Spin the given nodes plus a drive source and a recorder until the recorder is complete.
 
     `poll(partial)` (called every SPIN_SLICE_S) may raise to abort, e.g. when a child process
@@ -106,7 +107,8 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
     after `run_timeout_s` in total. Ctrl-C raises KeyboardInterrupt with `.partial`. When it
     aborts while a topic of an `external` role has no publisher, the error names that topic
     and what to start (graph.silent_external). Before its nodes are destroyed, external nodes
-    that finished leave the graph first (engines/departure.py).
+    that finished leave the graph first (engines/departure.py), as do the `departing` roles
+    (default: the external ones; the distributed engine's children too).
     """
     models = spec.built_models()
     nodes = [make_node(role, spec, context) for role in roles]
@@ -197,7 +199,8 @@ def run_graph_in_process(spec: GraphSpec, drive: DriveInputs, roles: tuple[str, 
             while not settle() and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=SPIN_SLICE_S)
             executor.spin_once(timeout_sec=0.0)
-        wait_for_departures(executor, recorder, listener, external, SPIN_SLICE_S)
+        wait_for_departures(executor, recorder, listener,
+                            external if departing is None else departing, SPIN_SLICE_S)
         return _result(recorder, nodes, engine, listener, ticker)
     except KeyboardInterrupt as exc:
         exc.partial = partial()  # type: ignore[attr-defined]  # scored by replay/pipeline.py

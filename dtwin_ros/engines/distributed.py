@@ -125,7 +125,7 @@ class DistributedEngine:
                         settle=settle, stall_timeout_s=request.stall_timeout_s,
                         source_factory=request.source_factory,
                         extra_nodes=request.extra_nodes, live=request.live,
-                        external=request.external)
+                        external=request.external, departing=NODE_ROLES)
                 except (RunAbortedError, KeyboardInterrupt) as exc:
                     partial = getattr(exc, 'partial', None)
                     if partial is not None:
