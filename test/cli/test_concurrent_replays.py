@@ -14,6 +14,8 @@ from support.from_run import synthetic_trip_record
 from dtwin_ros.engines.domains import ISOLATED_DOMAINS, acquire_domain, isolated_domain
 from dtwin_ros.io.bag import write_trip_bag
 
+pytestmark = pytest.mark.slow  # several replay processes at once
+
 TOGETHER = 3
 SCORES = ('battery_power', 'motor_speed', 'terminal_voltage', 'energy')
 

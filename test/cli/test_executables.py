@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # every executable as a process
+
 EXECUTABLES = ('battery', 'controller', 'motor', 'vehicle', 'trip_player', 'validator',
                'dashboard')
 LIB = Path(sys.prefix) / 'lib' / 'dtwin_ros'

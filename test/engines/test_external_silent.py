@@ -12,6 +12,8 @@ from dtwin_ros.params import load_config, rates
 
 from .conftest import brake_test_ride
 
+pytestmark = pytest.mark.slow  # graph runs waiting out a startup timeout
+
 
 @pytest.mark.parametrize('run, role, topic', [
     (run_composed, 'battery', '/battery/state'),

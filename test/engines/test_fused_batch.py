@@ -10,6 +10,8 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
+pytestmark = pytest.mark.slow  # compiles the parallel batch kernel
+
 CONFIG = load_config()
 DT_S, SPR = rates(CONFIG)
 

@@ -13,6 +13,8 @@ from dtwin_ros.params import build_models, load_config, rates
 
 from .conftest import brake_test_ride
 
+pytestmark = pytest.mark.slow  # composed and distributed runs of a whole ride
+
 
 @pytest.fixture(scope='module')
 def ride_runs():

@@ -15,6 +15,8 @@ from dtwin_ros.params import load_config, rates
 
 from .conftest import brake_test_ride
 
+pytestmark = pytest.mark.slow  # real-time and external-process graph runs
+
 PACK = Path(__file__).resolve().parents[1] / 'nodes' / 'constant_pack.py'
 
 

@@ -19,6 +19,8 @@ from dtwin_ros.params import load_config, rates
 
 from .conftest import brake_test_ride
 
+pytestmark = pytest.mark.slow  # distributed runs, Ctrl-C and killed children
+
 RIDE = Path(__file__).with_name('ride_distributed.py')
 
 

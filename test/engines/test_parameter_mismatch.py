@@ -12,6 +12,8 @@ from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.models.run import CHANNELS, DriveInputs
 from dtwin_ros.params import build_models, load_config, rates
 
+pytestmark = pytest.mark.slow  # composed and distributed runs
+
 # The controller keeps Table 8's values; the motor it drives is another one.
 MOTOR = {'r_s_ohm': 0.0062, 'l_d_h': 0.0000742, 'l_q_h': 0.0000835, 'lambda_pm_wb': 0.0194}
 CONTROLLER = {'r_s_ohm': 0.0039, 'l_d_h': 0.0000787, 'l_q_h': 0.0000790, 'lambda_pm_wb': 0.02}

@@ -17,12 +17,15 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 import numpy as np
+import pytest
 
 from dtwin_ros.engines.distributed import run_distributed
 from dtwin_ros.engines.fused import run_fused
 from dtwin_ros.params import build_models, load_config, rates
 
 from .conftest import brake_test_ride
+
+pytestmark = pytest.mark.slow  # distributed runs beside CPU load
 
 RUNS = 4
 HOGS = 2

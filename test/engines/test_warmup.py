@@ -15,7 +15,8 @@ from .conftest import brake_test_ride
 
 NODE_MODULES = ('twin.battery', 'twin.controller', 'twin.motor', 'twin.vehicle', 'harness.recorder')
 
-pytestmark = pytest.mark.skipif(not JIT_ENABLED, reason='numba disabled')
+pytestmark = [pytest.mark.skipif(not JIT_ENABLED, reason='numba disabled'),
+              pytest.mark.slow]  # a graph run after the compile
 
 
 def test_warmup_covers_every_kernel_the_nodes_import() -> None:

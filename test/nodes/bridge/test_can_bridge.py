@@ -31,6 +31,8 @@ from dtwin_ros.params import load_config, rates
 from .can_peers import DBC, HIL_MAP, READ_MAP, bms_frames
 from .conftest import RIDE_S, launch_ride
 
+pytestmark = pytest.mark.slow  # graph runs with the bridge, real time
+
 _channels = itertools.count()
 
 

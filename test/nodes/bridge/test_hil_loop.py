@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import can
+import pytest
 
 from dtwin_ros.hardware.can_map import load_dbc
 from dtwin_ros.models.battery import initial_state, step, terminal_voltage
@@ -15,6 +16,8 @@ from dtwin_ros.params import battery_params, load_config
 
 from .can_peers import DBC, HIL_MAP
 from .test_can_bridge import bridge, channel
+
+pytestmark = pytest.mark.slow  # real-time loop through the bridge
 
 DRAW_A = 40.0  # the bench controller's DC current, paper sign (+ = drawn from the pack)
 RUN_STEPS = 3000  # the twin's battery: 3 s at 1 kHz

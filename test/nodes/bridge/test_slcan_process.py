@@ -11,12 +11,15 @@ import threading
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from dtwin_ros.engines.composed import run_composed
 from dtwin_ros.params import load_config, rates
 
 from .can_peers import DBC, READ_MAP, SlcanPeer, bms_frames
 from .conftest import RIDE_S, launch_ride
+
+pytestmark = pytest.mark.slow  # bridge and twin processes over a serial line
 
 
 def test_bridge_process_on_slcan_drives_the_twin_like_its_battery(recorded_run,

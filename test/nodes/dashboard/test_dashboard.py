@@ -220,6 +220,7 @@ def test_serves_battery_and_gps_in_sim_time(graph: Graph) -> None:
     assert times[-1] <= graph.published_ns  # ... never ahead of what the graph published
 
 
+@pytest.mark.slow
 def test_a_stalled_client_never_blocks_the_dashboard(ros_context: Context) -> None:
     # every message kept, 64 queued per client by the SDK
     g = Graph(ros_context, rate_hz=1000.0, backlog=64)
@@ -264,6 +265,7 @@ def test_port_in_use_is_a_one_line_error_naming_it(ros_context: Context,
     assert str(port) in err[0]
 
 
+@pytest.mark.slow
 def test_spawn_dashboard_child_serves_stops_and_reports_a_taken_port() -> None:
     with spawn_dashboard(0, domain_id=DOMAIN_ID) as child:
         assert child.url.startswith('ws://127.0.0.1:')
@@ -387,6 +389,7 @@ def recorded_run(n: int, every_s: float = 0.01) -> np.ndarray:
     return out
 
 
+@pytest.mark.slow
 def test_live_dashboard_serves_a_replay_as_it_records() -> None:
     measured = SimpleNamespace(
         battery_time_s=np.arange(0.0, 5.0, 0.02), terminal_voltage_v=np.full(250, 74.0),

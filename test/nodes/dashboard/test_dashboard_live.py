@@ -15,6 +15,8 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import CH, CHANNELS
 from dtwin_ros.nodes.dashboard.live import MAX_UNACKED, start_dashboard
 
+pytestmark = pytest.mark.slow  # dashboard child processes
+
 JOIN_S = 20.0  # generous: a blocked update would never return at all
 
 

@@ -203,6 +203,7 @@ def test_span_initial_state_and_bad_options(prepared_trip, ros_context):
         TripPlayer(p, options_for(p), rate=0.0, context=ros_context)
 
 
+@pytest.mark.slow
 def test_cli_plays_a_bag_to_the_end_and_rejects_bad_arguments(trip_bag):
     command = [sys.executable, '-m', 'dtwin_ros.replay.player_main', str(trip_bag)]
     env = dict(os.environ)

@@ -17,6 +17,8 @@ from sensor_msgs.msg import BatteryState
 from dtwin_ros.nodes.contract import STREAM_QOS
 from dtwin_ros.params import DEFAULT_CONFIG
 
+pytestmark = pytest.mark.slow  # node executables as processes
+
 EXIT_WAIT_S = 20.0
 
 

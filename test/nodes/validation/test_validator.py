@@ -156,6 +156,7 @@ class MetricsTap(Node):
         self.telemetry += 1
 
 
+@pytest.mark.slow
 def test_player_and_validator_in_run_composed(prepared_trip):
     p = prepared_trip
     taps: list[MetricsTap] = []
@@ -171,6 +172,7 @@ def test_player_and_validator_in_run_composed(prepared_trip):
     assert last['n'] > 0 and -1.0 <= last['r'] <= 1.0
 
 
+@pytest.mark.slow
 def test_dtwin_replay_composed_uses_player_and_validator(prepared_trip, tmp_path):
     outcome = replay_prepared(prepared_trip, 'composed', tmp_path, duration_s=5.0)
     live = outcome.live

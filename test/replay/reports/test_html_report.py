@@ -117,6 +117,7 @@ def test_the_energy_breakdown_table() -> None:
     assert '<td>197.5</td><td>100.0</td>' in table  # the pack's energy is the 100 %
 
 
+@pytest.mark.slow
 def test_renders_in_headless_chromium(tmp_path: Path) -> None:
     browser = load_browser()
     page = write_html_report(tmp_path, sample_report(), sample_series(), sample_track())

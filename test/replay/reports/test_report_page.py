@@ -104,6 +104,7 @@ def test_every_plot_of_the_page_has_5_to_8_ticks_per_axis() -> None:
         assert 'time (s)' in body
 
 
+@pytest.mark.slow
 def test_headline_and_notes_render_in_headless_chromium(tmp_path: Path) -> None:
     from test_html_report import load_browser
 
