@@ -71,6 +71,7 @@ def test_soc_axis_per_temperature_must_agree(config: Path) -> None:
         load_config(path)
 
 
+@pytest.mark.slow
 def test_fitted_leaf_fragment_lays_over_the_defaults(config: Path) -> None:
     """characterise hppc --out on the three Leaf temperatures: battery.yaml over roam_air.yaml."""
     from dtwin_ros.cli.main import main

@@ -9,6 +9,8 @@ import shutil
 import sys
 from pathlib import Path
 
+import pytest
+
 from dtwin_ros.cli.main import main
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -18,6 +20,7 @@ REPO = Path(__file__).resolve().parents[2]
 BAGS = sorted(str(p) for p in (REPO / 'bags').glob('*.mcap'))
 
 
+@pytest.mark.slow
 def test_regen_summary_of_the_bundled_trips_is_short_and_plain(capsys) -> None:
     assert len(BAGS) == 6
     assert main(['characterise', 'regen', *BAGS]) == 0
@@ -34,6 +37,7 @@ def test_regen_summary_of_the_bundled_trips_is_short_and_plain(capsys) -> None:
     assert lines[0].startswith('57 braking events in 6 bag(s): 12 slowed 5 km/h')
 
 
+@pytest.mark.slow
 def test_regen_events_flag_prints_one_line_per_event(capsys) -> None:
     assert main(['characterise', 'regen', *BAGS, '--events']) == 0
     out = capsys.readouterr().out

@@ -56,6 +56,7 @@ def write_log(path: Path, data: np.ndarray) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_recovers_known_thevenin_parameters_with_repeats(tmp_path: Path) -> None:
     rng = np.random.default_rng(7)
     write_log(tmp_path / 'hppc_soc050.csv.gz', thevenin_log(rng))
@@ -149,6 +150,7 @@ def read_config_csv(path: Path) -> tuple[str, list[str], np.ndarray]:
     return lines[0], rows[0], np.array(rows[1:], dtype=float)
 
 
+@pytest.mark.slow
 def test_tool_reproduces_committed_battery_maps(tmp_path: Path) -> None:
     hppc_dir = HPPC_PACK
     spec = importlib.util.spec_from_file_location('fit_hppc', REPO / 'tools' / 'fit_hppc.py')

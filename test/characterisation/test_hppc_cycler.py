@@ -110,6 +110,7 @@ def test_leaf_25c_fit_reproduces_its_own_pulses(leaf: dict[float, ContinuousResu
     assert np.sqrt(np.mean([s.rms_v ** 2 for s in res.steps])) < 1.0e-3
 
 
+@pytest.mark.slow
 def test_leaf_cli_three_temperatures(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     if not leaf_dir().is_dir():
         pytest.fail(f'real data not found at {leaf_dir()}')

@@ -86,6 +86,7 @@ def test_coastdown_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert default_rms > 1.0 and default_rms > 3 * fitted_rms
 
 
+@pytest.mark.slow
 def test_regen_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     envelope = tmp_path / 'truth_envelope.csv'
     envelope.write_text(f'# provenance: test truth\nspeed_rpm,torque_nm\n0,{TRUE_REGEN_NM}\n'

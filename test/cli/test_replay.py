@@ -55,6 +55,7 @@ def test_replay_writes_reports_and_prints_the_tables(tmp_path, bag, capsys):
     assert counts['/battery/state'] == 3001 and counts['/vehicle/odom'] == 31
 
 
+@pytest.mark.slow
 def test_default_engine_falls_back_to_fused_with_a_note(tmp_path, bag, capsys, monkeypatch):
     monkeypatch.setitem(request.ENGINES, 'composed', ('dtwin_ros.engines.no_such', 'run'))
     assert main(['replay', str(bag), '--out', str(tmp_path), '--duration', '5']) == 0
@@ -104,6 +105,7 @@ def test_ctrl_c_during_the_engine_leaves_readable_outputs(tmp_path, bag, capsys,
     assert 'interrupted' in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_writing_outputs_keeps_scores(tmp_path, bag, monkeypatch):
     original = OutputsWriter.write_step
 
@@ -141,6 +143,7 @@ def test_missing_topic_is_named(tmp_path, capsys):
     assert '/gps/fix' in err and str(path) in err and err.count('\n') == 1
 
 
+@pytest.mark.slow
 def test_validate_summarises_several_trips(tmp_path, bag, capsys):
     out = tmp_path / 'validation'
     argv = ['validate', str(bag), str(bag), '--engine', 'fused', '--out', str(out),
@@ -342,6 +345,7 @@ def test_external_is_passed_to_a_graph_engine(tmp_path, bag, capsys, monkeypatch
     assert seen == {'realtime': True, 'external': ('battery',), 'domain': None}
 
 
+@pytest.mark.slow
 def test_compile_time_is_reported_apart_from_the_run(tmp_path, bag):
     """A fresh numba cache (a new clone): the fused loop compiles before the run; report.json
     and the summary line give that time as compile_s, outside wall_s and the real-time factor."""

@@ -55,6 +55,7 @@ def bike_reports() -> dict[str, dict]:
     return out
 
 
+@pytest.mark.slow
 def test_every_ebike_trip_within_3_percent_of_the_odometer(bike_reports):
     errors = {}
     for name, r in bike_reports.items():
@@ -69,6 +70,7 @@ def test_every_ebike_trip_within_3_percent_of_the_odometer(bike_reports):
     assert all(abs(e) < 3.0 for e in errors.values()), errors
 
 
+@pytest.mark.slow
 def test_ebike_predictions_are_plausible_and_consistent(bike_reports):
     for name, r in bike_reports.items():
         assert r['energy_wh'] > 0 and 5.0 < r['wh_per_km'] < 100.0, name
@@ -92,6 +94,7 @@ def _span_s(path: Path) -> float:
     return (datetime.fromisoformat(stamps[-1]) - datetime.fromisoformat(stamps[0])).seconds
 
 
+@pytest.mark.slow
 def test_ascent_against_the_index_table(bike_reports):
     """The bike computer's Total Ascent (its own barometric smoothing) for the trips the Index
     Table describes (matched by start point and distance); reported, loosely checked."""
@@ -116,6 +119,7 @@ def test_ascent_against_the_index_table(bike_reports):
     assert np.all(ours >= device - 2.0)  # the device's smoothing only removes climb
 
 
+@pytest.mark.slow
 def test_every_escooter_trip_runs(capsys):
     with open(real_dir() / 'e-scooter' / 'data_summary.csv', newline='') as f:
         summary = {row['trip_id']: row for row in csv.DictReader(f)}

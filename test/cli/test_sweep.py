@@ -82,6 +82,7 @@ def test_compare_prints_one_table_and_writes_csv_and_html(tmp_path, ride, capsys
     assert (out / 'results.parquet').is_file()
 
 
+@pytest.mark.slow
 def test_validate_on_dask_workers_scores_as_in_this_process(tmp_path, capsys):
     bag = ROOT / 'bags' / 'trip2_flat_low_speed.mcap'
     common = [str(bag), str(bag), '--engine', 'fused', '--no-outputs', '--duration', '20']
@@ -96,6 +97,7 @@ def test_validate_on_dask_workers_scores_as_in_this_process(tmp_path, capsys):
     assert here['summary'] == dask['summary']
 
 
+@pytest.mark.slow
 def test_validate_interrupted_on_workers_keeps_the_finished_trips(tmp_path, monkeypatch, capsys):
     import dtwin_ros.cli.validate as validate
 

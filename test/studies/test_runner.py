@@ -31,6 +31,7 @@ def bad_input(x: float) -> None:
     raise DtwinError(f'ride {x}: not found')
 
 
+@pytest.mark.slow
 def test_local_cluster_and_in_process_agree_in_task_order():
     tasks = [Task(f't{i}', square, (0.1 * i,)) for i in range(6)]
     seen = []
@@ -45,6 +46,7 @@ def test_local_cluster_and_in_process_agree_in_task_order():
     assert len(stats.warm_up_s) == 2 and all(s > 0 for s in stats.warm_up_s.values())
 
 
+@pytest.mark.slow
 def test_a_task_whose_worker_dies_is_retried_and_the_run_finishes(tmp_path):
     marker = tmp_path / 'died'
     tasks = [Task('dies', die_once, (str(marker), 1.0)), Task('fine', square, (2.0,))]

@@ -36,6 +36,7 @@ def same(a, b) -> bool:
                       and math.isnan(b))
 
 
+@pytest.mark.slow
 def test_gear_sweep_same_bits_on_a_local_cluster_and_quicker_launch_with_more_ratio(
         tmp_path, short_cycle):
     spec = load_spec(spec_file(tmp_path, short_cycle, {'/**.sprocket_ratio': [3.5, 4.5]},
@@ -112,6 +113,7 @@ def test_report_axes_and_breakdown_labels_are_readable(tmp_path):
     assert '<th>battery.capacity_ah</th>' in html
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_the_rows_already_finished(tmp_path):
     ride = ROOT / 'cycles' / 'wmtc_part1.csv'  # 600 s a ride: the sweep outlasts the interrupt
     spec = spec_file(tmp_path, ride, {'vehicle.drag_coefficient': [0.5 + 0.02 * i
@@ -144,6 +146,7 @@ def test_ctrl_c_keeps_the_rows_already_finished(tmp_path):
     assert 'id="incomplete"' in (out / 'report.html').read_text()
 
 
+@pytest.mark.slow
 def test_a_running_scheduler_gives_the_same_bits_as_this_process(tmp_path, short_cycle):
     # a cluster started apart from the sweep, joined by its address as `--scheduler` would be
     from distributed import LocalCluster

@@ -31,6 +31,7 @@ def read_line(process: subprocess.Popen, timeout_s: float) -> str:
     return process.stdout.readline()
 
 
+@pytest.mark.slow
 def test_every_advertised_channel_delivers_and_holds_its_schema(
         tmp_path: Path, trip_bag: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     clients: list[subprocess.Popen] = []
