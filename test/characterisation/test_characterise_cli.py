@@ -145,6 +145,7 @@ def test_help(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
         assert 'BAG' in text and '--config' in text and '--mass-kg' in text
 
 
+@pytest.mark.slow
 def test_motor_fit_updates_the_controllers_model_too(tmp_path: Path,
                                                      capsys: pytest.CaptureFixture[str]) -> None:
     from dtwin_ros.params import build_models, config_layers, load_config

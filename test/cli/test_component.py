@@ -247,6 +247,7 @@ def leaf_hppc() -> Path:
     return leaf / 'NissanLeaf-cell-Low-Current-HPPC-25C-2.csv.gz'
 
 
+@pytest.mark.slow
 def test_the_cells_own_hppc_fit_predicts_its_last_steps_and_says_where_the_map_ends(
         tmp_path, capsys):
     """characterise hppc -> its fragment as a --config layer -> component battery on the last two

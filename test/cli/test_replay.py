@@ -277,6 +277,7 @@ def test_live_hook_reaches_an_engine_that_takes_it(tmp_path, bag, monkeypatch):
     assert dash.calls == ['new_run', 'update', ('publish_result', 301), 'stop']
 
 
+@pytest.mark.slow
 def test_replay_dashboard_on_a_busy_port_is_exit_2_naming_it(tmp_path, bag, capsys):
     with socket.socket() as busy:
         busy.bind(('127.0.0.1', 0))
@@ -289,6 +290,7 @@ def test_replay_dashboard_on_a_busy_port_is_exit_2_naming_it(tmp_path, bag, caps
     assert not (tmp_path / 'report.json').exists()  # nothing ran
 
 
+@pytest.mark.slow
 def test_validate_dashboard_serves_each_trip(tmp_path, bag, monkeypatch):
     RecordingDashboard.instances.clear()
     monkeypatch.setattr(dashboard_live, 'start_dashboard', RecordingDashboard)
@@ -298,6 +300,7 @@ def test_validate_dashboard_serves_each_trip(tmp_path, bag, monkeypatch):
     assert dash.calls == ['new_run', ('publish_result', 201)] * 2 + ['stop']
 
 
+@pytest.mark.slow
 def test_engine_failure_with_a_partial_result_is_scored_then_reported(tmp_path, bag, capsys,
                                                                     monkeypatch):
     real_run_engine = pipeline.run_engine
