@@ -100,10 +100,10 @@ def _transforms(cp, i_abc, theta):
 
 @njit
 def _motor(mp, v_abc, load, dt_s):
-    ms = MotorState(0.0, 0.0, 0.0, 0.0, 0.0)
+    ms = MotorState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     acc = 0.0
     for k in range(load.size):
-        ms = motor.with_load(ms, load[k])
+        ms = motor.with_load(ms, load[k], 0.0)
         ms, mo = motor.step(mp, ms, MotorInputs(v_abc[0, k], v_abc[1, k], v_abc[2, k],
                                                 ms.theta_m_rad), dt_s)
         acc += mo.i_a_a
@@ -113,7 +113,7 @@ def _motor(mp, v_abc, load, dt_s):
 @njit
 def _recording(vp, ch, out):
     for k in range(ch.shape[1]):
-        ms = MotorState(ch[7, k], ch[8, k], ch[5, k], ch[10, k], 0.0)
+        ms = MotorState(ch[7, k], ch[8, k], ch[5, k], ch[10, k], 0.0, 0.0)
         mo = motor.MotorOutput(ch[6, k], 0.0, 0.0, 0.0)
         _record(out, k, ch[0, k], ch[1, k], ch[2, k], ch[4, k], vp, ms, mo, ch[11, k],
                 ch[12, k], NO_LOAD, ch[14, k], ch[15, k])
@@ -124,7 +124,7 @@ def _energy(mp, vp, ch, dt_s, energy):
     for k in range(1, ch.shape[1]):
         add_step_energy(energy, mp, vp, dt_s, battery_power_w(ch[1, k], ch[2, k]), ch[3, k],
                         ch[3, k], ch[7, k - 1], ch[8, k - 1], ch[5, k - 1], ch[5, k], ch[13, k],
-                        1.0)
+                        1.0, 0.0)
 
 
 def best_ns(fn, n, repeat) -> float:

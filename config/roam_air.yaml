@@ -66,3 +66,4 @@ vehicle:
     drag_coefficient: 0.68                # Table 9 (upright, 1 person)
     frontal_area_m2: 0.85                 # estimate: middle of Table 5's 0.78-0.93 m^2
     air_density_kgpm3: 1.186              # Table 5 (1.182-1.191 kg/m^3)
+    brake_full_decel_mps2: 2.0            # estimate: full brake demand (a logical press) = 0.2 g service braking; regen gives ~1 m/s^2 of it at speed (docs/BRAKES.md)

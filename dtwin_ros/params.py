@@ -104,6 +104,8 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'drag_coefficient': Spec(float, 'nonneg', 'C_d'),
         'frontal_area_m2': _p('frontal area A, m^2'),
         'air_density_kgpm3': _p('air density rho_air, kg/m^3'),
+        'brake_full_decel_mps2': Spec(float, 'nonneg',
+                                      'deceleration of a full brake demand, m/s^2', 2.0),
     },
 }
 
@@ -402,14 +404,14 @@ def vehicle_params(config: TwinConfig) -> VehicleParams:
     return VehicleParams(
         v['gross_mass_kg'], v['gravity_mps2'], v['rolling_resistance_coefficient'],
         v['drag_coefficient'], v['frontal_area_m2'], v['air_density_kgpm3'],
-        v['wheel_radius_m'], v['sprocket_ratio'],
+        v['wheel_radius_m'], v['sprocket_ratio'], v['brake_full_decel_mps2'],
     )
 
 
 def motor_params(config: TwinConfig) -> MotorParams:
     m = config.node('motor')
     geometry = VehicleParams(m['gross_mass_kg'], 0.0, 0.0, 0.0, 0.0, 0.0,
-                             m['wheel_radius_m'], m['sprocket_ratio'])
+                             m['wheel_radius_m'], m['sprocket_ratio'], 0.0)
     return MotorParams(
         m['r_s_ohm'], m['l_d_h'], m['l_q_h'], m['lambda_pm_wb'], m['pole_pairs'],
         motor_inertia_kgm2(geometry, m['drivetrain_inertia_kgm2']),

@@ -6,12 +6,13 @@
   battery_loss  ocv_side - terminal: I^2 R_s and the polarisation branch (eq. 1, 47)
   bus           terminal - dc_bus: what the float32 bus messages drop (~0)
   inverter      dc_bus - ac (the inverter efficiency map)
-  copper        eq. 39;  friction: eq. 40
+  copper        eq. 39;  friction: eq. 40;  brake: the friction brake's heat
   aero          road - grade - rolling (eq. 43; road = tau_l omega, eq. 44-46)
   rolling       C_rr m g cos(theta) v (eq. 41);  grade: F_slope v (eq. 42), - downhill
   kinetic       1/2 J omega^2, end - start
-  residual      terminal - (bus + inverter + copper + friction + road + kinetic): the motor's
-                discretisation and its magnetic energy; small (test/models/test_breakdown.py)
+  residual      terminal - (bus + inverter + copper + friction + brake + road + kinetic): the
+                motor's discretisation and its magnetic energy; small
+                (test/models/test_breakdown.py)
   regen         terminal energy into the pack while it charged (recovered), >= 0
 Every key ends in _wh. Pure numpy.
 """
@@ -31,6 +32,7 @@ BREAKDOWN_LABELS = {
     'rolling': 'rolling resistance (eq. 41)',
     'grade': 'grade (eq. 42; - downhill)',
     'friction': 'drivetrain friction (eq. 40)',
+    'brake': 'friction brake (heat in the brakes)',
     'copper': 'motor copper loss (eq. 39)',
     'inverter': 'inverter loss (efficiency map)',
     'battery_loss': 'battery I2R + polarisation (eq. 1, 47)',
@@ -69,6 +71,7 @@ def energy_breakdown(energy_j: Mapping[str, float], bp: BatteryParams, soc_start
         'rolling_wh': e['rolling'],
         'grade_wh': e['slope'],
         'friction_wh': e['friction'],
+        'brake_wh': e.get('brake', 0.0),
         'copper_wh': e['copper'],
         'inverter_wh': e['dc_bus'] - e['ac'],
         'battery_loss_wh': ocv_wh - e['battery'],
@@ -76,8 +79,8 @@ def energy_breakdown(energy_j: Mapping[str, float], bp: BatteryParams, soc_start
         'kinetic_wh': e['kinetic'],
         'bus_wh': e['battery'] - e['dc_bus'],
     }
-    accounted = (out['bus_wh'] + out['inverter_wh'] + e['copper'] + e['friction'] + e['road']
-                 + e['kinetic'])
+    accounted = (out['bus_wh'] + out['inverter_wh'] + e['copper'] + e['friction']
+                 + out['brake_wh'] + e['road'] + e['kinetic'])
     out['residual_wh'] = e['battery'] - accounted
     return out
 

@@ -146,8 +146,9 @@ def mtpa_tables(
 def torque_reference(
     p: ControllerParams, throttle: float, brake: float, omega_m_rad_s: float, soc: float
 ) -> float:
-    """Algorithm 1, evaluated at the rider rate (1 Hz). brake > 0.5 means the electrical brake."""
-    if brake > 0.5 and soc < p.soc_threshold and omega_m_rad_s >= p.regen_min_speed_rad_s:
+    """Algorithm 1, evaluated at the rider rate (1 Hz). Any brake demand > 0 is the pressed lever
+    (the logical brake signal); the friction brake supplies the rest (models/vehicle.py)."""
+    if brake > 0.0 and soc < p.soc_threshold and omega_m_rad_s >= p.regen_min_speed_rad_s:
         return interp(omega_m_rad_s, p.brake_speed_axis_rad_s, p.brake_torque_nm)
     if throttle > 0.0:
         return interp(omega_m_rad_s, p.prop_speed_axis_rad_s, p.prop_torque_nm) * throttle

@@ -7,7 +7,8 @@ discrete first-order lag of eq. 18. Speed uses the new torque (semi-implicit Eul
 the new speed. The rotor angle is kept unwrapped (it doubles as the odometer: distance =
 r_wheel / N_sprocket * theta_m).
 
-Interface: `initial_state(p, omega_m)`; `with_load(state, tau_l)` when the vehicle's load changes;
+Interface: `initial_state(p, omega_m)`; `with_load(state, tau_l, tau_brake)` when the vehicle's
+load or friction brake changes;
 `step(p, state, MotorInputs, dt_s) -> (MotorState, MotorOutput)`; `output(p, state)` for step 0.
 A command computed for another rotor angle than the present one (real time: a late command) is
 held in the rotor frame, i.e. re-projected to the present angle.
@@ -39,6 +40,7 @@ class MotorState(NamedTuple):
     omega_m_rad_s: float
     theta_m_rad: float  # unwrapped
     load_torque_nm: float  # tau_l at the shaft in force (held between the vehicle's updates)
+    brake_torque_nm: float  # friction brake at the shaft in force, >= 0 (held likewise)
 
 
 class MotorInputs(NamedTuple):
@@ -57,7 +59,7 @@ class MotorOutput(NamedTuple):
 
 def initial_state(p: MotorParams, omega_m_rad_s: float = 0.0) -> MotorState:
     """No current, at the rotor angle 0, no load yet."""
-    return MotorState(0.0, 0.0, float(omega_m_rad_s), 0.0, 0.0)
+    return MotorState(0.0, 0.0, float(omega_m_rad_s), 0.0, 0.0, 0.0)
 
 
 @njit
@@ -82,23 +84,28 @@ def mechanical_loss_w(p: MotorParams, omega_m_rad_s: float) -> float:
 
 @njit
 def shaft_acceleration(
-    p: MotorParams, torque_e_nm: float, omega_m_rad_s: float, load_torque_nm: float
+    p: MotorParams, torque_e_nm: float, omega_m_rad_s: float, load_torque_nm: float,
+    brake_torque_nm: float,
 ) -> float:
-    """d omega_m / dt of eq. 38, with Coulomb friction opposing motion and sticking at rest."""
+    """d omega_m / dt of eq. 38, with Coulomb friction and the friction brake opposing motion and
+    sticking at rest (the brake holds up to its torque)."""
     drive_nm = torque_e_nm - p.viscous_friction_nms * omega_m_rad_s - load_torque_nm
+    dry_nm = p.coulomb_friction_nm + brake_torque_nm
     if omega_m_rad_s > 0.0:
-        return (drive_nm - p.coulomb_friction_nm) / p.inertia_kgm2
+        return (drive_nm - dry_nm) / p.inertia_kgm2
     if omega_m_rad_s < 0.0:
-        return (drive_nm + p.coulomb_friction_nm) / p.inertia_kgm2
-    if abs(drive_nm) <= p.coulomb_friction_nm:
+        return (drive_nm + dry_nm) / p.inertia_kgm2
+    if abs(drive_nm) <= dry_nm:
         return 0.0
-    return (drive_nm - math.copysign(p.coulomb_friction_nm, drive_nm)) / p.inertia_kgm2
+    return (drive_nm - math.copysign(dry_nm, drive_nm)) / p.inertia_kgm2
 
 
 @njit
-def with_load(s: MotorState, load_torque_nm: float) -> MotorState:
-    """The state with a new load torque at the shaft (the vehicle's, at rider steps)."""
-    return MotorState(s.i_d_a, s.i_q_a, s.omega_m_rad_s, s.theta_m_rad, load_torque_nm)
+def with_load(s: MotorState, load_torque_nm: float, brake_torque_nm: float) -> MotorState:
+    """The state with a new load torque and friction brake at the shaft (the vehicle's, at rider
+    steps)."""
+    return MotorState(s.i_d_a, s.i_q_a, s.omega_m_rad_s, s.theta_m_rad, load_torque_nm,
+                      brake_torque_nm)
 
 
 @njit
@@ -123,12 +130,14 @@ def step(
     i_d_new = s.i_d_a + dt_s * di_d
     i_q_new = s.i_q_a + dt_s * di_q
     torque_e_nm = electromagnetic_torque(p, i_d_new, i_q_new)
-    omega_new = omega + dt_s * shaft_acceleration(p, torque_e_nm, omega, s.load_torque_nm)
-    if omega * omega_new < 0.0:  # friction cannot reverse the shaft: it stops
+    omega_new = omega + dt_s * shaft_acceleration(p, torque_e_nm, omega, s.load_torque_nm,
+                                                  s.brake_torque_nm)
+    if omega * omega_new < 0.0:  # friction and brake cannot reverse the shaft: it stops
         omega_new = 0.0
     theta_new = s.theta_m_rad + dt_s * omega_new
     i_a, i_b, i_c = phase_currents(p, i_d_new, i_q_new, theta_new)
-    return (MotorState(i_d_new, i_q_new, omega_new, theta_new, s.load_torque_nm),
+    return (MotorState(i_d_new, i_q_new, omega_new, theta_new, s.load_torque_nm,
+                       s.brake_torque_nm),
             MotorOutput(torque_e_nm, i_a, i_b, i_c))
 
 

@@ -15,6 +15,8 @@ Energy (ENERGY_KEYS, J), summed over steps k = 1..n, step k covering (t_{k-1}, t
             the load acts; cos(theta) from F_slope = m g sin(theta), so both engines need only the
             slope force they already pass (the aerodynamic work is road - slope - rolling, eq. 44)
   charged   -V_t I while the pack charges (I < 0): the terminal energy regeneration returns, >= 0
+  brake     the friction brake's torque (held at rider steps) times |mean speed|: heat in the
+            brakes, >= 0 (shaft balance: ac - copper = friction + brake + road + kinetic)
 Mean speed: (omega[k-1] + omega[k]) / 2, as the semi-implicit speed update implies.
 """
 
@@ -43,7 +45,7 @@ CHANNELS = (
     'torque_cmd_nm',  # after battery limiting (Algorithms 3-4)
     'load_torque_nm',
     'throttle',  # rider input in force (0-1)
-    'brake',  # 1 = electrical brake pressed
+    'brake',  # rider's brake demand 0-1 (> 0: the lever is pressed; a bag: 0 or 1)
 )
 CH = {name: i for i, name in enumerate(CHANNELS)}
 # Channels held between their updates (rider rate); the others change every fast step.
@@ -68,7 +70,7 @@ _THROTTLE = CH['throttle']
 _BRAKE = CH['brake']
 
 ENERGY_KEYS = ('battery', 'dc_bus', 'ac', 'copper', 'friction', 'road', 'slope', 'kinetic',
-               'rolling', 'charged')
+               'rolling', 'charged', 'brake')
 
 
 @njit
@@ -130,7 +132,7 @@ def record_held(out: np.ndarray, col: int, load_torque_nm: float, throttle: floa
 def add_step_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: float,
                     battery_w: float, dc_w: float, ac_w: float, i_d_a: float, i_q_a: float,
                     omega_prev: float, omega: float, load_torque_nm: float,
-                    slope_force_n: float) -> None:
+                    slope_force_n: float, brake_torque_nm: float) -> None:
     """Add step k's energy terms to `e` (ENERGY_KEYS order). i_d_a, i_q_a: the motor's currents
     at the step's start; omega_prev, omega: its speed at the start and the end."""
     omega_avg = 0.5 * (omega_prev + omega)
@@ -143,6 +145,7 @@ def add_step_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: flo
     if omega_prev != 0.0 or omega != 0.0:
         e[4] += (mp.coulomb_friction_nm * abs(omega_avg)
                  + mp.viscous_friction_nms * omega_avg * omega_avg) * dt_s
+        e[10] += brake_torque_nm * abs(omega_avg) * dt_s
     e[5] += load_torque_nm * omega_avg * dt_s
     if load_torque_nm != 0.0:
         e[6] += slope_force_n * vp.wheel_radius_m / vp.sprocket_ratio * omega_avg * dt_s
@@ -154,7 +157,7 @@ def add_step_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: flo
 
 # Columns of a batch of steps for add_energy_steps (one row a step, in step order).
 STEP_TERMS = ('battery_w', 'dc_w', 'ac_w', 'i_d_a', 'i_q_a', 'omega_prev', 'omega',
-              'load_torque_nm', 'slope_force_n')
+              'load_torque_nm', 'slope_force_n', 'brake_torque_nm')
 
 
 @njit
@@ -164,7 +167,8 @@ def add_energy_steps(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: fl
     for a batch, so a caller outside numba pays the call once, not once a step."""
     for r in range(n):
         s = steps[r]
-        add_step_energy(e, mp, vp, dt_s, s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8])
+        add_step_energy(e, mp, vp, dt_s, s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8],
+                        s[9])
 
 
 @njit

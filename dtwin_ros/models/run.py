@@ -26,7 +26,7 @@ class DriveInputs:
     """
 
     throttle: np.ndarray  # 0-1
-    brake: np.ndarray  # 0 or 1 (1 = electrical brake pressed)
+    brake: np.ndarray  # brake demand 0-1 (a logical brake: 0 or 1; > 0 presses the lever)
     grade_rad: np.ndarray
     headwind_mps: np.ndarray  # + opposes motion
     initial_soc: float

@@ -1,8 +1,11 @@
-"""Longitudinal vehicle dynamics: road loads at the motor shaft (paper eq. 41-46).
+"""Longitudinal vehicle dynamics: road loads and the friction brake at the motor shaft (paper
+eq. 41-46; the friction brake is not in the paper, docs/BRAKES.md).
 
 Interface: `initial_state(p)`; `step(p, state, VehicleInputs, dt_s) -> (VehicleState,
 VehicleOutput)` at the rider rate. The loads are algebraic in the motor speed; the state is the
-road (grade, wind) in force, held between samples.
+road (grade, wind) in force, held between samples. The friction brake (N m at the shaft, >= 0,
+opposing motion and holding at rest: models/motor.py) supplies the rider's brake demand (0-1 of
+brake_full_decel_mps2) that regeneration (the motor's torque of the previous step) leaves over.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ class VehicleParams(NamedTuple):
     air_density_kgpm3: float  # rho_air (Table 5)
     wheel_radius_m: float  # r_wheel (Table 5)
     sprocket_ratio: float  # N_sprocket (Table 5)
+    brake_full_decel_mps2: float  # deceleration a full brake demand (1) asks for (estimate)
 
 
 class VehicleState(NamedTuple):
@@ -33,6 +37,8 @@ class VehicleInputs(NamedTuple):
     omega_m_rad_s: float  # motor speed of the previous step
     grade_rad: float
     headwind_mps: float
+    brake_demand: float  # rider's brake demand 0-1 (a logical brake: 0 or 1)
+    motor_torque_nm: float  # tau_e of the previous step (regeneration < 0)
 
 
 class VehicleOutput(NamedTuple):
@@ -40,9 +46,10 @@ class VehicleOutput(NamedTuple):
     load_force_n: float  # F_l at the wheel (eq. 44)
     speed_mps: float  # v_bike (eq. 45)
     slope_force_n: float  # F_slope (eq. 42)
+    brake_torque_nm: float  # friction brake at the motor shaft, >= 0 (opposes motion)
 
 
-NO_LOAD = VehicleOutput(0.0, 0.0, 0.0, 0.0)
+NO_LOAD = VehicleOutput(0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def initial_state(p: VehicleParams) -> VehicleState:
@@ -83,12 +90,30 @@ def road_load(
 
 
 @njit
+def friction_brake_nm(p: VehicleParams, brake_demand: float, omega_m_rad_s: float,
+                      motor_torque_nm: float) -> float:
+    """Friction brake torque at the motor shaft (>= 0): the demand m a_full b r / N, less the
+    regeneration the motor gives while it rolls (regen first, Algorithm 1; friction for the
+    rest). At rest all of the demand holds the bike (a standing motor's torque is no brake)."""
+    if brake_demand <= 0.0:
+        return 0.0
+    demand_nm = (brake_demand * p.mass_kg * p.brake_full_decel_mps2 * p.wheel_radius_m
+                 / p.sprocket_ratio)
+    if omega_m_rad_s == 0.0:
+        return demand_nm
+    return max(0.0, demand_nm - max(0.0, -motor_torque_nm))
+
+
+@njit
 def step(
     p: VehicleParams, s: VehicleState, u: VehicleInputs, dt_s: float
 ) -> tuple[VehicleState, VehicleOutput]:
-    """Road loads for this rider step's speed, grade and wind (dt_s: the rider period, unused)."""
+    """Road loads and the friction brake for this rider step's speed, grade, wind and brake
+    demand (dt_s: the rider period, unused)."""
     tau_l, f_l, v_mps, f_slope = road_load(p, u.omega_m_rad_s, u.grade_rad, u.headwind_mps)
-    return VehicleState(u.grade_rad, u.headwind_mps), VehicleOutput(tau_l, f_l, v_mps, f_slope)
+    brake_nm = friction_brake_nm(p, u.brake_demand, u.omega_m_rad_s, u.motor_torque_nm)
+    return (VehicleState(u.grade_rad, u.headwind_mps),
+            VehicleOutput(tau_l, f_l, v_mps, f_slope, brake_nm))
 
 
 def motor_inertia_kgm2(p: VehicleParams, drivetrain_inertia_kgm2: float) -> float:

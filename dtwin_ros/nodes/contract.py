@@ -69,7 +69,7 @@ ROLES = (*NODE_ROLES, 'source', 'recorder')
 # Who must be listening before a writer may publish (lockstep start barrier). /clock, /vehicle/odom
 # and /diagnostics have no required readers.
 READERS: dict[str, tuple[str, ...]] = {
-    Topic.RIDER: ('controller', 'recorder'),
+    Topic.RIDER: ('controller', 'vehicle', 'recorder'),
     Topic.GRADE: ('vehicle', 'recorder'),
     Topic.WIND: ('vehicle',),
     Topic.BATTERY: ('controller', 'source', 'recorder'),
@@ -191,26 +191,40 @@ def fill_vector(msg: Vector3Stamped, x: float, y: float, z: float) -> None:
 
 def new_joy() -> Joy:
     msg = Joy()
-    msg.axes = [0.0]
+    msg.axes = [0.0, 0.0]
     msg.buttons = [0]
     return msg
 
 
 def fill_joy(msg: Joy, throttle: float, brake: float) -> None:
+    """axes[0] throttle 0-1, axes[1] brake demand 0-1, buttons[0] the brake lever (demand > 0)."""
     msg.axes[0] = throttle
-    msg.buttons[0] = 1 if brake > 0.5 else 0
+    msg.axes[1] = brake
+    msg.buttons[0] = 1 if brake > 0.0 else 0
 
 
 def parse_joy(msg: Joy) -> tuple[float, float]:
-    """(throttle 0-1, brake 0/1) with throttle as the float32 the message carries."""
+    """(throttle 0-1, brake demand 0-1) as the float32 values the message carries; without
+    axes[1] the demand is the lever, buttons[0] (0 or 1)."""
     if len(msg.axes) < 1 or len(msg.buttons) < 1:
         raise DtwinError(f'{Topic.RIDER}: expected axes[0] throttle and buttons[0] brake')
+    if len(msg.axes) >= 2:
+        return msg.axes[0], msg.axes[1]
     return msg.axes[0], 1.0 if msg.buttons[0] else 0.0
 
 
-def fill_load(msg: WrenchStamped, load_torque_nm: float, load_force_n: float) -> None:
+def fill_load(msg: WrenchStamped, load_torque_nm: float, load_force_n: float,
+              brake_torque_nm: float) -> None:
+    """torque.z tau_l at the motor shaft N m, force.x F_l at the wheel N, torque.x the friction
+    brake at the motor shaft N m (>= 0, opposes motion)."""
     msg.wrench.torque.z = load_torque_nm
     msg.wrench.force.x = load_force_n
+    msg.wrench.torque.x = brake_torque_nm
+
+
+def parse_load(msg: WrenchStamped) -> tuple[float, float]:
+    """(tau_l, friction brake) at the motor shaft, N m."""
+    return msg.wrench.torque.z, msg.wrench.torque.x
 
 
 def fill_odom(msg: Odometry, speed_mps: float, distance_m: float) -> None:

@@ -25,7 +25,8 @@ from typing import Any
 from dtwin_ros.replay.reports.html_report import CSS
 
 BREAKDOWN = (('aero_wh', 'aerodynamic'), ('rolling_wh', 'rolling'), ('grade_wh', 'grade'),
-             ('friction_wh', 'friction'), ('copper_wh', 'copper'), ('inverter_wh', 'inverter'),
+             ('friction_wh', 'friction'), ('brake_wh', 'friction brake'),
+             ('copper_wh', 'copper'), ('inverter_wh', 'inverter'),
              ('battery_loss_wh', 'battery I\u00b2R'))
 REGEN = ('regen_wh', 'regeneration recovered')
 TABLE_COLUMNS = (('wh_per_km', 'Wh/km', 1), ('energy_wh', 'energy Wh', 1),

@@ -425,7 +425,7 @@ def generate_trip(spec: TripSpec, config: TwinConfig | None = None) -> Generated
     noisy = np.clip(_quantise(throttle + rng_sensor.normal(0, THROTTLE_NOISE, tr.size),
                               THROTTLE_STEP), 0.0, 1.0)
     rider = RiderLog(tr, np.where(throttle > 0.02, noisy, throttle).astype(np.float32),
-                     at(tr, 'brake') > 0.5)
+                     at(tr, 'brake') > 0.0)  # the lever is pressed at any demand
     tg = _sample_times(rng_sensor, duration_s)
     s0_m = plant['distance_m'][cut]
     fix_t_s = np.arange(int(duration_s * GPS_FIX_RATE_HZ) + 1) / GPS_FIX_RATE_HZ

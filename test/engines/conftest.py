@@ -9,10 +9,11 @@ from dtwin_ros.models.run import DriveInputs
 
 
 def brake_test_ride(seconds: int = 22) -> DriveInputs:
-    """Full-throttle launch, part throttle, an uphill, electrical braking (regeneration), coast."""
+    """Full-throttle launch, part throttle, an uphill, braking (regeneration first, the friction
+    brake for the rest; a full then a half demand), coast."""
     t = np.arange(seconds)
     throttle = np.select([t < 9, t < 13], [1.0, 0.35], default=0.0)
-    brake = ((t >= 13) & (t < 19)).astype(float)
+    brake = np.select([(t >= 13) & (t < 17), (t >= 17) & (t < 19)], [1.0, 0.5], default=0.0)
     grade_rad = np.where((t >= 9) & (t < 13), 0.03, 0.0)
     headwind_mps = 2.0 - 0.1 * t
     return DriveInputs(throttle, brake, grade_rad, headwind_mps, initial_soc=0.8,

@@ -26,14 +26,15 @@ def ride(throttle, brake=None, grade=0.0, wind=0.0, soc=0.7, speed_mps=0.0, targ
 def test_energy_is_conserved_over_a_whole_ride():
     result = run_fused(MODELS, synthetic_ride(600.0), DT_S, SPR, record_every=100)
     e = result.energy_j
-    # battery terminal energy = inverter + copper + friction losses + road work (rolling, drag,
-    # potential energy) + change of kinetic energy.
+    # battery terminal energy = inverter + copper + friction losses + friction-brake heat + road
+    # work (rolling, drag, potential energy) + change of kinetic energy.
     supplied = e['battery']
-    accounted = (e['dc_bus'] - e['ac']) + e['copper'] + e['friction'] + e['road'] + e['kinetic']
+    accounted = ((e['dc_bus'] - e['ac']) + e['copper'] + e['friction'] + e['brake'] + e['road']
+                 + e['kinetic'])
     assert supplied > 1e6  # a real ride: megajoules
     assert accounted == pytest.approx(supplied, rel=0.01)
     assert e['slope'] != 0.0 and abs(e['slope']) < e['road']
-    assert min(e['dc_bus'] - e['ac'], e['copper'], e['friction']) > 0.0
+    assert min(e['dc_bus'] - e['ac'], e['copper'], e['friction'], e['brake']) > 0.0
 
 
 def test_full_throttle_from_standstill_reaches_roam_air_top_speed():

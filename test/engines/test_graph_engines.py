@@ -32,6 +32,7 @@ def test_ride_exercises_throttle_braking_and_regen(ride_runs) -> None:
     assert fused['battery_current_a'].min() < -5.0  # regeneration charges the pack
     assert fused['torque_cmd_nm'].min() < -10.0
     assert fused['battery_current_a'].max() > 60.0
+    assert fused.energy_j['brake'] > 0.0  # the friction brake took part
 
 
 @pytest.mark.parametrize('which', [1, 2], ids=['composed', 'distributed'])

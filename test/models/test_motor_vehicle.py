@@ -22,7 +22,7 @@ from dtwin_ros.models.vehicle import VehicleInputs, road_load
 
 def coast(mp, omega, theta=0.0):
     """One step with no voltage, at the present angle."""
-    state = MotorState(0.0, 0.0, omega, theta, 0.0)
+    state = MotorState(0.0, 0.0, omega, theta, 0.0, 0.0)
     return step(mp, state, MotorInputs(0.0, 0.0, 0.0, theta), 1e-3)[0]
 
 
@@ -47,7 +47,7 @@ def test_steady_state_dq_voltages_hold_currents(roam_air):
     v_q = 0.0039 * i_q + omega_e * (0.02 + 0.0787e-3 * i_d)
     theta = 0.3
     v_abc = dq_to_abc(v_d, v_q, 5 * theta)
-    new, out = step(mp, MotorState(i_d, i_q, omega_m, theta, 0.0), MotorInputs(*v_abc, theta),
+    new, out = step(mp, MotorState(i_d, i_q, omega_m, theta, 0.0, 0.0), MotorInputs(*v_abc, theta),
                     1e-3)
     assert new.i_d_a == pytest.approx(i_d, abs=1e-9)
     assert new.i_q_a == pytest.approx(i_q, abs=1e-9)
@@ -58,7 +58,7 @@ def test_steady_state_dq_voltages_hold_currents(roam_air):
 def test_a_late_command_is_held_in_the_rotor_frame(roam_air):
     """A command computed for an older angle acts as the same dq voltage at the present angle."""
     mp = roam_air.motor._replace(inertia_kgm2=1e15)
-    state = MotorState(-5.0, 150.0, 200.0, 0.9, 0.0)
+    state = MotorState(-5.0, 150.0, 200.0, 0.9, 0.0, 0.0)
     v_d, v_q = -2.0, 30.0
     then = 0.9 - 2 * 1e-3 * 200.0  # two steps ago
     late, _ = step(mp, state, MotorInputs(*dq_to_abc(v_d, v_q, 5 * then), then), 1e-3)
@@ -73,14 +73,14 @@ def test_a_late_command_is_held_in_the_rotor_frame(roam_air):
 def test_initial_state_and_its_output(roam_air):
     mp = roam_air.motor
     state = initial_state(mp, 12.0)
-    assert state == MotorState(0.0, 0.0, 12.0, 0.0, 0.0)
+    assert state == MotorState(0.0, 0.0, 12.0, 0.0, 0.0, 0.0)
     assert tuple(output(mp, state)) == (0.0, 0.0, 0.0, 0.0)  # no current, no torque
 
 
 def test_load_torque_decelerates_the_shaft_by_eq_38(roam_air):
     mp = roam_air.motor._replace(lambda_pm_wb=0.0)  # no back-EMF: zero volts is not a short
     omega = 100.0
-    state = with_load(initial_state(mp, omega), 20.0)
+    state = with_load(initial_state(mp, omega), 20.0, 0.0)
     loaded, _ = step(mp, state, MotorInputs(0.0, 0.0, 0.0, 0.0), 1e-3)
     assert loaded.omega_m_rad_s == pytest.approx(
         omega - 1e-3 * (20.0 + mp.coulomb_friction_nm) / mp.inertia_kgm2, rel=1e-12)
@@ -127,8 +127,8 @@ def test_vehicle_step_holds_the_road_and_returns_the_loads(roam_air):
     vp = roam_air.vehicle
     state = vehicle.initial_state(vp)
     grade = math.atan(0.03)
-    state, out = vehicle.step(vp, state, VehicleInputs(150.0, grade, 2.0), 1.0)
+    state, out = vehicle.step(vp, state, VehicleInputs(150.0, grade, 2.0, 0.0, 10.0), 1.0)
     assert (state.grade_rad, state.headwind_mps) == (grade, 2.0)
-    assert tuple(out) == road_load(vp, 150.0, grade, 2.0)
+    assert tuple(out) == (*road_load(vp, 150.0, grade, 2.0), 0.0)
     assert out.speed_mps == pytest.approx(150.0 * 0.2953 / 4)  # eq. 45
     assert vehicle.distance_m(vp, 4.0 / 0.2953) == pytest.approx(1.0)  # odometer from theta_m

@@ -15,7 +15,8 @@ from dtwin_ros.studies.rides import ride_spec
 API_KEYS = {'ride', 'distance_km', 'energy_wh', 'wh_per_km', 'range_km', 'soc_end',
             'peak_current_a', 'peak_power_w', 'time_at_current_limit_s', 'trace_rms_kmh',
             'trace_max_kmh', 'trace_missed', 'avg_speed_kmh', 'aero_wh', 'rolling_wh',
-            'grade_wh', 'friction_wh', 'copper_wh', 'inverter_wh', 'battery_loss_wh', 'regen_wh'}
+            'grade_wh', 'friction_wh', 'brake_wh', 'copper_wh', 'inverter_wh', 'battery_loss_wh',
+            'regen_wh'}
 
 
 def same_bits(a: dict[str, Any], b: dict[str, Any]) -> bool:
@@ -83,7 +84,7 @@ def test_breakdown_keys_add_up_to_the_terminal_energy(short_cycle):
     row = ride_metrics(load_config(), ride_spec(short_cycle, short_cycle.parent),
                        to_cutoff=False)
     losses = sum(row[k] for k in ('aero_wh', 'rolling_wh', 'grade_wh', 'friction_wh',
-                                  'copper_wh', 'inverter_wh', 'kinetic_wh', 'bus_wh',
+                                  'brake_wh', 'copper_wh', 'inverter_wh', 'kinetic_wh', 'bus_wh',
                                   'residual_wh'))
     assert losses == pytest.approx(row['energy_wh'], rel=1e-12)
     assert row['battery_loss_wh'] == pytest.approx(row['ocv_side_wh'] - row['energy_wh'])

@@ -184,7 +184,7 @@ BATTERY_FIELDS = {'voltage_v': 'terminal voltage V_t, V',
 MOTOR_FIELDS = {'speed_rad_s': 'mechanical motor speed, rad/s',
                 'speed_rpm': 'mechanical motor speed, rpm',
                 'torque_nm': 'electromagnetic torque tau_e, N m (absent when not logged)'}
-RIDER_FIELDS = {'throttle': 'throttle 0-1', 'brake': '1 = electrical brake pressed'}
+RIDER_FIELDS = {'throttle': 'throttle 0-1', 'brake': 'brake demand 0-1 (> 0: pressed)'}
 
 FEEDS: tuple[Feed, ...] = (
     Feed('/battery/state', ('sensor_msgs.msg', 'BatteryState'), 'dtwin.Battery',

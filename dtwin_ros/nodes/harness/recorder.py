@@ -46,6 +46,7 @@ from dtwin_ros.nodes.contract import (
     parse_battery_state,
     parse_joint_state,
     parse_joy,
+    parse_load,
     parse_vector,
     raw_stamp_ns,
     stamp_ns,
@@ -79,7 +80,7 @@ class Recorder(Node):
         for name in HELD:
             if name in CH and name not in ARRIVING:
                 self.out[CH[name]] = 0.0
-        self.loads: list[tuple[int, float, float]] = []  # (step, tau_l, F_slope)
+        self.loads: list[tuple[int, float, float, float]] = []  # (step, tau_l, F_slope, brake)
         self.riders: list[tuple[int, float, float]] = []  # (first step it applies, thr, brake)
         self.grades: dict[int, float] = {}
         self.energy = np.zeros(len(ENERGY_KEYS))
@@ -224,8 +225,9 @@ class Recorder(Node):
             if step < max(older):
                 del self.grades[step]
         f_slope = road_load(self.vp, 0.0, grade, 0.0)[3]  # as the vehicle computed it
-        self._hold('load_torque_nm', k, msg.wrench.torque.z, not self.loads)
-        self.loads.append((k, msg.wrench.torque.z, f_slope))
+        load_nm, brake_nm = parse_load(msg)
+        self._hold('load_torque_nm', k, load_nm, not self.loads)
+        self.loads.append((k, load_nm, f_slope, brake_nm))
         self._drain()
 
     def _on_rider(self, msg: Joy) -> None:
@@ -272,11 +274,11 @@ class Recorder(Node):
                 return
             if not self.loads or self.loads[-1][0] < k - (k - 1) % self.spr:
                 return  # this rider step's load has not arrived yet
-            tau_l, f_slope = self._load_at(k)
+            tau_l, f_slope, brake_nm = self._load_at(k)
             del self._pending[k]
             battery_w, (dc_w, ac_w, _), omega, (i_d, i_q) = entry
             self._steps[self._batched] = (battery_w, dc_w, ac_w, i_d, i_q, self._omega_prev,
-                                          omega, tau_l, f_slope)
+                                          omega, tau_l, f_slope, brake_nm)
             self._batched += 1
             if self._batched == ENERGY_BATCH:
                 self._add_energy()
@@ -289,16 +291,16 @@ class Recorder(Node):
         add_energy_steps(self.energy, self.mp, self.vp, self.dt_s, self._steps, self._batched)
         self._batched = 0
 
-    def _load_at(self, k: int) -> tuple[float, float]:
-        """(tau_l, F_slope) in force at step k (the last load stamped <= k)."""
+    def _load_at(self, k: int) -> tuple[float, float, float]:
+        """(tau_l, F_slope, friction brake) in force at step k (the last load stamped <= k)."""
         loads = self.loads
         i = self._load_idx
         while i + 1 < len(loads) and loads[i + 1][0] <= k:
             i += 1
         self._load_idx = i
         if loads[i][0] > k:
-            return 0.0, 0.0
-        return loads[i][1], loads[i][2]
+            return 0.0, 0.0, 0.0
+        return loads[i][1], loads[i][2], loads[i][3]
 
     # ---- result -----------------------------------------------------------------------------
 

@@ -28,6 +28,7 @@ from dtwin_ros.models.motor import step as model_step
 from dtwin_ros.nodes.contract import (
     Topic,
     joint_state_bytes,
+    parse_load,
     parse_vector,
     raw_stamp_ns,
     vector_bytes,
@@ -80,9 +81,9 @@ class MotorNode(TwinNode):
             self.theta_at[k - 1] = theta_now
             self.theta_at.pop(k - 64, None)
             if self.load.fresh:
-                self.state = with_load(self.state, self.load.take_latest().wrench.torque.z)
+                self.state = with_load(self.state, *parse_load(self.load.take_latest()))
         elif (k - 1) % self.spr == 0:
-            self.state = with_load(self.state, self.take(self.load, k).wrench.torque.z)
+            self.state = with_load(self.state, *parse_load(self.take(self.load, k)))
         self.state, out = model_step(self.model, self.state,
                                      MotorInputs(*parse_vector(msg), command_theta), self.dt_s)
         self._publish(k, out)

@@ -1,8 +1,10 @@
-"""Vehicle node: road loads at the motor shaft (dtwin_ros.models.vehicle), at the rider rate.
+"""Vehicle node: road loads and the friction brake at the motor shaft
+(dtwin_ros.models.vehicle), at the rider rate.
 
-Rider step k ((k-1) % steps_per_rider == 0) needs /motor/joint_state stamped k-1 and /road/grade,
-/environment/wind stamped t_{k-1}; it publishes stamped k: /vehicle/load (torque.z = tau_l at the
-motor shaft N m, force.x = F_l at the wheel N) and /vehicle/odom (twist.linear.x = v_bike m/s,
+Rider step k ((k-1) % steps_per_rider == 0) needs /motor/joint_state (effort: tau_e) stamped k-1
+and /road/grade, /environment/wind, /rider/input (brake demand) stamped t_{k-1}; it publishes
+stamped k: /vehicle/load (torque.z = tau_l at the motor shaft N m, force.x = F_l at the wheel N,
+torque.x = friction brake at the motor shaft N m) and /vehicle/odom (twist.linear.x = v_bike m/s,
 pose.position.x = distance r_wheel / N_sprocket * theta_m, m).
 """
 
@@ -14,12 +16,19 @@ from typing import Any
 
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, Joy
 
 from dtwin_ros.models.vehicle import VehicleInputs, VehicleParams, distance_m
 from dtwin_ros.models.vehicle import initial_state as model_initial_state
 from dtwin_ros.models.vehicle import step as model_step
-from dtwin_ros.nodes.contract import Topic, fill_load, fill_odom, new_odom, parse_joint_state
+from dtwin_ros.nodes.contract import (
+    Topic,
+    fill_load,
+    fill_odom,
+    new_odom,
+    parse_joint_state,
+    parse_joy,
+)
 from dtwin_ros.nodes.twin.base import RunOptions, TwinNode
 from dtwin_ros.params import TwinConfig, vehicle_params
 
@@ -36,6 +45,8 @@ class VehicleNode(TwinNode):
         self.joint = self.add_input(Topic.JOINT, JointState, keep_every=spr)
         self.grade = self.add_input(Topic.GRADE, Vector3Stamped, required=False, raw=False)
         self.wind = self.add_input(Topic.WIND, Vector3Stamped, required=False, raw=False)
+        self.rider = self.add_input(Topic.RIDER, Joy, required=False, raw=False)
+        self.brake_demand = 0.0  # real time: the rider's demand as last heard
         self.load_pub = self.add_output(Topic.LOAD, WrenchStamped)
         self.odom_pub = self.add_output(Topic.ODOM, Odometry)
         self.load_msg = WrenchStamped()
@@ -47,22 +58,25 @@ class VehicleNode(TwinNode):
 
     def missing(self, k: int) -> str | None:
         j = k - 1
-        for inbox in (self.joint, self.grade, self.wind):
+        for inbox in (self.joint, self.grade, self.wind, self.rider):
             if j not in inbox.msgs:
                 return inbox.topic
         return None
 
     def step(self, k: int) -> None:
         j = k - 1
-        theta, omega, _ = parse_joint_state(self.take(self.joint, j))
+        theta, omega, torque_e = parse_joint_state(self.take(self.joint, j))
         held = self.state  # real time: the road as last sampled, until a new sample arrives
         every = not self.options.realtime  # lockstep: the samples stamped k - 1
         grade = self.take(self.grade, j).vector.x if every or self.grade.fresh else held.grade_rad
         wind = self.take(self.wind, j).vector.x if every or self.wind.fresh else held.headwind_mps
+        if every or self.rider.fresh:
+            self.brake_demand = parse_joy(self.take(self.rider, j))[1]
         p = self.model
-        self.state, out = model_step(p, held, VehicleInputs(omega, grade, wind),
-                                     self.spr * self.dt_s)
-        fill_load(self.load_msg, out.load_torque_nm, out.load_force_n)
+        self.state, out = model_step(
+            p, held, VehicleInputs(omega, grade, wind, self.brake_demand, torque_e),
+            self.spr * self.dt_s)
+        fill_load(self.load_msg, out.load_torque_nm, out.load_force_n, out.brake_torque_nm)
         self.load_pub.publish(self.stamp(self.load_msg, k))
         fill_odom(self.odom_msg, out.speed_mps, distance_m(p, theta))
         self.odom_pub.publish(self.stamp(self.odom_msg, k))

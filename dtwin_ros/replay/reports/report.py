@@ -186,7 +186,7 @@ def breakdown_markdown(breakdown: dict[str, Any] | None) -> str:
 
 
 BREAKDOWN_COLUMNS = tuple((f'{t} (Wh)', f'breakdown.{t}_wh', 1) for t in (
-    'aero', 'rolling', 'grade', 'friction', 'copper', 'inverter', 'battery_loss', 'regen'))
+    'aero', 'rolling', 'grade', 'friction', 'brake', 'copper', 'inverter', 'battery_loss', 'regen'))
 
 
 def breakdown_summary(reports: Sequence[dict[str, Any]], markdown: bool = False) -> str:
