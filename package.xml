@@ -18,6 +18,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- pack ageing: NREL BLAST-Lite 1.1.1 from PyPI (requirements-nodeps.txt) -->
+  <exec_depend>python3-blast-lite-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

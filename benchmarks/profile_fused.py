@@ -124,7 +124,7 @@ def _energy(mp, vp, ch, dt_s, energy):
     for k in range(1, ch.shape[1]):
         add_step_energy(energy, mp, vp, dt_s, battery_power_w(ch[1, k], ch[2, k]), ch[3, k],
                         ch[3, k], ch[7, k - 1], ch[8, k - 1], ch[5, k - 1], ch[5, k], ch[13, k],
-                        1.0, 0.0)
+                        1.0, 0.0, ch[6, k])
 
 
 def best_ns(fn, n, repeat) -> float:

@@ -21,6 +21,12 @@ battery:
     ecm_resistance_scale: 1.0     # multiplies the ECM map's R_s and R_p (design studies); 1 = the map
     cutoff_voltage_v: 63.0        # Table 6: voltage operating range 63-84 V (the lower limit)
     cutoff_soc: 0.1               # Section 4.1: the maps cover 10-100 % SoC; below 10 % the pack meets 63 V
+    chemistry: nmc                # Table 6: NMC cells (picks the BLAST-Lite ageing model, docs/AGEING.md)
+    series_cells: 20.0            # estimate: 84 V upper limit (Table 6) / 4.2 V per NMC cell
+    parallel_cells: 9.0           # estimate: 45 Ah (Table 6) / 5 Ah per 21700 NMC cell (e.g. LG M50, 5.0 Ah)
+    cell_mass_kg: 0.069           # estimate: a 21700 NMC cell, LG M50 datasheet 69 g (Table 6: 21700 format)
+    packaging_factor: 1.5         # estimate: cells ~2/3 of a small pack's mass (case, BMS, busbars, wiring)
+    specific_energy_wh_per_kg: 0.0  # 0: pack mass from its cells above; > 0: pack Wh / this
 
 controller:
   ros__parameters:

@@ -70,6 +70,14 @@ SCHEMA: dict[str, dict[str, Spec]] = {
                                'terminal voltage falls below it, V'),
         'cutoff_soc': Spec(float, 'fraction', 'SoC floor: a ride to the cut-off ends below it, '
                            '0-1'),
+        'chemistry': Spec(str, 'any', 'cell chemistry (nmc, lfp, nca, lmo, lto): the default '
+                          'ageing model (studies/ageing.py)', 'nmc'),
+        'series_cells': Spec(float, 'positive', 'cells in series', 20.0),
+        'parallel_cells': Spec(float, 'positive', 'cells in parallel (at capacity_ah)', 9.0),
+        'cell_mass_kg': Spec(float, 'nonneg', 'mass of one cell, kg', 0.069),
+        'packaging_factor': Spec(float, 'positive', 'pack mass over its cells\' mass', 1.5),
+        'specific_energy_wh_per_kg': Spec(float, 'nonneg', 'pack specific energy, Wh/kg: > 0 '
+                                          'sizes the pack mass by it instead of its cells', 0.0),
     },
     'controller': {
         **MOTOR_ELECTRICAL,

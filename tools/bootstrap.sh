@@ -9,7 +9,7 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$PY" -m venv "$VENV"
 fi
 stamp="$VENV/.dtwin-installed"
-want=$(cat requirements.txt setup.py setup.cfg | sha256sum | cut -d' ' -f1)
+want=$(cat requirements.txt requirements-nodeps.txt setup.py setup.cfg | sha256sum | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "bootstrap: installing pinned requirements into $VENV (log: $VENV/install.log)" >&2
   pip_install() {
@@ -20,6 +20,7 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     }
   }
   pip_install -r requirements.txt
+  pip_install --no-deps -r requirements-nodeps.txt
   pip_install --no-deps --no-build-isolation -e .
   # setup.cfg puts console scripts in lib/dtwin_ros (where `ros2 run` looks); expose them on PATH too.
   for exe in "$VENV"/lib/dtwin_ros/*; do  # dtwin and the node executables (battery, ...)

@@ -85,8 +85,8 @@ def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
             brake = f32(brake)  # sensor_msgs/Joy axes[1], float32
             cs = controller.reference(cp, cs, throttle, brake, ms.omega_m_rad_s, soc_msg)
             vs, vo = vehicle.step(vp, vs, VehicleInputs(ms.omega_m_rad_s, grade[j], wind[j],
-                                                        brake, mo.torque_e_nm), rider_dt_s)
-            ms = motor.with_load(ms, vo.load_torque_nm, vo.brake_torque_nm)
+                                                        brake), rider_dt_s)
+            ms = motor.with_load(ms, vo.load_torque_nm, vo.brake_demand_nm)
         cs, co = controller.step(cp, cs, ControllerInputs(
             v_msg, i_msg, soc_msg, mo.i_a_a, mo.i_b_a, mo.i_c_a, ms.theta_m_rad,
             ms.omega_m_rad_s, 0, True), dt_s)
@@ -100,7 +100,7 @@ def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
         add_step_energy(energy, mp, vp, dt_s, battery_power_w(v_msg, i_msg), co.dc_power_w,
                         co.ac_power_w, before.i_d_a, before.i_q_a, before.omega_m_rad_s,
                         ms.omega_m_rad_s, vo.load_torque_nm, vo.slope_force_n,
-                        vo.brake_torque_nm)
+                        vo.brake_demand_nm, mo.torque_e_nm)
         if k % record_every == 0:
             _record(out, r, k * dt_s, v_msg, i_msg, soc_msg, vp, ms, mo, cs.torque_ref_nm,
                     co.torque_cmd_nm, vo, throttle, brake)

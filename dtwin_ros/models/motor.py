@@ -7,8 +7,8 @@ discrete first-order lag of eq. 18. Speed uses the new torque (semi-implicit Eul
 the new speed. The rotor angle is kept unwrapped (it doubles as the odometer: distance =
 r_wheel / N_sprocket * theta_m).
 
-Interface: `initial_state(p, omega_m)`; `with_load(state, tau_l, tau_brake)` when the vehicle's
-load or friction brake changes;
+Interface: `initial_state(p, omega_m)`; `with_load(state, tau_l, brake_demand_nm)` when the
+vehicle's load or the rider's brake demand changes;
 `step(p, state, MotorInputs, dt_s) -> (MotorState, MotorOutput)`; `output(p, state)` for step 0.
 A command computed for another rotor angle than the present one (real time: a late command) is
 held in the rotor frame, i.e. re-projected to the present angle.
@@ -40,7 +40,7 @@ class MotorState(NamedTuple):
     omega_m_rad_s: float
     theta_m_rad: float  # unwrapped
     load_torque_nm: float  # tau_l at the shaft in force (held between the vehicle's updates)
-    brake_torque_nm: float  # friction brake at the shaft in force, >= 0 (held likewise)
+    brake_demand_nm: float  # rider's brake demand at the shaft, >= 0 (held likewise)
 
 
 class MotorInputs(NamedTuple):
@@ -83,6 +83,20 @@ def mechanical_loss_w(p: MotorParams, omega_m_rad_s: float) -> float:
 
 
 @njit
+def friction_brake_nm(brake_demand_nm: float, omega_m_rad_s: float,
+                      torque_e_nm: float) -> float:
+    """The friction brake's torque at the shaft (>= 0): the demand less the regeneration the
+    motor gives while it turns (regeneration first, Algorithm 1; friction for the rest); at rest
+    the whole demand holds (a standing motor's torque is no brake)."""
+    if brake_demand_nm <= 0.0:
+        return 0.0
+    if omega_m_rad_s == 0.0:
+        return brake_demand_nm
+    regen_nm = max(0.0, -math.copysign(1.0, omega_m_rad_s) * torque_e_nm)
+    return max(0.0, brake_demand_nm - regen_nm)
+
+
+@njit
 def shaft_acceleration(
     p: MotorParams, torque_e_nm: float, omega_m_rad_s: float, load_torque_nm: float,
     brake_torque_nm: float,
@@ -101,11 +115,11 @@ def shaft_acceleration(
 
 
 @njit
-def with_load(s: MotorState, load_torque_nm: float, brake_torque_nm: float) -> MotorState:
-    """The state with a new load torque and friction brake at the shaft (the vehicle's, at rider
+def with_load(s: MotorState, load_torque_nm: float, brake_demand_nm: float) -> MotorState:
+    """The state with a new load torque and brake demand at the shaft (the vehicle's, at rider
     steps)."""
     return MotorState(s.i_d_a, s.i_q_a, s.omega_m_rad_s, s.theta_m_rad, load_torque_nm,
-                      brake_torque_nm)
+                      brake_demand_nm)
 
 
 @njit
@@ -130,14 +144,15 @@ def step(
     i_d_new = s.i_d_a + dt_s * di_d
     i_q_new = s.i_q_a + dt_s * di_q
     torque_e_nm = electromagnetic_torque(p, i_d_new, i_q_new)
+    brake_nm = friction_brake_nm(s.brake_demand_nm, omega, torque_e_nm)
     omega_new = omega + dt_s * shaft_acceleration(p, torque_e_nm, omega, s.load_torque_nm,
-                                                  s.brake_torque_nm)
+                                                  brake_nm)
     if omega * omega_new < 0.0:  # friction and brake cannot reverse the shaft: it stops
         omega_new = 0.0
     theta_new = s.theta_m_rad + dt_s * omega_new
     i_a, i_b, i_c = phase_currents(p, i_d_new, i_q_new, theta_new)
     return (MotorState(i_d_new, i_q_new, omega_new, theta_new, s.load_torque_nm,
-                       s.brake_torque_nm),
+                       s.brake_demand_nm),
             MotorOutput(torque_e_nm, i_a, i_b, i_c))
 
 

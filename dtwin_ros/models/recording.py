@@ -15,8 +15,9 @@ Energy (ENERGY_KEYS, J), summed over steps k = 1..n, step k covering (t_{k-1}, t
             the load acts; cos(theta) from F_slope = m g sin(theta), so both engines need only the
             slope force they already pass (the aerodynamic work is road - slope - rolling, eq. 44)
   charged   -V_t I while the pack charges (I < 0): the terminal energy regeneration returns, >= 0
-  brake     the friction brake's torque (held at rider steps) times |mean speed|: heat in the
-            brakes, >= 0 (shaft balance: ac - copper = friction + brake + road + kinetic)
+  brake     the friction brake's torque (motor.friction_brake_nm of the held demand, the speed
+            at the step's start and the step's tau_e, as the motor step used it) times |mean
+            speed|: heat in the brakes, >= 0 (ac - copper = friction + brake + road + kinetic)
 Mean speed: (omega[k-1] + omega[k]) / 2, as the semi-implicit speed update implies.
 """
 
@@ -25,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from dtwin_ros.models.jit import njit
-from dtwin_ros.models.motor import MotorParams, copper_loss_w
+from dtwin_ros.models.motor import MotorParams, copper_loss_w, friction_brake_nm
 from dtwin_ros.models.vehicle import VehicleParams
 
 # Output channels recorded by every engine, in this order (units in the names).
@@ -132,9 +133,10 @@ def record_held(out: np.ndarray, col: int, load_torque_nm: float, throttle: floa
 def add_step_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: float,
                     battery_w: float, dc_w: float, ac_w: float, i_d_a: float, i_q_a: float,
                     omega_prev: float, omega: float, load_torque_nm: float,
-                    slope_force_n: float, brake_torque_nm: float) -> None:
+                    slope_force_n: float, brake_demand_nm: float, torque_e_nm: float) -> None:
     """Add step k's energy terms to `e` (ENERGY_KEYS order). i_d_a, i_q_a: the motor's currents
-    at the step's start; omega_prev, omega: its speed at the start and the end."""
+    at the step's start; omega_prev, omega: its speed at the start and the end; torque_e_nm:
+    its torque of step k."""
     omega_avg = 0.5 * (omega_prev + omega)
     e[0] += battery_w * dt_s
     if battery_w < 0.0:
@@ -145,7 +147,8 @@ def add_step_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: flo
     if omega_prev != 0.0 or omega != 0.0:
         e[4] += (mp.coulomb_friction_nm * abs(omega_avg)
                  + mp.viscous_friction_nms * omega_avg * omega_avg) * dt_s
-        e[10] += brake_torque_nm * abs(omega_avg) * dt_s
+        e[10] += (friction_brake_nm(brake_demand_nm, omega_prev, torque_e_nm) * abs(omega_avg)
+                  * dt_s)
     e[5] += load_torque_nm * omega_avg * dt_s
     if load_torque_nm != 0.0:
         e[6] += slope_force_n * vp.wheel_radius_m / vp.sprocket_ratio * omega_avg * dt_s
@@ -157,7 +160,7 @@ def add_step_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: flo
 
 # Columns of a batch of steps for add_energy_steps (one row a step, in step order).
 STEP_TERMS = ('battery_w', 'dc_w', 'ac_w', 'i_d_a', 'i_q_a', 'omega_prev', 'omega',
-              'load_torque_nm', 'slope_force_n', 'brake_torque_nm')
+              'load_torque_nm', 'slope_force_n', 'brake_demand_nm', 'torque_e_nm')
 
 
 @njit
@@ -168,7 +171,7 @@ def add_energy_steps(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: fl
     for r in range(n):
         s = steps[r]
         add_step_energy(e, mp, vp, dt_s, s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8],
-                        s[9])
+                        s[9], s[10])
 
 
 @njit

@@ -3,9 +3,9 @@ eq. 41-46; the friction brake is not in the paper, docs/BRAKES.md).
 
 Interface: `initial_state(p)`; `step(p, state, VehicleInputs, dt_s) -> (VehicleState,
 VehicleOutput)` at the rider rate. The loads are algebraic in the motor speed; the state is the
-road (grade, wind) in force, held between samples. The friction brake (N m at the shaft, >= 0,
-opposing motion and holding at rest: models/motor.py) supplies the rider's brake demand (0-1 of
-brake_full_decel_mps2) that regeneration (the motor's torque of the previous step) leaves over.
+road (grade, wind) in force, held between samples. The rider's brake demand (0-1 of
+brake_full_decel_mps2) becomes a demand torque at the shaft; the motor model blends it each fast
+step (regeneration first, the friction brake for the rest: models/motor.py).
 """
 
 from __future__ import annotations
@@ -38,7 +38,6 @@ class VehicleInputs(NamedTuple):
     grade_rad: float
     headwind_mps: float
     brake_demand: float  # rider's brake demand 0-1 (a logical brake: 0 or 1)
-    motor_torque_nm: float  # tau_e of the previous step (regeneration < 0)
 
 
 class VehicleOutput(NamedTuple):
@@ -46,7 +45,7 @@ class VehicleOutput(NamedTuple):
     load_force_n: float  # F_l at the wheel (eq. 44)
     speed_mps: float  # v_bike (eq. 45)
     slope_force_n: float  # F_slope (eq. 42)
-    brake_torque_nm: float  # friction brake at the motor shaft, >= 0 (opposes motion)
+    brake_demand_nm: float  # the rider's brake demand as a torque at the motor shaft, >= 0
 
 
 NO_LOAD = VehicleOutput(0.0, 0.0, 0.0, 0.0, 0.0)
@@ -90,28 +89,20 @@ def road_load(
 
 
 @njit
-def friction_brake_nm(p: VehicleParams, brake_demand: float, omega_m_rad_s: float,
-                      motor_torque_nm: float) -> float:
-    """Friction brake torque at the motor shaft (>= 0): the demand m a_full b r / N, less the
-    regeneration the motor gives while it rolls (regen first, Algorithm 1; friction for the
-    rest). At rest all of the demand holds the bike (a standing motor's torque is no brake)."""
-    if brake_demand <= 0.0:
-        return 0.0
-    demand_nm = (brake_demand * p.mass_kg * p.brake_full_decel_mps2 * p.wheel_radius_m
-                 / p.sprocket_ratio)
-    if omega_m_rad_s == 0.0:
-        return demand_nm
-    return max(0.0, demand_nm - max(0.0, -motor_torque_nm))
+def brake_demand_nm(p: VehicleParams, brake_demand: float) -> float:
+    """The rider's brake demand b (0-1) as a torque at the motor shaft: b m a_full r / N."""
+    return (max(brake_demand, 0.0) * p.mass_kg * p.brake_full_decel_mps2 * p.wheel_radius_m
+            / p.sprocket_ratio)
 
 
 @njit
 def step(
     p: VehicleParams, s: VehicleState, u: VehicleInputs, dt_s: float
 ) -> tuple[VehicleState, VehicleOutput]:
-    """Road loads and the friction brake for this rider step's speed, grade, wind and brake
+    """Road loads and the brake demand torque for this rider step's speed, grade, wind and brake
     demand (dt_s: the rider period, unused)."""
     tau_l, f_l, v_mps, f_slope = road_load(p, u.omega_m_rad_s, u.grade_rad, u.headwind_mps)
-    brake_nm = friction_brake_nm(p, u.brake_demand, u.omega_m_rad_s, u.motor_torque_nm)
+    brake_nm = brake_demand_nm(p, u.brake_demand)
     return (VehicleState(u.grade_rad, u.headwind_mps),
             VehicleOutput(tau_l, f_l, v_mps, f_slope, brake_nm))
 

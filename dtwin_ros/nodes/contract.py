@@ -214,16 +214,16 @@ def parse_joy(msg: Joy) -> tuple[float, float]:
 
 
 def fill_load(msg: WrenchStamped, load_torque_nm: float, load_force_n: float,
-              brake_torque_nm: float) -> None:
-    """torque.z tau_l at the motor shaft N m, force.x F_l at the wheel N, torque.x the friction
-    brake at the motor shaft N m (>= 0, opposes motion)."""
+              brake_demand_nm: float) -> None:
+    """torque.z tau_l at the motor shaft N m, force.x F_l at the wheel N, torque.x the rider's
+    brake demand at the motor shaft N m (>= 0; the motor blends it with regeneration)."""
     msg.wrench.torque.z = load_torque_nm
     msg.wrench.force.x = load_force_n
-    msg.wrench.torque.x = brake_torque_nm
+    msg.wrench.torque.x = brake_demand_nm
 
 
 def parse_load(msg: WrenchStamped) -> tuple[float, float]:
-    """(tau_l, friction brake) at the motor shaft, N m."""
+    """(tau_l, brake demand) at the motor shaft, N m."""
     return msg.wrench.torque.z, msg.wrench.torque.x
 
 

@@ -127,7 +127,7 @@ def test_vehicle_step_holds_the_road_and_returns_the_loads(roam_air):
     vp = roam_air.vehicle
     state = vehicle.initial_state(vp)
     grade = math.atan(0.03)
-    state, out = vehicle.step(vp, state, VehicleInputs(150.0, grade, 2.0, 0.0, 10.0), 1.0)
+    state, out = vehicle.step(vp, state, VehicleInputs(150.0, grade, 2.0, 0.0), 1.0)
     assert (state.grade_rad, state.headwind_mps) == (grade, 2.0)
     assert tuple(out) == (*road_load(vp, 150.0, grade, 2.0), 0.0)
     assert out.speed_mps == pytest.approx(150.0 * 0.2953 / 4)  # eq. 45

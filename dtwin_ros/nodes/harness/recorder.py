@@ -80,7 +80,7 @@ class Recorder(Node):
         for name in HELD:
             if name in CH and name not in ARRIVING:
                 self.out[CH[name]] = 0.0
-        self.loads: list[tuple[int, float, float, float]] = []  # (step, tau_l, F_slope, brake)
+        self.loads: list[tuple[int, float, float, float]] = []  # (step, tau_l, F_slope, demand)
         self.riders: list[tuple[int, float, float]] = []  # (first step it applies, thr, brake)
         self.grades: dict[int, float] = {}
         self.energy = np.zeros(len(ENERGY_KEYS))
@@ -189,7 +189,7 @@ class Recorder(Node):
             self.omega0 = self._omega_prev = omega
             self._drain()
         else:
-            self._part(k, 2, omega)
+            self._part(k, 2, (omega, tau_e))
 
     def _on_dq(self, msg: bytes) -> None:
         k = self._step_of(Topic.DQ, msg)
@@ -276,9 +276,9 @@ class Recorder(Node):
                 return  # this rider step's load has not arrived yet
             tau_l, f_slope, brake_nm = self._load_at(k)
             del self._pending[k]
-            battery_w, (dc_w, ac_w, _), omega, (i_d, i_q) = entry
+            battery_w, (dc_w, ac_w, _), (omega, tau_e), (i_d, i_q) = entry
             self._steps[self._batched] = (battery_w, dc_w, ac_w, i_d, i_q, self._omega_prev,
-                                          omega, tau_l, f_slope, brake_nm)
+                                          omega, tau_l, f_slope, brake_nm, tau_e)
             self._batched += 1
             if self._batched == ENERGY_BATCH:
                 self._add_energy()
@@ -292,7 +292,7 @@ class Recorder(Node):
         self._batched = 0
 
     def _load_at(self, k: int) -> tuple[float, float, float]:
-        """(tau_l, F_slope, friction brake) in force at step k (the last load stamped <= k)."""
+        """(tau_l, F_slope, brake demand) in force at step k (the last load stamped <= k)."""
         loads = self.loads
         i = self._load_idx
         while i + 1 < len(loads) and loads[i + 1][0] <= k:

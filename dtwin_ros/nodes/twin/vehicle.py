@@ -1,10 +1,10 @@
 """Vehicle node: road loads and the friction brake at the motor shaft
 (dtwin_ros.models.vehicle), at the rider rate.
 
-Rider step k ((k-1) % steps_per_rider == 0) needs /motor/joint_state (effort: tau_e) stamped k-1
-and /road/grade, /environment/wind, /rider/input (brake demand) stamped t_{k-1}; it publishes
+Rider step k ((k-1) % steps_per_rider == 0) needs /motor/joint_state stamped k-1 and
+/road/grade, /environment/wind, /rider/input (brake demand) stamped t_{k-1}; it publishes
 stamped k: /vehicle/load (torque.z = tau_l at the motor shaft N m, force.x = F_l at the wheel N,
-torque.x = friction brake at the motor shaft N m) and /vehicle/odom (twist.linear.x = v_bike m/s,
+torque.x = the brake demand at the motor shaft N m) and /vehicle/odom (twist.linear.x = v_bike m/s,
 pose.position.x = distance r_wheel / N_sprocket * theta_m, m).
 """
 
@@ -65,7 +65,7 @@ class VehicleNode(TwinNode):
 
     def step(self, k: int) -> None:
         j = k - 1
-        theta, omega, torque_e = parse_joint_state(self.take(self.joint, j))
+        theta, omega, _ = parse_joint_state(self.take(self.joint, j))
         held = self.state  # real time: the road as last sampled, until a new sample arrives
         every = not self.options.realtime  # lockstep: the samples stamped k - 1
         grade = self.take(self.grade, j).vector.x if every or self.grade.fresh else held.grade_rad
@@ -74,9 +74,9 @@ class VehicleNode(TwinNode):
             self.brake_demand = parse_joy(self.take(self.rider, j))[1]
         p = self.model
         self.state, out = model_step(
-            p, held, VehicleInputs(omega, grade, wind, self.brake_demand, torque_e),
+            p, held, VehicleInputs(omega, grade, wind, self.brake_demand),
             self.spr * self.dt_s)
-        fill_load(self.load_msg, out.load_torque_nm, out.load_force_n, out.brake_torque_nm)
+        fill_load(self.load_msg, out.load_torque_nm, out.load_force_n, out.brake_demand_nm)
         self.load_pub.publish(self.stamp(self.load_msg, k))
         fill_odom(self.odom_msg, out.speed_mps, distance_m(p, theta))
         self.odom_pub.publish(self.stamp(self.odom_msg, k))

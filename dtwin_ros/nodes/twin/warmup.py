@@ -62,8 +62,7 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     ms = motor.with_load(ms, 1.0, 0.0)
     motor.step(m.motor, ms, motor.MotorInputs(1.0, -0.5, -0.5, 0.0), dt_s)
     vs = vehicle.initial_state(m.vehicle)  # vehicle node
-    vehicle.step(m.vehicle, vs, vehicle.VehicleInputs(10.0, 0.0, 0.0, 0.0, 0.0),
-                 1.0)
+    vehicle.step(m.vehicle, vs, vehicle.VehicleInputs(10.0, 0.0, 0.0, 0.0), 1.0)
     vehicle.distance_m(m.vehicle, 1.0)
     vehicle.road_load(m.vehicle, 0.0, 0.0, 0.0)  # recorder
     out = np.zeros((len(recording.CHANNELS), 1))

@@ -75,7 +75,9 @@ def stamps_s(msgs) -> np.ndarray:
 
 def test_replayed_inputs_and_telemetry_equal_prepare_trip(spinner, collector, prepared_trip):
     p = prepared_trip
-    options = options_for(p, present=('controller', 'vehicle'))
+    # the vehicle reads /rider/input (brake demand), /road/grade and /environment/wind: one
+    # reader each, as the collector gives
+    options = options_for(p, present=('vehicle',))
     player = TripPlayer(p, options, context=spinner.executor.context)
     got, graph = start(spinner, collector, player, {**INPUTS, **TELEMETRY, Topic.CLOCK: Clock})
     window = player.window
