@@ -102,7 +102,11 @@ def shaft_acceleration(
     brake_torque_nm: float,
 ) -> float:
     """d omega_m / dt of eq. 38, with Coulomb friction and the friction brake opposing motion and
-    sticking at rest (the brake holds up to its torque)."""
+    sticking at rest (the brake holds up to its torque). The road load acts while the shaft
+    turns (eq. 46: none at rest), so a load held from a rider step cannot push a stopped bike
+    backwards."""
+    if omega_m_rad_s == 0.0:
+        load_torque_nm = 0.0
     drive_nm = torque_e_nm - p.viscous_friction_nms * omega_m_rad_s - load_torque_nm
     dry_nm = p.coulomb_friction_nm + brake_torque_nm
     if omega_m_rad_s > 0.0:

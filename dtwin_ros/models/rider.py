@@ -4,7 +4,8 @@ A PI controller on the speed error produces the throttle (0-1). When the bike is
 target by more than a margin the rider brakes: the brake demand (0-1 of the vehicle's full-brake
 deceleration, models/vehicle.py) grows with the excess speed; any demand presses the brake lever,
 the Roam Air's logical brake signal of Algorithm 1 (regeneration first, friction for the rest).
-Where the target is a stop the rider holds the brake fully, so the bike stays put. Not from the
+Where the target is a stop, or the bike stands and the rider gives no throttle yet, the rider
+holds the brake fully, so the bike stays put. Not from the
 paper (its twin replays recorded rider inputs); the forward-facing models it cites [7-9] use the
 same PI driver.
 """
@@ -44,4 +45,6 @@ def rider_step(
         return 0.0, min(1.0, -error * p.brake_gain_per_mps), min(integral_m, 0.0)
     integral_m = min(max(integral_m + error * dt_s, -p.integral_limit_m), p.integral_limit_m)
     u = p.kp_per_mps * error + p.ki_per_m * integral_m
+    if u <= 0.0 and speed_mps <= p.stop_speed_mps:
+        return 0.0, 1.0, integral_m  # stopped, no throttle yet: the brake stays on
     return min(max(u, 0.0), 1.0), 0.0, integral_m

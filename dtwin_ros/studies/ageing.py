@@ -11,7 +11,10 @@ back to full; rest at the ambient. BLAST-Lite repeats this day for the years ask
 `age_pack(model, profile, years)`: AgeingCurve (days, capacity retention q, resistance growth r;
 r is None when the cell model predicts capacity only).
 `aged_config(config, q, r)`: battery.capacity_ah x q, battery.ecm_resistance_scale x r.
-`age_ride(config, ride, ...)`: all of it for one ride (the `dtwin age` report, a sweep row).
+`age_ride(config, ride, ...)`: all of it for one ride (the `dtwin age` report).
+`aged_ride_metrics(config, ride, use)`: a sweep row (studies/metrics.py ride_metrics) of the pack
+aged by `use` {years, ambient_c, rides_per_day, model} on this ride's duty, with
+capacity_retention, resistance_growth and ageing_model; years 0 is the new pack.
 """
 
 from __future__ import annotations
@@ -201,17 +204,8 @@ def age_ride(config: TwinConfig, ride: RideSpec, *, years: float, rides_per_day:
              progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """The ageing report of one ride (module docstring): the duty, BLAST-Lite's curve, and the
     range to the cut-off new, after `years`, and at `points` ages between (for the plot)."""
-    check_use(years, rides_per_day, ambient_c)
+    new, curve, duty = _duty_curve(config, ride, years, rides_per_day, ambient_c, model)
     battery = config.node('battery')
-    model = check_model(model) if model else default_model(str(battery['chemistry']))
-    loaded = load_ride(config, ride)
-    models = build_models(loaded.config)
-    every = record_every(loaded.config)
-    result = fused_run(models, loaded.config, loaded.drive, every)
-    new = ride_row(ride, loaded, models, result, every, to_cutoff=True)
-    duty = ride_duty(result, float(loaded.config.node('battery')['capacity_ah']), ambient_c)
-    profile = day_profile(duty, int(rides_per_day), ambient_c, float(battery['cutoff_soc']))
-    curve = age_pack(model, profile, years)
     ages = np.linspace(0.0, years, max(2, points))
     table = []
     for i, age in enumerate(ages):
@@ -226,7 +220,7 @@ def age_ride(config: TwinConfig, ride: RideSpec, *, years: float, rides_per_day:
             progress(i + 1, len(ages))
     q, r = curve.at(years)
     return {
-        'ride': ride.name, 'model': model, 'chemistry': str(battery['chemistry']),
+        'ride': ride.name, 'model': curve.model, 'chemistry': str(battery['chemistry']),
         'years': float(years), 'rides_per_day': int(rides_per_day), 'ambient_c': float(ambient_c),
         'duty': {'soc_swing': duty.soc_swing, 'ride_s': float(duty.t_s[-1]),
                  'c_rate_rms': duty.c_rate_rms, 'c_rate_max': duty.c_rate_max,
@@ -240,6 +234,42 @@ def age_ride(config: TwinConfig, ride: RideSpec, *, years: float, rides_per_day:
         'range_km_aged': table[-1]['range_km'],
         'wh_per_km_new': new['wh_per_km'],
         'over_years': table,
-        'note': None if r is not None else f'{model} predicts capacity only: the aged range '
+        'note': None if r is not None else f'{curve.model} predicts capacity only: the aged range '
                 'keeps the new pack\'s resistance',
     }
+
+
+def _duty_curve(config: TwinConfig, ride: RideSpec, years: float, rides_per_day: int,
+                ambient_c: float, model: str | None,
+                new_to_cutoff: bool = True) -> tuple[dict[str, Any], AgeingCurve, Duty]:
+    """The new pack's ride row (new_to_cutoff: with its range), BLAST-Lite's curve for its
+    duty, and the duty."""
+    check_use(years, rides_per_day, ambient_c)
+    battery = config.node('battery')
+    model = check_model(model) if model else default_model(str(battery['chemistry']))
+    loaded = load_ride(config, ride)
+    models = build_models(loaded.config)
+    every = record_every(loaded.config)
+    result = fused_run(models, loaded.config, loaded.drive, every)
+    new = ride_row(ride, loaded, models, result, every, to_cutoff=new_to_cutoff)
+    duty = ride_duty(result, float(loaded.config.node('battery')['capacity_ah']), ambient_c)
+    profile = day_profile(duty, int(rides_per_day), ambient_c, float(battery['cutoff_soc']))
+    return new, age_pack(model, profile, years), duty
+
+
+def aged_ride_metrics(config: TwinConfig, ride: RideSpec, use: Mapping[str, Any], *,
+                      to_cutoff: bool = True) -> dict[str, Any]:
+    """One sweep row of the aged pack (module docstring)."""
+    years = float(use['years'])
+    model = None if use.get('model') in (None, 'default') else str(use['model'])
+    if years == 0.0:
+        chemistry = str(config.node('battery')['chemistry'])
+        row = ride_metrics(config, ride, to_cutoff=to_cutoff)
+        return {**row, 'capacity_retention': 1.0, 'resistance_growth': 1.0,
+                'ageing_model': model or default_model(chemistry)}
+    _, curve, _ = _duty_curve(config, ride, years, int(use['rides_per_day']),
+                              float(use['ambient_c']), model, new_to_cutoff=False)
+    q, r = curve.at(years)
+    row = ride_metrics(aged_config(config, q, r), ride, to_cutoff=to_cutoff)
+    return {**row, 'capacity_retention': q, 'resistance_growth': math.nan if r is None else r,
+            'ageing_model': curve.model}

@@ -12,7 +12,8 @@ the range by riding the ride down to the pack's cut-off (studies/cutoff.py: rang
 range_cutoff_km, range_laps, range_stop, range_ocv_wh, range_soc_end, range_voltage_end_v;
 without it the same keys, NaN, range_stop 'not computed'), next to the old estimate
 usable_range_km (usable pack Wh over the ride's OCV-side Wh, cli/ride.py's rule). No run time
-in the dict (it would break the bit-for-bit rule): time the call to measure it.
+in the dict (it would break the bit-for-bit rule): time the call to measure it. Also
+gross_mass_kg, capacity_ah and pack_mass_kg (studies/packmass.py) of the configuration.
 
 performance_metrics: full throttle (1.0) from rest on a flat road in still air for PERF_DURATION_S
 at the config's initial SoC. t_0_50_s: the first time the bike reaches 50 km/h (linear between
@@ -32,6 +33,7 @@ from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.studies.cutoff import NO_RANGE, range_to_cutoff
 from dtwin_ros.studies.loading import LoadedRide, fused_run, load_ride
+from dtwin_ros.studies.packmass import pack_mass_kg
 from dtwin_ros.studies.ridespec import RideSpec
 from dtwin_ros.studies.trace import trace_errors_kmh, trace_verdict
 
@@ -82,6 +84,8 @@ def run_metrics(result: RunResult, trace_mps: np.ndarray, models: TwinModels,
         'usable_range_km': (distance_km * usable_wh / ocv_wh if ocv_wh > 0 and distance_km > 0
                             else math.nan),
         'gross_mass_kg': float(config.node('vehicle')['gross_mass_kg']),
+        'capacity_ah': float(config.node('battery')['capacity_ah']),
+        'pack_mass_kg': pack_mass_kg(config),
     }
 
 

@@ -10,6 +10,12 @@
     # or  variants: [{name: light, vehicle.drag_coefficient: 0.6}, ...]
     # or  sample: {n: 16, seed: 1, method: lhs}   with {from, to} ranges under vary:
     to_cutoff: true                       # range by riding down to the cut-off (rides.py)
+    hold: [mass]                          # keep gross_mass_kg when the pack changes (packmass.py)
+
+A variant's pack is weighed (studies/packmass.py): a capacity or cell count other than the
+base's changes its gross mass by the pack's mass difference, unless `hold: [mass]`.
+`ageing.years`, `ageing.ambient_c`, `ageing.rides_per_day`, `ageing.model` under vary: age the
+pack on BLAST-Lite before the ride (studies/ageing.py, docs/AGEING.md).
 
 Paths resolve from the spec's folder, then as given (the working directory), then from the
 repository root (bags/, cycles/, config/ of the checkout). `load_spec(path)` returns a StudySpec
@@ -26,6 +32,7 @@ from typing import Any
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, load_config, read_yaml
+from dtwin_ros.studies.packmass import HOLD_OPTIONS, sized_config
 from dtwin_ros.studies.variants import (
     BASE_PRESET,
     PRESET,
@@ -42,7 +49,7 @@ from dtwin_ros.studies.variants import (
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SPEC_KEYS = ('name', 'description', 'config', 'rides', 'presets', 'vary', 'variants', 'sample',
-             'to_cutoff')
+             'to_cutoff', 'hold')
 
 
 @dataclass(frozen=True)
@@ -54,12 +61,14 @@ class StudySpec:
     parameters: tuple[str, ...] = ()  # the varied parameters (table columns), spec order
     presets: Mapping[str, tuple[Path, ...]] = field(default_factory=dict)
     to_cutoff: bool = True
+    hold: tuple[str, ...] = ()  # 'mass': the pack's size leaves gross_mass_kg as configured
 
     def base_config(self) -> TwinConfig:
         return load_config(*self.layers)
 
     def configs(self) -> list[tuple[Variant, TwinConfig]]:
-        """Each variant with its configuration (a preset's configuration is loaded once)."""
+        """Each variant with its configuration (a preset's configuration is loaded once), its
+        pack weighed (studies/packmass.py sized_config) unless the spec holds the mass."""
         base = self.base_config()
         by_preset: dict[Any, TwinConfig] = {}
         out = []
@@ -68,7 +77,9 @@ class StudySpec:
             if preset not in by_preset:
                 by_preset[preset] = apply_variant(base, {PRESET: preset}, self.presets)
             rest = {k: v for k, v in variant.values.items() if k != PRESET}
-            out.append((variant, apply_variant(by_preset[preset], rest)))
+            config = sized_config(base, apply_variant(by_preset[preset], rest),
+                                  hold_mass='mass' in self.hold)
+            out.append((variant, config))
         return out
 
 
@@ -251,8 +262,12 @@ def parse_spec(raw: Any, base_dir: Path, where: str,
     to_cutoff = raw.get('to_cutoff', True)
     if not isinstance(to_cutoff, bool):
         raise DtwinError(f'{where}: to_cutoff: expected true or false')
+    hold = tuple(str(h) for h in _as_list(raw.get('hold'), f'{where}: hold'))
+    for h in hold:
+        if h not in HOLD_OPTIONS:
+            raise DtwinError(f'{where}: hold: {h!r} unknown (expected {", ".join(HOLD_OPTIONS)})')
     spec = StudySpec(None, layers, tuple(rides), tuple(variants), tuple(names), presets,
-                     to_cutoff)
+                     to_cutoff, hold)
     try:
         spec.configs()  # every variant applies (values within the schema, presets defined)
     except DtwinError as exc:
@@ -266,4 +281,4 @@ def load_spec(path: str | Path,
     raw = read_yaml(path, 'spec file')
     spec = parse_spec(raw, path.resolve().parent, str(path), ride_parser)
     return StudySpec(path, spec.layers, spec.rides, spec.variants, spec.parameters,
-                     spec.presets, spec.to_cutoff)
+                     spec.presets, spec.to_cutoff, spec.hold)

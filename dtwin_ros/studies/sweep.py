@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from dtwin_ros.errors import DtwinError
 from dtwin_ros.studies.runner import RunStats, Task, run_tasks
 from dtwin_ros.studies.spec import StudySpec
 from dtwin_ros.studies.table import ResultsTable
@@ -45,18 +46,26 @@ def study_tasks(spec: StudySpec, batch: int = 0) -> tuple[list[Task], dict[str, 
     """The tasks of a study and, per task, (variant name, ride name or None for performance).
     batch N > 0: each ride's variants N at a time in one task (studies/batch.py
     ride_metrics_batch, the same rows), tagged (variant names, ride name)."""
+    from dtwin_ros.studies.ageing import aged_ride_metrics
     from dtwin_ros.studies.batch import ride_metrics_batch
     from dtwin_ros.studies.rides import performance_metrics, ride_metrics
+    from dtwin_ros.studies.variants import ageing_of
     names = ride_names(spec.rides)
     tasks, tags = [], {}
     configs = list(spec.configs())
+    aged = {v.name: ageing_of(v.values) for v, _ in configs}
+    if batch > 0 and any(a is not None for a in aged.values()):
+        raise DtwinError('--batch: ageing.* variants run one ride per task; leave --batch out')
     for variant, config in configs:
         perf = Task(f'{variant.name}|performance', performance_metrics, (config,), priority=1)
         tasks.append(perf)
         tags[perf.key] = (variant.name, None)
         for ride, name in zip(spec.rides, names, strict=True) if batch <= 0 else ():
+            use = aged[variant.name]
             task = Task(f'{variant.name}|{name}', ride_metrics, (config, ride),
-                        {'to_cutoff': spec.to_cutoff})
+                        {'to_cutoff': spec.to_cutoff}) if use is None else \
+                Task(f'{variant.name}|{name}', aged_ride_metrics, (config, ride, use),
+                     {'to_cutoff': spec.to_cutoff})
             tasks.append(task)
             tags[task.key] = (variant.name, name)
     for start in range(0, len(configs), batch) if batch > 0 else ():

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from dtwin_ros.replay.reports.html_report import CSS
+from dtwin_ros.studies.pack_report import PACK_PARAMETERS, pack_figure, pack_html, payback
 
 BREAKDOWN = (('aero_wh', 'aerodynamic'), ('rolling_wh', 'rolling'), ('grade_wh', 'grade'),
              ('friction_wh', 'friction'), ('brake_wh', 'friction brake'),
@@ -156,7 +157,8 @@ def breakdown_figure(rows: Sequence[Mapping[str, Any]]) -> Any | None:
     if not any(key in row for row in rows for key, _ in BREAKDOWN):
         return None
     fig, axes = figure(len(rides), max(6.0, 3.4 * len(rides)), 4.2)
-    colours = ('#1f77b4', '#ff7f0e', '#8c564b', '#7f7f7f', '#2ca02c', '#9467bd', '#d62728')
+    colours = ('#1f77b4', '#ff7f0e', '#8c564b', '#7f7f7f', '#bcbd22', '#2ca02c', '#9467bd',
+               '#d62728')
     for ax, (ride, ride_rows) in zip(axes, rides.items(), strict=True):
         labels = [str(r['variant']) for r in ride_rows]
         per_km = [1.0 / d if (d := number(r.get('distance_km'))) else math.nan for r in ride_rows]
@@ -211,6 +213,10 @@ def write_report(out_dir: str | Path, rows: Sequence[Mapping[str, Any]],
     breakdown = breakdown_figure(rows)
     if breakdown is not None:
         figures.append(('breakdown', 'Energy breakdown per ride (Wh/km)', breakdown))
+    pack = next((payback(rows, p) for p in PACK_PARAMETERS if p in parameters), None)
+    if pack:
+        figures.append(('pack', 'Range against pack capacity, the pack\'s mass counted',
+                        pack_figure(pack)))
     body = [f'<h1>{escape(title)}</h1>',
             f'<p class="meta">{len(rows)} rows: {len({r.get("variant") for r in rows})} '
             f'variants \u00d7 {len({r.get("ride") for r in rows})} rides</p>']
@@ -230,6 +236,8 @@ def write_report(out_dir: str | Path, rows: Sequence[Mapping[str, Any]],
         (out / f'{stem}.png').write_bytes(png)
         body.append(f'<h2>{escape(caption)}</h2><img id="fig-{stem}" alt="{escape(caption)}" '
                     f'src="data:image/png;base64,{base64.b64encode(png).decode()}">')
+        if stem == 'pack':
+            body.append(pack_html(pack))
     body += ['<h2>Results</h2>', results_table(rows, parameters),
              '<footer>dtwin_ros design study; results.csv and results.parquet hold every '
              'column.</footer>']

@@ -5,7 +5,9 @@ Parameter names (the spec's `vary:` keys, also the results table's column names)
   `/**.KEY`      every node that has KEY (a shared key: sprocket_ratio, gross_mass_kg, ...), as
                  TwinConfig.with_overrides({'*': ...}) does;
   `NODE.KEY`     one node's parameter (battery.capacity_ah, motor.lambda_pm_wb, ...);
-  `preset`       a named set of config layers (`presets:` of the spec) laid over the base layers.
+  `preset`       a named set of config layers (`presets:` of the spec) laid over the base layers;
+  `ageing.KEY`   the pack's age and use (years, ambient_c, rides_per_day, model): not a config
+                 value, the ride's task ages the pack first (studies/ageing.py, ageing_of).
 Map-file keys cannot be varied by value (use a preset). An unknown name is a DtwinError that
 lists the closest valid names.
 
@@ -32,6 +34,9 @@ from dtwin_ros.params import NODES, SCHEMA, SHARED, TwinConfig, load_config
 
 PRESET = 'preset'
 BASE_PRESET = 'base'  # the preset name of the spec's own config layers
+AGEING = 'ageing'  # ageing.KEY: the pack's age and use (studies/ageing.py), not a node parameter
+AGEING_DEFAULTS: dict[str, Any] = {'years': 0.0, 'ambient_c': 25.0, 'rides_per_day': 2,
+                                   'model': 'default'}  # years 0: a new pack
 
 
 @dataclass(frozen=True)
@@ -46,6 +51,7 @@ def parameter_names() -> list[str]:
     for node in NODES:
         names += [f'{node}.{key}' for key, spec in SCHEMA[node].items() if spec.check != 'file']
         names += [f'{node}.{key}' for key in SHARED]  # every node carries the shared keys
+    names += [f'{AGEING}.{key}' for key in AGEING_DEFAULTS]
     return [PRESET, *dict.fromkeys(names)]
 
 
@@ -61,6 +67,8 @@ def parse_parameter(name: str, where: str = 'vary') -> tuple[str, str]:
     elif node in NODES:
         spec = {**SHARED, **SCHEMA[node]}.get(key)
         valid = spec is not None and spec.check != 'file'
+    elif node == AGEING:
+        valid = key in AGEING_DEFAULTS
     if not valid:
         close = difflib.get_close_matches(str(name), parameter_names(), n=3, cutoff=0.5)
         if not close:  # match on the key alone ('capacity' -> battery.capacity_ah)
@@ -172,7 +180,17 @@ def parameter_value(config: TwinConfig, name: str) -> Any:
     node, key = parse_parameter(name)
     if node == PRESET:
         return BASE_PRESET
+    if node == AGEING:
+        return AGEING_DEFAULTS[key]
     return config.node('battery' if node == '*' else node)[key]
+
+
+def ageing_of(values: Mapping[str, Any]) -> dict[str, Any] | None:
+    """{years, ambient_c, rides_per_day, model} of a variant that names any ageing.KEY (the
+    others at AGEING_DEFAULTS), else None."""
+    named = {name.partition('.')[2]: v for name, v in values.items()
+             if str(name).startswith(f'{AGEING}.')}
+    return {**AGEING_DEFAULTS, **named} if named else None
 
 
 def apply_variant(config: TwinConfig, variant: Mapping[str, Any],
@@ -191,7 +209,8 @@ def apply_variant(config: TwinConfig, variant: Mapping[str, Any],
     overrides: dict[str, dict[str, Any]] = {}
     for name, value in values.items():
         node, key = parse_parameter(name)
-        overrides.setdefault(node, {})[key] = value
+        if node != AGEING:  # applied by the ride's task (studies/ageing.py), not the config
+            overrides.setdefault(node, {})[key] = value
     try:
         return config.with_overrides(overrides) if overrides else config
     except DtwinError as exc:

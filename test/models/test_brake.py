@@ -75,3 +75,22 @@ def test_rider_holds_the_brake_at_a_stop_and_scales_it_with_the_excess_speed():
     assert rider_step(p, 0.0, 10.0, 10.2, 1.0)[1] == 0.0  # inside the margin: no brake
     throttle, brake, _ = rider_step(p, 0.0, 10.0, 8.0, 1.0)
     assert throttle > 0.0 and brake == 0.0
+
+
+def test_a_held_road_load_stops_the_shaft_but_never_reverses_it(roam_air):
+    """Eq. 46: the road load acts while the bike moves. A load held from a rider step (uphill)
+    brings the shaft to rest and leaves it there."""
+    mp = roam_air.motor._replace(lambda_pm_wb=0.0)
+    state = with_load(initial_state(mp, 2.0), 15.0, 0.0)
+    for _ in range(3000):
+        state, _ = step(mp, state, MotorInputs(0.0, 0.0, 0.0, 0.0), 1e-3)
+        assert state.omega_m_rad_s >= 0.0
+    assert state.omega_m_rad_s == 0.0
+    assert shaft_acceleration(mp, 0.0, 0.0, 15.0, 0.0) == 0.0
+
+
+def test_a_standing_rider_keeps_the_brake_on_until_the_throttle_opens():
+    p = DEFAULT_RIDER
+    assert rider_step(p, -5.0, 0.4, 0.0, 1.0)[:2] == (0.0, 1.0)  # wound-down integral: no throttle
+    throttle, brake, _ = rider_step(p, 0.0, 2.0, 0.0, 1.0)
+    assert throttle > 0.0 and brake == 0.0  # a target to go for: brake off, throttle on

@@ -82,3 +82,32 @@ def test_ageing_reduces_the_range(short_cycle):
     aged = aged_config(load_config(), report['capacity_retention'], report['resistance_growth'])
     assert report['range_km_aged'] == ride_metrics(aged, ride)['range_km']
     assert [row['years'] for row in report['over_years']] == [0.0, 4.0]
+
+
+def test_a_sweep_varies_age_climate_and_use(tmp_path, short_cycle):
+    import yaml
+
+    from dtwin_ros.studies.ageing import aged_ride_metrics
+    from dtwin_ros.studies.spec import load_spec
+    from dtwin_ros.studies.sweep import study_tasks
+    path = tmp_path / 'study.yaml'
+    path.write_text(yaml.safe_dump({'rides': [str(short_cycle)], 'to_cutoff': False, 'vary': {
+        'ageing.years': [0, 3], 'ageing.ambient_c': [20, 40]}}))
+    spec = load_spec(path)
+    assert set(spec.parameters) == {'ageing.years', 'ageing.ambient_c'}
+    configs = [c for _, c in spec.configs()]
+    assert all(c.nodes == configs[0].nodes for c in configs)  # not config values
+    tasks, _ = study_tasks(spec)
+    rides = [t for t in tasks if not t.key.endswith('|performance')]
+    assert {t.fn.__name__ for t in rides} == {'aged_ride_metrics'}
+    ride = spec.rides[0]
+    rows = {(t.args[2]['years'], t.args[2]['ambient_c']): aged_ride_metrics(*t.args, **t.kwargs)
+            for t in rides}
+    assert rows[(0, 20)]['capacity_retention'] == 1.0
+    assert rows[(3, 40)]['capacity_retention'] < rows[(3, 20)]['capacity_retention'] < 1.0
+    assert rows[(0, 20)]['wh_per_km'] == ride_metrics(load_config(), ride,
+                                                      to_cutoff=False)['wh_per_km']
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(yaml.safe_dump({'rides': [str(short_cycle)], 'vary': {'ageing.decades': [1]}}))
+    with pytest.raises(DtwinError, match='ageing.decades: unknown parameter'):
+        load_spec(bad)

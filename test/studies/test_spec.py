@@ -50,7 +50,9 @@ def test_listed_variants_presets_and_config_layers_resolve_from_the_spec(tmp_pat
     assert c_low.node('vehicle')['gross_mass_kg'] == 313.2  # the spec's config layer
     assert c_big.node('battery')['capacity_ah'] == 60.0 and c_big.node('battery')[
         'ecm_resistance_scale'] == 2.0
-    assert c_big.node('vehicle')['gross_mass_kg'] == 313.2  # the preset layers over the base
+    # the preset layers over the base; its 60 A h pack (12 cells in parallel, not 9) weighs
+    # 20 x 3 x 69 g x 1.5 more (studies/packmass.py)
+    assert c_big.node('vehicle')['gross_mass_kg'] == pytest.approx(313.2 + 20 * 3 * 0.069 * 1.5)
     assert c_big.node('vehicle')['drag_coefficient'] == 0.68
 
 
@@ -135,5 +137,9 @@ def test_a_preset_changing_what_a_bag_sets_gets_a_note(tmp_path):
                       vary={'preset': ['base', 'heavy']})
     (note,) = ignored_on_trips(load_spec(path))
     assert 'takes gross_mass_kg from the bag' in note
+    # a bigger pack weighs more (studies/packmass.py), but the bag sets the mass: a note
     path = write_spec(tmp_path, bag, vary={'battery.capacity_ah': [30, 60]})
+    (note,) = ignored_on_trips(load_spec(path))
+    assert 'takes gross_mass_kg from the bag' in note
+    path = write_spec(tmp_path, bag, vary={'battery.capacity_ah': [30, 60]}, hold=['mass'])
     assert ignored_on_trips(load_spec(path)) == []
