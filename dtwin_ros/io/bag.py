@@ -330,6 +330,11 @@ def _storage_path(path: Path) -> Path:
         if len(mcaps) != 1:
             raise DtwinError(f'{path}: not a bag (no metadata.yaml and not exactly one .mcap)')
         return mcaps[0]
+    if path.is_file() and path.suffix == '.db3':
+        if not (path.parent / 'metadata.yaml').exists():
+            raise DtwinError(f'{path}: a sqlite3 bag needs its metadata.yaml beside it; '
+                             'give the rosbag2 directory')
+        return path.parent
     if path.is_file() and path.suffix != '.mcap':
         raise DtwinError(f'{path}: not a bag (expected a rosbag2 directory or a .mcap file)')
     return path
