@@ -68,13 +68,15 @@ def check_map_targets(column_map: Mapping[str, str], known: Sequence[str]) -> No
                              f'{closest(ours, known)}; known: {", ".join(known)}')
 
 
-def read_lines(path: str | Path, what: str = 'CSV') -> list[str]:
-    """The non-blank, non-comment lines of a text file or .gz; DtwinError naming it otherwise."""
+def read_lines(path: str | Path, what: str = 'CSV') -> list[tuple[int, str]]:
+    """(1-based line number, text) of the non-blank, non-comment lines of a text file or .gz;
+    DtwinError naming the file when it cannot be read."""
     path = Path(path)
     opener: Any = gzip.open if path.suffix == '.gz' else open
     try:
         with opener(path, 'rt', newline='', encoding='utf-8-sig') as stream:
-            lines = [line for line in stream if line.strip() and not line.startswith('#')]
+            lines = [(n, line) for n, line in enumerate(stream, 1)
+                     if line.strip() and not line.startswith('#')]
     except FileNotFoundError:
         raise DtwinError(f'{path}: {what} file not found') from None
     except UnicodeDecodeError as exc:
@@ -95,7 +97,11 @@ class CsvTable:
     header: list[str] | None
     rows: list[list[str]]
     delimiter: str
-    first_line: int  # file row number (1-based, after skipped lines) of rows[0]
+    line_numbers: list[int]  # file line number (1-based) of each row
+
+    def where(self, k: int) -> str:
+        """'file:line' of row k."""
+        return f'{self.path}:{self.line_numbers[k]}'
 
     def index(self, name: str) -> int | None:
         """Position of the first header cell named `name` (stripped), None if absent."""
@@ -120,15 +126,18 @@ class CsvTable:
         width = len(self.header) if self.header is not None else len(self.rows[0])
         for k, row in enumerate(self.rows):
             if len(row) != width:
-                raise DtwinError(f'{self.path}: row {self.first_line + k}: {len(row)} '
-                                 f'{what}s, expected {width}')
-        data = np.array([to_float(row) for row in self.rows]).reshape(len(self.rows), width)
+                raise DtwinError(f'{self.path}: line {self.line_numbers[k]}: {len(row)} {what}s, '
+                                 f'expected {width}')
+        try:
+            data = np.array(self.rows, dtype=np.float64).reshape(len(self.rows), width)
+        except ValueError:  # a text cell somewhere: find it below
+            data = np.array([to_float(row) for row in self.rows]).reshape(len(self.rows), width)
         bad = ~np.isfinite(data)
         if np.any(bad):
             k, j = (int(x[0]) for x in np.nonzero(bad))
             name = self.header[j] if self.header is not None else f'#{j + 1}'
-            raise DtwinError(f'{self.path}: row {self.first_line + k}, column {name}: '
-                             f'not a finite number ({self.rows[k][j]!r})')
+            raise DtwinError(f'{self.path}: column {name}: NaN, infinite or non-numeric value '
+                             f'{self.rows[k][j].strip()!r} (line {self.line_numbers[k]})')
         return data
 
 
@@ -137,16 +146,23 @@ def read_table(path: str | Path, *, header: bool | None = None, what: str = 'CSV
     """Read a CSV/.csv.gz (see module doc). `header`: True = the first row is the header,
     False = there is none, None = detect (`looks_like_header`)."""
     path = Path(path)
-    lines = read_lines(path, what)
-    if not lines:
+    numbered = read_lines(path, what)
+    if not numbered:
         raise DtwinError(f'{path}: empty {what} (expected a header row and data rows)')
+    numbers = [n for n, _ in numbered]
+    lines = [text for _, text in numbered]
     try:
         dialect: Any = csv.Sniffer().sniff(lines[0], delimiters=delimiters)
     except csv.Error:
         dialect = csv.excel
     delimiter = str(getattr(dialect, 'delimiter', ','))
-    rows = list(csv.reader(lines, delimiter=delimiter))
+    try:
+        rows = list(csv.reader(lines, delimiter=delimiter))
+    except csv.Error as exc:
+        raise DtwinError(f'{path}: not a readable {what} ({exc})') from None
+    if len(rows) != len(lines):  # a quoted cell spanning lines: numbers no longer line up
+        numbers = list(range(1, len(rows) + 1))
     has_header = looks_like_header(rows[0]) if header is None else header
     if has_header:
-        return CsvTable(path, [c.strip() for c in rows[0]], rows[1:], delimiter, 2)
-    return CsvTable(path, None, rows, delimiter, 1)
+        return CsvTable(path, [c.strip() for c in rows[0]], rows[1:], delimiter, numbers[1:])
+    return CsvTable(path, None, rows, delimiter, numbers)

@@ -19,6 +19,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import yaml
 
+from dtwin_ros.csvfile import read_table as read_csv_file
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.controller import ControllerParams, mtpa_tables
@@ -263,23 +264,12 @@ def load_config(path: str | Path = DEFAULT_CONFIG, *more: str | Path) -> TwinCon
 
 def read_csv_map(path: Path, columns: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
     """Read a numeric CSV with a header row ('#' lines are comments); check for NaN and columns."""
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and ln[0] != '#']
-    except FileNotFoundError:
-        raise DtwinError(f'{path}: map file not found') from None
-    if len(lines) < 3:
+    csv_table = read_csv_file(path, header=True, what='map', delimiters=',')
+    if len(csv_table.rows) < 2:
         raise DtwinError(f'{path}: needs a header and at least two rows')
-    header = [h.strip() for h in lines[0].split(',')]
-    try:
-        data = np.array([[float(x) for x in ln.split(',')] for ln in lines[1:]])
-    except ValueError as exc:
-        raise DtwinError(f'{path}: non-numeric value ({exc})') from None
-    if data.ndim != 2 or data.shape[1] != len(header):
-        raise DtwinError(f'{path}: every row must have {len(header)} values')
+    header = csv_table.header or []
+    data = csv_table.numbers()
     table = {h: data[:, i].copy() for i, h in enumerate(header)}
-    for name, col in table.items():
-        if not np.all(np.isfinite(col)):
-            raise DtwinError(f'{path}: column {name}: NaN or infinite value')
     for name in columns or ():
         if name not in table:
             raise DtwinError(f'{path}: missing column {name}')

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import savgol_filter
 
+from dtwin_ros.csvfile import read_table
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import DEFAULT_CONFIG, TwinConfig, load_config
 
@@ -101,17 +102,15 @@ class CoastdownResult:
 def read_run(path: Path | str, params: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
     """Return (time_s, omega_m_radps) of one log; speed_mps is converted with eq. 45."""
     path = Path(path)
-    opener = gzip.open if path.suffix == '.gz' else open
-    try:
-        with opener(path, 'rt') as fh:
-            header = [c.strip() for c in fh.readline().split(',')]
-            data = np.loadtxt(fh, delimiter=',', ndmin=2)
-    except (OSError, ValueError, EOFError) as exc:
-        raise DtwinError(f'{path}: unreadable coast-down CSV ({exc})'.splitlines()[0]) from exc
+    table = read_table(path, header=True, what='coast-down CSV')
+    header = table.header or []
     speed_cols = [c for c in SPEED_COLUMNS if c in header]
-    if TIME_COLUMN not in header or len(speed_cols) != 1 or data.shape[1] != len(header):
+    if TIME_COLUMN not in header or len(speed_cols) != 1:
         raise DtwinError(f'{path}: expected columns time_s and one of {"/".join(SPEED_COLUMNS)}, '
                          f'got {",".join(header)}')
+    if not table.rows:
+        raise DtwinError(f'{path}: need >= 10 rows with strictly increasing time_s')
+    data = table.numbers()
     time_s = data[:, header.index(TIME_COLUMN)]
     speed = data[:, header.index(speed_cols[0])]
     if not (np.all(np.isfinite(time_s)) and np.all(np.isfinite(speed))):

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dtwin_ros.csvfile import check_map_targets, is_number, read_table
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.io.csv_import import check_map_targets, csv_rows, is_number
 
 OURS = ('time_s', 'current_a', 'voltage_v', 'step', 'capacity_ah')
 REQUIRED = ('time_s', 'current_a', 'voltage_v')
@@ -87,7 +87,7 @@ def read_cycler_csv(path: str | Path, column_map: Mapping[str, str] | None = Non
                                (current_sign, SIGNS, '--current-sign')):
         if value not in table:
             raise DtwinError(f'{flag} {value}: expected one of {", ".join(table)}')
-    rows, _ = csv_rows(path)
+    rows = read_table(path, header=False).rows
     notes: list[str] = []
     if columns:
         header, data, first_line = list(columns), rows, 1

@@ -21,7 +21,6 @@ Method (paper Section 4.1):
 
 from __future__ import annotations
 
-import gzip
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +38,7 @@ from dtwin_ros.characterisation.ecm_result import (
     PulseFit,
     reject_outliers,
 )
+from dtwin_ros.csvfile import read_table
 from dtwin_ros.errors import DtwinError
 
 COLUMNS = ('time_s', 'current_a', 'voltage_v')
@@ -62,21 +62,13 @@ class NonUniformSamplingError(DtwinError):
 
 def read_hppc_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return (time_s, current_a, voltage_v); DtwinError names the file on any defect."""
-    opener = gzip.open if path.suffix == '.gz' else open
-    try:
-        with opener(path, 'rt') as fh:
-            header = tuple(c.strip() for c in fh.readline().split(','))
-            if header != COLUMNS:
-                raise DtwinError(f'{path}: expected columns {",".join(COLUMNS)}, '
-                                 f'got {",".join(header)}')
-            data = np.loadtxt(fh, delimiter=',', ndmin=2)
-    except (OSError, ValueError, EOFError) as exc:
-        raise DtwinError(f'{path}: unreadable HPPC CSV ({exc})'.splitlines()[0]) from exc
-    if data.shape[0] < 2 or data.shape[1] != 3:
-        raise DtwinError(f'{path}: need >= 2 rows of 3 columns, got shape {data.shape}')
-    if not np.all(np.isfinite(data)):
-        row = int(np.flatnonzero(~np.all(np.isfinite(data), axis=1))[0]) + 2
-        raise DtwinError(f'{path}: NaN or infinite value in line {row}')
+    table = read_table(path, header=True, what='HPPC CSV')
+    if tuple(table.header or ()) != COLUMNS:
+        raise DtwinError(f'{path}: expected columns {",".join(COLUMNS)}, '
+                         f'got {",".join(table.header or ())}')
+    if len(table.rows) < 2:
+        raise DtwinError(f'{path}: need >= 2 rows of 3 columns, got {len(table.rows)} row(s)')
+    data = table.numbers()
     time_s, current_a, voltage_v = data.T
     dt = np.diff(time_s)
     if np.any(dt <= 0) or np.ptp(dt) > 0.01 * np.median(dt):

@@ -26,13 +26,13 @@ motor never runs under a controller that assumes the old one.
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from dtwin_ros.csvfile import read_table
 from dtwin_ros.errors import DtwinError
 
 COLUMNS = ('test', 'axis', 'v_rms_v', 'i_rms_a', 'r_line_ohm', 'freq_hz', 'v_emf_line_rms_v',
@@ -90,24 +90,17 @@ def _number(row: dict[str, str], key: str, where: str) -> float:
 def read_rows(path: Path | str) -> list[tuple[str, dict[str, str]]]:
     """Rows of the test CSV as (location 'file:line', row dict)."""
     path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise DtwinError(f'{path}: cannot read ({exc.strerror})') from exc
-    numbered = [(n, s) for n, s in enumerate(lines, 1) if s.strip() and not s.startswith('#')]
-    if not numbered:
-        raise DtwinError(f'{path}: empty motor test CSV')
-    reader = csv.DictReader([s for _, s in numbered])
-    header = tuple(h.strip() for h in reader.fieldnames or ())
+    table = read_table(path, header=True, what='motor test CSV', delimiters=',')
+    header = tuple(table.header or ())
     if header != COLUMNS:
         raise DtwinError(f'{path}: expected columns {",".join(COLUMNS)}, got {",".join(header)}')
     rows = []
-    for (lineno, _), row in zip(numbered[1:], reader, strict=True):
-        row = {k.strip(): (v or '').strip() for k, v in row.items() if k is not None}
+    for k, cells in enumerate(table.rows):
+        row = {name: (cells[i].strip() if i < len(cells) else '') for i, name in enumerate(header)}
         if row['test'] not in TESTS:
-            raise DtwinError(f'{path}:{lineno}: unknown test {row["test"]!r}; '
+            raise DtwinError(f'{table.where(k)}: unknown test {row["test"]!r}; '
                              f'valid: {", ".join(TESTS)}')
-        rows.append((f'{path}:{lineno}', row))
+        rows.append((table.where(k), row))
     return rows
 
 

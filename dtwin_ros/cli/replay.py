@@ -45,6 +45,7 @@ from dtwin_ros.replay.pipeline import (
 )
 from dtwin_ros.replay.prepare import RPM_PER_RAD_S, prepare_trip
 from dtwin_ros.replay.reports.report import tables
+from dtwin_ros.replay.scoring import pack_voltage_warning
 from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
@@ -211,6 +212,12 @@ def run(args: argparse.Namespace) -> int:
     if bag is None:
         return run_synthetic(args, config, engine)
     prepared = prepare_trip(bag, config)
+    warning = pack_voltage_warning(prepared)
+    if warning:
+        print(f'dtwin: warning: {warning}', file=sys.stderr)
+    if prepared.ride_mode:
+        print(f'dtwin: note: {prepared.source}: no throttle logged: the rider model follows '
+              f'the logged wheel speed at {1.0 / prepared.rider_period_s:g} Hz', file=sys.stderr)
     out = args.out if args.out is not None else Path('dtwin_out') / Path(bag).stem
     print_stamp_issues(prepared)
     with dashboard(args.dashboard) as dash, run_domain(args, engine) as domain_id:

@@ -57,18 +57,21 @@ from rosbags.typesys import Stores, get_typestore
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.record import (
     MSGTYPES,
+    OPTIONAL_TOPICS,
     REQUIRED_TOPICS,
     TOPIC_BATTERY,
     TOPIC_GPS,
     TOPIC_METADATA,
     TOPIC_MOTOR,
     TOPIC_RIDER,
+    TOPIC_WHEEL,
     TOPIC_WIND,
     BatteryLog,
     GpsTrack,
     MotorLog,
     RiderLog,
     TripRecord,
+    WheelLog,
     WindReports,
     validate_trip,
 )
@@ -114,9 +117,10 @@ def _messages(trip: TripRecord) -> Iterator[tuple[int, str, Any]]:
         TOPIC_WIND: lambda i, h: T['geometry_msgs/msg/Vector3Stamped'](
             header=h('map'), vector=T['geometry_msgs/msg/Vector3'](
                 x=float(trip.wind.speed_mps[i]), y=float(trip.wind.from_deg[i]), z=0.0)),
+        TOPIC_WHEEL: lambda i, h: _wheel_message(T, h('path'), float(trip.wheel.speed_mps[i]),
+                                                 float(trip.wheel.distance_m[i])),
     }
-    logs = {TOPIC_GPS: trip.gps, TOPIC_RIDER: trip.rider, TOPIC_BATTERY: trip.battery,
-            TOPIC_MOTOR: trip.motor, TOPIC_WIND: trip.wind}
+    logs = dict(trip.logs())
     topics = list(logs)
     stamps = [trip.stamps_ns(logs[t].t_s) for t in topics]
     all_ns = np.concatenate(stamps)
@@ -128,6 +132,23 @@ def _messages(trip: TripRecord) -> Iterator[tuple[int, str, Any]]:
         ns = int(all_ns[k])
         topic = topics[topic_index[k]]
         yield ns, topic, builders[topic](int(sample_index[k]), _stamp(TYPESTORE, ns))
+
+
+def _wheel_message(T: Any, header: Any, speed_mps: float, distance_m: float) -> Any:
+    """nav_msgs/Odometry along the path: pose.position.x = trip distance, twist.linear.x =
+    wheel speed (covariances unknown: -1 on the diagonal's first element, REP 145 style)."""
+    vector = T['geometry_msgs/msg/Vector3']
+    point = T['geometry_msgs/msg/Point'](x=distance_m, y=0.0, z=0.0)
+    pose = T['geometry_msgs/msg/Pose'](
+        position=point, orientation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0))
+    unknown = np.zeros(36)
+    unknown[0] = -1.0
+    twist = T['geometry_msgs/msg/Twist'](linear=vector(x=speed_mps, y=0.0, z=0.0),
+                                         angular=vector(x=0.0, y=0.0, z=0.0))
+    return T['nav_msgs/msg/Odometry'](
+        header=header, child_frame_id='base_link',
+        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=pose, covariance=unknown),
+        twist=T['geometry_msgs/msg/TwistWithCovariance'](twist=twist, covariance=unknown))
 
 
 _LATCHED = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
@@ -145,6 +166,7 @@ def _write_directory_bag(directory: Path, trip: TripRecord, compress: bool) -> N
                 topic, msgtype, typestore=TYPESTORE,
                 offered_qos_profiles=[_LATCHED] if topic == TOPIC_METADATA else ())
             for topic, msgtype in MSGTYPES.items()
+            if topic == TOPIC_METADATA or topic in dict(trip.logs())
         }
         for ns, topic, message in _messages(trip):
             writer.write(connections[topic], ns, TYPESTORE.serialize_cdr(message, MSGTYPES[topic]))
@@ -405,21 +427,27 @@ def _row(topic: str, msg: Any, where: str) -> tuple[float, ...] | None:
         if len(msg.velocity) <= index:
             raise DtwinError(f'{where}: no velocity for joint {"motor" if names else 0}')
         return (float(msg.velocity[index]),)
+    if topic == TOPIC_WHEEL:
+        return msg.twist.twist.linear.x, msg.pose.pose.position.x
     return msg.vector.x, msg.vector.y
 
 
-_ROW_WIDTH = {TOPIC_GPS: 3, TOPIC_RIDER: 2, TOPIC_BATTERY: 3, TOPIC_MOTOR: 1, TOPIC_WIND: 2}
+_ROW_WIDTH = {TOPIC_GPS: 3, TOPIC_RIDER: 2, TOPIC_BATTERY: 3, TOPIC_MOTOR: 1, TOPIC_WIND: 2,
+              TOPIC_WHEEL: 2}
 
 
 def read_trip_bag(path: str | Path) -> TripRecord:
     """Read and validate a trip bag (rosbag2 directory or .mcap file) -> TripRecord."""
     path = Path(path)
     types = bag_topics(path)
-    for topic in (*REQUIRED_TOPICS, TOPIC_WIND):
+    for topic in (*REQUIRED_TOPICS, *OPTIONAL_TOPICS):
         if topic in types and types[topic] != MSGTYPES[topic]:
             raise DtwinError(f'{path}: {topic} has type {types[topic]}, expected {MSGTYPES[topic]}')
-        if topic not in types and topic != TOPIC_WIND:
+        if topic not in types and topic in REQUIRED_TOPICS:
             raise DtwinError(f'{path}: missing required topic {topic} ({MSGTYPES[topic]})')
+    if TOPIC_RIDER not in types and TOPIC_WHEEL not in types:
+        raise DtwinError(f'{path}: neither {TOPIC_RIDER} (throttle) nor {TOPIC_WHEEL} (wheel '
+                         'speed): nothing to ride the twin with')
     rows: dict[str, list[tuple[float, ...]]] = {t: [] for t in MSGTYPES if t != TOPIC_METADATA}
     header_ns: dict[str, list[int]] = {t: [] for t in rows}
     log_ns: dict[str, list[int]] = {t: [] for t in rows}
@@ -439,7 +467,9 @@ def read_trip_bag(path: str | Path) -> TripRecord:
         metadata = json.loads(metadata_text)
     except json.JSONDecodeError as exc:
         raise DtwinError(f'{path}: {TOPIC_METADATA}: not valid JSON ({exc.msg})') from None
-    for topic in REQUIRED_TOPICS[1:]:
+    for topic in (*REQUIRED_TOPICS[1:], *OPTIONAL_TOPICS):
+        if topic == TOPIC_WIND or topic not in types:
+            continue
         if not rows[topic]:
             raise DtwinError(f'{path}: {topic}: no messages' +
                              (' with a GPS fix' if topic == TOPIC_GPS else ''))
@@ -451,20 +481,25 @@ def read_trip_bag(path: str | Path) -> TripRecord:
     columns: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     issues: dict[str, dict[str, int]] = {}
     for topic, ns in stamps.items():
+        if topic not in types and topic != TOPIC_WIND:
+            continue
         values = np.array(rows[topic], dtype=np.float64).reshape(ns.size, _ROW_WIDTH[topic])
         ns, values, issues[topic] = in_stamp_order(ns, values)
         columns[topic] = ((ns - start_ns) / 1e9, values)
-    (gt, g), (rt, r), (bt, b), (mt, m), (wt, w) = (columns[t] for t in (
-        TOPIC_GPS, TOPIC_RIDER, TOPIC_BATTERY, TOPIC_MOTOR, TOPIC_WIND))
+
+    def log(topic: str, build: Any) -> Any:
+        return build(*columns[topic]) if topic in columns else None
+
     trip = TripRecord(
-        gps=GpsTrack(gt, g[:, 0], g[:, 1], g[:, 2]),
-        rider=RiderLog(rt, r[:, 0], r[:, 1] > 0.5),
-        battery=BatteryLog(bt, b[:, 0], b[:, 1], b[:, 2]),
-        motor=MotorLog(mt, m[:, 0]),
-        wind=WindReports(wt, w[:, 0], w[:, 1]),
+        gps=log(TOPIC_GPS, lambda t, g: GpsTrack(t, g[:, 0], g[:, 1], g[:, 2])),
+        rider=log(TOPIC_RIDER, lambda t, r: RiderLog(t, r[:, 0], r[:, 1] > 0.5)),
+        battery=log(TOPIC_BATTERY, lambda t, b: BatteryLog(t, b[:, 0], b[:, 1], b[:, 2])),
+        motor=log(TOPIC_MOTOR, lambda t, m: MotorLog(t, m[:, 0])),
+        wind=log(TOPIC_WIND, lambda t, w: WindReports(t, w[:, 0], w[:, 1])),
         metadata=metadata,
         start_time_ns=start_ns,
         stamp_issues=issues,
+        wheel=log(TOPIC_WHEEL, lambda t, w: WheelLog(t, w[:, 0], w[:, 1])),
     )
     validate_trip(trip, str(path))
     return trip

@@ -26,10 +26,11 @@ LIMITS: dict[str, tuple[float, float]] = {
     'current_a': (-1000.0, 1000.0),
     'soc': (0.0, 1.0),  # fraction, NaN = not logged
     'speed_rad_s': (-MOTOR_SPEED_NOISE_RAD_S, 2000.0),  # the motorcycle does not reverse
-    'speed_mps': (0.0, 75.0),  # wind speed
+    'speed_mps': (0.0, 75.0),  # wind speed; the wheel log's vehicle speed
+    'distance_m': (-1.0, 1e7),  # trip distance from the ride's start, NaN = not logged
     'from_deg': (0.0, 360.0),  # wind direction, clockwise from north
 }
-NAN_ALLOWED = frozenset({'soc'})
+NAN_ALLOWED = frozenset({'soc', 'distance_m'})
 
 METADATA_NUMBERS: dict[str, tuple[float, float]] = {
     'gross_mass_kg': (1.0, 2000.0),

@@ -28,9 +28,6 @@ names the --scale that converts it. An existing output bag is kept unless `overw
 
 from __future__ import annotations
 
-import csv
-import difflib
-import gzip
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -38,9 +35,11 @@ from typing import Any
 
 import numpy as np
 
+from dtwin_ros.csvfile import check_map_targets, closest, looks_like_header, read_table
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io import checks
 from dtwin_ros.io.bag import write_trip_bag
+from dtwin_ros.io.map_hints import map_hint
 from dtwin_ros.io.record import BatteryLog, GpsTrack, MotorLog, RiderLog, TripRecord, WindReports
 
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
@@ -88,68 +87,7 @@ def unit_hint(name: str, values: np.ndarray) -> str | None:
 
 
 def _closest(name: str, known: Sequence[str] = COLUMNS) -> str:
-    close = difflib.get_close_matches(name, known, n=1)
-    return f" (did you mean '{close[0]}'?)" if close else ''
-
-
-def _map_hint(name: str, header: list[str]) -> str:
-    """The --map that would most likely supply our column `name` from this header."""
-    words = [w for w in name.split('_')[:-1] if len(w) > 2] or [name]
-    scored = [(sum(w in h.lower() for w in words), h) for h in header if h]
-    best = max(scored, key=lambda pair: pair[0], default=(0, ''))
-    if best[0] == 0:
-        close = difflib.get_close_matches(name, header, n=1, cutoff=0.3)
-        best = (1, close[0]) if close else best
-    theirs = best[1] if best[0] else 'THEIRS'
-    return f"--map '{theirs}={name}'"
-
-
-def csv_rows(path: Path) -> tuple[list[list[str]], str]:
-    """The rows of a CSV or .csv.gz (blank and '#' lines dropped, BOM removed) and the delimiter
-    sniffed among , ; tab; DtwinError naming the file when it cannot be read or is empty."""
-    opener: Any = gzip.open if path.suffix == '.gz' else open
-    try:
-        with opener(path, 'rt', newline='', encoding='utf-8-sig') as stream:
-            lines = [line for line in stream if line.strip() and not line.startswith('#')]
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
-        raise DtwinError(f'{path}: cannot read CSV ({exc.__class__.__name__}: {exc})'
-                         .splitlines()[0]) from None
-    if not lines:
-        raise DtwinError(f'{path}: empty CSV (expected a header row and data rows)')
-    try:
-        dialect: Any = csv.Sniffer().sniff(lines[0], delimiters=',;\t')
-    except csv.Error:
-        dialect = csv.excel
-    return list(csv.reader(lines, dialect)), str(getattr(dialect, 'delimiter', ','))
-
-
-def is_number(cell: str) -> bool:
-    try:
-        float(cell)
-    except ValueError:
-        return False
-    return True
-
-
-def _to_float(cells: list[str]) -> np.ndarray:
-    try:
-        return np.array(cells, dtype=np.float64)
-    except ValueError:
-        out = np.full(len(cells), np.nan)
-        for i, cell in enumerate(cells):
-            try:
-                out[i] = float(cell)
-            except ValueError:
-                pass  # blank or text: missing
-        return out
-
-
-def check_map_targets(column_map: Mapping[str, str], known: Sequence[str]) -> None:
-    """DtwinError for a --map THEIRS=OURS whose OURS is none of `known`, with the closest name."""
-    for theirs, ours in column_map.items():
-        if ours not in known:
-            raise DtwinError(f'--map {theirs}={ours}: unknown column {ours!r}'
-                             f'{_closest(ours, known)}; known: {", ".join(known)}')
+    return closest(name, known)
 
 
 def read_csv_columns(
@@ -165,28 +103,27 @@ def read_csv_columns(
     path = Path(path)
     column_map = dict(column_map or {})
     check_map_targets(column_map, known)
-    rows, _ = csv_rows(path)
-    header = [column_map.get(name.strip(), name.strip()) for name in rows[0]]
+    table = read_table(path, header=True)
+    assert table.header is not None
+    header = [column_map.get(name, name) for name in table.header]
     missing = [name for name in required if name not in header]
     if missing:
-        if sum(is_number(cell) for cell in rows[0]) > len(rows[0]) // 2:
+        if not looks_like_header(table.header):
             raise DtwinError(f'{path}: no header row (the first row is numbers: '
-                             f'{",".join(rows[0][:4])}...); add a header row naming the '
+                             f'{",".join(table.header[:4])}...); add a header row naming the '
                              f'columns, then --map THEIRS={missing[0]}')
-        names = [h.strip() for h in rows[0]]
+        unmapped = [h for h in table.header if h not in column_map]
         raise DtwinError(f'{path}: missing required column {missing[0]!r}'
                          + (f' (and {", ".join(repr(m) for m in missing[1:])})'
                             if missing[1:] else '')
-                         + f' (header: {", ".join(rows[0])}; rename with '
-                         + ' '.join(_map_hint(m, names) for m in missing) + ')')
-    if len(rows) < 3:
-        raise DtwinError(f'{path}: needs at least 2 data rows, got {len(rows) - 1}')
-    data = rows[1:]
+                         + f' (header: {", ".join(table.header)}); '
+                         + map_hint(unmapped, missing))
+    if len(table.rows) < 2:
+        raise DtwinError(f'{path}: needs at least 2 data rows, got {len(table.rows)}')
     columns: dict[str, np.ndarray] = {}
     for index, name in enumerate(header):
         if name in known and name not in columns:
-            columns[name] = _to_float([row[index].strip() if index < len(row) else ''
-                                       for row in data])
+            columns[name] = table.column(index)
     return columns
 
 

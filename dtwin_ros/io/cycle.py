@@ -10,12 +10,12 @@ as on a chassis dynamometer), and the bike's speed at t_j+1 is scored against v[
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
 import numpy as np
 
+from dtwin_ros.csvfile import read_table
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import DriveInputs
 
@@ -35,13 +35,8 @@ def _number(text: str, where: str) -> float:
 
 
 def _rows(path: Path) -> list[list[str]]:
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and ln[0] != '#']
-    except FileNotFoundError:
-        raise DtwinError(f'{path}: cycle file not found') from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DtwinError(f'{path}: cannot read ({exc})') from None
-    return list(csv.reader(lines))
+    table = read_table(path, header=False, what='cycle', delimiters=',')
+    return table.rows
 
 
 def is_cycle_csv(path: Path) -> bool:

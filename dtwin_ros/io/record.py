@@ -1,9 +1,11 @@
 """One trip's telemetry: a log per topic, the metadata, and the checks every trip passes.
 
 Times are seconds since the trip's earliest stamp (`start_time_ns` keeps that absolute stamp).
-Battery current uses the paper's sign (I > 0 discharging, Section 3.1). `validate_trip` raises
-`DtwinError` naming the source and the topic/field of the first bad value. Read and written as
-bags by `dtwin_ros.io.bag`.
+Battery current uses the paper's sign (I > 0 discharging, Section 3.1). A trip holds what was
+logged: the battery log always; GPS, rider, motor and wheel logs may be None (a ride log of a
+vehicle without throttle, GPS or motor-speed logging), but a trip needs a rider log or a wheel
+log to be replayed. `validate_trip` raises `DtwinError` naming the source and the topic/field of
+the first bad value of the logs present. Read and written as bags by `dtwin_ros.io.bag`.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ TOPIC_RIDER = '/telemetry/rider'
 TOPIC_BATTERY = '/telemetry/battery'
 TOPIC_MOTOR = '/telemetry/motor'
 TOPIC_WIND = '/environment/wind_report'
+TOPIC_WHEEL = '/telemetry/wheel'
 
 MSGTYPES: dict[str, str] = {
     TOPIC_METADATA: 'std_msgs/msg/String',
@@ -31,9 +34,10 @@ MSGTYPES: dict[str, str] = {
     TOPIC_BATTERY: 'sensor_msgs/msg/BatteryState',
     TOPIC_MOTOR: 'sensor_msgs/msg/JointState',
     TOPIC_WIND: 'geometry_msgs/msg/Vector3Stamped',
+    TOPIC_WHEEL: 'nav_msgs/msg/Odometry',
 }
-REQUIRED_TOPICS = (TOPIC_METADATA, TOPIC_GPS, TOPIC_RIDER, TOPIC_BATTERY, TOPIC_MOTOR)
-
+REQUIRED_TOPICS = (TOPIC_METADATA, TOPIC_BATTERY)
+OPTIONAL_TOPICS = (TOPIC_GPS, TOPIC_RIDER, TOPIC_MOTOR, TOPIC_WIND, TOPIC_WHEEL)
 
 
 def _f64(values: Any) -> np.ndarray:
@@ -86,7 +90,18 @@ class WindReports:
     from_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
-_Log = GpsTrack | RiderLog | BatteryLog | MotorLog | WindReports
+@dataclass
+class WheelLog:
+    """`/telemetry/wheel` (nav_msgs/Odometry along the path): the vehicle's own speed
+    (twist.linear.x, m/s) and trip distance since the ride's start (pose.position.x, m; NaN
+    where the logger gave none)."""
+
+    t_s: np.ndarray
+    speed_mps: np.ndarray
+    distance_m: np.ndarray
+
+
+_Log = GpsTrack | RiderLog | BatteryLog | MotorLog | WindReports | WheelLog
 
 
 def _normalise(log: _Log) -> None:
@@ -103,20 +118,40 @@ def _normalise(log: _Log) -> None:
 class TripRecord:
     """One trip: a log per topic, the metadata JSON object and the absolute stamp of t_s = 0."""
 
-    gps: GpsTrack
-    rider: RiderLog
+    gps: GpsTrack | None
+    rider: RiderLog | None
     battery: BatteryLog
-    motor: MotorLog
+    motor: MotorLog | None
     wind: WindReports = field(default_factory=WindReports)
     metadata: dict[str, Any] = field(default_factory=dict)
     start_time_ns: int = 0
     # per topic, as read from a bag: {'repeated': n, 'out_of_order': n} (see in_stamp_order)
     stamp_issues: dict[str, dict[str, int]] = field(default_factory=dict)
+    wheel: WheelLog | None = None
 
     def __post_init__(self) -> None:
-        for log in (self.gps, self.rider, self.battery, self.motor, self.wind):
+        for _, log in self.logs():
             _normalise(log)
         self.start_time_ns = int(self.start_time_ns)
+
+    def logs(self) -> list[tuple[str, _Log]]:
+        """(topic, log) of every log present, in MSGTYPES order."""
+        logs = ((TOPIC_GPS, self.gps), (TOPIC_RIDER, self.rider), (TOPIC_BATTERY, self.battery),
+                (TOPIC_MOTOR, self.motor), (TOPIC_WIND, self.wind), (TOPIC_WHEEL, self.wheel))
+        return [(topic, log) for topic, log in logs if log is not None]
+
+    def motor_or_wheel(self, wheel_radius_m: float, sprocket_ratio: float) -> MotorLog:
+        """The motor log, or (none logged) the wheel log's speed x N / r_wheel as motor speed."""
+        if self.motor is not None:
+            return self.motor
+        if self.wheel is None:
+            raise DtwinError(f'neither {TOPIC_MOTOR} nor {TOPIC_WHEEL} logged')
+        return MotorLog(self.wheel.t_s, self.wheel.speed_mps * sprocket_ratio / wheel_radius_m)
+
+    @property
+    def t_end_s(self) -> float:
+        """Latest sample time of any data log."""
+        return max((float(log.t_s[-1]) for _, log in self.logs() if log.t_s.size), default=0.0)
 
     def stamps_ns(self, t_s: np.ndarray) -> np.ndarray:
         """Absolute stamps (int64 ns) of trip times t_s."""
@@ -130,9 +165,7 @@ def validate_trip(trip: TripRecord, source: str) -> None:
         json.dumps(trip.metadata, allow_nan=False)
     except (TypeError, ValueError) as exc:
         raise DtwinError(f'{source}: {TOPIC_METADATA}: not JSON-serialisable ({exc})') from None
-    logs = ((TOPIC_GPS, trip.gps), (TOPIC_RIDER, trip.rider), (TOPIC_BATTERY, trip.battery),
-            (TOPIC_MOTOR, trip.motor), (TOPIC_WIND, trip.wind))
-    for topic, log in logs:
+    for topic, log in trip.logs():
         if topic != TOPIC_WIND and log.t_s.size == 0:
             raise DtwinError(f'{source}: {topic}: no messages')
         for name in log.__dataclass_fields__:

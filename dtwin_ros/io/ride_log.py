@@ -191,7 +191,7 @@ def _missing_message(path: Path, fmt: str, header: list[str] | None, missing: li
     cols = ', '.join(header or ()) or '(no header row)'
     if fmt == 'mapped':
         return (f'{path}: not a WheelLog/EUC World or VESC Tool log and no --map for '
-                f'{", ".join(missing)} (columns: {cols}); {map_hint(header or [], missing)}')
+                f'{", ".join(missing)}; {map_hint(header or [], missing)}')
     return f'{path}: {fmt} log without column(s) for {", ".join(missing)} (columns: {cols})'
 
 

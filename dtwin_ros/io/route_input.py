@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from dtwin_ros.csvfile import check_map_targets, read_table
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.io.csv_import import check_map_targets, csv_rows
 
 REQUIRED = ('time', 'lat_deg', 'lon_deg', 'alt_m')
 OPTIONAL = ('speed_kmh', 'speed_mps', 'wind_speed_kmh', 'wind_speed_mps', 'wind_from',
@@ -162,7 +162,8 @@ def _utc(stamp: datetime) -> datetime:
 # ---------------------------------------------------------------------------------------- CSV
 
 def read_csv(path: Path, column_map: dict[str, str]) -> RouteFixes:
-    rows, delimiter = csv_rows(path)
+    table = read_table(path, header=False)
+    rows, delimiter = table.rows, table.delimiter
     theirs = [h.strip() for h in rows[0]]
     for name in column_map:
         if name not in theirs:

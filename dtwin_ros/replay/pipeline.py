@@ -40,6 +40,7 @@ from dtwin_ros.replay.scoring import (
     COMPLETE_TOLERANCE_S,
     battery_only_voltage,
     empty_report,
+    pack_voltage_warning,
     score_run,
 )
 
@@ -141,6 +142,8 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
         report = score_run(prepared, result, complete=reached and not (interrupted or aborted),
                            battery_only=battery_only)
     report['interrupted'] = interrupted
+    warning = pack_voltage_warning(prepared)
+    report['warnings'] = [warning] if warning else []
     report.setdefault('sim', {})['compile_s'] = None if result is None else float(result.compile_s)
     report['bag_stamps'] = stamp_report(prepared)
     report['aborted'] = str(aborted) if aborted is not None else None

@@ -26,6 +26,13 @@ measured values"):
 
 The trip's metadata (mass, C_d, A, C_rr, air density) and the initial state are applied to the
 configuration with `TwinConfig.with_overrides`.
+
+A ride without throttle (a bag with /telemetry/wheel and no /telemetry/rider, `dtwin import` of
+a ride log): the rider model (models/rider.py) follows the logged wheel speed, at the log's own
+rate where it is faster than the configured rider rate (`ride_period_s`; rider_rate_hz is
+overridden); during period j the rider aims at the speed logged at its end. Grade and heading
+come from GPS where the ride has fixes with altitude (flat otherwise); distance from the
+wheel (`wheel_distance_m`). The measured motor speed is the wheel speed x N / r_wheel.
 """
 
 from __future__ import annotations
@@ -39,7 +46,7 @@ import numpy as np
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.bag import read_trip_bag
-from dtwin_ros.io.record import TripRecord
+from dtwin_ros.io.record import MotorLog, TripRecord, WheelLog
 from dtwin_ros.models.battery_alone import soc_matching_voltage, steady_polarisation_v
 from dtwin_ros.models.road import RoadProfile, headwind_mps, road_profile_from_gps, wind_at_times
 from dtwin_ros.models.run import DriveInputs
@@ -89,6 +96,7 @@ class PreparedTrip:
     initial_soc_source: str  # 'metadata' | 'logged' | 'voltage'
     metadata: dict[str, Any] = field(default_factory=dict)
     trip: TripRecord | None = None
+    ride_mode: bool = False  # no throttle: the rider model follows the logged wheel speed
 
     @property
     def rider_period_s(self) -> float:
@@ -112,16 +120,14 @@ def _period_mean(sample_time_s: np.ndarray, values: np.ndarray, start_s: np.ndar
                                                                            strict=True)])
 
 
-def _span(trip: TripRecord, period_s: float, source: str) -> tuple[float, int]:
-    logs = {'/gps/fix': trip.gps.t_s, '/telemetry/rider': trip.rider.t_s,
-            '/telemetry/battery': trip.battery.t_s, '/telemetry/motor': trip.motor.t_s}
+def _span(logs: dict[str, np.ndarray], period_s: float, source: str) -> tuple[float, int]:
     begin_s = max(float(t[0]) for t in logs.values())
     end_s = min(float(t[-1]) for t in logs.values())
     start_s = math.ceil(begin_s / period_s - 1e-9) * period_s
     steps = int(math.floor((end_s - start_s) / period_s + 1e-9))
     if steps < 2:
         raise DtwinError(f'{source}: the logs overlap for {max(end_s - begin_s, 0.0):.2f} s only; '
-                         f'need at least {2 * period_s:g} s of GPS, rider, battery and motor data')
+                         f'need at least {2 * period_s:g} s of {", ".join(logs)} data')
     return start_s, steps
 
 
@@ -137,8 +143,10 @@ def _initial_soc(trip: TripRecord, config: TwinConfig, start_s: float) -> tuple[
     return soc_matching_voltage(battery_params(config), voltage_v, current_a), 'voltage'
 
 
-def _measured(trip: TripRecord, start_s: float, duration_s: float) -> MeasuredSeries:
-    b, m = trip.battery, trip.motor
+def _measured(trip: TripRecord, start_s: float, duration_s: float,
+              motor: MotorLog | None = None) -> MeasuredSeries:
+    b, m = trip.battery, motor if motor is not None else trip.motor
+    assert m is not None
     keep_b = (b.t_s >= start_s - 1e-9) & (b.t_s <= start_s + duration_s + 1e-9)
     keep_m = (m.t_s >= start_s - 1e-9) & (m.t_s <= start_s + duration_s + 1e-9)
     voltage_v = b.voltage_v[keep_b]
@@ -152,6 +160,90 @@ def _measured(trip: TripRecord, start_s: float, duration_s: float) -> MeasuredSe
         motor_time_s=m.t_s[keep_m] - start_s,
         motor_speed_rpm=m.speed_rad_s[keep_m] * RPM_PER_RAD_S,
     )
+
+
+def wheel_distance_m(wheel: WheelLog) -> np.ndarray:
+    """The vehicle's own trip distance at each wheel sample: the logged odometer where every
+    sample has one, else the trapezoidal integral of the logged wheel speed."""
+    if np.all(np.isfinite(wheel.distance_m)):
+        return wheel.distance_m - wheel.distance_m[0]
+    steps = 0.5 * (wheel.speed_mps[1:] + wheel.speed_mps[:-1]) * np.diff(wheel.t_s)
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def motor_log(trip: TripRecord, config: TwinConfig) -> MotorLog:
+    """The trip's motor log, or (no motor log) the logged wheel speed x N / r_wheel."""
+    vehicle = config.node('vehicle')
+    return trip.motor_or_wheel(vehicle['wheel_radius_m'], vehicle['sprocket_ratio'])
+
+
+def ride_period_s(trip: TripRecord, config: TwinConfig) -> float:
+    """The rider period of a ride without throttle: the log's median wheel period where it is
+    shorter than the configured one, rounded to a whole number of fast steps."""
+    configured_s = 1.0 / config.node('vehicle')['rider_rate_hz']
+    t = trip.wheel.t_s if trip.wheel is not None else trip.battery.t_s
+    logged_s = float(np.median(np.diff(t))) if t.size > 1 else configured_s
+    if logged_s >= configured_s:
+        return configured_s
+    fast_hz = config.node('vehicle')['fast_rate_hz']
+    return max(round(logged_s * fast_hz), 1) / fast_hz
+
+
+def _ride_road(trip: TripRecord, source: str, period_s: float) -> RoadProfile:
+    """Grade and heading from GPS where the ride has fixes with altitude; distance always from
+    the wheel (its own speed), on the rider grid."""
+    wheel = trip.wheel
+    assert wheel is not None
+    distance = wheel_distance_m(wheel)
+    g = trip.gps
+    if g is not None and g.t_s.size >= 2 and trip.metadata.get('gps_altitude') != 'not logged':
+        try:
+            road = road_profile_from_gps(g.t_s, g.lat_deg, g.lon_deg, g.alt_m, period_s=period_s)
+        except ValueError as exc:
+            raise DtwinError(f'{source}: /gps/fix: {exc}') from None
+        road.distance_m = np.interp(road.time_s, wheel.t_s, distance)
+        return road
+    grid = np.arange(math.ceil(wheel.t_s[0] / period_s - 1e-9),
+                     math.floor(wheel.t_s[-1] / period_s + 1e-9) + 1) * period_s
+    zeros = np.zeros(grid.size)
+    return RoadProfile(grid, np.interp(grid, wheel.t_s, distance), zeros, zeros, zeros)
+
+
+def _prepare_ride(trip: TripRecord, source: str, name: str, config: TwinConfig) -> PreparedTrip:
+    """A ride without throttle: the rider model follows the logged wheel speed (module doc)."""
+    wheel = trip.wheel
+    if wheel is None:
+        raise DtwinError(f'{source}: no /telemetry/rider (throttle) and no /telemetry/wheel '
+                         '(speed): nothing to ride the twin with')
+    period_s = ride_period_s(trip, config)
+    config = config.with_overrides({'*': {'rider_rate_hz': 1.0 / period_s}})
+    logs = {'/telemetry/battery': trip.battery.t_s, '/telemetry/wheel': wheel.t_s}
+    start_s, steps = _span(logs, period_s, source)
+    grid_s = start_s + period_s * np.arange(steps + 1)
+    road = _ride_road(trip, source, period_s)
+    trace_mps = np.interp(grid_s, wheel.t_s, wheel.speed_mps)
+    heading_deg = _in_force(road.time_s, road.heading_deg, grid_s[:-1])
+    w = trip.wind
+    wind_mps = headwind_mps(wind_at_times(grid_s[:-1], w.t_s, w.speed_mps),
+                            wind_at_times(grid_s[:-1], w.t_s, w.from_deg), heading_deg)
+    soc0, soc_source = _initial_soc(trip, config, start_s)
+    vehicle = config.node('vehicle')
+    speed0_rad_s = float(trace_mps[0]) * vehicle['sprocket_ratio'] / vehicle['wheel_radius_m']
+    config = config.with_overrides({'battery': {'initial_soc': soc0},
+                                    'motor': {'initial_speed_rpm': speed0_rad_s * RPM_PER_RAD_S}})
+    current0_a = float(np.interp(start_s, trip.battery.t_s, trip.battery.current_a))
+    drive = DriveInputs(
+        throttle=np.zeros(steps), brake=np.zeros(steps, dtype=bool),
+        grade_rad=_in_force(road.time_s, road.grade_rad, grid_s[:-1]), headwind_mps=wind_mps,
+        initial_soc=soc0, initial_speed_mps=float(trace_mps[0]),
+        initial_v_p_v=steady_polarisation_v(battery_params(config), soc0, current0_a),
+        name=name, target_speed_mps=trace_mps[1:])
+    duration_s = steps * period_s
+    measured = _measured(trip, start_s, duration_s, motor_log(trip, config))
+    distance_m = float(np.diff(np.interp([start_s, start_s + duration_s], road.time_s,
+                                         road.distance_m))[0])
+    return PreparedTrip(name, source, config, drive, road, start_s, duration_s, measured,
+                        distance_m, soc_source, dict(trip.metadata), trip, ride_mode=True)
 
 
 def prepare_trip(path_or_record: str | Path | TripRecord,
@@ -171,8 +263,17 @@ def prepare_trip(path_or_record: str | Path | TripRecord,
         if key in trip.metadata:
             overrides.setdefault(node, {})[key] = trip.metadata[key]
     config = config.with_overrides(overrides)
+    if trip.rider is None:
+        return _prepare_ride(trip, source, name, config)
+    for topic, log in (('/gps/fix', trip.gps), ('/telemetry/motor', trip.motor)):
+        if log is None:
+            raise DtwinError(f'{source}: {topic}: missing (a trip with throttle needs GPS and '
+                             'motor logs)')
+    assert trip.gps is not None and trip.motor is not None
     period_s = 1.0 / config.node('vehicle')['rider_rate_hz']
-    start_s, steps = _span(trip, period_s, source)
+    start_s, steps = _span({'/gps/fix': trip.gps.t_s, '/telemetry/rider': trip.rider.t_s,
+                            '/telemetry/battery': trip.battery.t_s,
+                            '/telemetry/motor': trip.motor.t_s}, period_s, source)
     grid_s = start_s + period_s * np.arange(steps)
     g = trip.gps
     try:

@@ -43,7 +43,7 @@ from dtwin_ros.nodes.validation.scorer import Scorer
 from dtwin_ros.params import TwinConfig, battery_params
 from dtwin_ros.replay.prepare import RPM_PER_RAD_S, PreparedTrip
 
-__all__ = ['BatteryOnly', 'SHORT_SPAN_S', 'battery_only_voltage',
+__all__ = ['BatteryOnly', 'SHORT_SPAN_S', 'battery_only_voltage', 'pack_voltage_warning',
            'compared_stop_s', 'empty_report', 'measured_soc_change', 'score_run', 'span_info']
 
 SCORE_KEYS = ('mae', 'rmse', 'range', 'nrmse', 'r')
@@ -169,7 +169,8 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
         'predicted_wh_per_km_twin_distance': _wh_per_km(energy['predicted_wh'], predicted_m),
     }
     report['distance'] = {'predicted_m': predicted_m, 'measured_m': gps_m,
-                          'measured_source': 'gps', 'measured_motor_m': motor_m}
+                          'measured_source': 'wheel' if prepared.ride_mode else 'gps',
+                          'measured_motor_m': motor_m}
     measured_change, source = measured_soc_change(prepared, stop_s)
     soc_b = battery_only.soc[keep_b]
     report['soc'] = {
@@ -190,6 +191,40 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
                                               float(result['soc'][0]), float(result['soc'][-1])),
                            'covers_s': float(result['time_s'][-1])}
     return report
+
+
+def pack_voltage_warning(prepared: PreparedTrip) -> str | None:
+    """One line when the measured pack voltage cannot come from the configured pack (another
+    vehicle's log replayed on this config), else None. The measured voltage with the series
+    drop added back, V + I R_s (~ the OCV), is compared with (a) the pack's OCV window
+    [OCV(lowest SoC), OCV(1)] widened by 5 % of the full voltage, on the median sample, and
+    (b) where the initial SoC comes from the log or the metadata, the OCV at that SoC at the
+    start: more than 10 % of the full voltage apart."""
+    m = prepared.measured
+    if m.battery_time_s.size == 0:
+        return None
+    b = battery_params(prepared.config)
+    r_s = float(np.median(b.r_s_discharge_ohm))
+    ocv_est = m.terminal_voltage_v + m.battery_current_a * r_s
+    low_v, high_v = float(b.ocv_v[0]), float(b.ocv_v[-1])
+    margin_v = 0.05 * high_v
+    median_v = float(np.median(ocv_est))
+    window = f'{low_v:.1f}-{high_v:.1f} V'
+    config = prepared.config.path.name
+    if not low_v - margin_v <= median_v <= high_v + margin_v:
+        return (f'{prepared.source}: measured pack voltage (median {median_v:.1f} V at rest '
+                f'equivalent) is outside the configured pack\'s window {window} ({config}): '
+                'the log is of another vehicle? give its parameter file with --config')
+    if prepared.initial_soc_source in ('logged', 'metadata'):
+        soc0 = float(prepared.drive.initial_soc)
+        expected_v = float(np.interp(soc0, b.soc_axis, b.ocv_v))
+        if abs(float(ocv_est[0]) - expected_v) > 0.1 * high_v:
+            return (f'{prepared.source}: measured pack voltage {float(ocv_est[0]):.1f} V at the '
+                    f'start, but the configured pack ({config}, window {window}) has '
+                    f'{expected_v:.1f} V at the {prepared.initial_soc_source} SoC '
+                    f'{100 * soc0:.0f} %: the log is of another vehicle? give its parameter '
+                    'file with --config')
+    return None
 
 
 def empty_report(prepared: PreparedTrip, engine: str) -> dict[str, Any]:

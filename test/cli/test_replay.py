@@ -138,7 +138,7 @@ def test_missing_topic_is_named(tmp_path, capsys):
         writer.finish()
     assert main(['validate', str(path), '--engine', 'fused', '--out', str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert '/gps/fix' in err and str(path) in err and err.count('\n') == 1
+    assert '/telemetry/battery' in err and str(path) in err and err.count('\n') == 1
 
 
 def test_validate_summarises_several_trips(tmp_path, bag, capsys):

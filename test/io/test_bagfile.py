@@ -17,7 +17,15 @@ from mcap_ros2.writer import Writer as McapRos2Writer
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io import bag
-from dtwin_ros.io.record import BatteryLog, GpsTrack, MotorLog, RiderLog, TripRecord, WindReports
+from dtwin_ros.io.record import (
+    TOPIC_WHEEL,
+    BatteryLog,
+    GpsTrack,
+    MotorLog,
+    RiderLog,
+    TripRecord,
+    WindReports,
+)
 
 START_NS = 1_700_000_000_123_456_789
 METADATA = {'name': 'test trip', 'description': 'unit test', 'gross_mass_kg': 229.2,
@@ -93,7 +101,7 @@ def test_directory_bag_is_rosbag2_v9_mcap_with_zstd_chunks(tmp_path):
         decoded = {}
         for _, channel, _, message in reader.iter_decoded_messages():
             decoded.setdefault(channel.topic, message)
-    assert set(decoded) == set(bag.MSGTYPES)
+    assert set(decoded) == set(bag.MSGTYPES) - {TOPIC_WHEEL}  # no wheel log
     assert json.loads(decoded['/trip/metadata'].data) == METADATA
 
 
@@ -112,7 +120,7 @@ def test_single_mcap_is_indexed_one_channel_per_zstd_chunk(tmp_path):
         decoded = [(c.topic, m.log_time, d) for _, c, m, d in reader.iter_decoded_messages()]
     assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
     channels = {c.topic: c for c in summary.channels.values()}
-    assert set(channels) == set(bag.MSGTYPES)
+    assert set(channels) == set(bag.MSGTYPES) - {TOPIC_WHEEL}
     assert {c.message_encoding for c in channels.values()} == {'cdr'}
     assert all('offered_qos_profiles' in c.metadata for c in channels.values())
     assert 'transient_local' in channels['/trip/metadata'].metadata['offered_qos_profiles']
@@ -321,7 +329,7 @@ def test_not_a_bag(tmp_path):
 
 def test_iter_messages_and_topics(good_bag):
     topics = bag.bag_topics(good_bag)
-    assert topics == bag.MSGTYPES
+    assert topics == {t: ty for t, ty in bag.MSGTYPES.items() if t != TOPIC_WHEEL}
     stamps = [m.log_time_ns for m in bag.iter_messages(good_bag, ['/gps/fix'])]
     assert len(stamps) == 2000 and stamps[0] == START_NS and stamps == sorted(stamps)
     assert list(bag.iter_messages(good_bag, ['/not/there'])) == []

@@ -155,7 +155,7 @@ def test_cli_errors_are_one_line_exit_2(tmp_path, capsys):
     assert err.startswith('dtwin: error: ') and "missing required column 'motor_rpm'" in err
     assert err.count('\n') == 1
     assert main(['import', str(tmp_path / 'none.csv'), '--out', str(tmp_path / 'b')]) == 2
-    assert 'none.csv: cannot read CSV' in capsys.readouterr().err
+    assert 'none.csv: CSV file not found' in capsys.readouterr().err
 
 
 def _percent_throttle_csv(tmp_path):

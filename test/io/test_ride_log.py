@@ -1,26 +1,11 @@
 """Ride logs of any vehicle: formats, units, sign, and every real-log quirk reported."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from support.ride_logs import EUC, VESC, euc_lines, shift_minutes, write
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.ride_log import read_ride_log
-
-REPO = Path(__file__).resolve().parents[2]
-EUC = REPO / 'data/real/euc_wheellog/2020_05_16_08_02_06.csv'
-VESC = REPO / 'test/data/ride_logs/vesc_tool_rt.csv'
-
-
-def euc_lines() -> list[str]:
-    return EUC.read_text().splitlines()
-
-
-def write(tmp_path: Path, lines: list[str], name: str = 'ride.csv') -> Path:
-    path = tmp_path / name
-    path.write_text('\n'.join(lines) + '\n')
-    return path
 
 
 def test_wheellog_units_and_sign():
@@ -85,18 +70,10 @@ def test_zero_voltage_rows(tmp_path):
     assert np.all(log.pack_voltage_v > 50.0)
 
 
-def _shift(line: str, minutes: int) -> str:
-    cells = line.split(',')
-    h, m, s = cells[1].split(':')
-    total = int(h) * 60 + int(m) + minutes
-    cells[1] = f'{total // 60:02d}:{total % 60:02d}:{s}'
-    return ','.join(cells)
-
-
 def test_long_gap_splits_rides(tmp_path):
     lines = euc_lines()
     header, rows = lines[0], lines[1:]
-    second = [_shift(r, 30) for r in rows[:400]]  # 30 min later, a shorter ride
+    second = [shift_minutes(r, 30) for r in rows[:400]]  # 30 min later, a shorter ride
     path = write(tmp_path, [header] + rows + second)
     longest = read_ride_log(path)
     assert (longest.ride, longest.n_rides) == (1, 2)

@@ -263,10 +263,11 @@ def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None, Inputs | None]:
     x0_m = float(np.interp(prepared.sim_start_s, road.time_s, road.distance_m))
     inputs['distance'] = (road.time_s - prepared.sim_start_s, road.distance_m - x0_m)
     inputs['battery'] = battery_params(prepared.config)  # the battery model alone
-    if prepared.trip is not None:
-        g = prepared.trip.gps
+    g = prepared.trip.gps if prepared.trip is not None else None
+    if g is not None:
         fixes = (g.t_s - prepared.sim_start_s, g.lat_deg, g.lon_deg, g.alt_m)
-        r = prepared.trip.rider
+    r = prepared.trip.rider if prepared.trip is not None else None
+    if r is not None:
         inputs['rider'] = (np.asarray(r.t_s) - prepared.sim_start_s,
                            np.asarray(r.throttle, dtype=np.float64),
                            np.asarray(r.brake, dtype=np.float64))

@@ -203,7 +203,9 @@ class TripPlayer(DriveSource, _NodeWithArgs):
                             strict=True))
             return ns[keep].tolist(), rows
 
-        b, m, r, g = trip.battery, trip.motor, trip.rider, trip.gps
+        vehicle = self.prepared.config.node('vehicle')
+        m = trip.motor_or_wheel(vehicle['wheel_radius_m'], vehicle['sprocket_ratio'])
+        b, r, g = trip.battery, trip.rider, trip.gps
         battery = BatteryState()
         battery.header.frame_id = 'battery'
         battery.temperature = battery.charge = battery.capacity = math.nan
@@ -225,10 +227,14 @@ class TripPlayer(DriveSource, _NodeWithArgs):
         specs = ((TELEMETRY_BATTERY, battery, (b.t_s, b.voltage_v, b.current_a, b.soc),
                   _fill_battery),
                  (TELEMETRY_MOTOR, motor, (m.t_s, m.speed_rad_s), _fill_motor),
-                 (TELEMETRY_RIDER, rider, (r.t_s, r.throttle, r.brake), _fill_rider),
-                 (GPS_FIX, fix, (g.t_s, g.lat_deg, g.lon_deg, g.alt_m), _fill_fix))
+                 (TELEMETRY_RIDER, rider, None if r is None else (r.t_s, r.throttle, r.brake),
+                  _fill_rider),
+                 (GPS_FIX, fix, None if g is None else (g.t_s, g.lat_deg, g.lon_deg, g.alt_m),
+                  _fill_fix))
         streams = []
         for topic, msg, columns, fill in specs:
+            if columns is None:  # not logged (a ride without throttle or GPS)
+                continue
             stamps, rows = pick(*columns)
             pub = self.create_publisher(type(msg), topic, STREAM_QOS)
             streams.append(_Stream(pub, msg, stamps, rows, fill))

@@ -227,7 +227,7 @@ def series_from_replay(prepared: PreparedTrip, result: RunResult | None,
 
 def gps_track_of(prepared: PreparedTrip) -> tuple[np.ndarray, np.ndarray] | None:
     """(lat, lon) of the trip's GPS fixes within the simulated span, or None."""
-    if prepared.trip is None:
+    if prepared.trip is None or prepared.trip.gps is None:
         return None
     g = prepared.trip.gps
     keep = (g.t_s >= prepared.sim_start_s - 1e-9) & \
