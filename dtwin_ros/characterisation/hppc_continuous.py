@@ -143,12 +143,16 @@ def segment(log: CyclerLog, opts: Options) -> tuple[list[SocStep], float, float,
             prev_stop, prev_long, current = b, True, None
             continue
         where = f'{src}: pulse at t = {t[a]:.1f} s'
-        if dur < opts.min_pulse_s or b - a < 3:
-            raise DtwinError(f'{where} lasts {dur:.2f} s in {b - a} samples, too short to fit '
-                             f'(need >= {opts.min_pulse_s:g} s and 3 samples; --min-pulse-s)')
-        if dur < 3 * opts.filter_s:
-            raise DtwinError(f'{where} lasts {dur:.2f} s (< 3 x the {opts.filter_s:g} s filter;'
-                             ' --filter-s)')
+        short = cut_short(t, i_a, v, a, b, opts)
+        if short is not None:
+            if current is None or prev_long:  # no step to put it in: nothing else to fit it by
+                raise DtwinError(f'{where} {short}; --min-pulse-s, --filter-s')
+            notes.append(f'WARNING: {where} ({float(np.mean(i_a[a:b])):+.3g} A) {short}: not '
+                         f'fitted; SoC {100 * current.soc:.1f} % is fitted from its other '
+                         'pulses')
+            current.stop = events[n + 1][0] if n + 1 < len(events) else len(t)
+            prev_stop = b
+            continue
         rest_s = float(t[a - 1] - t[prev_stop - 1]) if a > prev_stop else 0.0
         if rest_s >= opts.ocv_rest_s and (prev_long or current is None):
             current = SocStep(float(soc[a - 1]), float(v[a - 1]), a - 1, [], b)
@@ -254,6 +258,18 @@ def _solve(w: _Window, r_s0: float, r_p0: float, duration_s: float):  # noqa: AN
             best = sol
     assert best is not None
     return best
+
+
+def cut_short(t: np.ndarray, i_a: np.ndarray, v: np.ndarray, a: int, b: int, opts: Options
+              ) -> str | None:
+    """Why pulse [a, b) is too short to fit (its duration and end voltage, to name a pulse
+    that a cycler's voltage limit ended), or None when it can be fitted."""
+    dur = _duration_s(t, a, b)
+    if dur >= max(opts.min_pulse_s, 3 * opts.filter_s) and b - a >= 3:
+        return None
+    return (f'lasts {dur:.2f} s in {b - a} samples and ends at {float(v[b - 1]):.3f} V, too '
+            f'short to fit (need >= {opts.min_pulse_s:g} s, 3 x the {opts.filter_s:g} s '
+            'filter and 3 samples; cut short by a voltage limit?)')
 
 
 def fit_step(log: CyclerLog, step: SocStep, soc: np.ndarray, ocv_soc: np.ndarray,
@@ -363,12 +379,22 @@ def fit_single_file(path: str | Path, soc: float, notes: list[str],
     events = _events(t, i_a, max(0.5, 0.1 * peak), opts.min_pulse_s)
     if not events:
         raise DtwinError(f'{path}: no current pulse found (peak |I| {peak:.3g} A)')
+    fitted = []
     for a, b in events:
-        dur = _duration_s(t, a, b)
-        if dur < max(opts.min_pulse_s, 3 * opts.filter_s) or b - a < 3:
-            raise DtwinError(f'{path}: pulse at t = {t[a]:.3f} s lasts {dur:.3f} s in {b - a} '
-                             f'samples, too short to fit (need >= {opts.min_pulse_s:g} s, '
-                             f'3 x the {opts.filter_s:g} s filter and 3 samples)')
+        short = cut_short(t, i_a, log.voltage_v, a, b, opts)
+        if short is None:
+            fitted.append((a, b))
+            continue
+        where = f'{path}: pulse at t = {t[a]:.3f} s ({float(np.mean(i_a[a:b])):+.3g} A)'
+        if len(events) == 1:
+            raise DtwinError(f'{where} {short}; --min-pulse-s, --filter-s')
+        notes.append(f'WARNING: {where} {short}: not fitted; SoC {100 * soc:.0f} % is fitted '
+                     'from its other pulses')
+    if not fitted:
+        raise DtwinError(f'{path}: every pulse is too short to fit (need >= '
+                         f'{opts.min_pulse_s:g} s, 3 x the {opts.filter_s:g} s filter and 3 '
+                         'samples; --min-pulse-s, --filter-s)')
+    events = fitted
     a0 = events[0][0]
     if a0 == 0 or t[a0 - 1] - t[0] < PRE_PULSE_REST_S:
         raise DtwinError(f'{path}: less than {PRE_PULSE_REST_S:g} s of rest before the first '
