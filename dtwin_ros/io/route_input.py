@@ -16,8 +16,10 @@ CSV columns (ours; `--map THEIRS=OURS` renames theirs, and the common names belo
 Blank or non-numeric cells: a fix without lat/lon (or at 0,0) or time is a dropout and is left
 out; a missing altitude, speed or wind (or a negative speed: iOS logs -1 m/s for "none"; an
 altitude of exactly 0 on a route well above sea level) is interpolated in time. Every such
-repair is counted in `notes`. Separators ',', ';' or tab (decimal commas with ';'). Time must
-not run backwards; repeated stamps are kept (the 1 Hz down-sampling averages them).
+repair is counted in `notes`. The recorded speed of every row with a time (with or without a
+fix) is kept apart (`speed_time_s`, `speed_all_mps`): the distance comes from it
+(replay/route.py). Separators ',', ';' or tab (decimal commas with ';'). Time must not run
+backwards; repeated stamps are kept (the 1 Hz down-sampling averages them).
 """
 
 from __future__ import annotations
@@ -80,6 +82,9 @@ class RouteFixes:
     weather: list[str] = field(default_factory=list)  # distinct values, in order of appearance
     notes: list[str] = field(default_factory=list)
     speed_column: str = ''  # e.g. "speed (as speed_kmh)", for messages
+    # the recorded speed of every row with a time and a speed, fixes or not (s, as time_s; m/s)
+    speed_time_s: np.ndarray | None = None
+    speed_all_mps: np.ndarray | None = None
 
 
 def normalise(name: str) -> str:
@@ -287,6 +292,8 @@ def _finish(path: Path, time_s: np.ndarray | None, columns: dict[str, np.ndarray
     index = np.flatnonzero(fix)
     if index.size < 2:
         raise DtwinError(f'{path}: {index.size} usable fix(es); a route needs at least two')
+    speed_rows = _speed_rows(time_s, columns, float(time_s[index[0]]) if time_s is not None
+                             else 0.0)
     t = None
     if time_s is not None:
         t = time_s[index]
@@ -336,9 +343,27 @@ def _finish(path: Path, time_s: np.ndarray | None, columns: dict[str, np.ndarray
         wind, wind_from = None, None
     ours_speed = next((n for n in ('speed_kmh', 'speed_mps') if out.get(n) is not None), '')
     speed_column = f'{names.get(ours_speed, ours_speed)} (as {ours_speed})' if ours_speed else ''
+    if speed is None:
+        speed_rows = None
     return RouteFixes(path, t, out['lat_deg'], out['lon_deg'], out['alt_m'], speed, wind,
                       wind_from, out.get('odometer_m'), out.get('soc_pct'), weather, notes,
-                      speed_column)
+                      speed_column, *(speed_rows or (None, None)))
+
+
+def _speed_rows(time_s: np.ndarray | None, columns: dict[str, np.ndarray], t0_s: float
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(time from the first fix, speed m/s) of every row with both, in time order (rows
+    without a GPS fix included: the speed sensor logs on), or None."""
+    if time_s is None:
+        return None
+    for name in ('speed_kmh', 'speed_mps'):
+        if name in columns:
+            v = columns[name] * TO_SI[name]
+            good = np.isfinite(time_s) & np.isfinite(v) & (v >= 0)
+            t, v = time_s[good] - t0_s, v[good]
+            order = np.argsort(t, kind='stable')
+            return (t[order], v[order]) if t.size >= 2 else None
+    return None
 
 
 def _si(out: dict[str, np.ndarray | None], *names: str) -> np.ndarray | None:

@@ -8,11 +8,12 @@ runs on real GPS faults first:
 
 1. jumps: a fix implying more than MAX_FIX_SPEED_MPS from the last kept fix is left out;
 2. 1 Hz down-sampling (mean per second; seconds without fixes interpolated in a straight line);
-3. a stopped rider: in a logging gap (> GAP_S without fixes) with the rider stopped at both ends,
-   and wherever the recorded speed is below STOP_SPEED_MPS, the GPS wander is not distance; with a
-   recorded speed, FUSE_BLOCK_S blocks whose GPS path disagrees with it by more than FUSE_ABS_M
-   and a factor 1 + FUSE_REL (a frozen fix, wander), and single steps beyond JUMP_M more, take
-   the recorded speed's steps; without one, the net motion over STOP_WINDOW_S decides "stopped";
+3. distance: with a recorded speed (the vehicle's own wheel speed, or a logger's Doppler
+   speed), the path steps are the recorded speed's (trapezoid, every row with a speed, fixes or
+   not); GPS gives position, heading and grade, and distance only across a logging gap (> GAP_S
+   without a speed) with the rider moving at one end; a gap with the rider stopped at both ends
+   adds none. Without a recorded speed, GPS steps, where the net motion over STOP_WINDOW_S
+   decides "stopped" (wander is not distance);
 4. Table 2 smoothing of Δx and h; eq. 25 grade over a baseline of at least 5 m (the 5 m rule,
    made to work for slow riders) and the maximum-slope rule.
 
@@ -37,12 +38,6 @@ PERIOD_S = 1.0  # Section 3: inputs down-sampled to 1 Hz
 MAX_FIX_SPEED_MPS = 50.0  # estimate: 180 km/h, beyond any ride this twin is for -> a GPS jump
 GAP_S = 5.0  # estimate: > 2x the slowest regular logger here (phone GPS, ~2 s)
 STOP_SPEED_MPS = 0.5  # estimate: below 1.8 km/h a consumer GPS step (2-5 m error) is wander
-# estimate: GPS and recorded-speed paths disagree beyond a factor 1 + FUSE_REL = 2 (a 5 s block
-# with 1-3 s of GPS lag while braking differs by up to ~1.5)
-FUSE_REL = 1.0
-FUSE_ABS_M = 2.0  # estimate: ... plus a consumer GPS fix's error, m
-FUSE_BLOCK_S = 5  # GPS and recorded speed compared over 5 s blocks (GPS lags by 1-3 s)
-JUMP_M = 10.0  # estimate: a single GPS step this much beyond the recorded speed's is a jump
 STOP_WINDOW_S = 10  # without a recorded speed: net motion over 10 s decides "stopped"
 SPEED_DISAGREE = 1.5  # estimate: recorded vs GPS path over a ride beyond 1.5x: noted
 SPEED_UNIT_FACTOR = 1.25  # ... within 3.6 / 1.25 to 3.6 x 1.25: a km/h-m/s mistake, an error
@@ -94,18 +89,6 @@ def drop_jumps(t_s: np.ndarray, lat: np.ndarray, lon: np.ndarray,
         else:
             last = i
     return keep
-
-
-def disagreeing_blocks(dx_m: np.ndarray, expected_m: np.ndarray,
-                       block: int = FUSE_BLOCK_S) -> np.ndarray:
-    """Steps in blocks of `block` samples whose GPS path and recorded-speed path differ by more
-    than FUSE_ABS_M and a factor 1 + FUSE_REL (a frozen or wandering fix)."""
-    starts = np.arange(0, dx_m.size, block)
-    gps = np.add.reduceat(dx_m, starts)
-    rec = np.add.reduceat(expected_m, starts)
-    bad = (np.abs(gps - rec) > FUSE_ABS_M) & ((gps > rec * (1 + FUSE_REL))
-                                               | (gps < rec / (1 + FUSE_REL)))
-    return np.repeat(bad, np.diff(np.append(starts, dx_m.size)))
 
 
 def net_speed_mps(lat1: np.ndarray, lon1: np.ndarray, window: int = STOP_WINDOW_S) -> np.ndarray:
@@ -181,27 +164,22 @@ def _gap_mask(t_raw: np.ndarray, grid_s: np.ndarray) -> tuple[np.ndarray, np.nda
 def _fused_steps(fixes: RouteFixes, t_raw: np.ndarray, t_k: np.ndarray, grid_s: np.ndarray,
                  lat1: np.ndarray, lon1: np.ndarray, dx: np.ndarray, in_gap: np.ndarray,
                  before: np.ndarray, notes: list[str]) -> tuple[np.ndarray, np.ndarray | None]:
-    """Rule 3: the 1 Hz path steps with stops, wander and frozen fixes taken out (using the
-    recorded speed where there is one); (steps m, recorded speed on the grid or None)."""
+    """Rule 3: the 1 Hz path steps, from the recorded speed where there is one, else GPS with
+    stops and wander taken out; (steps m, recorded speed on the grid or None)."""
     recorded = None
     if fixes.speed_mps is not None:
-        speed_grid_s, recorded = road.downsample_mean(t_raw, fixes.speed_mps, PERIOD_S)
+        speed_t = fixes.speed_time_s if fixes.speed_time_s is not None else t_raw
+        speed_v = fixes.speed_all_mps if fixes.speed_all_mps is not None else fixes.speed_mps
+        speed_grid_s, recorded = road.downsample_mean(speed_t, speed_v, PERIOD_S)
         recorded = np.interp(grid_s, speed_grid_s, recorded)
         check_speed_unit(fixes, recorded, dx, in_gap, notes)
-        after = np.clip(before + 1, 0, t_k.size - 1)
-        v_raw = np.interp(t_k, t_raw, fixes.speed_mps)
-        stopped_gap = in_gap & (v_raw[before] < STOP_SPEED_MPS) & (v_raw[after] < STOP_SPEED_MPS)
-        expected = np.zeros(dx.size)
-        expected[1:] = 0.5 * (recorded[1:] + recorded[:-1]) * PERIOD_S
-        bad = ~in_gap & ((expected < STOP_SPEED_MPS * PERIOD_S)
-                         | (dx > expected * (1 + FUSE_REL) + JUMP_M)
-                         | disagreeing_blocks(dx, expected))
-        bad[0] = False
-        moved = int(np.sum(bad & (np.abs(dx - expected) > 0.05)))
-        dx = np.where(bad, expected, dx)
-        if moved:
-            notes.append(f'{moved} s of GPS steps replaced by the recorded speed (stopped '
-                         'rider, jumps, frozen fixes)')
+        speed_gap, speed_before = _gap_mask(speed_t, grid_s)
+        after = np.clip(speed_before + 1, 0, speed_t.size - 1)
+        stopped_gap = speed_gap & (speed_v[speed_before] < STOP_SPEED_MPS) & \
+            (speed_v[after] < STOP_SPEED_MPS)
+        wheel = np.zeros(dx.size)
+        wheel[1:] = 0.5 * (recorded[1:] + recorded[:-1]) * PERIOD_S
+        dx = np.where(speed_gap, dx, wheel)
     else:
         stopped_gap = in_gap & (dx < STOP_SPEED_MPS * PERIOD_S)  # straight line: constant speed
         if fixes.time_s is not None:

@@ -85,6 +85,31 @@ def test_a_stopped_rider_with_gps_wander_adds_no_distance(tmp_path):
     assert any('stopped' in n for n in gps_only.notes)
 
 
+def test_distance_comes_from_the_wheel_speed_gps_gives_grade(tmp_path):
+    """A slow ride (3 m/s) whose fixes scatter 1.5 m sideways, with a 120 s stop whose GPS
+    drifts 0.4 m/s away and 4 % of fixes blank: GPS steps zig-zag and drift (the path is
+    longer), the distance is the recorded speed's; the grade still comes from GPS."""
+    ride = straight_ride(seconds=400, speed_mps=3.0)
+    for key in ride:
+        if key != 'time':
+            ride[key][150:] = np.concatenate([np.full(120, ride[key][150]),
+                                              ride[key][150:-120]])
+    ride['speed_kmh'][150:270] = 0.0
+    ride['lat_deg'][150:270] += 0.4 * np.arange(120) / M_PER_DEG_LAT  # 48 m of drift
+    ride['lat_deg'][270:] += 48.0 / M_PER_DEG_LAT
+    east_m = np.random.default_rng(3).normal(0.0, 1.5, ride['time'].size)
+    ride['lon_deg'] += east_m / (M_PER_DEG_LAT * math.cos(math.radians(LAT0)))
+    lat = ride['lat_deg'].astype(object)
+    lat[np.arange(5, 400, 25)] = ''  # 16 of 401 rows: no fix, the speed still logged
+    ride['lat_deg'] = lat
+    p = profile_route(read_route(write_csv(tmp_path / 'r.csv', ride)))
+    truth_m = 3.0 * (400 - 120)
+    assert p.gps_distance_m > 1.1 * truth_m  # zig-zag and drift, in the GPS path
+    assert p.distance_m[-1] == pytest.approx(truth_m, rel=0.005)
+    moving = p.recorded_speed_mps > 1.0
+    assert np.median(p.grade_rad[moving]) == pytest.approx(math.atan(0.02), rel=0.1)
+
+
 def test_a_frozen_fix_takes_the_recorded_speed(tmp_path):
     ride = straight_ride()
     ride['lat_deg'][150:160] = ride['lat_deg'][150]  # the receiver repeats its fix for 10 s
