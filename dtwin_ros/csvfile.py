@@ -79,6 +79,8 @@ def read_lines(path: str | Path, what: str = 'CSV') -> list[tuple[int, str]]:
                      if line.strip() and not line.startswith('#')]
     except FileNotFoundError:
         raise DtwinError(f'{path}: {what} file not found') from None
+    except IsADirectoryError:
+        raise DtwinError(f'{path}: is a directory, expected a {what} file') from None
     except UnicodeDecodeError as exc:
         raise DtwinError(f'{path}: cannot read {what}: not UTF-8 text (byte '
                          f'0x{exc.object[exc.start]:02x} at offset {exc.start}); '

@@ -25,6 +25,7 @@ from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.controller import ControllerParams, mtpa_tables
 from dtwin_ros.models.motor import MotorParams
 from dtwin_ros.models.vehicle import VehicleParams, motor_inertia_kgm2
+from dtwin_ros.textfile import read_text
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'roam_air.yaml'
 NODES = ('battery', 'controller', 'motor', 'vehicle')
@@ -174,12 +175,9 @@ class TwinConfig:
 
 def read_yaml(path: Path, what: str) -> Any:
     """The YAML content of `path` (a `what`, e.g. 'parameter file'); DtwinError in one line."""
+    text = read_text(path, what)
     try:
-        return yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise DtwinError(f'{path}: {what} not found') from None
-    except IsADirectoryError:
-        raise DtwinError(f'{path}: is a directory, expected a {what}') from None
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise DtwinError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
 

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from dtwin_ros.cli.common import pairs
 from dtwin_ros.csvfile import read_table
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io import csv_import
@@ -112,16 +113,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _pairs(items: list[str], flag: str) -> dict[str, str]:
-    pairs = {}
-    for item in items:
-        key, sep, value = item.partition('=')
-        if not sep or not key.strip() or not value.strip():
-            raise DtwinError(f'{flag} {item!r}: expected NAME=VALUE')
-        pairs[key.strip()] = value.strip()
-    return pairs
-
-
 def _metadata(args: argparse.Namespace) -> dict[str, Any]:
     metadata: dict[str, Any] = {}
     if args.metadata is not None:
@@ -142,7 +133,7 @@ def _metadata(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     scale = {}
-    for name, text in _pairs(args.scale, '--scale').items():
+    for name, text in pairs(args.scale, '--scale').items():
         try:
             scale[name] = float(text)
         except ValueError:
@@ -155,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
     if (args.wind_speed_mps is None) != (args.wind_from_deg is None):
         raise DtwinError('--wind-speed-mps and --wind-from-deg go together')
     wind = None if args.wind_speed_mps is None else (args.wind_speed_mps, args.wind_from_deg)
-    column_map = _pairs(args.map, '--map')
+    column_map = pairs(args.map, '--map')
     if is_ride_log(args.csv, column_map, args.topic):
         return _run_ride(args, column_map, scale)
     if args.ride is not None or args.all_rides or args.topic:
@@ -200,7 +191,7 @@ def _run_ride(args: argparse.Namespace, column_map: dict[str, str],
     written = import_ride(
         args.csv, args.out, overwrite=args.force, compress=not args.no_compress,
         metadata=_metadata(args), column_map=column_map, ride=args.ride,
-        all_rides=args.all_rides, topic_map=_pairs(args.topic, '--topic'), scale=scale,
+        all_rides=args.all_rides, topic_map=pairs(args.topic, '--topic'), scale=scale,
         max_gap_s=60.0 if args.max_gap_s is None else args.max_gap_s)
     for ride, target in written:
         print(f'dtwin import: {ride.summary()}', file=sys.stderr)

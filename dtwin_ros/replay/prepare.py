@@ -47,10 +47,11 @@ import numpy as np
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.bag import read_trip_bag
 from dtwin_ros.io.record import MotorLog, TripRecord, WheelLog
+from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.battery_alone import soc_matching_voltage, steady_polarisation_v
 from dtwin_ros.models.road import RoadProfile, headwind_mps, road_profile_from_gps, wind_at_times
 from dtwin_ros.models.run import DriveInputs
-from dtwin_ros.params import TwinConfig, battery_params, load_config
+from dtwin_ros.params import TwinConfig, TwinModels, build_models
 
 # Trip metadata key -> configuration node (the '*' node reaches the shared '/**' block).
 METADATA_OVERRIDES = {
@@ -94,6 +95,7 @@ class PreparedTrip:
     measured: MeasuredSeries
     measured_distance_m: float  # GPS path length (smoothed, Table 2) over the sim span
     initial_soc_source: str  # 'metadata' | 'logged' | 'voltage'
+    models: TwinModels  # built once from `config`, for everything that scores or steps the trip
     metadata: dict[str, Any] = field(default_factory=dict)
     trip: TripRecord | None = None
     ride_mode: bool = False  # no throttle: the rider model follows the logged wheel speed
@@ -131,7 +133,7 @@ def _span(logs: dict[str, np.ndarray], period_s: float, source: str) -> tuple[fl
     return start_s, steps
 
 
-def _initial_soc(trip: TripRecord, config: TwinConfig, start_s: float) -> tuple[float, str]:
+def _initial_soc(trip: TripRecord, battery: BatteryParams, start_s: float) -> tuple[float, str]:
     if 'initial_soc' in trip.metadata:
         return float(trip.metadata['initial_soc']), 'metadata'
     b = trip.battery
@@ -140,7 +142,7 @@ def _initial_soc(trip: TripRecord, config: TwinConfig, start_s: float) -> tuple[
         return float(np.interp(start_s, b.t_s[logged], b.soc[logged])), 'logged'
     voltage_v = float(np.interp(start_s, b.t_s, b.voltage_v))
     current_a = float(np.interp(start_s, b.t_s, b.current_a))
-    return soc_matching_voltage(battery_params(config), voltage_v, current_a), 'voltage'
+    return soc_matching_voltage(battery, voltage_v, current_a), 'voltage'
 
 
 def _measured(trip: TripRecord, start_s: float, duration_s: float,
@@ -217,6 +219,7 @@ def _prepare_ride(trip: TripRecord, source: str, name: str, config: TwinConfig) 
                          '(speed): nothing to ride the twin with')
     period_s = ride_period_s(trip, config)
     config = config.with_overrides({'*': {'rider_rate_hz': 1.0 / period_s}})
+    models = build_models(config)  # the initial-state overrides below change no model
     logs = {'/telemetry/battery': trip.battery.t_s, '/telemetry/wheel': wheel.t_s}
     start_s, steps = _span(logs, period_s, source)
     grid_s = start_s + period_s * np.arange(steps + 1)
@@ -226,7 +229,7 @@ def _prepare_ride(trip: TripRecord, source: str, name: str, config: TwinConfig) 
     w = trip.wind
     wind_mps = headwind_mps(wind_at_times(grid_s[:-1], w.t_s, w.speed_mps),
                             wind_at_times(grid_s[:-1], w.t_s, w.from_deg), heading_deg)
-    soc0, soc_source = _initial_soc(trip, config, start_s)
+    soc0, soc_source = _initial_soc(trip, models.battery, start_s)
     vehicle = config.node('vehicle')
     speed0_rad_s = float(trace_mps[0]) * vehicle['sprocket_ratio'] / vehicle['wheel_radius_m']
     config = config.with_overrides({'battery': {'initial_soc': soc0},
@@ -236,27 +239,27 @@ def _prepare_ride(trip: TripRecord, source: str, name: str, config: TwinConfig) 
         throttle=np.zeros(steps), brake=np.zeros(steps, dtype=bool),
         grade_rad=_in_force(road.time_s, road.grade_rad, grid_s[:-1]), headwind_mps=wind_mps,
         initial_soc=soc0, initial_speed_mps=float(trace_mps[0]),
-        initial_v_p_v=steady_polarisation_v(battery_params(config), soc0, current0_a),
+        initial_v_p_v=steady_polarisation_v(models.battery, soc0, current0_a),
         name=name, target_speed_mps=trace_mps[1:])
     duration_s = steps * period_s
     measured = _measured(trip, start_s, duration_s, motor_log(trip, config))
     distance_m = float(np.diff(np.interp([start_s, start_s + duration_s], road.time_s,
                                          road.distance_m))[0])
     return PreparedTrip(name, source, config, drive, road, start_s, duration_s, measured,
-                        distance_m, soc_source, dict(trip.metadata), trip, ride_mode=True)
+                        distance_m, soc_source, models, dict(trip.metadata), trip,
+                        ride_mode=True)
 
 
 def prepare_trip(path_or_record: str | Path | TripRecord,
-                 config: TwinConfig | str | Path | None = None) -> PreparedTrip:
+                 config: TwinConfig) -> PreparedTrip:
     """Read a trip bag (or take a TripRecord) and build the engine inputs, the trip's
-    configuration and the measured series (see the module docstring for every choice)."""
+    configuration (the caller's, loaded once at its entry point, with the trip's metadata) and
+    its models (built once here), and the measured series (module docstring for every choice)."""
     if isinstance(path_or_record, TripRecord):
         trip, source = path_or_record, '<record>'
     else:
         source = str(path_or_record)
         trip = read_trip_bag(path_or_record)
-    if not isinstance(config, TwinConfig):
-        config = load_config(config) if config is not None else load_config()
     name = str(trip.metadata.get('name') or Path(source).stem)
     overrides: dict[str, dict[str, Any]] = {}
     for key, node in METADATA_OVERRIDES.items():
@@ -270,6 +273,7 @@ def prepare_trip(path_or_record: str | Path | TripRecord,
             raise DtwinError(f'{source}: {topic}: missing (a trip with throttle needs GPS and '
                              'motor logs)')
     assert trip.gps is not None and trip.motor is not None
+    models = build_models(config)  # the initial-state overrides below change no model
     period_s = 1.0 / config.node('vehicle')['rider_rate_hz']
     start_s, steps = _span({'/gps/fix': trip.gps.t_s, '/telemetry/rider': trip.rider.t_s,
                             '/telemetry/battery': trip.battery.t_s,
@@ -284,7 +288,7 @@ def prepare_trip(path_or_record: str | Path | TripRecord,
     w = trip.wind
     wind_mps = headwind_mps(wind_at_times(grid_s, w.t_s, w.speed_mps),
                             wind_at_times(grid_s, w.t_s, w.from_deg), heading_deg)
-    soc0, soc_source = _initial_soc(trip, config, start_s)
+    soc0, soc_source = _initial_soc(trip, models.battery, start_s)
     vehicle = config.node('vehicle')
     speed0_rad_s = max(float(np.interp(start_s, trip.motor.t_s, trip.motor.speed_rad_s)), 0.0)
     speed0_mps = speed0_rad_s * vehicle['wheel_radius_m'] / vehicle['sprocket_ratio']
@@ -300,7 +304,7 @@ def prepare_trip(path_or_record: str | Path | TripRecord,
         initial_soc=soc0,
         initial_speed_mps=speed0_mps,
         initial_v_p_v=steady_polarisation_v(
-            battery_params(config), soc0, float(np.interp(start_s, trip.battery.t_s,
+            models.battery, soc0, float(np.interp(start_s, trip.battery.t_s,
                                                           trip.battery.current_a))),
         name=name,
     )
@@ -308,5 +312,5 @@ def prepare_trip(path_or_record: str | Path | TripRecord,
     distance_m = float(np.diff(np.interp([start_s, start_s + duration_s], road.time_s,
                                          road.distance_m))[0])
     return PreparedTrip(name, source, config, drive, road, start_s, duration_s,
-                        _measured(trip, start_s, duration_s), distance_m, soc_source,
+                        _measured(trip, start_s, duration_s), distance_m, soc_source, models,
                         dict(trip.metadata), trip)

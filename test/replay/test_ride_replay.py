@@ -20,7 +20,7 @@ def euc_trip():
 
 
 def test_prepared_ride_follows_the_log(euc_trip):
-    prepared = prepare_trip(euc_trip)
+    prepared = prepare_trip(euc_trip, load_config())
     assert prepared.ride_mode
     assert prepared.rider_period_s == pytest.approx(0.2)  # the log's 5 Hz, not 1 Hz
     drive = prepared.drive
@@ -41,7 +41,8 @@ def test_prepared_ride_follows_the_log(euc_trip):
 
 
 def test_wrong_vehicle_is_warned(euc_trip):
-    prepared = prepare_trip(euc_trip)  # a 16S wheel on the 20S Roam Air configuration
+    # a 16S wheel on the 20S Roam Air configuration
+    prepared = prepare_trip(euc_trip, load_config())
     warning = pack_voltage_warning(prepared)
     assert warning is not None and '\n' not in warning
     assert '64.7 V' in warning and 'roam_air.yaml' in warning and '--config' in warning
@@ -58,11 +59,13 @@ def _scaled_to_roam_air(trip):
 
 
 def test_matching_pack_is_not_warned(euc_trip):
-    assert pack_voltage_warning(prepare_trip(_scaled_to_roam_air(euc_trip))) is None
+    prepared = prepare_trip(_scaled_to_roam_air(euc_trip), load_config())
+    assert pack_voltage_warning(prepared) is None
 
 
 def test_ride_replay_report(euc_trip, tmp_path):
-    outcome = replay_prepared(prepare_trip(euc_trip), 'fused', tmp_path, duration_s=60.0)
+    prepared = prepare_trip(euc_trip, load_config())
+    outcome = replay_prepared(prepared, 'fused', tmp_path, duration_s=60.0)
     report = outcome.report
     for key in ('battery_power', 'terminal_voltage', 'motor_speed'):
         assert np.isfinite(report[key]['rmse'])
