@@ -14,7 +14,7 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 # Sub-command modules, in the order `dtwin --help` lists them.
-SUBCOMMAND_MODULES = ('replay', 'validate', 'cycle', 'component', 'route', 'import_csv',
+SUBCOMMAND_MODULES = ('vehicle', 'replay', 'validate', 'cycle', 'component', 'route', 'import_csv',
                       'sweep', 'compare', 'sensitivity',
                       'characterise', 'dashboard', 'bridge')
 

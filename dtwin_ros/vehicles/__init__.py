@@ -1,0 +1,1 @@
+"""Vehicles other than the Roam Air: parameter files from a spec sheet and a cell catalogue."""
