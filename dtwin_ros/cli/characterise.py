@@ -19,7 +19,7 @@ from pathlib import Path
 from types import ModuleType
 
 from dtwin_ros.characterisation import coastdown, motor_tests, regen
-from dtwin_ros.cli import characterise_hppc
+from dtwin_ros.cli import characterise_hppc, characterise_ride
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import config_layers, load_config, yaml_fragment
 
@@ -111,6 +111,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--events', action='store_true',
                    help='also print one line per braking and coasting event')
     common(p)
+    p = sub.add_parser('ride', help='battery ECM, road load and drivetrain efficiency from '
+                       'ordinary ride logs (least squares on V-I and the power balance)',
+                       description='Fit a twin to ordinary rides (no bench): the pack\'s R_s, '
+                       'one RC pair, the OCV offset and capacity where the rides allow, the '
+                       'road load (C_rr, C_d A; mass from --config) and the drivetrain '
+                       'efficiency in motoring and regen, with standard errors; an ill-posed fit '
+                       'says why. With --train-s the rest of each ride is predicted and scored '
+                       'beside a naive baseline.')
+    characterise_ride.add_arguments(p)
+    p.set_defaults(func=characterise_ride.run)
 
 
 def run(args: argparse.Namespace) -> int:

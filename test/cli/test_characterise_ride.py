@@ -1,0 +1,76 @@
+"""`dtwin characterise ride` on the real electric-unicycle log (data/real/euc_wheellog, Apache-2.0):
+the fit runs, its errors stay within sensible bounds, the fragment layers; bad input is one line
+with exit code 2."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from dtwin_ros.cli.main import main
+from dtwin_ros.params import battery_params, config_layers, load_config
+
+REPO = Path(__file__).resolve().parents[2]
+EUC_LOG = REPO / 'data' / 'real' / 'euc_wheellog' / '2020_05_16_08_02_06.csv'
+# spec-sheet numbers of a 16S, 16 in wheel (the README's evidence section says where from)
+EUC_SPEC = ['--kind', 'unicycle', '--pack-series', '16', '--pack-parallel', '4', '--cell',
+            'panasonic_18650pf', '--capacity-ah', '14', '--wheel-diameter-in', '16',
+            '--motor-peak-power-w', '2000', '--top-speed-kmh', '35', '--mass-kg', '95']
+
+
+@pytest.fixture(scope='module')
+def euc_fit(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('euc')
+    vehicle = tmp / 'euc.yaml'
+    assert main(['vehicle', 'new', str(vehicle), *EUC_SPEC]) == 0
+    out = tmp / 'fit'
+    assert main(['characterise', 'ride', str(EUC_LOG), '--config', str(vehicle), '--out',
+                 str(out), '--train-s', '0:168']) == 0
+    return vehicle, out, json.loads((out / 'fit.json').read_text())
+
+
+def test_real_log_fit_is_sensible(euc_fit):
+    _, out, fit = euc_fit
+    battery = fit['battery']['estimates']
+    assert 0.05 < battery['r_s_ohm']['value'] < 0.5  # a 16S4P pack of 18650s: 0.1-0.3 ohm
+    assert battery['r_s_ohm']['rel_stderr'] < 0.1
+    assert 'capacity_ah' in fit['battery']['not_fitted']  # 0.24 A h of 14 moved
+    road = fit['road']['estimates']
+    assert 0.5 < road['eta_motoring']['value'] <= 1.0
+    held = fit['held_out']
+    assert held['held_out_s'] > 150
+    phys, base = held['physics'], held['baseline']
+    assert phys['battery_power']['r'] > 0.7 and phys['battery_power']['nrmse'] < 0.2
+    assert abs(phys['energy']['error_pct']) < 50
+    assert phys['terminal_voltage']['rmse'] < 0.5  # V, of a 61-67 V pack
+    assert phys['battery_power']['r'] > base['battery_power']['r']
+    assert (out / 'fit.png').stat().st_size > 10_000
+
+
+def test_fragment_layers_over_the_vehicle(euc_fit):
+    vehicle, out, fit = euc_fit
+    config = load_config(*config_layers([vehicle, out / 'vehicle.yaml']))
+    r_s = fit['battery']['estimates']['r_s_ohm']['value']
+    assert config.node('battery')['ecm_map_file'] == 'vehicle_ecm.csv'
+    crr = fit['road']['estimates']['rolling_resistance_coefficient']['value']
+    assert config.node('vehicle')['rolling_resistance_coefficient'] == pytest.approx(crr, 1e-4)
+    assert battery_params(config).r_s_discharge_ohm[0] == pytest.approx(r_s, rel=1e-4)
+
+
+@pytest.mark.parametrize('flags, message', [
+    (['--train-s', '9:3'], '--train-s 9:3: expected 0 <= A < B'),
+    (['--train-s', 'abc'], '--train-s abc: expected A:B'),
+    (['--map', 'nonsense'], '--map nonsense: expected THEIRS=OURS'),
+])
+def test_bad_flags_are_one_line_exit_2(tmp_path, capsys, flags, message):
+    assert main(['characterise', 'ride', str(EUC_LOG), '--out', str(tmp_path), *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and err.count('\n') == 0
+
+
+def test_log_without_current_is_one_line_exit_2(tmp_path, capsys):
+    log = tmp_path / 'bad.csv'
+    log.write_text('date,time,speed,voltage\n2020-05-16,08:02:10.002,15.3,64.4\n')
+    assert main(['characterise', 'ride', str(log), '--out', str(tmp_path / 'o')]) == 2
+    err = capsys.readouterr().err.strip()
+    assert 'bad.csv' in err and err.count('\n') == 0
