@@ -2,11 +2,12 @@
 where the rides allow, the OCV offset and the capacity, by least squares on the terminal voltage.
 
 Model: the twin's own battery (models/battery_alone.py, eq. 1, 30, 47) with constant R_s, R_p,
-tau_p (both directions) and the prior's OCV map + offset, fed the logged current. Each ride
-starts at the SoC whose OCV matches its first sample (soc_matching_voltage) unless the ride gives
-its own initial SoC (a BMS value): without one the offset is not separable from the initial SoC
-and is not fitted. The capacity is fitted only when the rides move at least MIN_CHARGE_SWING of
-the prior's charge. `fit_battery(rides, prior) -> BatteryFit`; `predict_voltage(params, ride)`.
+tau_p (both directions) and the prior's OCV map + offset, fed the logged current, V_p starting at
+its steady state for the first current. Each ride's initial SoC is fitted too (a nuisance
+parameter) unless the rides give theirs (a BMS value): without them an OCV offset is not
+separable from the initial SoC and is not fitted. The capacity is fitted only when the rides
+move at least MIN_CHARGE_SWING of the prior's charge.
+`fit_battery(rides, prior) -> BatteryFit`; `predict_voltage(params, ride, soc0)`.
 Ill-posed fits raise IllPosedError with the reason.
 """
 
@@ -57,6 +58,7 @@ class BatteryFit(NamedTuple):
     rmse_v: float
     condition: float
     samples: int
+    initial_soc: list[float]  # each ride's SoC at its first sample (fitted, or as logged)
 
 
 def with_values(prior: BatteryParams, r_s: float, r_p: float, tau: float, offset: float,
@@ -96,65 +98,75 @@ def _pre_check(rides: list[Ride]) -> None:
 
 def fit_battery(rides: list[Ride], prior: BatteryParams,
                 soc0: list[float | None] | None = None) -> BatteryFit:
-    """Fit R_s, R_p, tau_p (+ offset with a given soc0, + capacity with enough charge moved)."""
+    """Fit R_s, R_p, tau_p and each ride's initial SoC (+ the OCV offset when `soc0` gives
+    them instead, + the capacity when the rides move enough charge)."""
     _pre_check(rides)
-    soc0 = soc0 or [None] * len(rides)
+    logged = soc0 is not None and all(s is not None for s in soc0)
     not_fitted: dict[str, str] = {}
     free = ['r_s_ohm', 'r_p_ohm', 'tau_p_s']
-    if all(s is not None for s in soc0):
+    if logged:
         free.append('ocv_offset_v')
     else:
-        not_fitted['ocv_offset_v'] = ('no logged SoC: the offset cannot be told from the '
-                                      'initial SoC (the OCV is matched at the first sample)')
+        not_fitted['ocv_offset_v'] = ('no logged SoC: an OCV offset cannot be told from the '
+                                      'initial SoC (fitted per ride instead)')
     swing = max(abs(float(np.sum(np.diff(r.t_s) * r.current_a[1:]))) / 3600.0 for r in rides)
     if swing >= MIN_CHARGE_SWING * prior.capacity_ah:
         free.append('capacity_ah')
     else:
         not_fitted['capacity_ah'] = (f'the ride moves {swing / prior.capacity_ah:.1%} of the '
                                      f'pack\'s charge (at least {MIN_CHARGE_SWING:.0%} needed)')
+    n_shared = len(free)
     r_s0 = float(np.interp(0.5, prior.soc_axis, prior.r_s_discharge_ohm))
     r_p0 = float(np.interp(0.5, prior.soc_axis, prior.r_p_discharge_ohm))
     tau0 = float(np.interp(0.5, prior.soc_axis, prior.tau_p_discharge_s))
     start = {'r_s_ohm': r_s0, 'r_p_ohm': r_p0, 'tau_p_s': tau0, 'ocv_offset_v': 0.0,
              'capacity_ah': prior.capacity_ah}
+    soc_start = ([float(s) for s in soc0] if logged else  # type: ignore[union-attr]
+                 [soc_matching_voltage(prior, float(r.voltage_v[0]), float(r.current_a[0]))
+                  for r in rides])
     # log-parameters for the positive ones: scale-free steps and positivity
     positive = {'r_s_ohm', 'r_p_ohm', 'tau_p_s', 'capacity_ah'}
+    bounds = {'r_s_ohm': (1e-5, 10.0), 'r_p_ohm': (1e-6, 10.0), 'tau_p_s': (0.5, 2000.0),
+              'ocv_offset_v': (-5.0, 5.0),
+              'capacity_ah': (0.05 * prior.capacity_ah, 20.0 * prior.capacity_ah)}
 
-    def unpack(x: np.ndarray) -> dict[str, float]:
+    def unpack(x: np.ndarray) -> tuple[dict[str, float], list[float]]:
         values = dict(start)
-        for name, xi in zip(free, x, strict=True):
+        for name, xi in zip(free, x[:n_shared], strict=True):
             values[name] = math.exp(xi) if name in positive else xi
-        return values
+        return values, (soc_start if logged else list(x[n_shared:]))
+
+    def params_of(v: dict[str, float]) -> BatteryParams:
+        return with_values(prior, v['r_s_ohm'], v['r_p_ohm'], v['tau_p_s'], v['ocv_offset_v'],
+                           v['capacity_ah'])
 
     measured = np.concatenate([r.voltage_v for r in rides])
 
-    def model(x: np.ndarray) -> np.ndarray:
-        v = unpack(x)
-        bp = with_values(prior, v['r_s_ohm'], v['r_p_ohm'], v['tau_p_s'], v['ocv_offset_v'],
-                         v['capacity_ah'])
-        return np.concatenate([predict_voltage(bp, r, s)[0] for r, s in zip(rides, soc0,
-                                                                           strict=True)])
+    def residual(x: np.ndarray) -> np.ndarray:
+        v, socs = unpack(x)
+        bp = params_of(v)
+        return np.concatenate([predict_voltage(bp, r, s)[0] for r, s in
+                               zip(rides, socs, strict=True)]) - measured
 
-    x0 = np.array([math.log(start[n]) if n in positive else start[n] for n in free])
-    lower = np.array([math.log(1e-5) if n == 'r_s_ohm' else math.log(1e-6) if n == 'r_p_ohm'
-                      else math.log(0.5) if n == 'tau_p_s' else -5.0 if n == 'ocv_offset_v'
-                      else math.log(0.05 * prior.capacity_ah) for n in free])
-    upper = np.array([math.log(10.0) if n in ('r_s_ohm', 'r_p_ohm') else math.log(2000.0)
-                      if n == 'tau_p_s' else 5.0 if n == 'ocv_offset_v'
-                      else math.log(20.0 * prior.capacity_ah) for n in free])
-    sol = least_squares(lambda x: model(x) - measured, np.clip(x0, lower + 1e-9, upper - 1e-9),
-                        bounds=(lower, upper), x_scale='jac')
-    values = unpack(sol.x)
+    def t(name: str, value: float) -> float:
+        return math.log(value) if name in positive else value
+
+    x0 = [t(n, start[n]) for n in free] + ([] if logged else soc_start)
+    lower = [t(n, bounds[n][0]) for n in free] + ([] if logged else [0.0] * len(rides))
+    upper = [t(n, bounds[n][1]) for n in free] + ([] if logged else [1.0] * len(rides))
+    x0 = np.clip(x0, np.array(lower) + 1e-9, np.array(upper) - 1e-9)
+    sol = least_squares(residual, x0, bounds=(lower, upper), x_scale='jac')
+    values, socs = unpack(sol.x)
     # standard errors in the natural units: d value = value d(log value)
-    jac = sol.jac * np.array([values[n] if n in positive else 1.0 for n in free]) ** -1.0
-    cov, cond = covariance(jac, sol.fun)
+    scale = np.array([values[n] if n in positive else 1.0 for n in free]
+                     + [1.0] * (sol.x.size - n_shared))
+    cov, cond = covariance(sol.jac / scale, sol.fun)
     estimates = {n: Estimate(values[n], float(math.sqrt(max(cov[k, k], 0.0))),
                              UNITS[NAMES.index(n)]) for k, n in enumerate(free)}
-    _verdict(free, estimates, cov, cond)
-    bp = with_values(prior, values['r_s_ohm'], values['r_p_ohm'], values['tau_p_s'],
-                     values['ocv_offset_v'], values['capacity_ah'])
-    return BatteryFit(bp, estimates, not_fitted, float(np.sqrt(np.mean(sol.fun ** 2))), cond,
-                      int(measured.size))
+    _verdict(free, estimates, cov[:n_shared, :n_shared], cond)
+    return BatteryFit(params_of(values), estimates, not_fitted,
+                      float(np.sqrt(np.mean(sol.fun ** 2))), cond, int(measured.size),
+                      [float(s) for s in socs])
 
 
 def _verdict(free: list[str], estimates: dict[str, Estimate], cov: np.ndarray,

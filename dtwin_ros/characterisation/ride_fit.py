@@ -41,6 +41,7 @@ class RideFitResult(NamedTuple):
     scores: dict[str, Any]  # held-out scores, {} without held-out samples
     train_samples: int
     test_samples: int
+    ride_soc0: list[float | None]  # each ride's SoC at its start by the battery fit (or None)
 
 
 def road_vehicle(config: TwinConfig) -> RoadVehicle:
@@ -52,7 +53,7 @@ def road_vehicle(config: TwinConfig) -> RoadVehicle:
 
 def _segments(ride: Ride, mask: np.ndarray) -> list[Ride]:
     """Contiguous stretches of `ride` where mask holds, at least MIN_SEGMENT_S long."""
-    return [window(ride, m) for m in _segment_masks(ride, mask)]
+    return [window(ride, m) for m in segment_masks(ride, mask)]
 
 
 def _drawn_ah(ride: Ride) -> np.ndarray:
@@ -69,7 +70,9 @@ def fit_rides(rides: list[Ride], config: TwinConfig, train_s: tuple[float, float
               soc0: list[float | None] | None = None) -> RideFitResult:
     in_train = [(r.t_s >= train_s[0]) & (r.t_s <= train_s[1]) if train_s else
                 np.ones(r.t_s.size, bool) for r in rides]
-    train = [seg for r, m in zip(rides, in_train, strict=True) for seg in _segments(r, m)]
+    owners = [(i, seg) for i, (r, m) in enumerate(zip(rides, in_train, strict=True))
+              for seg in segment_masks(r, m)]
+    train = [window(rides[i], seg) for i, seg in owners]
     if not train:
         raise DtwinError(f'--train-s {train_s[0]:g}:{train_s[1]:g}: no ride has '
                          f'{MIN_SEGMENT_S:g} s inside it' if train_s else 'no ride to fit')
@@ -82,19 +85,26 @@ def fit_rides(rides: list[Ride], config: TwinConfig, train_s: tuple[float, float
         battery: BatteryFit | str = fit_battery(train, prior, train_soc0)
     except IllPosedError as exc:
         battery = str(exc)
+    ride_soc0: list[float | None] = [None] * len(rides)
+    if isinstance(battery, BatteryFit):  # back to each ride's start by Coulomb counting
+        for (i, seg), soc in zip(owners, battery.initial_soc, strict=True):
+            if ride_soc0[i] is None:
+                k = int(np.argmax(seg))
+                ride_soc0[i] = soc + float(_drawn_ah(rides[i])[k]) / battery.params.capacity_ah
     try:
         road: RoadFit | str = fit_road(train, vehicle)
     except IllPosedError as exc:
         road = str(exc)
     test = [seg for r, m in zip(rides, in_train, strict=True) for seg in _segments(r, ~m)]
-    scores = _held_out(rides, in_train, train, battery, road, vehicle) if test else {}
+    scores = (_held_out(rides, in_train, train, battery, road, vehicle, ride_soc0) if test
+              else {})
     return RideFitResult(battery, road, vehicle, scores, sum(s.t_s.size for s in train),
-                         sum(s.t_s.size for s in test))
+                         sum(s.t_s.size for s in test), ride_soc0)
 
 
 def _held_out(rides: list[Ride], in_train: list[np.ndarray], train: list[Ride],
-              battery: BatteryFit | str, road: RoadFit | str, vehicle: RoadVehicle
-              ) -> dict[str, Any]:
+              battery: BatteryFit | str, road: RoadFit | str, vehicle: RoadVehicle,
+              ride_soc0: list[float | None]) -> dict[str, Any]:
     """Scores on the held-out stretches: each ride predicted whole from its first sample (the
     ECM's state carries over from the training part), compared where it was not trained."""
     a_tr, b_tr = zip(*(_speed_terms(s) for s in train), strict=True)
@@ -105,27 +115,27 @@ def _held_out(rides: list[Ride], in_train: list[np.ndarray], train: list[Ride],
                                              zip(rides, in_train, strict=True)]), rcond=None)[0]
     series: dict[str, list[np.ndarray]] = {k: [] for k in (
         'measured_p', 'measured_v', 'base_p', 'base_v', 'phys_p', 'phys_v', 't')}
-    for ride, mask, design in zip(rides, in_train, designs, strict=True):
+    for ride, mask, design, soc0 in zip(rides, in_train, designs, ride_soc0, strict=True):
         whole = {'measured_p': ride.voltage_v * ride.current_a, 'measured_v': ride.voltage_v,
                  'base_p': _speed_terms(ride)[0] @ coef_p, 'base_v': design @ coef_v,
                  't': ride.t_s}
         if isinstance(road, RoadFit):
             whole['phys_p'] = predict_power(road, vehicle, ride)
         if isinstance(battery, BatteryFit):
-            whole['phys_v'] = predict_voltage(battery.params, ride)[0]
-        for seg in _segment_masks(ride, ~mask):
+            whole['phys_v'] = predict_voltage(battery.params, ride, soc0)[0]
+        for seg in segment_masks(ride, ~mask):
             for key, values in whole.items():
                 series[key].append(values[seg])
     t_cat = series['t']
     joined = {k: np.concatenate(v) if v else None for k, v in series.items() if k != 't'}
-    return {'baseline': _scores(joined['base_p'], joined['base_v'], joined['measured_p'],
+    return {'baseline': held_out_scores(joined['base_p'], joined['base_v'], joined['measured_p'],
                                 joined['measured_v'], t_cat),
-            'physics': _scores(joined['phys_p'], joined['phys_v'], joined['measured_p'],
+            'physics': held_out_scores(joined['phys_p'], joined['phys_v'], joined['measured_p'],
                                joined['measured_v'], t_cat),
             'held_out_s': float(sum(t[-1] - t[0] for t in t_cat))}
 
 
-def _segment_masks(ride: Ride, mask: np.ndarray) -> list[np.ndarray]:
+def segment_masks(ride: Ride, mask: np.ndarray) -> list[np.ndarray]:
     """Masks of the contiguous stretches where `mask` holds, at least MIN_SEGMENT_S long."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
     out = []
@@ -145,7 +155,7 @@ def _energy_wh(power_w: np.ndarray, t_cat: list[np.ndarray]) -> float:
     return total
 
 
-def _scores(p: np.ndarray | None, v: np.ndarray | None, measured_p: np.ndarray,
+def held_out_scores(p: np.ndarray | None, v: np.ndarray | None, measured_p: np.ndarray,
             measured_v: np.ndarray, t_cat: list[np.ndarray]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if p is not None:

@@ -19,6 +19,7 @@ from dtwin_ros.characterisation.ride_common import Ride, uniform_ride
 from dtwin_ros.characterisation.ride_fit import RideFitResult, fit_rides, results_json
 from dtwin_ros.characterisation.ride_fragment import write_fragment
 from dtwin_ros.characterisation.ride_road import RoadFit, predict_power
+from dtwin_ros.characterisation.ride_twin import twin_held_out
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.ride_log import RideLog, read_ride_log
 from dtwin_ros.params import config_layers, load_config
@@ -88,8 +89,8 @@ def _summary(result: RideFitResult) -> list[str]:
     if scores:
         lines.append(f'held out ({scores["held_out_s"]:.0f} s):  '
                      'power r / NRMSE / energy error / voltage RMSE')
-        for name in ('physics', 'baseline'):
-            s = scores[name]
+        for name in ('physics', 'twin', 'baseline'):
+            s = scores.get(name, {})
             p = s.get('battery_power')
             e = s.get('energy')
             v = s.get('terminal_voltage')
@@ -106,7 +107,7 @@ def _plot(path: Path, rides: list[Ride], result: RideFitResult,
     import matplotlib.pyplot as plt  # noqa: PLC0415
     fig, axes = plt.subplots(2, len(rides), figsize=(9 * len(rides), 6), squeeze=False,
                              sharex='col')
-    for k, ride in enumerate(rides):
+    for k, (ride, soc0) in enumerate(zip(rides, result.ride_soc0, strict=True)):
         ax_p, ax_v = axes[0, k], axes[1, k]
         ax_p.plot(ride.t_s, ride.voltage_v * ride.current_a, lw=0.6, label='measured')
         if isinstance(result.road, RoadFit):
@@ -114,7 +115,7 @@ def _plot(path: Path, rides: list[Ride], result: RideFitResult,
                       label='power balance (fitted)')
         ax_v.plot(ride.t_s, ride.voltage_v, lw=0.6, label='measured')
         if isinstance(result.battery, BatteryFit):
-            ax_v.plot(ride.t_s, predict_voltage(result.battery.params, ride)[0], lw=0.8,
+            ax_v.plot(ride.t_s, predict_voltage(result.battery.params, ride, soc0)[0], lw=0.8,
                       label='ECM (fitted), fed the logged current')
         for ax in (ax_p, ax_v):
             if train_s:
@@ -142,6 +143,10 @@ def run(args: argparse.Namespace) -> int:
     provenance = (f'dtwin characterise ride {" ".join(str(p) for p in args.logs)} on {layers}'
                   + (f', trained on {train_s[0]:g}-{train_s[1]:g} s' if train_s else ''))
     written = write_fragment(result, config, rides, args.out, provenance)
+    if result.scores:  # the whole twin with the fitted fragment on the held-out stretches
+        fitted = load_config(*config_layers([*args.config, written[0]]))
+        in_train = [(r.t_s >= train_s[0]) & (r.t_s <= train_s[1]) for r in rides]
+        result.scores['twin'] = twin_held_out(fitted, rides, in_train, result)
     report = {'logs': info, 'config': layers, 'train_s': list(train_s) if train_s else None,
               **results_json(result)}
     fit_json = args.out / 'fit.json'

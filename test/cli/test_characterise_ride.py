@@ -44,6 +44,10 @@ def test_real_log_fit_is_sensible(euc_fit):
     assert abs(phys['energy']['error_pct']) < 50
     assert phys['terminal_voltage']['rmse'] < 0.5  # V, of a 61-67 V pack
     assert phys['battery_power']['r'] > base['battery_power']['r']
+    assert phys['terminal_voltage']['rmse'] < base['terminal_voltage']['rmse']
+    twin = held['twin']  # the whole twin with the fitted fragment, following the logged speed
+    assert twin['battery_power']['r'] > 0.6 and abs(twin['energy']['error_pct']) < 50
+    assert twin['terminal_voltage']['rmse'] < 1.5
     assert (out / 'fit.png').stat().st_size > 10_000
 
 
