@@ -184,25 +184,31 @@ def results_json(result: RideFitResult) -> dict[str, Any]:
             'test_samples': result.test_samples, 'held_out': result.scores}
 
 
+def twin_rolling_resistance(road: RoadFit, config: TwinConfig) -> float:
+    """The fitted C_rr less the config motor's Coulomb friction (eq. 40), which a ride cannot
+    tell from rolling resistance and the twin adds on its own: tau_f N / (r m g), at least 0."""
+    m, v = config.node('motor'), config.node('vehicle')
+    friction = (m['coulomb_friction_nm'] * m['sprocket_ratio'] / m['wheel_radius_m']
+                / (v['gross_mass_kg'] * v['gravity_mps2']))
+    return max(road.values['rolling_resistance_coefficient'] - friction, 0.0)
+
+
 def inverter_efficiency(road: RoadFit, config: TwinConfig, rides: list[Ride]) -> float:
     """A constant inverter efficiency that gives the twin the fitted motoring efficiency: eta_m
-    over the config motor's own efficiency (copper eq. 39 with i_q = tau / (1.5 P lambda), and
-    friction eq. 40) at the rides' mean motoring wheel force and speed; clipped to (0.5, 1]."""
+    times (wheel + copper) / wheel energy over the rides' motoring samples, the copper loss of
+    the config motor (eq. 39 with i_q = tau / (1.5 P lambda)); the friction is in the fitted
+    C_rr (twin_rolling_resistance). Clipped to [0.5, 1]."""
     m = config.node('motor')
     vehicle = road_vehicle(config)
-    terms = [power_terms(r) for r in rides]
-    v = np.concatenate([t.speed_mps for t in terms])
+    v = np.concatenate([power_terms(r).speed_mps for r in rides])
     p_w = np.concatenate([predict_power(road, vehicle, r) for r in rides]) * road.values[
         'eta_motoring']
     moving = (p_w > 0) & (v > 0.5)
     if not np.any(moving):
         return 1.0
-    force = float(np.mean(p_w[moving] / v[moving]))
-    speed = float(np.mean(v[moving]))
-    torque = force * m['wheel_radius_m'] / m['sprocket_ratio']
+    torque = p_w[moving] / v[moving] * m['wheel_radius_m'] / m['sprocket_ratio']
     i_q = torque / (1.5 * m['pole_pairs'] * m['lambda_pm_wb'])
-    omega = speed * m['sprocket_ratio'] / m['wheel_radius_m']
-    wheel_w = force * speed
-    motor_w = wheel_w + 1.5 * m['r_s_ohm'] * i_q * i_q + m['coulomb_friction_nm'] * omega
-    eta = road.values['eta_motoring'] * motor_w / wheel_w
+    copper_w = 1.5 * m['r_s_ohm'] * i_q * i_q
+    eta = road.values['eta_motoring'] * float(np.sum(p_w[moving] + copper_w)
+                                              / np.sum(p_w[moving]))
     return float(min(max(eta, 0.5), 1.0)) if math.isfinite(eta) else 1.0

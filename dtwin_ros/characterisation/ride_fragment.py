@@ -12,7 +12,11 @@ from pathlib import Path
 
 from dtwin_ros.characterisation.ride_battery import BatteryFit
 from dtwin_ros.characterisation.ride_common import Ride
-from dtwin_ros.characterisation.ride_fit import RideFitResult, inverter_efficiency
+from dtwin_ros.characterisation.ride_fit import (
+    RideFitResult,
+    inverter_efficiency,
+    twin_rolling_resistance,
+)
 from dtwin_ros.characterisation.ride_road import RoadFit
 from dtwin_ros.params import TwinConfig
 
@@ -62,15 +66,16 @@ def write_fragment(result: RideFitResult, config: TwinConfig, rides: list[Ride],
         area = config.node('vehicle')['frontal_area_m2']
         cd = r.values['cda_m2'] / area
         blocks['vehicle'].append(f'rolling_resistance_coefficient: '
-                                 f'{r.values["rolling_resistance_coefficient"]:.5g}  # fitted '
-                                 f'({_pm(r, "rolling_resistance_coefficient")})')
+                                 f'{twin_rolling_resistance(r, config):.5g}  # fitted '
+                                 f'{_pm(r, "rolling_resistance_coefficient")} less the motor\'s '
+                                 'Coulomb friction')
         blocks['vehicle'].append(f'drag_coefficient: {cd:.5g}  # fitted C_d A '
                                  f'{_pm(r, "cda_m2")} m^2 over frontal_area_m2 {area:g}')
         eta = inverter_efficiency(r, config, rides)
         inv = out_dir / 'vehicle_inverter.csv'
         inv.write_text(f'# provenance: {provenance}; constant {eta:.4f}: fitted motoring '
-                       f'efficiency {_pm(r, "eta_motoring")} over the motor\'s own copper and '
-                       'friction losses at the rides\' mean motoring point\n'
+                       f'efficiency {_pm(r, "eta_motoring")} with the motor\'s own copper loss '
+                       'taken out over the rides\' motoring\n'
                        'torque_nm,0,100000\n' + '\n'.join(f'{t},{eta:.5f},{eta:.5f}'
                                                           for t in (0, 100000)) + '\n')
         written.append(inv)

@@ -57,7 +57,9 @@ def test_fragment_layers_over_the_vehicle(euc_fit):
     r_s = fit['battery']['estimates']['r_s_ohm']['value']
     assert config.node('battery')['ecm_map_file'] == 'vehicle_ecm.csv'
     crr = fit['road']['estimates']['rolling_resistance_coefficient']['value']
-    assert config.node('vehicle')['rolling_resistance_coefficient'] == pytest.approx(crr, 1e-4)
+    m, v = config.node('motor'), config.node('vehicle')  # the twin adds its motor's friction
+    friction = m['coulomb_friction_nm'] / m['wheel_radius_m'] / (v['gross_mass_kg'] * 9.81)
+    assert v['rolling_resistance_coefficient'] == pytest.approx(crr - friction, 1e-4)
     assert battery_params(config).r_s_discharge_ohm[0] == pytest.approx(r_s, rel=1e-4)
 
 
