@@ -137,3 +137,18 @@ def test_road_vehicle_takes_the_rotating_parts(unicycle):
     m = unicycle.node('motor')
     assert rv.rotating_mass_kg == pytest.approx(m['drivetrain_inertia_kgm2']
                                                 / m['wheel_radius_m'] ** 2)
+
+
+def test_logged_soc_gives_the_ocv_offset(unicycle):
+    rng = np.random.default_rng(6)
+    n = 2000
+    current = np.repeat(rng.uniform(-8.0, 25.0, size=n // 40 + 1), 40)[:n]
+    prior = battery_params(unicycle)
+    truth = with_values(prior, 0.15, 0.05, 12.0, 0.3, prior.capacity_ah)  # map 0.3 V low
+    ride = Ride(np.arange(n) * DT_S, np.zeros(n), np.zeros(n), current)
+    v, _ = predict_voltage(truth, ride, 0.8)
+    ride = ride._replace(voltage_v=v + rng.normal(0.0, 0.01, n))
+    fit = fit_battery([ride], prior, soc0=[0.8])  # a BMS's SoC at the start
+    assert fit.estimates['ocv_offset_v'].value == pytest.approx(0.3, abs=0.01)
+    assert fit.estimates['r_s_ohm'].value == pytest.approx(0.15, rel=0.01)
+    assert 'ocv_offset_v' not in fit.not_fitted

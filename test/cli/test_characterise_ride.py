@@ -80,3 +80,23 @@ def test_log_without_current_is_one_line_exit_2(tmp_path, capsys):
     assert main(['characterise', 'ride', str(log), '--out', str(tmp_path / 'o')]) == 2
     err = capsys.readouterr().err.strip()
     assert 'bad.csv' in err and err.count('\n') == 0
+
+
+def test_cruise_log_says_why_instead_of_numbers(tmp_path, capsys):
+    """A mapped CSV of a steady cruise: the road fit is ill-posed, the battery still fits."""
+    log = tmp_path / 'cruise.csv'
+    rows = ['t,kmh,volts,amps']
+    for k in range(1500):
+        amps = 8.0 + 6.0 * ((k // 50) % 2)  # current steps (a headwind on and off)
+        rows.append(f'{k * 0.2:.1f},30.0,{64.0 - 0.2 * amps:.3f},{amps:.2f}')
+    log.write_text('\n'.join(rows) + '\n')
+    out = tmp_path / 'fit'
+    code = main(['characterise', 'ride', str(log), '--map', 't=time_s', '--map', 'kmh=speed_kmh',
+                 '--map', 'volts=pack_voltage_v', '--map', 'amps=pack_current_a', '--out',
+                 str(out)])
+    assert code == 0  # the battery fitted
+    text = capsys.readouterr().out
+    assert 'road: ill-posed: the ride has too little acceleration' in text
+    fit = json.loads((out / 'fit.json').read_text())
+    assert 'estimates' not in fit['road'] and 'too little acceleration' in fit['road']['ill_posed']
+    assert 'road load not fitted' in (out / 'vehicle.yaml').read_text()
