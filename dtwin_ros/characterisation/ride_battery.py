@@ -28,9 +28,9 @@ from dtwin_ros.characterisation.ride_common import (
     covariance,
     worst_pair,
 )
-from dtwin_ros.models.battery import BatteryParams, terminal_voltage
+from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.battery_alone import (
-    run_battery_alone,
+    run_on_current,
     soc_matching_voltage,
     steady_polarisation_v,
 )
@@ -80,13 +80,8 @@ def predict_voltage(params: BatteryParams, ride: Ride, soc0: float | None = None
     i0, v0 = float(ride.current_a[0]), float(ride.voltage_v[0])
     soc = soc_matching_voltage(params, v0, i0) if soc0 is None else soc0
     v_p = steady_polarisation_v(params, soc, i0)
-    out_v = np.empty(ride.t_s.size)
-    out_soc = np.empty(ride.t_s.size)
-    out_v[0] = terminal_voltage(params, soc, v_p, i0)
-    out_soc[0] = soc
-    run_battery_alone(params, float(ride.t_s[0]), soc, v_p, np.ascontiguousarray(ride.t_s[1:]),
-                      np.ascontiguousarray(ride.current_a[1:]), out_v[1:], out_soc[1:])
-    return out_v, out_soc
+    run = run_on_current(params, ride.t_s, ride.current_a, soc, v_p, initial_current_a=i0)
+    return run.voltage_v, run.soc
 
 
 def _pre_check(rides: list[Ride]) -> None:

@@ -66,7 +66,7 @@ def test_fragment_layers_over_the_vehicle(euc_fit):
 @pytest.mark.parametrize('flags, message', [
     (['--train-s', '9:3'], '--train-s 9:3: expected 0 <= A < B'),
     (['--train-s', 'abc'], '--train-s abc: expected A:B'),
-    (['--map', 'nonsense'], '--map nonsense: expected THEIRS=OURS'),
+    (['--map', 'nonsense'], "--map 'nonsense': expected NAME=VALUE"),
 ])
 def test_bad_flags_are_one_line_exit_2(tmp_path, capsys, flags, message):
     assert main(['characterise', 'ride', str(EUC_LOG), '--out', str(tmp_path), *flags]) == 2

@@ -20,6 +20,7 @@ from dtwin_ros.characterisation.ride_fit import RideFitResult, fit_rides, result
 from dtwin_ros.characterisation.ride_fragment import write_fragment
 from dtwin_ros.characterisation.ride_road import RoadFit, predict_power
 from dtwin_ros.characterisation.ride_twin import twin_held_out
+from dtwin_ros.cli.common import pairs, pyplot
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.ride_log import RideLog, read_ride_log
 from dtwin_ros.params import config_layers, load_config
@@ -42,16 +43,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--topic', action='append', default=[], metavar='THEIRS=OURS',
                    help='topic map for a bag: battery, speed, gps')
     p.add_argument('--json', action='store_true', help='print fit.json on stdout')
-
-
-def _pairs(items: list[str], flag: str) -> dict[str, str]:
-    out = {}
-    for item in items:
-        theirs, sep, ours = item.partition('=')
-        if not sep or not theirs or not ours:
-            raise DtwinError(f'{flag} {item}: expected THEIRS=OURS')
-        out[theirs] = ours
-    return out
 
 
 def parse_window(text: str | None) -> tuple[float, float] | None:
@@ -102,9 +93,7 @@ def _summary(result: RideFitResult) -> list[str]:
 
 def _plot(path: Path, rides: list[Ride], result: RideFitResult,
           train_s: tuple[float, float] | None) -> None:
-    import matplotlib  # noqa: PLC0415
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    plt = pyplot()
     fig, axes = plt.subplots(2, len(rides), figsize=(9 * len(rides), 6), squeeze=False,
                              sharex='col')
     for k, (ride, soc0) in enumerate(zip(rides, result.ride_soc0, strict=True)):
@@ -131,7 +120,7 @@ def _plot(path: Path, rides: list[Ride], result: RideFitResult,
 def run(args: argparse.Namespace) -> int:
     train_s = parse_window(args.train_s)
     config = load_config(*config_layers(args.config))
-    column_map, topic_map = _pairs(args.map, '--map'), _pairs(args.topic, '--topic')
+    column_map, topic_map = pairs(args.map, '--map'), pairs(args.topic, '--topic')
     logs = [read_ride_log(p, column_map, topic_map=topic_map) for p in args.logs]
     info = [log.summary() for log in logs]  # type: ignore[union-attr]
     rides = [_ride(log) for log in logs]  # type: ignore[arg-type]
