@@ -100,3 +100,19 @@ def test_cruise_log_says_why_instead_of_numbers(tmp_path, capsys):
     fit = json.loads((out / 'fit.json').read_text())
     assert 'estimates' not in fit['road'] and 'too little acceleration' in fit['road']['ill_posed']
     assert 'road load not fitted' in (out / 'vehicle.yaml').read_text()
+
+
+def test_all_rides_of_a_log_fit_together(tmp_path, capsys):
+    """The real log twice, 5 min apart in one file: --all-rides fits both rides at once."""
+    lines = EUC_LOG.read_text().splitlines()
+    later = [ln.replace('2020-05-16,08:0', '2020-05-16,08:1', 1) for ln in lines[1:]]
+    log = tmp_path / 'two.csv'
+    log.write_text('\n'.join([lines[0], *lines[1:], *later]) + '\n')
+    vehicle = tmp_path / 'euc.yaml'
+    assert main(['vehicle', 'new', str(vehicle), *EUC_SPEC]) == 0
+    out = tmp_path / 'fit'
+    assert main(['characterise', 'ride', str(log), '--all-rides', '--config', str(vehicle),
+                 '--out', str(out)]) == 0
+    fit = json.loads((out / 'fit.json').read_text())
+    assert len(fit['logs']) == 2 and 'ride 2/2' in fit['logs'][1]
+    assert fit['battery']['samples'] > 3000

@@ -42,6 +42,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='column map for a CSV of another format (see dtwin import --help)')
     p.add_argument('--topic', action='append', default=[], metavar='THEIRS=OURS',
                    help='topic map for a bag: battery, speed, gps')
+    p.add_argument('--all-rides', action='store_true',
+                   help='every ride of a log split at long gaps (default: the longest)')
     p.add_argument('--json', action='store_true', help='print fit.json on stdout')
 
 
@@ -59,8 +61,9 @@ def parse_window(text: str | None) -> tuple[float, float] | None:
 
 
 def _ride(log: RideLog) -> Ride:
+    name = Path(log.source).name + (f' ride {log.ride}' if log.n_rides > 1 else '')
     return uniform_ride(Ride(log.t_s, log.speed_mps, log.pack_voltage_v, log.pack_current_a,
-                             Path(log.source).name))
+                             name))
 
 
 def _summary(result: RideFitResult) -> list[str]:
@@ -121,9 +124,12 @@ def run(args: argparse.Namespace) -> int:
     train_s = parse_window(args.train_s)
     config = load_config(*config_layers(args.config))
     column_map, topic_map = pairs(args.map, '--map'), pairs(args.topic, '--topic')
-    logs = [read_ride_log(p, column_map, topic_map=topic_map) for p in args.logs]
-    info = [log.summary() for log in logs]  # type: ignore[union-attr]
-    rides = [_ride(log) for log in logs]  # type: ignore[arg-type]
+    logs: list[RideLog] = []
+    for path in args.logs:
+        got = read_ride_log(path, column_map, all_rides=args.all_rides, topic_map=topic_map)
+        logs.extend(got if isinstance(got, list) else [got])
+    info = [log.summary() for log in logs]
+    rides = [_ride(log) for log in logs]
     soc0 = [float(log.soc[0]) if log.soc is not None and np.isfinite(log.soc[0]) and
             log.format == 'rosbag2' else None for log in logs]  # BMS SoC; CSV apps' is V-based
     result = fit_rides(rides, config, train_s, soc0 if all(s is not None for s in soc0)
