@@ -9,7 +9,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from dtwin_ros.params import load_config
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.params import DEFAULT_CONFIG, load_config
 from dtwin_ros.vehicles.cells import cell_names, load_cell
 from dtwin_ros.vehicles.spec import KINDS, VehicleSpec, design, write_design
 
@@ -62,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
     spec = VehicleSpec(args.kind, args.pack_series, args.capacity_ah, args.wheel_diameter_in,
                        args.motor_peak_power_w, args.top_speed_kmh, args.mass_kg,
                        args.pack_parallel, args.cell, args.gear_ratio)
+    if args.out.resolve().parent == DEFAULT_CONFIG.parent:
+        raise DtwinError(f'{args.out}: the bundled config/ folder holds the Roam Air defaults; '
+                         'write the vehicle elsewhere')
     d = design(spec)
     flags = ' '.join(f'--{k.replace("_", "-")} {v}' for k, v in vars(args).items()
                      if k in SPEC_FLAGS and v is not None)

@@ -5,7 +5,7 @@ import json
 from pathlib import Path
 
 from dtwin_ros.cli.main import main
-from dtwin_ros.params import config_layers, load_config
+from dtwin_ros.params import DEFAULT_CONFIG, config_layers, load_config
 from dtwin_ros.vehicles.cells import cell_names
 from dtwin_ros.vehicles.spec import KINDS
 
@@ -34,6 +34,14 @@ def test_impossible_sheet_is_one_line_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count('\n') == 0 and 'cannot hold --top-speed-kmh 90' in err
     assert not (tmp_path / 'x.yaml').exists()
+
+
+def test_bundled_defaults_are_never_overwritten(capsys):
+    target = DEFAULT_CONFIG.parent / 'roam_air.yaml'
+    before = target.read_text()
+    assert main(['vehicle', 'new', str(target), *SCOOTER]) == 2
+    assert 'Roam Air defaults' in capsys.readouterr().err
+    assert target.read_text() == before
 
 
 def test_help_lists_kinds_and_cells(capsys):
