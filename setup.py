@@ -35,7 +35,7 @@ setup(
             'controller = dtwin_ros.nodes.twin.controller:main',
             'motor = dtwin_ros.nodes.twin.motor:main',
             'vehicle = dtwin_ros.nodes.twin.vehicle:main',
-            'trip_player = dtwin_ros.replay.player_main:run_player',
+            'trip_player = dtwin_ros.replay.player_main:main',
             'validator = dtwin_ros.replay.validator_main:main',
             'dashboard = dtwin_ros.nodes.dashboard.node:main',
             'bridge_can = dtwin_ros.nodes.bridge.runner:bridge_main',

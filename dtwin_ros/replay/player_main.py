@@ -11,12 +11,21 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import Any
+
+from rclpy.duration import Duration
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
+from dtwin_ros.nodes.contract import ROLES
+from dtwin_ros.nodes.harness.player import TripPlayer, initial_state_at, played_span
+from dtwin_ros.nodes.run import EXIT_INTERRUPTED, run_node
+from dtwin_ros.nodes.twin.base import RunOptions
+from dtwin_ros.params import config_layers, load_config, rates
+from dtwin_ros.progress import Progress
+from dtwin_ros.replay.prepare import prepare_trip
+from dtwin_ros.rosenv import ROS_ARGS_HELP
 
 EXIT_FAILED = 3
-EXIT_INTERRUPTED = 130
 DEFAULT_WAIT_FOR = 'controller,vehicle'
 FLUSH_S = 2.0
 
@@ -60,84 +69,70 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def run_player(argv: list[str] | None = None) -> int:
-    apply_ros_env_defaults()
-    try:  # standard ROS 2 arguments too: --ros-args -r from:=to -r __node:=NAME --log-level
-        rest, ros_argv = split_ros_args('trip_player', argv)
-    except DtwinError as exc:
-        print(f'dtwin player: error: {exc}', file=sys.stderr)
-        return 2
-    args = build_parser().parse_args(rest)
-    if args.domain_id is not None:
-        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.duration import Duration
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
+class TripPlayerProcess(TripPlayer):
+    """The trip player as run_node runs it (nodes/run.py): flags, the prepared trip, the flush."""
 
-    from dtwin_ros.nodes.contract import ROLES
-    from dtwin_ros.nodes.harness.player import TripPlayer, initial_state_at, played_span
-    from dtwin_ros.nodes.twin.base import RunOptions
-    from dtwin_ros.params import config_layers, load_config, rates
-    from dtwin_ros.progress import Progress
-    from dtwin_ros.replay.prepare import prepare_trip
+    EXECUTABLE = 'trip_player'
 
-    try:
+    @classmethod
+    def argument_parser(cls) -> argparse.ArgumentParser:
+        return build_parser()
+
+    @classmethod
+    def prepare_process(cls, args: argparse.Namespace) -> None:
+        """Before rclpy starts: the domain, the trip and the run options (bad ones: exit 2)."""
+        if args.domain_id is not None:
+            os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
         if args.window < 1:
             raise DtwinError(f'--window must be >= 1, got {args.window}')
-        prepared = prepare_trip(args.bag, load_config(*config_layers(args.config)))
-        dt_s, spr = rates(prepared.config)
-        _, span_s = played_span(prepared, args.start_offset, args.duration)
-        n_steps = 0 if args.loop else int(round(span_s / dt_s))
+        args.prepared = prepare_trip(args.bag, load_config(*config_layers(args.config)))
+        dt_s, spr = rates(args.prepared.config)
+        _, args.span_s = played_span(args.prepared, args.start_offset, args.duration)
+        n_steps = 0 if args.loop else int(round(args.span_s / dt_s))
         present = tuple(r for r in args.wait_for.split(',') if r and r != 'none')
         unknown = [r for r in present if r not in ROLES]
         if unknown:
             raise DtwinError(f'--wait-for: unknown role {unknown[0]!r} (expected any of '
                              + ', '.join(ROLES) + ' or none)')
-        options = RunOptions(dt_s, spr, n_steps, bool(args.free_running), present,
-                             startup_timeout_s=args.wait_timeout)
-    except DtwinError as exc:
-        print(f'dtwin player: error: {exc}', file=sys.stderr)
-        return 2
-    progress = Progress(total_steps=n_steps, dt_s=dt_s, label=prepared.name)
-    context = Context()
-    rclpy.init(context=context, args=ros_argv)
-    player = None
-    try:
-        player = TripPlayer(prepared, options, start_offset_s=args.start_offset,
-                            duration_s=args.duration, rate=args.rate, loop=args.loop,
-                            remap=args.remap, start_paused=args.start_paused, window=args.window,
-                            progress=lambda done, _total: progress.update(done), context=context)
+        args.options = RunOptions(dt_s, spr, n_steps, bool(args.free_running), present,
+                                  startup_timeout_s=args.wait_timeout)
+
+    @classmethod
+    def from_arguments(cls, args: argparse.Namespace, ros_argv: list[str]) -> TripPlayerProcess:
+        prepared, options = args.prepared, args.options
+        progress = Progress(total_steps=options.n_steps, dt_s=options.dt_s, label=prepared.name)
+        player = cls(prepared, options, start_offset_s=args.start_offset,
+                     duration_s=args.duration, rate=args.rate, loop=args.loop,
+                     remap=args.remap, start_paused=args.start_paused, window=args.window,
+                     progress=lambda done, _total: progress.update(done))
+        player.progress_line = progress
         state = initial_state_at(prepared, player.start_offset_s)
         player.get_logger().info(
-            f'{prepared.name}: {span_s:g} s from {player.start_offset_s:g} s'
+            f'{prepared.name}: {args.span_s:g} s from {player.start_offset_s:g} s'
             f'{" (looped)" if args.loop else ""}; the graph starts from initial_soc='
             f'{state["initial_soc"]:.4f}, initial_speed_rpm={state["initial_speed_rpm"]:.1f}')
-        executor = EventsExecutor(context=context)
-        executor.add_node(player)
-        while not player.finished and player.error is None:
+        return player
+
+    def spin_until_done(self, executor: Any) -> None:
+        while not self.finished and self.error is None:
             executor.spin_once(timeout_sec=0.1)
-        if player.error is None:
-            for pub in (player.rider_pub, player.grade_pub, player.wind_pub, player.clock_pub,
-                        *player.telemetry_publishers()):
-                pub.wait_for_all_acked(Duration(seconds=FLUSH_S))
-        executor.shutdown()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return EXIT_INTERRUPTED
-    except DtwinError as exc:
-        print(f'dtwin player: error: {exc}', file=sys.stderr)
-        return 2
-    finally:
-        progress.finish()
-        if player is not None:
-            player.destroy_node()
-        rclpy.try_shutdown(context=context)
-    if player.error is not None:
-        print(f'dtwin player: error: {player.error}', file=sys.stderr)
-        return EXIT_FAILED
-    return 0
+
+    def finish(self, interrupted: bool) -> tuple[int, str | None]:
+        """Everything published acknowledged (or FLUSH_S passed); the exit code."""
+        self.progress_line.finish()
+        if interrupted:
+            return EXIT_INTERRUPTED, None
+        if self.error is not None:
+            return EXIT_FAILED, self.error
+        for pub in (self.rider_pub, self.grade_pub, self.wind_pub, self.clock_pub,
+                    *self.telemetry_publishers()):
+            pub.wait_for_all_acked(Duration(seconds=FLUSH_S))
+        return 0, None
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(TripPlayerProcess, argv)
 
 
 if __name__ == '__main__':
-    sys.exit(run_player())
+    sys.exit(main())

@@ -1,79 +1,72 @@
 """`validator [--bag BAG]` (python -m dtwin_ros.replay.validator_main): the validator node
-(nodes/validation/) as its own process, scoring a graph and a player running elsewhere; prints
-the final values as JSON."""
+(nodes/validation/) as its own process, scoring a graph and a player running elsewhere until
+Ctrl-C; then it prints the final values as JSON. Started by run_node (nodes/run.py)."""
 
 from __future__ import annotations
 
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import rclpy
+
+from dtwin_ros.nodes.run import run_node
 from dtwin_ros.nodes.validation.validator import Validator
+from dtwin_ros.params import battery_params, config_layers, load_config, rates
+from dtwin_ros.rosenv import ROS_ARGS_HELP
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Validate a graph and a player (or hardware) running elsewhere until Ctrl-C, then print the
-    final values as JSON."""
-    import argparse
-    import json
-    import sys
-    from pathlib import Path
+class ValidatorProcess(Validator):
+    """The validator as run_node runs it: its flags, the played trip's distance, the JSON."""
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
+    EXECUTABLE = 'validator'
 
-    from dtwin_ros.errors import DtwinError
-    from dtwin_ros.params import battery_params, config_layers, load_config, rates
-    from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
+    @classmethod
+    def argument_parser(cls) -> argparse.ArgumentParser:
+        p = argparse.ArgumentParser(prog='validator', epilog=ROS_ARGS_HELP,
+                                    description='Running validation metrics on '
+                                    '/validation/metrics.')
+        p.add_argument('--bag', type=Path, help='the trip being played: Wh/km over its smoothed '
+                       'GPS path (default: the raw /gps/fix path)')
+        p.add_argument('--start-offset', type=float, default=0.0, metavar='S',
+                       help='the player\'s --start-offset (with --bag)')
+        p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
+                       help='parameter file layered over config/roam_air.yaml (repeatable)')
+        p.add_argument('--record-every', type=int, default=10, metavar='N',
+                       help='score every N-th fast step of the predicted topics (default 10)')
+        return p
 
-    p = argparse.ArgumentParser(prog='python -m dtwin_ros.replay.validator_main',
-                                description='Running validation metrics on /validation/metrics.',
-                                epilog=ROS_ARGS_HELP)
-    p.add_argument('--bag', type=Path, help='the trip being played: Wh/km over its smoothed '
-                   'GPS path (default: the raw /gps/fix path)')
-    p.add_argument('--start-offset', type=float, default=0.0, metavar='S',
-                   help='the player\'s --start-offset (with --bag)')
-    p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
-                   help='parameter file layered over config/roam_air.yaml (repeatable)')
-    p.add_argument('--record-every', type=int, default=10, metavar='N',
-                   help='score every N-th fast step of the predicted topics (default 10)')
-    apply_ros_env_defaults()
-    try:  # standard ROS 2 arguments too: --ros-args -r from:=to -r __node:=NAME --log-level
-        rest, ros_argv = split_ros_args('validator', argv)
-    except DtwinError as exc:
-        print(f'dtwin validator: error: {exc}', file=sys.stderr)
-        return 2
-    args = p.parse_args(rest)
-    try:
+    @classmethod
+    def from_arguments(cls, args: argparse.Namespace, ros_argv: list[str]) -> ValidatorProcess:
+        config = load_config(*config_layers(args.config))
         distance = None
         if args.bag is not None:
             from dtwin_ros.nodes.harness.player import played_span
             from dtwin_ros.replay.live import trip_distance
             from dtwin_ros.replay.prepare import prepare_trip
-            prepared = prepare_trip(args.bag, load_config(*config_layers(args.config)))
+            prepared = prepare_trip(args.bag, config)
             config, battery = prepared.config, prepared.models.battery
             first, _ = played_span(prepared, args.start_offset)
             distance = trip_distance(prepared, first * prepared.rider_period_s)
         else:
-            config = load_config(*config_layers(args.config))
             battery = battery_params(config)
         dt_s, _ = rates(config)
-    except DtwinError as exc:
-        print(f'dtwin validator: error: {exc}', file=sys.stderr)
-        return 2
-    rclpy.init(args=ros_argv)
-    node = Validator(dt_s, record_every=args.record_every, battery=battery,
-                     distance_m_at=distance)
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:  # in slices: an EventsExecutor blocked in spin() does not wake on Ctrl-C
-        while rclpy.ok():
+        return cls(dt_s, record_every=args.record_every, battery=battery, distance_m_at=distance)
+
+    def spin_until_done(self, executor: Any) -> None:
+        while rclpy.ok():  # in slices: an EventsExecutor in spin() does not wake on Ctrl-C
             executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    print(json.dumps(node.snapshot(), indent=1))
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.try_shutdown()
-    return 0
+
+    def finish(self, interrupted: bool) -> tuple[int, str | None]:
+        print(json.dumps(self.snapshot(), indent=1))
+        return 0, None
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(ValidatorProcess, argv)
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    sys.exit(main())

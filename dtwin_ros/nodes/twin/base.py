@@ -160,8 +160,33 @@ class TwinNode(Node):
     initial state, publish_initial()."""
 
     ROLE = ''
+    EXECUTABLE = ''  # = ROLE: `ros2 run dtwin_ros ROLE` (nodes/run.py)
     RIDER_ONLY = False  # True for the vehicle: it steps at rider steps only
     STEPS_FROM_INITIAL_STATE = 0  # 1: step 1 needs only the others' initial states
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.EXECUTABLE = cls.ROLE
+
+    # ---- as its own process: run_node's protocol (nodes/run.py, nodes/twin/runner.py) -------
+
+    @classmethod
+    def argument_parser(cls) -> Any:
+        from dtwin_ros.nodes.twin.runner import build_parser
+        return build_parser(cls.ROLE)
+
+    @classmethod
+    def from_arguments(cls, args: Any, ros_argv: list[str]) -> TwinNode:
+        from dtwin_ros.nodes.twin.runner import from_arguments
+        return from_arguments(cls, ros_argv)
+
+    def spin_until_done(self, executor: Any) -> None:
+        from dtwin_ros.nodes.twin.runner import spin_until_done
+        spin_until_done(self, executor)
+
+    def finish(self, interrupted: bool) -> tuple[int, str | None]:
+        from dtwin_ros.nodes.twin.runner import finish
+        return finish(self, interrupted)
 
     def __init__(self, values: dict[str, Any] | None, options: RunOptions | None, *,
                  context: Context | None = None, model: Any = None,

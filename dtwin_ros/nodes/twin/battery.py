@@ -53,8 +53,8 @@ class BatteryNode(TwinNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dtwin_ros.nodes.twin.runner import node_main
-    return node_main(BatteryNode, argv)
+    from dtwin_ros.nodes.run import run_node
+    return run_node(BatteryNode, argv)
 
 
 if __name__ == '__main__':

@@ -129,8 +129,8 @@ class ControllerNode(TwinNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dtwin_ros.nodes.twin.runner import node_main
-    return node_main(ControllerNode, argv)
+    from dtwin_ros.nodes.run import run_node
+    return run_node(ControllerNode, argv)
 
 
 if __name__ == '__main__':

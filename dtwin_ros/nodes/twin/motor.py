@@ -103,8 +103,8 @@ class MotorNode(TwinNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dtwin_ros.nodes.twin.runner import node_main
-    return node_main(MotorNode, argv)
+    from dtwin_ros.nodes.run import run_node
+    return run_node(MotorNode, argv)
 
 
 if __name__ == '__main__':

@@ -36,10 +36,10 @@ from typing import TYPE_CHECKING, Any
 from rclpy.executors import Executor
 
 from dtwin_ros.nodes.contract import PRODUCER, READERS
-from dtwin_ros.nodes.twin.base import TwinNode
 
 if TYPE_CHECKING:  # a composed run's recorder (nodes/harness/), handed in from above
     from dtwin_ros.nodes.harness.recorder import Recorder
+    from dtwin_ros.nodes.twin.base import TwinNode
 
 ORDER = ('vehicle', 'controller', 'battery', 'motor')  # within one step, as lockstep resolves it
 START_POLL_NS = 20_000_000  # before the start: how often to look whether every node connected

@@ -1,4 +1,5 @@
-"""Run one twin node as its own process, as ROS 2 users run nodes:
+"""What a twin node does as its own process (started by nodes/run.py run_node), as ROS 2 users run
+nodes:
 
     battery --ros-args --params-file config/roam_air.yaml -p n_steps:=3000 -r __ns:=/bench
     python -m dtwin_ros.nodes.twin.battery --ros-args ...   (the same)
@@ -16,18 +17,12 @@ line on stderr for bad arguments or parameters, 3 when the node fails (a missing
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-from dtwin_ros.errors import DtwinError
-from dtwin_ros.rosenv import apply_ros_env_defaults, ros_error_line, split_ros_args
-
-EXIT_BAD_ARGS = 2
-EXIT_NODE_FAILED = 3
-EXIT_INTERRUPTED = 130  # stopped before its last step (Ctrl-C, SIGTERM)
+from dtwin_ros.nodes.run import EXIT_INTERRUPTED, EXIT_NODE_FAILED
 
 
 def node_values(config: Any, role: str) -> dict[str, Any]:
@@ -88,81 +83,47 @@ def build_parser(role: str) -> argparse.ArgumentParser:
         'Defaults are the bundled config/roam_air.yaml. Parameters:\n' + '\n'.join(lines))
 
 
-def _fail(role: str, message: str, code: int = EXIT_BAD_ARGS) -> int:
-    print(f'dtwin {role}: error: {message}', file=sys.stderr)
-    return code
-
-
 def make_node(cls: Any, config: Any, files: Sequence[Path], context: Any) -> Any:
     """The node with its parameters from the context's ROS arguments."""
     return cls(node_values(config, cls.ROLE), None, context=context,
                resolve=map_resolver(files))
 
 
-def node_main(cls: Any, argv: list[str] | None = None) -> int:
-    try:
-        return _node_main(cls, argv)
-    except KeyboardInterrupt:  # a second Ctrl-C / SIGINT while shutting down
-        return EXIT_INTERRUPTED
-
-
-def _node_main(cls: Any, argv: list[str] | None) -> int:
-    apply_ros_env_defaults()
-    role = cls.ROLE
-    import rclpy
-    from rclpy.duration import Duration
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
-
-    try:
-        rest, ros_argv = split_ros_args(role, argv)
-    except DtwinError as exc:
-        return _fail(role, str(exc))
-    build_parser(role).parse_args(rest)  # --help; anything else is refused (exit 2)
+def from_arguments(cls: Any, ros_argv: list[str]) -> Any:
+    """The node with its parameters from the ROS arguments, its kernels loaded."""
     from dtwin_ros.nodes.twin.warmup import compile_kernels
     from dtwin_ros.params import DEFAULT_CONFIG, build_models, load_config
+    config = load_config(DEFAULT_CONFIG)
+    node = make_node(cls, config, params_files(ros_argv), None)
+    # load every kernel from numba's cache now, before the start handshake: loaded at the first
+    # steps instead, it stalled the graph for seconds on a busy machine
+    compile_kernels(build_models(config)._replace(**{cls.ROLE: node.model}))
+    return node
 
-    try:
-        rclpy.init(args=ros_argv)  # the default context, which Ctrl-C shuts down
-    except Exception as exc:  # e.g. a -p value rcl cannot parse, a missing --params-file
-        return _fail(role, f'bad ROS arguments: {ros_error_line(exc)}')
-    node = None
-    try:
-        try:
-            config = load_config(DEFAULT_CONFIG)
-            node = make_node(cls, config, params_files(ros_argv), None)
-            # load every kernel from numba's cache now, before the start handshake: loaded at
-            # the first steps instead, it stalled the graph for seconds on a busy machine
-            compile_kernels(build_models(config)._replace(**{role: node.model}))
-        except DtwinError as exc:
-            return _fail(role, str(exc))
-        executor = EventsExecutor()
-        executor.add_node(node)
-        cleanup = ExitStack()
-        ticker = None
-        if node.options.realtime:
-            from dtwin_ros.nodes.twin.realtime import Ticker, frozen_gc
-            ticker = Ticker([node])
-            cleanup.enter_context(frozen_gc())
-        with cleanup:
-            while not node.done.done():  # slices, so signals are handled promptly
-                if ticker is not None:
-                    ticker.spin(executor, 0.1)
-                else:
-                    executor.spin_until_future_complete(node.done, timeout_sec=0.1)
-        if node.error is None:
-            for pub in node.output_publishers():
-                pub.wait_for_all_acked(Duration(seconds=2.0))
-        node.status_publisher().wait_for_all_acked(Duration(seconds=1.0))  # report, error
-        executor.shutdown()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return EXIT_INTERRUPTED
-    except DtwinError as exc:
-        return _fail(role, str(exc))
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if node.error is not None:
-        return _fail(role, node.error, EXIT_NODE_FAILED)
-    return 0
+
+def spin_until_done(node: Any, executor: Any) -> None:
+    """Until the node finishes or fails, in slices (signals are handled between them)."""
+    cleanup = ExitStack()
+    ticker = None
+    if node.options.realtime:
+        from dtwin_ros.nodes.twin.realtime import Ticker, frozen_gc
+        ticker = Ticker([node])
+        cleanup.enter_context(frozen_gc())
+    with cleanup:
+        while not node.done.done():
+            if ticker is not None:
+                ticker.spin(executor, 0.1)
+            else:
+                executor.spin_until_future_complete(node.done, timeout_sec=0.1)
+
+
+def finish(node: Any, interrupted: bool) -> tuple[int, str | None]:
+    """Its last messages acknowledged; (0, None), (3, the failure) or (130, None)."""
+    from rclpy.duration import Duration
+    if interrupted:
+        return EXIT_INTERRUPTED, None
+    if node.error is None:
+        for pub in node.output_publishers():
+            pub.wait_for_all_acked(Duration(seconds=2.0))
+    node.status_publisher().wait_for_all_acked(Duration(seconds=1.0))  # report, error
+    return (EXIT_NODE_FAILED, node.error) if node.error is not None else (0, None)

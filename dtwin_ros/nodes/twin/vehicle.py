@@ -69,8 +69,8 @@ class VehicleNode(TwinNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dtwin_ros.nodes.twin.runner import node_main
-    return node_main(VehicleNode, argv)
+    from dtwin_ros.nodes.run import run_node
+    return run_node(VehicleNode, argv)
 
 
 if __name__ == '__main__':
