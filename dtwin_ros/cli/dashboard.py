@@ -20,6 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dtwin_ros.nodes.dashboard.node import serve
+    from dtwin_ros.nodes.dashboard.node import DashboardExecutable, dashboard_argv
+    from dtwin_ros.nodes.run import run_node
 
-    return serve(args.port, args.host, args.rate_hz, args.domain_id)
+    return run_node(DashboardExecutable, dashboard_argv(args.port, args.host, args.rate_hz,
+                                                        args.domain_id))

@@ -6,7 +6,8 @@ start a node:
 
 `run_node(cls, argv)`: the standard ROS 2 arguments (`--ros-args ...`) are split off, the
 executable's own flags parsed (`cls.argument_parser()`, which answers --help before any ROS),
-`cls.prepare_process(args)` run if it has one (what must come before rclpy), rclpy initialised
+`cls.prepare_process(args)` run if it has one (what must come before rclpy; it may return
+rclpy.init keywords such as domain_id), rclpy initialised
 with the ROS arguments (default context: Ctrl-C and SIGTERM shut it down), the node made
 (`cls.from_arguments(args, ros_argv)`), spun (`node.spin_until_done(executor)`, in slices so
 signals are handled promptly) and ended with `node.finish(interrupted)`, which flushes what it
@@ -51,9 +52,8 @@ def _run(cls: Any, argv: list[str] | None) -> int:
     except DtwinError as exc:
         return fail(name, str(exc))
     args = cls.argument_parser().parse_args(rest)  # --help; anything unknown: exit 2
-    try:
-        if hasattr(cls, 'prepare_process'):  # what must come before rclpy (ROS_DOMAIN_ID)
-            cls.prepare_process(args)
+    try:  # what must come before rclpy; it may give rclpy.init keywords (domain_id)
+        init = (cls.prepare_process(args) if hasattr(cls, 'prepare_process') else None) or {}
     except DtwinError as exc:
         return fail(name, str(exc))
     import rclpy
@@ -61,7 +61,7 @@ def _run(cls: Any, argv: list[str] | None) -> int:
     from rclpy.experimental import EventsExecutor
 
     try:
-        rclpy.init(args=ros_argv)  # the default context, which Ctrl-C shuts down
+        rclpy.init(args=ros_argv, **init)  # the default context, which Ctrl-C shuts down
     except Exception as exc:  # e.g. a -p value rcl cannot parse, a missing --params-file
         return fail(name, f'bad ROS arguments: {ros_error_line(exc)}')
     node = None

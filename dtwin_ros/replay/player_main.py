@@ -8,7 +8,6 @@ or bag, 3 the player failed (no subscribers within --wait-timeout), 130 stopped 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -79,10 +78,8 @@ class TripPlayerProcess(TripPlayer):
         return build_parser()
 
     @classmethod
-    def prepare_process(cls, args: argparse.Namespace) -> None:
-        """Before rclpy starts: the domain, the trip and the run options (bad ones: exit 2)."""
-        if args.domain_id is not None:
-            os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
+    def prepare_process(cls, args: argparse.Namespace) -> dict[str, Any]:
+        """Before rclpy starts: the trip and the run options (bad ones: exit 2), the domain."""
         if args.window < 1:
             raise DtwinError(f'--window must be >= 1, got {args.window}')
         args.prepared = prepare_trip(args.bag, load_config(*config_layers(args.config)))
@@ -96,6 +93,7 @@ class TripPlayerProcess(TripPlayer):
                              + ', '.join(ROLES) + ' or none)')
         args.options = RunOptions(dt_s, spr, n_steps, bool(args.free_running), present,
                                   startup_timeout_s=args.wait_timeout)
+        return {'domain_id': args.domain_id}
 
     @classmethod
     def from_arguments(cls, args: argparse.Namespace, ros_argv: list[str]) -> TripPlayerProcess:

@@ -34,17 +34,13 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from typing import IO, Any
 
-import rclpy
 from rclpy.context import Context
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
@@ -65,12 +61,13 @@ from dtwin_ros.nodes.dashboard.server import (
     DashboardServer,
     LiveDashboard,
 )
-from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
+from dtwin_ros.nodes.run import run_node
+from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults
 
-__all__ = ['DashboardNode', 'DashboardProcess', 'LiveDashboard', 'main', 'serve',
+__all__ = ['DashboardExecutable', 'DashboardNode', 'DashboardProcess', 'LiveDashboard', 'main',
            'spawn_dashboard', 'start_dashboard']
 
-SPIN_SLICE_S = 0.1  # how often serve() looks at its stop flag
+SPIN_SLICE_S = 0.1  # how often the executable looks whether its context was shut down
 # An observer's QoS: best effort, so a reliable publisher never waits for the dashboard.
 DASHBOARD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                            reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -177,10 +174,8 @@ def spawn_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *,
     the port if it cannot (port in use). The child joins the ROS domain `domain_id` (default:
     this process's ROS_DOMAIN_ID). For a replay in this process, `start_dashboard` is cheaper."""
     env = apply_ros_env_defaults(dict(os.environ))
-    cmd = [sys.executable, '-m', 'dtwin_ros.nodes.dashboard.node', '--port', str(port),
-           '--host', host, '--rate-hz', repr(float(rate_hz))]
-    if domain_id is not None:
-        cmd += ['--domain-id', str(domain_id)]
+    cmd = [sys.executable, '-m', 'dtwin_ros.nodes.dashboard.node',
+           *dashboard_argv(port, host, rate_hz, domain_id)]
     log = tempfile.TemporaryFile()
     process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, stdin=subprocess.DEVNULL,
                                env=env)
@@ -205,7 +200,8 @@ def spawn_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *,
         lines = log.read().decode(errors='replace').strip().splitlines()
         log.close()
         reason = lines[-1] if lines else f'no answer within {ready_timeout_s:g} s'
-        raise DtwinError(f'dashboard: {reason.removeprefix("dtwin: error: dashboard: ")}')
+        reason = reason.removeprefix('dtwin dashboard: error: ').removeprefix('dashboard: ')
+        raise DtwinError(f'dashboard: {reason}')
     return DashboardProcess(process, found.group(1).decode(), log)
 
 
@@ -229,45 +225,45 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='ROS_DOMAIN_ID of the graph (default: the environment\'s)')
 
 
-def serve(port: int, host: str, rate_hz: float, domain_id: int | None = None,
-          stop: threading.Event | None = None, ros_args: list[str] | None = None) -> int:
-    """Run the dashboard until SIGINT/SIGTERM (or `stop` is set); prints one
-    'dashboard: serving ws://HOST:PORT' line on stdout once it serves.
+class DashboardExecutable(DashboardNode):
+    """The dashboard as run_node runs it (nodes/run.py): `dashboard`, `dtwin dashboard`, the
+    child of spawn_dashboard. Serves until SIGINT/SIGTERM; prints one 'dashboard: serving
+    ws://HOST:PORT' line on stdout once it serves."""
 
-    The executor spins in SPIN_SLICE_S slices: an EventsExecutor blocked in spin() does not
-    wake on a signal, so the handlers only set `stop`."""
-    apply_ros_env_defaults()
-    stop = stop or threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.set())
-    context = Context()
-    rclpy.init(context=context, domain_id=domain_id, args=ros_args or ['dashboard'],
-               signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = DashboardNode(port, host, rate_hz, context=context)
-        executor = EventsExecutor(context=context)
-        executor.add_node(node)
+    EXECUTABLE = 'dashboard'
+
+    @classmethod
+    def argument_parser(cls) -> argparse.ArgumentParser:
+        return build_parser()
+
+    @classmethod
+    def prepare_process(cls, args: argparse.Namespace) -> dict[str, Any]:
+        return {'domain_id': args.domain_id}  # the graph's domain (None: ROS_DOMAIN_ID)
+
+    @classmethod
+    def from_arguments(cls, args: argparse.Namespace, ros_argv: list[str]
+                       ) -> DashboardExecutable:
+        node = cls(args.port, args.host, args.rate_hz)
         print(f'dashboard: serving {node.url} (Foxglove WebSocket)', flush=True)
-        try:
-            while not stop.is_set() and context.ok():
-                executor.spin_once(timeout_sec=SPIN_SLICE_S)
-        finally:
-            executor.shutdown()
-            node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)
-    return 0
+        return node
+
+    def spin_until_done(self, executor: Any) -> None:
+        while self.context.ok():  # in slices: an EventsExecutor in spin() misses signals
+            executor.spin_once(timeout_sec=SPIN_SLICE_S)
+
+    def finish(self, interrupted: bool) -> tuple[int, str | None]:
+        return 0, None  # stopping is how a dashboard ends
+
+
+def dashboard_argv(port: int, host: str, rate_hz: float, domain_id: int | None = None
+                   ) -> list[str]:
+    """The dashboard's flags for these settings (spawn_dashboard's child, `dtwin dashboard`)."""
+    argv = ['--port', str(port), '--host', host, '--rate-hz', repr(float(rate_hz))]
+    return argv + (['--domain-id', str(domain_id)] if domain_id is not None else [])
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:  # standard ROS 2 arguments too: --ros-args -r from:=to -r __node:=NAME --log-level
-        rest, ros_argv = split_ros_args('dashboard', argv)
-        args = build_parser().parse_args(rest)
-        return serve(args.port, args.host, args.rate_hz, args.domain_id, ros_args=ros_argv)
-    except DtwinError as exc:
-        print(f'dtwin: error: {exc}', file=sys.stderr)
-        return 2
+    return run_node(DashboardExecutable, argv)
 
 
 if __name__ == '__main__':

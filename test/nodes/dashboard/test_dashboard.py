@@ -253,7 +253,7 @@ def test_port_in_use_is_a_one_line_error_naming_it(ros_context: Context,
             DashboardNode(port, context=ros_context)
         assert dashboard.main(['--port', str(port), '--domain-id', str(DOMAIN_ID)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith('dtwin: error: dashboard: port ')
+    assert len(err) == 1 and err[0].startswith('dtwin dashboard: error: dashboard: port ')
     assert str(port) in err[0]
 
 
