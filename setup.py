@@ -38,7 +38,7 @@ setup(
             'trip_player = dtwin_ros.replay.player_main:main',
             'validator = dtwin_ros.replay.validator_main:main',
             'dashboard = dtwin_ros.nodes.dashboard.node:main',
-            'bridge_can = dtwin_ros.nodes.bridge.runner:bridge_main',
+            'bridge_can = dtwin_ros.nodes.bridge.runner:main',
         ],
     },
 )

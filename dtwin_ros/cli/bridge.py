@@ -67,7 +67,7 @@ def ros_argv(args: argparse.Namespace) -> list[str]:
               'watchdog_factor': float(args.watchdog_factor), 'on_timeout': args.on_timeout,
               'lockstep_frames': args.lockstep_frames, 'realtime': bool(args.realtime),
               'n_steps': args.n_steps, 'autostart': True}
-    argv = ['dtwin-bridge', '--ros-args']
+    argv = ['--ros-args']
     for key, value in params.items():
         text = str(value).lower() if isinstance(value, bool) else \
             f"'{value}'" if isinstance(value, str) else str(value)  # '0': a string, not an int
@@ -78,6 +78,7 @@ def ros_argv(args: argparse.Namespace) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     if args.watchdog_factor <= 0:
         raise DtwinError(f'--watchdog-factor: must be > 0, got {args.watchdog_factor:g}')
-    from dtwin_ros.nodes.bridge.runner import run_bridge
+    from dtwin_ros.nodes.bridge.runner import BridgeExecutable
+    from dtwin_ros.nodes.run import run_node
 
-    return run_bridge(ros_argv(args))
+    return run_node(BridgeExecutable, ros_argv(args), raise_errors=True)

@@ -24,4 +24,4 @@ def run(args: argparse.Namespace) -> int:
     from dtwin_ros.nodes.run import run_node
 
     return run_node(DashboardExecutable, dashboard_argv(args.port, args.host, args.rate_hz,
-                                                        args.domain_id))
+                                                        args.domain_id), raise_errors=True)

@@ -21,6 +21,7 @@ argument rcl refuses); what finish() returns (3: the node failed); 130 stopped e
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from typing import Any
 
 from dtwin_ros.errors import DtwinError
@@ -31,31 +32,41 @@ EXIT_NODE_FAILED = 3
 EXIT_INTERRUPTED = 130  # stopped before its last step (Ctrl-C, SIGTERM)
 
 
-def fail(name: str, message: str, code: int = EXIT_BAD_ARGS) -> int:
+def print_error(name: str, message: str, code: int = EXIT_BAD_ARGS) -> int:
     print(f'dtwin {name}: error: {message}', file=sys.stderr)
     return code
 
 
-def run_node(cls: Any, argv: list[str] | None = None) -> int:
-    """Run the executable `cls` as its own process (module doc); returns the exit code."""
+def run_node(cls: Any, argv: list[str] | None = None, *, raise_errors: bool = False,
+             on_ready: Callable[[Any], None] | None = None) -> int:
+    """Run the executable `cls` (module doc); returns the exit code. `raise_errors`: a
+    DtwinError propagates (a `dtwin` sub-command prints it as its own); `on_ready(node)` is
+    called once the node is made, before it spins (tests, embedding)."""
     try:
-        return _run(cls, argv)
+        return _run(cls, argv, raise_errors, on_ready)
     except KeyboardInterrupt:  # a second Ctrl-C / SIGINT while shutting down
         return EXIT_INTERRUPTED
 
 
-def _run(cls: Any, argv: list[str] | None) -> int:
+def _run(cls: Any, argv: list[str] | None, raise_errors: bool,
+         on_ready: Callable[[Any], None] | None) -> int:
     apply_ros_env_defaults()
     name = cls.EXECUTABLE
+
+    def fail(message: str, code: int = EXIT_BAD_ARGS) -> int:
+        if raise_errors and code == EXIT_BAD_ARGS:
+            raise DtwinError(message)
+        return print_error(name, message, code)
+
     try:
         rest, ros_argv = split_ros_args(name, argv)
     except DtwinError as exc:
-        return fail(name, str(exc))
+        return fail(str(exc))
     args = cls.argument_parser().parse_args(rest)  # --help; anything unknown: exit 2
     try:  # what must come before rclpy; it may give rclpy.init keywords (domain_id)
         init = (cls.prepare_process(args) if hasattr(cls, 'prepare_process') else None) or {}
     except DtwinError as exc:
-        return fail(name, str(exc))
+        return fail(str(exc))
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
@@ -63,13 +74,15 @@ def _run(cls: Any, argv: list[str] | None) -> int:
     try:
         rclpy.init(args=ros_argv, **init)  # the default context, which Ctrl-C shuts down
     except Exception as exc:  # e.g. a -p value rcl cannot parse, a missing --params-file
-        return fail(name, f'bad ROS arguments: {ros_error_line(exc)}')
+        return fail(f'bad ROS arguments: {ros_error_line(exc)}')
     node = None
     try:
         try:
             node = cls.from_arguments(args, ros_argv)
         except DtwinError as exc:
-            return fail(name, str(exc))
+            return fail(str(exc))
+        if on_ready is not None:
+            on_ready(node)
         executor = getattr(cls, 'EXECUTOR', None) or EventsExecutor
         executor = executor()
         executor.add_node(node)
@@ -83,9 +96,9 @@ def _run(cls: Any, argv: list[str] | None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_INTERRUPTED
     except DtwinError as exc:
-        return fail(name, str(exc))
+        return fail(str(exc))
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return fail(name, message, code) if message is not None else code
+    return print_error(name, message, code) if message is not None else code

@@ -51,14 +51,15 @@ def test_the_options_become_standard_ros_arguments() -> None:
     args = build_parser().parse_args(bridge_args('--bitrate', '250000', '--on-timeout', 'hold',
                                                  '--ros-args', '-r', '__node:=bms_bridge'))
     argv = ros_argv(args)
-    assert argv[1] == '--ros-args'
+    assert argv[0] == '--ros-args'
     assert "channel:='dtwin_cli_test'" in argv and 'bitrate:=250000' in argv
     assert "on_timeout:='hold'" in argv and 'autostart:=true' in argv
     assert argv[-2:] == ['-r', '__node:=bms_bridge']
 
 
 def test_the_bridge_node_takes_standard_ros_arguments(tmp_path: Path) -> None:
-    from dtwin_ros.nodes.bridge.runner import run_bridge
+    from dtwin_ros.nodes.bridge.runner import BridgeExecutable
+    from dtwin_ros.nodes.run import run_node
 
     params = tmp_path / 'bridge.yaml'
     params.write_text('bms_bridge:\n  ros__parameters:\n    watchdog_factor: 5.0\n'
@@ -71,9 +72,9 @@ def test_the_bridge_node_takes_standard_ros_arguments(tmp_path: Path) -> None:
                     on_timeout=node.p['on_timeout'], channel=node.p['channel'])
         node.finished = True  # end the run at once
 
-    argv = ['bridge_can', '--ros-args', '-r', '__node:=bms_bridge', '--params-file', str(params),
+    argv = ['--ros-args', '-r', '__node:=bms_bridge', '--params-file', str(params),
             '-p', f'dbc:={DBC}', '-p', f'signals:={MAP}', '-p', "channel:='7'",
             '-p', 'autostart:=true']
-    assert run_bridge(argv, on_ready=look) == 0
+    assert run_node(BridgeExecutable, argv, on_ready=look) == 0
     assert seen == {'name': 'bms_bridge', 'state': 'active', 'factor': 5.0, 'on_timeout': 'hold',
                     'channel': '7'}

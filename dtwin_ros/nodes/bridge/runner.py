@@ -1,4 +1,5 @@
-"""Run one CAN bridge in this process: standard ROS 2 arguments in, an exit code out.
+"""The CAN bridge as its own process (started by nodes/run.py run_node): standard ROS 2 arguments
+in, an exit code out.
 
     bridge_can --ros-args -p dbc:=FILE -p signals:=MAP.yaml -p interface:=slcan \
         -p channel:=/dev/ttyACM0 -p bitrate:=500000 -p autostart:=true
@@ -13,75 +14,68 @@ SIGTERM: 0, with the bus released.
 
 from __future__ import annotations
 
-import signal
-import sys
-import threading
+import argparse
 import time
-from collections.abc import Callable
+from typing import Any
 
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.nodes.bridge.can_bridge import CanBridge
-from dtwin_ros.rosenv import apply_ros_env_defaults
+from dtwin_ros.nodes.run import run_node
+from dtwin_ros.rosenv import ROS_ARGS_HELP
 
 SETTLE_S = 1.0  # after finishing or failing: let the last /diagnostics report go out
 
 
-def _stop(*_: object) -> None:
-    raise KeyboardInterrupt
+class BridgeExecutable(CanBridge):
+    """The bridge as run_node runs it: `bridge_can`, `dtwin bridge can` (module doc)."""
 
+    EXECUTABLE = 'bridge_can'
+    EXECUTOR = SingleThreadedExecutor
 
-def run_bridge(argv: list[str] | None = None,
-               on_ready: Callable[[CanBridge], None] | None = None) -> int:
-    apply_ros_env_defaults()
-    main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _stop) if main else None  # as Ctrl-C
-    context = Context()
-    rclpy.init(args=argv, context=context)
-    node = CanBridge(context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
+    @classmethod
+    def argument_parser(cls) -> argparse.ArgumentParser:
+        return argparse.ArgumentParser(
+            prog='bridge_can', epilog=ROS_ARGS_HELP,
+            description='CAN bridge between a BMS or motor controller and the twin\'s topics; '
+            'parameters (dbc, signals, interface, channel, bitrate, autostart, ...) as ROS '
+            'parameters (docs/HARDWARE.md).')
+
+    @classmethod
+    def from_arguments(cls, args: argparse.Namespace, ros_argv: list[str]) -> BridgeExecutable:
+        node = cls()
         if node.p['autostart']:
             node.trigger_configure()
             if node.state_label != 'inactive':
-                raise DtwinError((node.error or 'configure failed').split(': ', 1)[-1])
+                error = (node.error or 'configure failed').split(': ', 1)[-1]
+                node.destroy_node()
+                raise DtwinError(error)
             node.trigger_activate()
-        if on_ready is not None:
-            on_ready(node)
-        managed = not node.p['autostart']  # a lifecycle manager may configure it again
-        while context.ok() and not node.finished and (managed or node.error is None):
+        return node
+
+    def spin_until_done(self, executor: Any) -> None:
+        managed = not self.p['autostart']  # a lifecycle manager may configure it again
+        while self.context.ok() and not self.finished and (managed or self.error is None):
             executor.spin_once(timeout_sec=0.1)
         end_s = time.monotonic() + SETTLE_S
-        while context.ok() and time.monotonic() < end_s:
+        while self.context.ok() and time.monotonic() < end_s:
             executor.spin_once(timeout_sec=0.1)
-        return 1 if node.error else 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node.state_label == 'active':
-            node.trigger_deactivate()
-        if node.state_label == 'inactive':
-            node.trigger_cleanup()
-        executor.shutdown()
-        node.destroy_node()
-        if context.ok():
-            rclpy.shutdown(context=context)
-        if main:
-            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+    def finish(self, interrupted: bool) -> tuple[int, str | None]:
+        """The lifecycle walked back (destroy_node releases the bus in any state); 1 after a
+        failure while running (the node reported it), else 0."""
+        if self.context.ok():
+            if self.state_label == 'active':
+                self.trigger_deactivate()
+            if self.state_label == 'inactive':
+                self.trigger_cleanup()
+        return (1 if self.error and not interrupted else 0), None
 
 
-def bridge_main(argv: list[str] | None = None) -> int:
-    """Console script `bridge_can` (lib/dtwin_ros): DtwinError -> one line, exit 2."""
-    try:
-        return run_bridge(sys.argv if argv is None else argv)
-    except DtwinError as exc:
-        print(f'bridge_can: error: {exc}', file=sys.stderr)
-        return 2
+def main(argv: list[str] | None = None) -> int:
+    return run_node(BridgeExecutable, argv)
 
 
 if __name__ == '__main__':
-    sys.exit(bridge_main())
+    raise SystemExit(main())
