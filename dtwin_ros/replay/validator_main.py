@@ -1,6 +1,7 @@
 """`validator [--bag BAG]` (python -m dtwin_ros.replay.validator_main): the validator node
 (nodes/validation/) as its own process, scoring a graph and a player running elsewhere until
-Ctrl-C; then it prints the final values as JSON. Started by run_node (nodes/run.py)."""
+Ctrl-C; then it prints the final values as JSON. Every option is also a ROS parameter of the
+`validator` node (PARAMETERS), which overrides it. Started by run_node (nodes/run.py)."""
 
 from __future__ import annotations
 
@@ -12,14 +13,24 @@ from typing import Any
 
 import rclpy
 
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.nodes.parameters import Param, declare_values, read_parameters
 from dtwin_ros.nodes.run import run_node
 from dtwin_ros.nodes.validation.validator import Validator
 from dtwin_ros.params import battery_params, config_layers, load_config, rates
 from dtwin_ros.rosenv import ROS_ARGS_HELP
 
+PARAMETERS = {
+    'bag': Param('', 'the trip being played: Wh/km over its smoothed GPS path'),
+    'config': Param([], 'parameter files layered over config/roam_air.yaml'),
+    'start_offset_s': Param(0.0, "the player's start_offset_s (with bag)"),
+    'record_every': Param(10, 'score every N-th fast step of the predicted topics'),
+}
+
 
 class ValidatorProcess(Validator):
-    """The validator as run_node runs it: its flags, the played trip's distance, the JSON."""
+    """The validator as run_node runs it: its flags and ROS parameters, the played trip's
+    distance, the JSON at the end."""
 
     EXECUTABLE = 'validator'
 
@@ -40,20 +51,28 @@ class ValidatorProcess(Validator):
 
     @classmethod
     def from_arguments(cls, args: argparse.Namespace, ros_argv: list[str]) -> ValidatorProcess:
-        config = load_config(*config_layers(args.config))
+        values = read_parameters(None, 'validator', PARAMETERS, {
+            'bag': str(args.bag or ''), 'config': [str(c) for c in args.config],
+            'start_offset_s': float(args.start_offset), 'record_every': int(args.record_every)})
+        if values['record_every'] < 1:
+            raise DtwinError(f'record_every must be >= 1, got {values["record_every"]}')
+        config = load_config(*config_layers(values['config']))
         distance = None
-        if args.bag is not None:
+        if values['bag']:
             from dtwin_ros.nodes.harness.player import played_span
             from dtwin_ros.replay.live import trip_distance
             from dtwin_ros.replay.prepare import prepare_trip
-            prepared = prepare_trip(args.bag, config)
+            prepared = prepare_trip(Path(values['bag']), config)
             config, battery = prepared.config, prepared.models.battery
-            first, _ = played_span(prepared, args.start_offset)
+            first, _ = played_span(prepared, values['start_offset_s'])
             distance = trip_distance(prepared, first * prepared.rider_period_s)
         else:
             battery = battery_params(config)
         dt_s, _ = rates(config)
-        return cls(dt_s, record_every=args.record_every, battery=battery, distance_m_at=distance)
+        node = cls(dt_s, record_every=values['record_every'], battery=battery,
+                   distance_m_at=distance)
+        declare_values(node, PARAMETERS, values)
+        return node
 
     def spin_until_done(self, executor: Any) -> None:
         while rclpy.ok():  # in slices: an EventsExecutor in spin() does not wake on Ctrl-C

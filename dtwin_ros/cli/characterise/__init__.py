@@ -1,4 +1,5 @@
-"""`dtwin characterise {hppc,coastdown,motor,regen}`: paper Section 4 fits from test data.
+"""`dtwin characterise {hppc,coastdown,motor,regen,ride}`: paper Section 4 fits from test data
+and a twin fitted to ordinary ride logs (ride.py).
 
 Each sub-command prints a residual summary (or, with --json, the results as JSON on stdout
 and the summary on stderr); with --out DIR it writes a ROS 2 parameter-file YAML fragment,
@@ -19,6 +20,7 @@ from pathlib import Path
 
 from dtwin_ros.characterisation import coastdown, motor_tests, regen
 from dtwin_ros.cli.characterise import hppc as characterise_hppc
+from dtwin_ros.cli.characterise import ride as characterise_ride
 from dtwin_ros.cli.common import pyplot
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import config_layers, load_config, yaml_fragment
@@ -111,6 +113,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--events', action='store_true',
                    help='also print one line per braking and coasting event')
     common(p)
+    p = sub.add_parser('ride', help='battery ECM, road load and drivetrain efficiency from '
+                       'ordinary ride logs (least squares on V-I and the power balance)',
+                       description='Fit a twin to ordinary rides (no bench): the pack\'s R_s, '
+                       'one RC pair, the OCV offset and capacity where the rides allow, the '
+                       'road load (C_rr, C_d A; mass from --config) and the drivetrain '
+                       'efficiency in motoring and regen, with standard errors; an ill-posed fit '
+                       'says why. With --train-s the rest of each ride is predicted and scored '
+                       'beside a naive baseline.')
+    characterise_ride.add_arguments(p)
+    p.set_defaults(func=characterise_ride.run)
 
 
 def run(args: argparse.Namespace) -> int:

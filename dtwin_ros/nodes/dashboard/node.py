@@ -4,6 +4,8 @@
 
 then open Foxglove, "Open connection" -> Foxglove WebSocket -> ws://127.0.0.1:8765, and import
 config/foxglove_layout.json. What is served, and in which time base: `dashboard_feed.py`.
+The options are also ROS parameters of the `dashboard` node (PARAMETERS: port, host, rate_hz;
+`--ros-args -p port:=0 --params-file config/harness.yaml`), which override them.
 
 The WebSocket server is the Foxglove SDK's, in `dashboard_server.DashboardServer`, behind a
 front (dashboard_front.py) that owns the port, binds 127.0.0.1 unless told otherwise and lets in
@@ -61,12 +63,18 @@ from dtwin_ros.nodes.dashboard.server import (
     DashboardServer,
     LiveDashboard,
 )
+from dtwin_ros.nodes.parameters import Param, declare_values, read_parameters
 from dtwin_ros.nodes.run import run_node
 from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults
 
 __all__ = ['DashboardExecutable', 'DashboardNode', 'DashboardProcess', 'LiveDashboard', 'main',
            'spawn_dashboard', 'start_dashboard']
 
+PARAMETERS = {
+    'port': Param(DEFAULT_PORT, 'WebSocket port (0: any free port)'),
+    'host': Param(DEFAULT_HOST, 'address to bind'),
+    'rate_hz': Param(DEFAULT_RATE_HZ, 'most messages per channel per second of sim time'),
+}
 SPIN_SLICE_S = 0.1  # how often the executable looks whether its context was shut down
 # An observer's QoS: best effort, so a reliable publisher never waits for the dashboard.
 DASHBOARD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -174,7 +182,7 @@ def spawn_dashboard(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *,
     the port if it cannot (port in use). The child joins the ROS domain `domain_id` (default:
     this process's ROS_DOMAIN_ID). For a replay in this process, `start_dashboard` is cheaper."""
     env = apply_ros_env_defaults(dict(os.environ))
-    cmd = [sys.executable, '-m', 'dtwin_ros.nodes.dashboard.node',
+    cmd = [sys.executable, '-X', 'faulthandler', '-m', 'dtwin_ros.nodes.dashboard.node',
            *dashboard_argv(port, host, rate_hz, domain_id)]
     log = tempfile.TemporaryFile()
     process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, stdin=subprocess.DEVNULL,
@@ -243,7 +251,10 @@ class DashboardExecutable(DashboardNode):
     @classmethod
     def from_arguments(cls, args: argparse.Namespace, ros_argv: list[str]
                        ) -> DashboardExecutable:
-        node = cls(args.port, args.host, args.rate_hz)
+        values = read_parameters(None, 'dashboard', PARAMETERS, {
+            'port': int(args.port), 'host': args.host, 'rate_hz': float(args.rate_hz)})
+        node = cls(values['port'], values['host'], values['rate_hz'])
+        declare_values(node, PARAMETERS, values)
         print(f'dashboard: serving {node.url} (Foxglove WebSocket)', flush=True)
         return node
 
