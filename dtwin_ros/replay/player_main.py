@@ -2,24 +2,33 @@
 process, feeding a graph started elsewhere (another process, another machine that opted in to
 wider discovery, or hardware). Options follow `ros2 bag play` where they mean the same; see
 nodes/harness/player.py for the pacing rules. Every option is also a ROS parameter of the
-`trip_player` node (PARAMETERS; `--ros-args -p rate:=2.0 --params-file config/harness.yaml`), which
-overrides the option. Exit codes: 0 played to the end, 2 bad arguments or bag, 3 the player
-failed (no subscribers within --wait-timeout), 130 stopped early (Ctrl-C).
+`trip_player` node (PARAMETERS; `--ros-args -p rate:=2.0 --params-file config/harness.yaml`),
+which overrides the option. Started by run_node (nodes/run.py). Exit codes: 0 played to the end,
+2 bad arguments or bag, 3 the player failed (no subscribers within --wait-timeout), 130 stopped
+early (Ctrl-C).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
+from typing import Any
+
+from rclpy.duration import Duration
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.nodes.parameters import Param
-from dtwin_ros.rosenv import ROS_ARGS_HELP, apply_ros_env_defaults, split_ros_args
+from dtwin_ros.nodes.contract import ROLES
+from dtwin_ros.nodes.harness.player import TripPlayer, initial_state_at, played_span
+from dtwin_ros.nodes.parameters import Param, declare_values, read_parameters
+from dtwin_ros.nodes.run import EXIT_INTERRUPTED, run_node
+from dtwin_ros.nodes.twin.base import RunOptions
+from dtwin_ros.params import config_layers, load_config, rates
+from dtwin_ros.progress import Progress
+from dtwin_ros.replay.prepare import prepare_trip
+from dtwin_ros.rosenv import ROS_ARGS_HELP
 
 EXIT_FAILED = 3
-EXIT_INTERRUPTED = 130
 DEFAULT_WAIT_FOR = 'controller,vehicle'
 FLUSH_S = 2.0
 PARAMETERS = {
@@ -79,39 +88,27 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def run_player(argv: list[str] | None = None) -> int:
-    apply_ros_env_defaults()
-    try:  # standard ROS 2 arguments too: --ros-args -r from:=to -r __node:=NAME --log-level
-        rest, ros_argv = split_ros_args('trip_player', argv)
-    except DtwinError as exc:
-        print(f'dtwin player: error: {exc}', file=sys.stderr)
-        return 2
-    args = build_parser().parse_args(rest)
-    if args.domain_id is not None:
-        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.duration import Duration
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
+class TripPlayerProcess(TripPlayer):
+    """The trip player as run_node runs it (nodes/run.py): options and ROS parameters, the
+    prepared trip, the flush at the end."""
 
-    from dtwin_ros.nodes.contract import ROLES
-    from dtwin_ros.nodes.harness.player import TripPlayer, initial_state_at, played_span
-    from dtwin_ros.nodes.parameters import declare_values, read_parameters
-    from dtwin_ros.nodes.twin.base import RunOptions
-    from dtwin_ros.params import config_layers, load_config, rates
-    from dtwin_ros.progress import Progress
-    from dtwin_ros.replay.prepare import prepare_trip
+    EXECUTABLE = 'trip_player'
 
-    context = Context()
-    rclpy.init(context=context, args=ros_argv)
-    try:
-        values = read_parameters(context, 'trip_player', PARAMETERS, option_values(args))
+    @classmethod
+    def argument_parser(cls) -> argparse.ArgumentParser:
+        return build_parser()
+
+    @classmethod
+    def prepare_process(cls, args: argparse.Namespace) -> dict[str, Any]:
+        return {'domain_id': args.domain_id}  # rclpy.init's domain (None: ROS_DOMAIN_ID)
+
+    @classmethod
+    def from_arguments(cls, args: argparse.Namespace, ros_argv: list[str]) -> TripPlayerProcess:
+        values = read_parameters(None, 'trip_player', PARAMETERS, option_values(args))
         if not values['bag']:
             raise DtwinError('no trip bag: give BAG or the ROS parameter bag')
         if values['window'] < 1:
             raise DtwinError(f'window must be >= 1, got {values["window"]}')
-        rate = values['rate'] or None
         duration = values['duration_s'] or None
         prepared = prepare_trip(Path(values['bag']),
                                 load_config(*config_layers(values['config'])))
@@ -125,47 +122,35 @@ def run_player(argv: list[str] | None = None) -> int:
                              + ', '.join(ROLES) + ' or none)')
         options = RunOptions(dt_s, spr, n_steps, values['free_running'], present,
                              startup_timeout_s=values['wait_timeout_s'])
-    except DtwinError as exc:
-        rclpy.try_shutdown(context=context)
-        print(f'dtwin player: error: {exc}', file=sys.stderr)
-        return 2
-    progress = Progress(total_steps=n_steps, dt_s=dt_s, label=prepared.name)
-    player = None
-    try:
-        player = TripPlayer(prepared, options, start_offset_s=values['start_offset_s'],
-                            duration_s=duration, rate=rate, loop=values['loop'],
-                            remap=values['remap'], start_paused=values['start_paused'],
-                            window=values['window'],
-                            progress=lambda done, _total: progress.update(done), context=context)
+        progress = Progress(total_steps=n_steps, dt_s=dt_s, label=prepared.name)
+        player = cls(prepared, options, start_offset_s=values['start_offset_s'],
+                     duration_s=duration, rate=values['rate'] or None, loop=values['loop'],
+                     remap=values['remap'], start_paused=values['start_paused'],
+                     window=values['window'], progress=lambda done, _total: progress.update(done))
+        player.progress_line = progress
         declare_values(player, PARAMETERS, values)
         state = initial_state_at(prepared, player.start_offset_s)
         player.get_logger().info(
             f'{prepared.name}: {span_s:g} s from {player.start_offset_s:g} s'
             f'{" (looped)" if values["loop"] else ""}; the graph starts from initial_soc='
             f'{state["initial_soc"]:.4f}, initial_speed_rpm={state["initial_speed_rpm"]:.1f}')
-        executor = EventsExecutor(context=context)
-        executor.add_node(player)
-        while not player.finished and player.error is None:
+        return player
+
+    def spin_until_done(self, executor: Any) -> None:
+        while not self.finished and self.error is None:
             executor.spin_once(timeout_sec=0.1)
-        if player.error is None:
-            for pub in (player.rider_pub, player.grade_pub, player.wind_pub, player.clock_pub,
-                        *player.telemetry_publishers()):
-                pub.wait_for_all_acked(Duration(seconds=FLUSH_S))
-        executor.shutdown()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return EXIT_INTERRUPTED
-    except DtwinError as exc:
-        print(f'dtwin player: error: {exc}', file=sys.stderr)
-        return 2
-    finally:
-        progress.finish()
-        if player is not None:
-            player.destroy_node()
-        rclpy.try_shutdown(context=context)
-    if player.error is not None:
-        print(f'dtwin player: error: {player.error}', file=sys.stderr)
-        return EXIT_FAILED
-    return 0
+
+    def finish(self, interrupted: bool) -> tuple[int, str | None]:
+        """Everything published acknowledged (or FLUSH_S passed); the exit code."""
+        self.progress_line.finish()
+        if interrupted:
+            return EXIT_INTERRUPTED, None
+        if self.error is not None:
+            return EXIT_FAILED, self.error
+        for pub in (self.rider_pub, self.grade_pub, self.wind_pub, self.clock_pub,
+                    *self.telemetry_publishers()):
+            pub.wait_for_all_acked(Duration(seconds=FLUSH_S))
+        return 0, None
 
 
 def option_values(args: argparse.Namespace) -> dict[str, object]:
@@ -178,5 +163,9 @@ def option_values(args: argparse.Namespace) -> dict[str, object]:
             'wait_timeout_s': float(args.wait_timeout), 'remap': list(args.remap)}
 
 
+def main(argv: list[str] | None = None) -> int:
+    return run_node(TripPlayerProcess, argv)
+
+
 if __name__ == '__main__':
-    sys.exit(run_player())
+    sys.exit(main())
