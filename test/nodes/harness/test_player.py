@@ -205,8 +205,9 @@ def test_span_initial_state_and_bad_options(prepared_trip, ros_context):
         TripPlayer(p, options_for(p), rate=0.0, context=ros_context)
 
 
+@pytest.mark.slow
 def test_cli_plays_a_bag_to_the_end_and_rejects_bad_arguments(trip_bag):
-    command = [sys.executable, '-m', 'dtwin_ros.cli.player', str(trip_bag)]
+    command = [sys.executable, '-m', 'dtwin_ros.replay.player_main', str(trip_bag)]
     env = dict(os.environ)
     done = subprocess.run([*command, '--free-running', '--rate', '20', '--duration', '2',
                            '--wait-for', 'none'], capture_output=True, text=True, timeout=60,
@@ -216,3 +217,7 @@ def test_cli_plays_a_bag_to_the_end_and_rejects_bad_arguments(trip_bag):
     bad = subprocess.run([*command, '--remap', 'nonsense'], capture_output=True, text=True,
                          timeout=60, env=env)
     assert bad.returncode == 2 and "--remap 'nonsense': expected FROM:=TO" in bad.stderr
+    bad = subprocess.run([*command, '--ros-args', '-p', 'window:=0'], capture_output=True,
+                         text=True, timeout=60, env=env)  # a ROS parameter overrides --window
+    assert bad.returncode == 2
+    assert bad.stderr.strip() == 'dtwin trip_player: error: window must be >= 1, got 0'
