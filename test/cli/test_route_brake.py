@@ -12,13 +12,15 @@ import pytest
 from dtwin_ros.cli.main import main
 
 REPO = Path(__file__).resolve().parents[2]
-TRIP = REPO / 'data' / 'real' / 'dualemobility' / 'e-bike' / 'trip_1.csv'
+RIDES = REPO / 'data' / 'real' / 'dualemobility' / 'e-bike'
 
 
-def test_stops_hold_and_the_brake_heat_is_counted(tmp_path, capsys):
+# trip_1: stops in town (rolled back to -0.20 m/s on regeneration alone); trip_5: hill starts
+@pytest.mark.parametrize('trip', ['trip_1', 'trip_5'])
+def test_stops_hold_and_the_brake_heat_is_counted(tmp_path, capsys, trip):
     out = tmp_path / 'out'
-    assert main(['route', str(TRIP), '--map', 'Wind speed=wind_speed_kmh', '--out', str(out),
-                 '--json']) == 0
+    assert main(['route', str(RIDES / f'{trip}.csv'), '--map', 'Wind speed=wind_speed_kmh',
+                 '--out', str(out), '--json']) == 0
     report = json.loads(capsys.readouterr().out)
     with open(out / 'route.csv', newline='', encoding='utf-8') as f:
         speeds = [float(row['vehicle_speed_mps']) for row in csv.DictReader(f)]
