@@ -27,11 +27,19 @@ def _range(row: Mapping[str, Any]) -> float | None:
     return None
 
 
-def payback(rows: Sequence[Mapping[str, Any]], parameter: str) -> dict[str, dict[str, Any]]:
-    """{ride: {'steps': [...], 'stops_at_ah': capacity or None}} (module docstring)."""
+def _series(row: Mapping[str, Any], others: Sequence[str]) -> str:
+    """The ride and the other varied parameters' values: one capacity series each."""
+    rest = ', '.join(f'{p.rpartition(".")[2]}={row.get(p)}' for p in others)
+    return f'{row.get("ride")} ({rest})' if rest else str(row.get('ride'))
+
+
+def payback(rows: Sequence[Mapping[str, Any]], parameter: str,
+            others: Sequence[str] = ()) -> dict[str, dict[str, Any]]:
+    """{series: {'steps': [...], 'stops_at_ah': capacity or None}} (module docstring), a series
+    per ride and combination of the `others` (the other varied parameters)."""
     out: dict[str, dict[str, Any]] = {}
-    for ride in dict.fromkeys(r.get('ride') for r in rows):
-        mine = [r for r in rows if r.get('ride') == ride and _range(r) is not None
+    for series in dict.fromkeys(_series(r, others) for r in rows):
+        mine = [r for r in rows if _series(r, others) == series and _range(r) is not None
                 and isinstance(r.get('capacity_ah'), (int, float))]
         if len({r['capacity_ah'] for r in mine}) < 2:
             continue
@@ -50,7 +58,7 @@ def payback(rows: Sequence[Mapping[str, Any]], parameter: str) -> dict[str, dict
                         and step['return'] < PAYBACK_RETURN:
                     stops = r['capacity_ah']
             steps.append(step)
-        out[str(ride)] = {'parameter': parameter, 'steps': steps, 'stops_at_ah': stops}
+        out[series] = {'parameter': parameter, 'steps': steps, 'stops_at_ah': stops}
     return out
 
 
@@ -86,7 +94,7 @@ def pack_html(result: Mapping[str, Mapping[str, Any]]) -> str:
             f'<td>{_f(s["gross_mass_kg"], 1)}</td><td>{_f(s["wh_per_km"], 2)}</td>'
             f'<td>{_f(s["range_km"], 1)}</td><td>{_f(s["return"], 3)}</td></tr>'
             for s in data['steps'])
-        parts.append(f'<p class="meta" id="payback-{escape(ride)}">{escape(ride)}: '
+        parts.append(f'<p class="meta payback">{escape(ride)}: '
                      f'{escape(verdict)}</p><table><tr><th>capacity A h</th><th>pack kg</th>'
                      '<th>gross kg</th><th>Wh/km</th><th>range km</th><th>return</th></tr>'
                      f'{rows}</table>')

@@ -230,7 +230,8 @@ def write_report(out_dir: str | Path, rows: Sequence[Mapping[str, Any]],
     breakdown = breakdown_figure(rows)
     if breakdown is not None:
         figures.append(('breakdown', 'Energy breakdown per ride (Wh/km)', breakdown))
-    pack = next((payback(rows, p) for p in PACK_PARAMETERS if p in parameters), None)
+    pack = next((payback(rows, p, [q for q in parameters if q != p])
+                 for p in PACK_PARAMETERS if p in parameters), None)
     if pack:
         figures.append(('pack', 'Range against pack capacity, the pack\'s mass counted',
                         pack_figure(pack)))

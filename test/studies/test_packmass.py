@@ -88,3 +88,14 @@ def test_payback_is_where_a_step_returns_less_than_its_share_of_capacity(tmp_pat
                         ['battery.capacity_ah'], 'pack')
     html = path.read_text()
     assert 'id="fig-pack"' in html and 'stops paying back at 50 A h' in html
+
+
+def test_payback_has_one_capacity_series_per_combination_of_the_other_parameters():
+    aged = [{**r, 'ageing.years': 5, 'range_km': r['range_km'] * 0.8}
+            for r in rows([(30, 60.0), (60, 119.0)])]
+    new = [{**r, 'ageing.years': 0} for r in rows([(30, 60.0), (60, 100.0)])]
+    result = payback(new + aged, 'battery.capacity_ah', ['ageing.years'])
+    assert set(result) == {'r (years=0)', 'r (years=5)'}
+    assert result['r (years=0)']['stops_at_ah'] == 60
+    assert result['r (years=5)']['stops_at_ah'] is None
+    assert [s['capacity_ah'] for s in result['r (years=5)']['steps']] == [30, 60]
