@@ -70,6 +70,14 @@ SCHEMA: dict[str, dict[str, Spec]] = {
                                'terminal voltage falls below it, V'),
         'cutoff_soc': Spec(float, 'fraction', 'SoC floor: a ride to the cut-off ends below it, '
                            '0-1'),
+        'heat_capacity_j_per_k': Spec(float, 'nonneg', 'lumped heat capacity m c_p of the pack '
+                                      '(or cell), J/K; 0 = no thermal model (temperature_c '
+                                      'held)', 0.0),
+        'heat_transfer_w_per_k': Spec(float, 'nonneg', 'h A to the ambient at rest, W/K', 0.0),
+        'heat_transfer_w_per_k_per_mps': Spec(float, 'nonneg', 'rise of h A with bike speed '
+                                              '(airflow), W/K per m/s', 0.0),
+        'ambient_temperature_c': Spec(float, 'any', 'ambient (air) temperature of the thermal '
+                                      'model, deg C', 25.0),
     },
     'controller': {
         **MOTOR_ELECTRICAL,
@@ -323,8 +331,8 @@ def battery_params(config: TwinConfig) -> BatteryParams:
     b = config.node('battery')
     ocv_path = config.map_path('battery', 'ocv_map_file')
     ecm_path = config.map_path('battery', 'ecm_map_file')
-    ocv_t, soc, ocv = _by_temperature(ocv_path, read_csv_map(ocv_path, ('soc', 'ocv_v')),
-                                      ('ocv_v',))
+    ocv_table = read_csv_map(ocv_path, ('soc', 'ocv_v'))
+    ocv_t, soc, ocv = _by_temperature(ocv_path, ocv_table, ('ocv_v',))
     ecm_t, ecm_soc, ecm = _by_temperature(
         ecm_path, read_csv_map(ecm_path, ('soc', *ECM_COLUMNS)), ECM_COLUMNS)
     if not np.array_equal(soc, ecm_soc):
@@ -338,15 +346,31 @@ def battery_params(config: TwinConfig) -> BatteryParams:
         _positive(ecm_path, name, rows)
     ecm[list(RESISTANCE_ROWS)] *= b['ecm_resistance_scale']  # R_s, R_p of eq. 27-28
     temperature_c = b['temperature_c']
+    thermal = _thermal(b, ocv_path, ocv_table)
     if len(ocv_t) == 1:  # one temperature: the 1-D maps are the model (as before)
         return BatteryParams(b['capacity_ah'], soc, ocv[0, 0], *ecm[:, 0], temperature_c,
-                             rest_current_a=b['rest_current_a'])
+                             rest_current_a=b['rest_current_a'], **thermal)
     j = int(np.clip(np.searchsorted(ocv_t, temperature_c) - 1, 0, len(ocv_t) - 2))
     w = float(np.clip((temperature_c - ocv_t[j]) / (ocv_t[j + 1] - ocv_t[j]), 0.0, 1.0))
     at_t = [(1.0 - w) * m[j] + w * m[j + 1] for m in (ocv[0], *ecm)]  # for table readers
     return BatteryParams(b['capacity_ah'], soc, *at_t, temperature_c, ocv_t,
                          np.ascontiguousarray(ocv[0]), np.ascontiguousarray(ecm.transpose(1, 0, 2)),
-                         b['rest_current_a'])
+                         b['rest_current_a'], **thermal)
+
+
+def _thermal(b: dict[str, Any], ocv_path: Path, ocv_table: dict[str, np.ndarray]
+             ) -> dict[str, Any]:
+    """The thermal fields of BatteryParams; the OCV map's optional dudt_v_per_k column (V/K,
+    the entropic coefficient; with several temperatures, the one at the lowest) on its soc axis."""
+    out: dict[str, Any] = {
+        'heat_capacity_j_per_k': b['heat_capacity_j_per_k'],
+        'heat_transfer_w_per_k': b['heat_transfer_w_per_k'],
+        'heat_transfer_w_per_k_per_mps': b['heat_transfer_w_per_k_per_mps'],
+        'ambient_c': b['ambient_temperature_c']}
+    if 'dudt_v_per_k' in ocv_table:
+        _, _, dudt = _by_temperature(ocv_path, ocv_table, ('dudt_v_per_k',))
+        out['dudt_v_per_k'] = np.ascontiguousarray(dudt[0, 0])
+    return out
 
 
 def _envelope(path: Path, sign: float) -> tuple[np.ndarray, np.ndarray]:

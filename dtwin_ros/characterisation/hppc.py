@@ -25,6 +25,7 @@ import gzip
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -189,17 +190,18 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
                     time_s[lo + k // 2:pulse.stop - k // 2], v_f, model_f)
 
 
-def fit_file(path: Path, soc: float, notes: list[str] | None = None
+def fit_file(path: Path, soc: float, notes: list[str] | None = None, opts: Any = None
              ) -> tuple[float, list[PulseFit]]:
     """OCV (mean voltage before the first pulse) and the fits of every pulse in one file.
 
     A file with uneven sampling or repeated stamps is fitted sample by sample with windows in
-    seconds (hppc_continuous.fit_single_file); what was handled goes to `notes`."""
+    seconds (hppc_continuous.fit_single_file, with its `opts`: hppc_continuous.Options);
+    what was handled goes to `notes`."""
     try:
         time_s, current_a, voltage_v = read_hppc_csv(path)
     except NonUniformSamplingError:
         from dtwin_ros.characterisation.hppc_continuous import fit_single_file
-        return fit_single_file(path, soc, notes if notes is not None else [])
+        return fit_single_file(path, soc, notes if notes is not None else [], opts)
     dt_s = float(np.median(np.diff(time_s)))
     pulses = detect_pulses(current_a, str(path), dt_s)
     ocv_v = float(np.mean(voltage_v[:pulses[0].start]))
@@ -222,8 +224,9 @@ def hppc_files(directory: Path) -> dict[int, list[Path]]:
     return groups
 
 
-def fit_directory(directory: Path | str) -> HppcResult:
-    """Fit every HPPC file of a directory; one row per SoC, both current directions."""
+def fit_directory(directory: Path | str, opts: Any = None) -> HppcResult:
+    """Fit every HPPC file of a directory; one row per SoC, both current directions (`opts`:
+    hppc_continuous.Options for unevenly logged files)."""
     directory = Path(directory)
     socs, ocvs, pulses, notes = [], [], [], []
     table: dict[str, list[list[float]]] = {d: [] for d in DIRECTIONS}
@@ -232,7 +235,7 @@ def fit_directory(directory: Path | str) -> HppcResult:
     for soc_pct, paths in groups:
         file_ocvs, soc_fits = [], []
         for path in paths:
-            ocv_v, fits = fit_file(path, soc_pct / 100.0, notes)
+            ocv_v, fits = fit_file(path, soc_pct / 100.0, notes, opts)
             file_ocvs.append(ocv_v)
             soc_fits.extend(fits)
         fitted.append((soc_pct, paths, file_ocvs, soc_fits))

@@ -1,4 +1,4 @@
-"""`dtwin characterise {hppc,coastdown,motor,regen}`: paper Section 4 fits from test data.
+"""`dtwin characterise {hppc,thermal,coastdown,motor,regen}`: paper Section 4 fits from test data.
 
 Each sub-command prints a residual summary (or, with --json, the results as JSON on stdout
 and the summary on stderr); with --out DIR it writes a ROS 2 parameter-file YAML fragment,
@@ -19,7 +19,7 @@ from pathlib import Path
 from types import ModuleType
 
 from dtwin_ros.characterisation import coastdown, motor_tests, regen
-from dtwin_ros.cli import characterise_hppc
+from dtwin_ros.cli import characterise_hppc, characterise_thermal
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import config_layers, load_config, yaml_fragment
 
@@ -80,6 +80,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        'or one continuous cycler test per temperature (Section 4.1)')
     characterise_hppc.add_arguments(p)
     common(p)
+    p = sub.add_parser('thermal', help='battery heat capacity and h A from a log with the '
+                       'surface temperature (lumped thermal model, ECM heat)',
+                       description=characterise_thermal.__doc__.split('\n\n')[1]
+                       if characterise_thermal.__doc__ else None)
+    characterise_thermal.add_arguments(p)
+    common(p)
     p = sub.add_parser('coastdown', help='tau_f (--unloaded) or C_d and C_rr from coast-downs '
                        '(Section 4.4, eq. 51-54)',
                        description='Coast-down fits (Section 4.4). Vehicle parameters come from '
@@ -114,7 +120,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    handlers = {'hppc': _hppc, 'coastdown': _coastdown, 'motor': _motor, 'regen': _regen}
+    handlers = {'hppc': _hppc, 'thermal': _thermal, 'coastdown': _coastdown, 'motor': _motor,
+                'regen': _regen}
     out = handlers[args.what](args)
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -159,6 +166,14 @@ def _hppc(args: argparse.Namespace) -> Outcome:
         summary += [f'wrote {path}' for path in written]
     return Outcome(characterise_hppc.results_json(fits), summary, 'battery', params, provenance,
                    lambda png: characterise_hppc.plot(fits, png, _agg_pyplot()), yaml_name)
+
+
+def _thermal(args: argparse.Namespace) -> Outcome:
+    results, summary, params, plot = characterise_thermal.fit(args)
+    provenance = (f'dtwin characterise thermal {args.log} --ambient-c {args.ambient_c:g} on '
+                  f'{_layers(args.config)} (lumped thermal model, ECM heat)')
+    return Outcome(results, summary, 'battery', params, provenance,
+                   lambda png: plot(png, _agg_pyplot()), 'battery_thermal.yaml')
 
 
 def _coastdown(args: argparse.Namespace) -> Outcome:

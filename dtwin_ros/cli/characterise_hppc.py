@@ -95,7 +95,7 @@ def fit_paths(args: argparse.Namespace) -> list[Fitted]:
         temp = temps[n] if temps else None
         path = _lone_test_file(path)
         if path.is_dir():
-            out.append(Fitted(path, temp, hppc.fit_directory(path), None))
+            out.append(Fitted(path, temp, hppc.fit_directory(path, opts), None))
             continue
         if not path.is_file():
             raise DtwinError(f'{path}: no such file or directory')
@@ -208,8 +208,8 @@ def write_outputs(fits: list[Fitted], out: Path, provenance: str) -> tuple[list[
             written += [ocv, ecm, path]
         else:
             written += [ocv, ecm]
-    if len(fits) == 1:
-        return written, fragment_params(fits[0])
+    if len(fits) == 1:  # the fragment names the map files just written
+        return written, fragment_params(fits[0], ocv.name, ecm.name)
     written += write_temperature_maps(fits, out, provenance)
     ref = reference(fits)
     params = {**fragment_params(ref), 'temperature_c': ref.temperature_c}

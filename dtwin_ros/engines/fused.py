@@ -5,7 +5,8 @@ Per fast step k (sim time t_k = k dt; k = 0 is the initial state):
      speed and SoC of step k-1; the vehicle's load torque from the same speed, grade and wind;
   2. controller from the battery state and motor feedback of step k-1 -> phase voltages, I_bus[k];
   3. motor with v_abc[k] and the held load torque -> currents, speed, angle of step k;
-  4. battery with I_bus[k] -> V_t[k], SoC[k].
+  4. battery with I_bus[k] (and the bike speed of step k: the thermal model's airflow) -> V_t[k],
+     SoC[k], T[k].
 Values that cross a float32 message field in the node graph (sensor_msgs/BatteryState voltage,
 current and percentage; sensor_msgs/Joy throttle) are rounded to float32 here too, and recorded as
 such, so every engine agrees to the bit. With a target speed, the rider model (models/rider.py)
@@ -33,6 +34,7 @@ from dtwin_ros.models.recording import (
     battery_power_w,
     f32,
     record_battery,
+    record_battery_temperature,
     record_currents,
     record_held,
     record_motor,
@@ -47,8 +49,9 @@ from dtwin_ros.params import TwinModels
 
 @njit
 def _record(out, r, t_s, v_msg, i_msg, soc_msg, vp, ms, mo, torque_ref_nm, torque_cmd_nm, vo,
-            throttle, brake):
+            throttle, brake, temperature_c):
     record_battery(out, r, t_s, v_msg, i_msg, soc_msg)
+    record_battery_temperature(out, r, temperature_c)
     record_motor(out, r, vp.wheel_radius_m / vp.sprocket_ratio, ms.theta_m_rad,
                  ms.omega_m_rad_s, mo.torque_e_nm)
     record_currents(out, r, ms.i_d_a, ms.i_q_a)
@@ -69,7 +72,8 @@ def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
     brake = 0.0
     rider_integral_m = 0.0
     rider_dt_s = steps_per_rider * dt_s
-    _record(out, 0, 0.0, v_msg, i_msg, soc_msg, vp, ms, mo, 0.0, 0.0, vo, throttle, brake)
+    _record(out, 0, 0.0, v_msg, i_msg, soc_msg, vp, ms, mo, 0.0, 0.0, vo, throttle, brake,
+            bs.temperature_c)
     r = 1
     for k in range(1, n_steps + 1):
         if (k - 1) % steps_per_rider == 0:
@@ -93,7 +97,7 @@ def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
         before = ms
         ms, mo = motor.step(mp, ms, MotorInputs(co.v_a_v, co.v_b_v, co.v_c_v, before.theta_m_rad),
                             dt_s)
-        bs, v_t = battery.step(bp, bs, i_msg, dt_s)
+        bs, v_t = battery.step_moving(bp, bs, i_msg, dt_s, bike_speed_mps(vp, ms.omega_m_rad_s))
         v_msg = f32(v_t)
         soc_msg = f32(bs.soc)
         add_step_energy(energy, mp, vp, dt_s, battery_power_w(v_msg, i_msg), co.dc_power_w,
@@ -101,7 +105,7 @@ def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
                         ms.omega_m_rad_s, vo.load_torque_nm, vo.slope_force_n)
         if k % record_every == 0:
             _record(out, r, k * dt_s, v_msg, i_msg, soc_msg, vp, ms, mo, cs.torque_ref_nm,
-                    co.torque_cmd_nm, vo, throttle, brake)
+                    co.torque_cmd_nm, vo, throttle, brake, bs.temperature_c)
             r += 1
     set_kinetic_energy(energy, mp, omega0, ms.omega_m_rad_s)
     return r

@@ -5,7 +5,7 @@ A CSV (or .csv.gz) with a header row; our column names, or theirs through `colum
 
 | role | required | optional |
 |---|---|---|
-| battery | time_s (s), current_a (A, + = discharge), voltage_v (V) | soc (0-1) |
+| battery | time_s (s), current_a (A, + = discharge), voltage_v (V) | soc (0-1), temperature_c |
 | vehicle | time_s (s), speed_mps, speed_kmh or motor_rpm | grade_rad, headwind_mps, load_force_n |
 
 `current_sign=-1` flips a cycler's sign (current + = charge); `current_scale`, `voltage_scale`
@@ -28,7 +28,7 @@ from dtwin_ros.io.csv_import import read_csv_columns
 from dtwin_ros.models import metrics
 
 BATTERY_REQUIRED = ('time_s', 'current_a', 'voltage_v')
-BATTERY_OPTIONAL = ('soc',)
+BATTERY_OPTIONAL = ('soc', 'temperature_c')
 SPEED_COLUMNS = ('speed_mps', 'speed_kmh', 'motor_rpm')
 VEHICLE_OPTIONAL = ('grade_rad', 'headwind_mps', 'load_force_n')
 
@@ -81,7 +81,7 @@ def read_measured(path: str | Path, role: str, column_map: dict[str, str] | None
         raise DtwinError(f'{path}: fewer than 2 samples in the window')
     columns: dict[str, np.ndarray] = {}
     for name, values in raw.items():
-        if name in ('soc', 'load_force_n') and np.all(np.isnan(values[window])):
+        if name in ('soc', 'load_force_n', 'temperature_c') and np.all(np.isnan(values[window])):
             continue  # not logged
         if name != 'soc':  # blank SoC cells = not logged at that sample (as dtwin import)
             _finite(path, name, values[window], t_s[window])

@@ -44,6 +44,7 @@ CHANNELS = (
     'load_torque_nm',
     'throttle',  # rider input in force (0-1)
     'brake',  # 1 = electrical brake pressed
+    'battery_temperature_c',  # pack temperature as BatteryState.temperature carries it (float32)
 )
 CH = {name: i for i, name in enumerate(CHANNELS)}
 # Channels held between their updates (rider rate); the others change every fast step.
@@ -66,6 +67,7 @@ _TORQUE_CMD_NM = CH['torque_cmd_nm']
 _LOAD_TORQUE_NM = CH['load_torque_nm']
 _THROTTLE = CH['throttle']
 _BRAKE = CH['brake']
+_BATTERY_TEMPERATURE_C = CH['battery_temperature_c']
 
 ENERGY_KEYS = ('battery', 'dc_bus', 'ac', 'copper', 'friction', 'road', 'slope', 'kinetic',
                'rolling', 'charged')
@@ -92,6 +94,12 @@ def record_battery(out: np.ndarray, col: int, t_s: float, voltage_v: float, curr
     out[_BATTERY_CURRENT_A, col] = current_a
     out[_BATTERY_POWER_W, col] = battery_power_w(voltage_v, current_a)
     out[_SOC, col] = soc
+
+
+@njit
+def record_battery_temperature(out: np.ndarray, col: int, temperature_c: float) -> None:
+    """The pack temperature of one kept step, as carried (float32)."""
+    out[_BATTERY_TEMPERATURE_C, col] = f32(temperature_c)
 
 
 @njit

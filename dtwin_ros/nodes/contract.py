@@ -146,11 +146,17 @@ def battery_status(current_a: float) -> int:
 
 
 def battery_state_bytes(t_ns: int, voltage_v: float, current_a: float, soc: float,
-                        capacity_ah: float) -> bytes:
-    """/battery/state: current_a in paper sign; soc 0-1 (the percentage field, as defined)."""
+                        capacity_ah: float, temperature_c: float = math.nan) -> bytes:
+    """/battery/state: current_a in paper sign; soc 0-1 (the percentage field, as defined);
+    temperature_c the pack temperature, deg C."""
     return wire.encode_battery_state(t_ns, voltage_v, ros_current_a(current_a),
                                      soc * capacity_ah, capacity_ah, soc,
-                                     battery_status(current_a))
+                                     battery_status(current_a), temperature_c)
+
+
+def parse_battery_temperature_c(data: bytes) -> float:
+    """BatteryState.temperature, deg C, as carried (float32)."""
+    return wire.decode_battery_temperature(data)
 
 
 def parse_battery_state(data: bytes) -> tuple[float, float, float]:

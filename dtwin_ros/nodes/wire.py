@@ -91,6 +91,14 @@ def decode_battery_state(data: bytes) -> tuple[float, float, float]:
     return v, i, soc
 
 
+def decode_battery_temperature(data: bytes) -> float:
+    """The temperature field, deg C (float32 widened; NaN when not measured)."""
+    if len(data) == _BATTERY_STATE.size and data[12:16] == _ONE:
+        return _7F32.unpack_from(data, 20)[1]
+    _check(data, 'BatteryState')
+    return _7F32.unpack_from(data, 4 + _align(_after_header(data), 4))[1]
+
+
 # ---- sensor_msgs/JointState with one joint ------------------------------------------------------
 
 def encode_joint_state(t_ns: int, position: float, velocity: float, effort: float,

@@ -34,6 +34,7 @@ from dtwin_ros.models.recording import (
     add_energy_steps,
     battery_power_w,
     record_battery,
+    record_battery_temperature,
     record_currents,
     record_motor,
     record_torques,
@@ -44,6 +45,7 @@ from dtwin_ros.nodes.contract import (
     STREAM_QOS,
     Topic,
     parse_battery_state,
+    parse_battery_temperature_c,
     parse_joint_state,
     parse_joy,
     parse_vector,
@@ -174,6 +176,7 @@ class Recorder(Node):
         v, i, soc = parse_battery_state(msg)
         if k % self.every == 0:
             record_battery(self.out, k // self.every, k * self.dt_s, v, i, soc)
+            record_battery_temperature(self.out, k // self.every, parse_battery_temperature_c(msg))
         if k:
             self._part(k, 0, battery_power_w(v, i))
 

@@ -3,6 +3,9 @@ the pack state it reports.
 
 Step k: /controller/dc_bus stamped k (I_bus[k]) -> step -> /battery/state stamped k.
 Step 0 (published at start): V_t of the rested pack at the initial SoC and V_p, current 0.
+The pack temperature of the thermal model travels in BatteryState.temperature (deg C). The node
+steps it in still air: airflow (battery.heat_transfer_w_per_k_per_mps > 0) needs the bike speed,
+which only the fused engine hands the battery, so the node refuses it.
 """
 
 from __future__ import annotations
@@ -13,7 +16,8 @@ from typing import Any
 
 from sensor_msgs.msg import BatteryState
 
-from dtwin_ros.models.battery import BatteryParams, terminal_voltage
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.models.battery import BatteryParams, terminal_voltage_at
 from dtwin_ros.models.battery import initial_state as model_initial_state
 from dtwin_ros.models.battery import step as model_step
 from dtwin_ros.nodes.contract import Topic, battery_state_bytes, parse_dc_bus
@@ -33,11 +37,16 @@ class BatteryNode(TwinNode):
         self.state_pub = self.add_output(Topic.BATTERY, BatteryState)
 
     def build_model(self, values: dict[str, Any]) -> BatteryParams:
-        return battery_params(TwinConfig(Path('/'), {'battery': values}))
+        params = battery_params(TwinConfig(Path('/'), {'battery': values}))
+        if params.heat_capacity_j_per_k > 0.0 and params.heat_transfer_w_per_k_per_mps > 0.0:
+            raise DtwinError('battery.heat_transfer_w_per_k_per_mps > 0 (airflow with speed) '
+                             'runs on the fused engine only; set it to 0 for the node graph')
+        return params
 
     def publish_initial(self) -> None:
         s = self.state
-        self._publish(0, terminal_voltage(self.model, s.soc, s.v_p_v, 0.0), 0.0)
+        self._publish(0, terminal_voltage_at(self.model, s.soc, s.v_p_v, s.temperature_c, 0.0),
+                      0.0)
 
     def missing(self, k: int) -> str | None:
         return None if k in self.dc_bus.msgs else Topic.DC_BUS
@@ -49,7 +58,8 @@ class BatteryNode(TwinNode):
 
     def _publish(self, k: int, v_t: float, current_a: float) -> None:
         self.state_pub.publish(battery_state_bytes(k * self.dt_ns, v_t, current_a, self.state.soc,
-                                                   self.model.capacity_ah))
+                                                   self.model.capacity_ah,
+                                                   self.state.temperature_c))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -29,12 +29,14 @@ def kernels() -> dict[str, Any]:
     """The compiled functions the nodes, their wire contract and the recorder call, by name."""
     return {
         'battery.step': battery.step, 'battery.terminal_voltage': battery.terminal_voltage,
+        'battery.terminal_voltage_at': battery.terminal_voltage_at,
         'controller.reference': controller.reference, 'controller.step': controller.step,
         'motor.step': motor.step, 'motor.output': motor.output, 'motor.with_load': motor.with_load,
         'vehicle.step': vehicle.step, 'vehicle.distance_m': vehicle.distance_m,
         'vehicle.road_load': vehicle.road_load,  # recorder: the slope force
         **{f'recording.{name}': getattr(recording, name) for name in (
-            'f32', 'battery_power_w', 'record_battery', 'record_motor', 'record_currents',
+            'f32', 'battery_power_w', 'record_battery', 'record_battery_temperature',
+            'record_motor', 'record_currents',
             'record_torques', 'add_energy_steps', 'set_kinetic_energy')},
         # the validator's battery model alone (nodes/validation/scorer.py)
         'run_battery_alone': run_battery_alone, 'battery.ecm_parameters': battery.ecm_parameters,
@@ -52,6 +54,7 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     dt_s = 0.001
     bs = battery.initial_state(m.battery, 0.8)  # battery node
     battery.terminal_voltage(m.battery, bs.soc, bs.v_p_v, 0.0)
+    battery.terminal_voltage_at(m.battery, bs.soc, bs.v_p_v, bs.temperature_c, 0.0)
     battery.step(m.battery, bs, 1.0, dt_s)
     cs = controller.initial_state(m.controller)  # controller node
     cs = controller.reference(m.controller, cs, 0.5, 0.0, 10.0, 0.8)
@@ -69,6 +72,7 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     recording.f32(1.0)  # nodes/contract.py: /controller/dc_bus current
     recording.battery_power_w(72.0, 1.0)
     recording.record_battery(out, 0, 0.0, 72.0, 1.0, 0.8)
+    recording.record_battery_temperature(out, 0, 25.0)
     recording.record_motor(out, 0, 0.07, 1.0, 10.0, 1.0)
     recording.record_currents(out, 0, 0.0, 1.0)
     recording.record_torques(out, 0, 1.0, 1.0)
