@@ -46,6 +46,8 @@ SHARED = {
     'wheel_radius_m': _p('rear wheel radius r_wheel, m'),
     'sprocket_ratio': _p('sprocket ratio N_sprocket'),
     'gross_mass_kg': _p('gross vehicle mass m, kg'),
+    'ambient_temperature_c': Spec(float, 'any', 'ambient (air) temperature of the thermal '
+                                  'models (pack, winding, inverter), deg C', 25.0),
 }
 MOTOR_ELECTRICAL = {
     'r_s_ohm': _p('stator resistance per phase, ohm'),
@@ -76,8 +78,6 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'heat_transfer_w_per_k': Spec(float, 'nonneg', 'h A to the ambient at rest, W/K', 0.0),
         'heat_transfer_w_per_k_per_mps': Spec(float, 'nonneg', 'rise of h A with bike speed '
                                               '(airflow), W/K per m/s', 0.0),
-        'ambient_temperature_c': Spec(float, 'any', 'ambient (air) temperature of the thermal '
-                                      'model, deg C', 25.0),
     },
     'controller': {
         **MOTOR_ELECTRICAL,
@@ -98,6 +98,26 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'current_limit_ki_nm_per_as': Spec(float, 'nonneg', 'current-limit PI K_i, N m/(A s)'),
         'voltage_limit_kp_nm_per_v': Spec(float, 'nonneg', 'voltage-limit PI K_p, N m/V'),
         'voltage_limit_ki_nm_per_vs': Spec(float, 'nonneg', 'voltage-limit PI K_i, N m/(V s)'),
+        'winding_heat_capacity_j_per_k': Spec(float, 'nonneg', 'lumped heat capacity of the '
+                                              'stator winding (thermal observer), J/K; 0 = off',
+                                              0.0),
+        'winding_heat_transfer_w_per_k': Spec(float, 'nonneg', 'winding h A to the ambient, '
+                                              'W/K', 0.0),
+        'inverter_heat_capacity_j_per_k': Spec(float, 'nonneg', 'lumped heat capacity of the '
+                                               'inverter power stage, J/K; 0 = off', 0.0),
+        'inverter_heat_transfer_w_per_k': Spec(float, 'nonneg', 'inverter h A to the ambient, '
+                                               'W/K', 0.0),
+        'winding_derate_start_c': Spec(float, 'any', 'winding temperature where torque '
+                                       'derating starts, deg C', 140.0),
+        'winding_limit_c': Spec(float, 'any', 'winding temperature of zero torque, deg C',
+                                160.0),
+        'inverter_derate_start_c': Spec(float, 'any', 'inverter temperature where torque '
+                                        'derating starts, deg C', 85.0),
+        'inverter_limit_c': Spec(float, 'any', 'inverter temperature of zero torque, deg C',
+                                 100.0),
+        'pack_derate_start_c': Spec(float, 'any', 'pack temperature where torque derating '
+                                    'starts, deg C', 55.0),
+        'pack_limit_c': Spec(float, 'any', 'pack temperature of zero torque, deg C', 65.0),
     },
     'motor': {
         **MOTOR_ELECTRICAL,
@@ -258,7 +278,7 @@ def load_config(path: str | Path = DEFAULT_CONFIG, *more: str | Path) -> TwinCon
                 if spec is not None and spec.check == 'file':
                     map_files[(node, key)] = _resolve_map(value, layer_path, paths[:i])
     for node in NODES:
-        for key, spec in SCHEMA[node].items():
+        for key, spec in {**SHARED, **SCHEMA[node]}.items():
             if spec.default is not None:
                 nodes[node].setdefault(key, spec.default)
         missing = [k for k in {**SHARED, **SCHEMA[node]} if k not in nodes[node]]
@@ -363,10 +383,9 @@ def _thermal(b: dict[str, Any], ocv_path: Path, ocv_table: dict[str, np.ndarray]
     """The thermal fields of BatteryParams; the OCV map's optional dudt_v_per_k column (V/K,
     the entropic coefficient; with several temperatures, the one at the lowest) on its soc axis."""
     out: dict[str, Any] = {
-        'heat_capacity_j_per_k': b['heat_capacity_j_per_k'],
-        'heat_transfer_w_per_k': b['heat_transfer_w_per_k'],
-        'heat_transfer_w_per_k_per_mps': b['heat_transfer_w_per_k_per_mps'],
-        'ambient_c': b['ambient_temperature_c']}
+        **{k: b.get(k, 0.0) for k in ('heat_capacity_j_per_k', 'heat_transfer_w_per_k',
+                                       'heat_transfer_w_per_k_per_mps')},
+        'ambient_c': b.get('ambient_temperature_c', 25.0)}
     if 'dudt_v_per_k' in ocv_table:
         _, _, dudt = _by_temperature(ocv_path, ocv_table, ('dudt_v_per_k',))
         out['dudt_v_per_k'] = np.ascontiguousarray(dudt[0, 0])
@@ -408,6 +427,14 @@ def controller_params(config: TwinConfig) -> ControllerParams:
     mtpa = mtpa_tables(c['lambda_pm_wb'], c['l_d_h'], c['l_q_h'], c['pole_pairs'],
                        c['stator_current_max_a'])
     shaft_per_mps = c['sprocket_ratio'] / c['wheel_radius_m']
+    for part in ('winding', 'inverter', 'pack'):
+        start_c = c.get(f'{part}_derate_start_c', SCHEMA['controller'][f'{part}_derate_start_c']
+                        .default)
+        limit_c = c.get(f'{part}_limit_c', SCHEMA['controller'][f'{part}_limit_c'].default)
+        if not limit_c > start_c:
+            raise DtwinError(f'{config.path}: controller.{part}_limit_c ({limit_c:g}) must be '
+                             f'above {part}_derate_start_c ({start_c:g})')
+    thermal = {k: c.get(k, SCHEMA['controller'][k].default) for k in CONTROLLER_THERMAL}
     return ControllerParams(
         c['r_s_ohm'], c['l_d_h'], c['l_q_h'], c['lambda_pm_wb'], c['pole_pairs'],
         c['current_lag_s'], c['current_feedback_gain'], c['inverter_gain'],
@@ -418,7 +445,14 @@ def controller_params(config: TwinConfig) -> ControllerParams:
         c['current_limit_kp_nm_per_a'], c['current_limit_ki_nm_per_as'],
         c['voltage_limit_kp_nm_per_v'], c['voltage_limit_ki_nm_per_vs'],
         *mtpa, eff_torque, eff_speed, eff,
+        ambient_c=c.get('ambient_temperature_c', 25.0), **{k: thermal[k] for k in thermal},
     )
+
+
+CONTROLLER_THERMAL = ('winding_heat_capacity_j_per_k', 'winding_heat_transfer_w_per_k',
+                      'inverter_heat_capacity_j_per_k', 'inverter_heat_transfer_w_per_k',
+                      'winding_derate_start_c', 'winding_limit_c', 'inverter_derate_start_c',
+                      'inverter_limit_c', 'pack_derate_start_c', 'pack_limit_c')
 
 
 def vehicle_params(config: TwinConfig) -> VehicleParams:

@@ -34,7 +34,6 @@ class ThermalFit(NamedTuple):
     heat_transfer_se_w_per_k: float
     rmse_c: float
     max_error_c: float
-    peak_error_c: float  # predicted peak - measured peak
     predicted_c: np.ndarray  # at each sample
     voltage_v: np.ndarray  # the ECM's V_t at each sample (sample 0: that of sample 1)
     heat_w: float  # mean heat generated, W
@@ -107,6 +106,5 @@ def fit_thermal(params: BatteryParams, time_s: np.ndarray, current_a: np.ndarray
         se = np.full(2, np.nan)
     heat = heat_j / float(time_s[-1] - time_s[0])
     return ThermalFit(c_j, ha_w, float(se[0]), float(se[1]), float(np.sqrt(np.mean(err ** 2))),
-                      float(np.max(np.abs(err))), float(pred.max() - temperature_c.max()),
-                      pred, volts, heat, c_j / ha_w)
+                      float(np.max(np.abs(err))), pred, volts, heat, c_j / ha_w)
 

@@ -20,7 +20,7 @@ from dtwin_ros.characterisation.thermal import fit_thermal
 from dtwin_ros.cli.import_csv import _pairs
 from dtwin_ros.engines.battery_only import rest_soc
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.io.measured import read_measured
+from dtwin_ros.io.measured import read_measured, temperature_score
 from dtwin_ros.params import battery_params, config_layers, load_config
 
 REST_C_RATE = 0.01  # |I| <= C/100 counts as rest for the initial SoC (as component battery)
@@ -73,9 +73,7 @@ def fit(args: argparse.Namespace) -> tuple[dict[str, Any], list[str], dict[str, 
         'heat_transfer_w_per_k': res.heat_transfer_w_per_k,
         'heat_transfer_se_w_per_k': res.heat_transfer_se_w_per_k,
         'time_constant_s': res.time_constant_s, 'mean_heat_w': res.heat_w,
-        'temperature_rmse_c': res.rmse_c, 'temperature_max_error_c': res.max_error_c,
-        'temperature_peak_error_c': res.peak_error_c,
-        'measured_rise_c': float(temp_c.max() - temp_c[0]),
+        **temperature_score(res.predicted_c, temp_c, i_a, REST_C_RATE * params.capacity_ah),
         'voltage_rmse_mv': float(np.sqrt(np.mean(v_err_mv ** 2))),
         'samples': int(t_s.size), 'duration_s': float(t_s[-1] - t_s[0]),
         'notes': measured.notes,
@@ -84,7 +82,8 @@ def fit(args: argparse.Namespace) -> tuple[dict[str, Any], list[str], dict[str, 
                f'h A = {res.heat_transfer_w_per_k:.4g} +- {res.heat_transfer_se_w_per_k:.2g} '
                f'W/K (time constant {res.time_constant_s:.0f} s), mean heat {res.heat_w:.3g} W',
                f'temperature: RMSE {res.rmse_c:.3f} K, max {res.max_error_c:.3f} K, peak '
-               f'{res.peak_error_c:+.3f} K (rise {results["measured_rise_c"]:.2f} K); V_t RMSE '
+               f'{results["temperature_peak_error_c"]:+.3f} K (measured peak '
+               f'{results["temperature_peak_measured_c"]:.2f} C); V_t RMSE '
                f'{results["voltage_rmse_mv"]:.1f} mV']
     if args.mass_kg is not None:
         cp = res.heat_capacity_j_per_k / (args.mass_kg * 1e3)

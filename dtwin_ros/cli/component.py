@@ -5,8 +5,10 @@ fast step, 1 ms by default, uneven sampling and repeated stamps handled); the
 predicted terminal voltage is scored against the measured one at every logged sample: MAE, RMSE,
 largest |error| (mV), NRMSE, Pearson r, and the SoC it ends at. Initial SoC: --initial-soc, else
 the OCV map inverted at the last sample of the rest the log starts with (the paper initialises
-from the first measured voltage, Section 5.2). Engines: fused (one compiled loop of the battery
-kernel) or composed (the battery node with a component player); both give the same V_t up to
+from the first measured voltage, Section 5.2). With a temperature_c column (deg C) the pack
+temperature is scored too (RMSE, peak error = predicted peak - measured peak); with the thermal
+model on it starts at the first measured temperature. Engines: fused (one compiled loop of the
+battery kernel) or composed (the battery node with a component player); both give the same V_t up to
 the float32 of the ROS message.
 
 vehicle: the measured speed drives the vehicle's road-load model (eq. 41-46) at the rider rate;
@@ -30,7 +32,7 @@ from dtwin_ros.cli.component_output import fmt_r, note, pyplot, report, thin, wr
 from dtwin_ros.cli.import_csv import _pairs
 from dtwin_ros.engines.battery_only import rest_soc, run_battery_only
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.io.measured import read_measured, score
+from dtwin_ros.io.measured import read_measured, score, temperature_score
 from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.params import TwinConfig, battery_params, config_layers, load_config, rates
 from dtwin_ros.progress import Progress
@@ -68,7 +70,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         'battery', help='measured current in, terminal voltage scored',
         description='Drive the battery with a measured current and score the terminal voltage. '
         'CSV columns: time_s (s), current_a (A, + = discharge), voltage_v (V), optional soc '
-        '(0-1); other names through --map.', epilog=__doc__.split('\n\n')[1] if __doc__ else None)
+        '(0-1) and temperature_c (deg C); other names through --map.',
+        epilog=__doc__.split('\n\n')[1] if __doc__ else None)
     common(p)
     p.add_argument('--capacity-ah', type=float, help='capacity, A h (default: from --config)')
     p.add_argument('--initial-soc', type=float,
@@ -111,11 +114,18 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
         current_scale=1e-3 if args.current_unit == 'mA' else 1.0,
         voltage_scale=1e-3 if args.voltage_unit == 'mV' else 1.0,
         start_s=args.start_s, duration_s=args.duration_s)
+    temp_meas = measured.columns.get('temperature_c')
+    thermal_on = config.node('battery').get('heat_capacity_j_per_k', 0.0) > 0.0
+    if temp_meas is not None and thermal_on:  # the pack starts at its measured temperature
+        config = config.with_overrides({'battery': {'temperature_c': float(temp_meas[0])}})
     params = battery_params(config)
     dt_s, _ = rates(config)
     t_s, i_a, v_meas = (measured.time_s, measured.columns['current_a'],
                         measured.columns['voltage_v'])
     notes = list(measured.notes)
+    if temp_meas is not None and not thermal_on:
+        notes.append('thermal model off (battery.heat_capacity_j_per_k = 0): the predicted '
+                     f'temperature is the constant {params.temperature_c:g} C')
     notes.append(f'current held over each sample (zero-order hold) onto the {dt_s * 1e3:g} ms '
                  'step')
     if args.initial_soc is not None:
@@ -135,10 +145,12 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
         run_ = run_battery_only(params, t_s, i_a, dt_s, soc0, record_steps=record,
                                 progress=lambda done, total: progress.update(done, total))
         v_pred, soc_pred, steps = run_.voltage_v, run_.soc, run_.steps
+        temp_pred = run_.temperature_c
     else:
         from dtwin_ros.engines.component import run_component
         out = run_component('battery', config, {'current_a': i_a}, t_s, initial_soc=soc0)
         v_pred, soc_pred = out['voltage_v'][record], out['soc'][record]
+        temp_pred = out['temperature_c'][record]
         steps = out['voltage_v'].size - 1
     progress.finish()
     result: dict[str, Any] = {
@@ -150,6 +162,9 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
         'capacity_ah': params.capacity_ah, 'initial_soc_from': soc_from,
     }
     result.update(map_coverage(params, soc_pred, v_pred, v_meas))
+    if temp_meas is not None:
+        result.update(temperature_score(temp_pred, temp_meas, i_a,
+                                        REST_C_RATE * params.capacity_ah))
     if result['samples_outside_map']:
         notes.append(f"{result['samples_outside_map']} samples with the SoC outside the OCV "
                      f"map ({params.soc_axis[0]:.2f}-{params.soc_axis[-1]:.2f}), where V_oc is "
@@ -161,13 +176,17 @@ def _battery(args: argparse.Namespace, config: TwinConfig, column_map: dict[str,
     series = {'time_s': t_s, 'current_a': i_a, 'measured_voltage_v': v_meas,
               'predicted_voltage_v': v_pred, 'error_mv': (v_pred - v_meas) * 1e3,
               'predicted_soc': soc_pred}
+    if temp_meas is not None:
+        series.update(measured_temperature_c=temp_meas, predicted_temperature_c=temp_pred)
     if args.out:
         files = write_outputs(args.out, result, series, battery_plot)
         notes += [f'wrote {f}' for f in files]
     report(args, result, notes, f"V_t: MAE {result['mae_mv']:.1f} mV, RMSE "
            f"{result['rmse_mv']:.1f} mV, max {result['max_mv']:.1f} mV, r {fmt_r(result['r'])}; "
            f"SoC {soc0:.3f} -> {result['soc_end']:.3f} ({result['steps']:,} steps, "
-           f"{args.engine})")
+           f"{args.engine})" + (f"; T: RMSE {result['temperature_rmse_c']:.2f} K, peak "
+                                f"{result['temperature_peak_error_c']:+.2f} K"
+                                if temp_meas is not None else ''))
     return 0
 
 
@@ -186,8 +205,16 @@ def battery_plot(png: Path, series: dict[str, np.ndarray], result: dict[str, Any
     plt = pyplot()
     s = thin(series)
     t_h = (s['time_s'] - s['time_s'][0]) / 3600.0
-    fig, (ax_v, ax_e, ax_i) = plt.subplots(3, 1, figsize=(10, 7), sharex=True,
-                                           gridspec_kw={'height_ratios': [3, 2, 1.4]})
+    has_t = 'measured_temperature_c' in s
+    fig, axes = plt.subplots(3 + has_t, 1, figsize=(10, 7 + 2 * has_t), sharex=True,
+                             gridspec_kw={'height_ratios': [3, 2, 1.4, 2][:3 + has_t]})
+    ax_v, ax_e, ax_i = axes[:3]
+    if has_t:
+        axes[3].plot(t_h, s['measured_temperature_c'], color='0.4', lw=1, label='measured')
+        axes[3].plot(t_h, s['predicted_temperature_c'], color='tab:red', lw=1,
+                     label='predicted')
+        axes[3].set_ylabel('temperature C')
+        axes[3].legend(fontsize=8)
     ax_v.plot(t_h, s['measured_voltage_v'], color='0.4', lw=1, label='measured')
     ax_v.plot(t_h, s['predicted_voltage_v'], color='tab:red', lw=1, label='predicted')
     ax_v.set_ylabel('terminal voltage V')

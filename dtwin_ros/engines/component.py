@@ -3,7 +3,8 @@ fed with recorded signals of its neighbours by a component player
 (nodes/harness/component_player.py).
 
     run_component('battery', config, {'current_a': i_a}, time_s)
-        -> {'time_s', 'voltage_v', 'soc', 'current_a'}  (fast steps 0..n; step 0 = rested pack)
+        -> {'time_s', 'voltage_v', 'soc', 'current_a', 'temperature_c'}  (fast steps 0..n;
+           step 0 = rested pack; temperature_c as BatteryState.temperature carries it)
     run_component('vehicle', config, {'motor_speed_rad_s': w, 'grade_rad': g?,
                                       'headwind_mps': v?, 'motor_position_rad': th?}, time_s)
         -> {'time_s', 'load_torque_nm', 'load_force_n'}  (one per rider step)
@@ -132,6 +133,7 @@ def _spin(role: str, config: TwinConfig, inputs: dict[str, np.ndarray], options:
     rows = np.array([player.outputs[k] for k in steps], dtype=np.float64)
     if role == 'battery':
         return {'time_s': t0_s + options.dt_s * np.array(steps, dtype=np.float64),
-                'voltage_v': rows[:, 0], 'current_a': rows[:, 1], 'soc': rows[:, 2]}
+                'voltage_v': rows[:, 0], 'current_a': rows[:, 1], 'soc': rows[:, 2],
+                'temperature_c': rows[:, 3]}
     return {'time_s': t0_s + options.dt_s * rows[:, 2], 'load_torque_nm': rows[:, 0],
             'load_force_n': rows[:, 1]}

@@ -38,6 +38,7 @@ from dtwin_ros.models.recording import (
     record_currents,
     record_held,
     record_motor,
+    record_thermal,
     record_torques,
     set_kinetic_energy,
 )
@@ -49,9 +50,10 @@ from dtwin_ros.params import TwinModels
 
 @njit
 def _record(out, r, t_s, v_msg, i_msg, soc_msg, vp, ms, mo, torque_ref_nm, torque_cmd_nm, vo,
-            throttle, brake, temperature_c):
+            throttle, brake, temperature_c, cs, derate):
     record_battery(out, r, t_s, v_msg, i_msg, soc_msg)
     record_battery_temperature(out, r, temperature_c)
+    record_thermal(out, r, cs.winding_temperature_c, cs.inverter_temperature_c, derate)
     record_motor(out, r, vp.wheel_radius_m / vp.sprocket_ratio, ms.theta_m_rad,
                  ms.omega_m_rad_s, mo.torque_e_nm)
     record_currents(out, r, ms.i_d_a, ms.i_q_a)
@@ -72,8 +74,9 @@ def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
     brake = 0.0
     rider_integral_m = 0.0
     rider_dt_s = steps_per_rider * dt_s
+    t_msg = f32(bs.temperature_c)
     _record(out, 0, 0.0, v_msg, i_msg, soc_msg, vp, ms, mo, 0.0, 0.0, vo, throttle, brake,
-            bs.temperature_c)
+            bs.temperature_c, cs, 1.0)
     r = 1
     for k in range(1, n_steps + 1):
         if (k - 1) % steps_per_rider == 0:
@@ -92,7 +95,7 @@ def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
             ms = motor.with_load(ms, vo.load_torque_nm)
         cs, co = controller.step(cp, cs, ControllerInputs(
             v_msg, i_msg, soc_msg, mo.i_a_a, mo.i_b_a, mo.i_c_a, ms.theta_m_rad,
-            ms.omega_m_rad_s, 0, True), dt_s)
+            ms.omega_m_rad_s, 0, True, t_msg), dt_s)
         i_msg = f32(co.bus_current_a)
         before = ms
         ms, mo = motor.step(mp, ms, MotorInputs(co.v_a_v, co.v_b_v, co.v_c_v, before.theta_m_rad),
@@ -100,12 +103,13 @@ def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
         bs, v_t = battery.step_moving(bp, bs, i_msg, dt_s, bike_speed_mps(vp, ms.omega_m_rad_s))
         v_msg = f32(v_t)
         soc_msg = f32(bs.soc)
+        t_msg = f32(bs.temperature_c)
         add_step_energy(energy, mp, vp, dt_s, battery_power_w(v_msg, i_msg), co.dc_power_w,
                         co.ac_power_w, before.i_d_a, before.i_q_a, before.omega_m_rad_s,
                         ms.omega_m_rad_s, vo.load_torque_nm, vo.slope_force_n)
         if k % record_every == 0:
             _record(out, r, k * dt_s, v_msg, i_msg, soc_msg, vp, ms, mo, cs.torque_ref_nm,
-                    co.torque_cmd_nm, vo, throttle, brake, bs.temperature_c)
+                    co.torque_cmd_nm, vo, throttle, brake, bs.temperature_c, cs, co.derate)
             r += 1
     set_kinetic_energy(energy, mp, omega0, ms.omega_m_rad_s)
     return r

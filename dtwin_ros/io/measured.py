@@ -120,3 +120,19 @@ def score(predicted: np.ndarray, measured: np.ndarray, unit_scale: float, unit: 
            f'max_{unit}': float(err.max()) * unit_scale, f'range_{unit}': s['range'] * unit_scale,
            'nrmse': s['nrmse'], 'r': s['r']}
     return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
+
+
+def temperature_score(predicted_c: np.ndarray, measured_c: np.ndarray, current_a: np.ndarray,
+                      rest_current_a: float) -> dict[str, float]:
+    """Pack temperature scores, K: RMSE and largest |error| over every sample; the peak error
+    (predicted peak - measured peak) over the samples from the first one that carries current
+    (|I| > rest_current_a), so a log that starts warm from its charge is judged on its ride."""
+    err = np.asarray(predicted_c) - np.asarray(measured_c)
+    moving = np.flatnonzero(np.abs(current_a) > rest_current_a)
+    first = int(moving[0]) if moving.size else 0
+    return {'temperature_rmse_c': float(np.sqrt(np.mean(err ** 2))),
+            'temperature_max_error_c': float(np.max(np.abs(err))),
+            'temperature_peak_error_c': float(np.max(predicted_c[first:])
+                                              - np.max(measured_c[first:])),
+            'temperature_peak_measured_c': float(np.max(measured_c[first:])),
+            'temperature_start_c': float(measured_c[0])}

@@ -7,6 +7,14 @@ constant T_i * K_i). Eq. 15-17 write the same gains with a 2*pi factor, i.e. a b
 1/T_i Hz; `pi_gains_eq15_17` gives them for reference, while the loop uses the eq. 23-24 form that
 Table 4's "desired lag T_i = 0.5 s" describes.
 
+Thermal derating (docs/THERMAL.md): the controller carries lumped winding and inverter
+temperatures (a thermal observer, as sensorless controllers do), C dT/dt = P - hA (T - T_amb), the
+winding heated by eq. 39's copper loss from its feedback currents, the inverter by its own loss
+P_dc - P_ac (the efficiency map); both solved exactly per step. It scales |tau*| after the battery
+limits by the smallest of three linear bands (1 below the start, 0 at the limit): winding,
+inverter and pack temperature (BatteryState.temperature). Heat capacity 0 = that model off (its
+temperature stays at the ambient); with every temperature below its band the factor is exactly 1.
+
 Interface: `initial_state(p)`; `reference(p, state, throttle, brake, omega_m, soc)` at rider steps;
 `step(p, state, ControllerInputs, dt_s) -> (ControllerState, ControllerOutput)` at the fast rate.
 """
@@ -62,6 +70,18 @@ class ControllerParams(NamedTuple):
     eff_torque_axis_nm: np.ndarray
     eff_speed_axis_rpm: np.ndarray
     eff_map: np.ndarray
+    # Thermal observer and derating (module doc); heat capacity 0 = that model off.
+    winding_heat_capacity_j_per_k: float = 0.0
+    winding_heat_transfer_w_per_k: float = 0.0
+    inverter_heat_capacity_j_per_k: float = 0.0
+    inverter_heat_transfer_w_per_k: float = 0.0
+    ambient_c: float = 25.0
+    winding_derate_start_c: float = 140.0  # derate bands: full torque below start, 0 at limit
+    winding_limit_c: float = 160.0
+    inverter_derate_start_c: float = 85.0
+    inverter_limit_c: float = 100.0
+    pack_derate_start_c: float = 55.0
+    pack_limit_c: float = 65.0
 
 
 class ControllerState(NamedTuple):
@@ -70,6 +90,8 @@ class ControllerState(NamedTuple):
     integ_ilim_nm: float  # current-limit PI integrator, N m (<= 0)
     integ_vlim_nm: float  # voltage-limit PI integrator, N m (<= 0)
     torque_ref_nm: float  # tau_ref of Algorithm 1, held between rider steps
+    winding_temperature_c: float  # the observer's stator winding temperature, deg C
+    inverter_temperature_c: float  # inverter (power stage) temperature, deg C
 
 
 class ControllerInputs(NamedTuple):
@@ -86,6 +108,7 @@ class ControllerInputs(NamedTuple):
     omega_m_rad_s: float
     feedback_age_steps: int  # steps the motor feedback is older than k - 1 (0 in lockstep)
     new_feedback: bool  # False: the same feedback as last step (integrators hold)
+    battery_temperature_c: float  # pack temperature as carried, deg C (derating)
 
 
 class ControllerOutput(NamedTuple):
@@ -103,11 +126,45 @@ class ControllerOutput(NamedTuple):
     ac_power_w: float  # 3/2 (v_d i_d + v_q i_q), into the motor
     dc_power_w: float  # drawn from the DC bus
     copper_loss_w: float  # eq. 39 from the controller's R_s and feedback (its estimate only)
+    derate: float  # thermal derating factor applied to |tau*|, 0-1 (1 = none)
 
 
 def initial_state(p: ControllerParams) -> ControllerState:
-    """Integrators empty, no torque requested."""
-    return ControllerState(0.0, 0.0, 0.0, 0.0, 0.0)
+    """Integrators empty, no torque requested, winding and inverter at the ambient."""
+    return ControllerState(0.0, 0.0, 0.0, 0.0, 0.0, p.ambient_c, p.ambient_c)
+
+
+@njit
+def lumped_temperature(temperature_c: float, heat_w: float, c_j_per_k: float,
+                       h_a_w_per_k: float, ambient_c: float, dt_s: float) -> float:
+    """C dT/dt = P - hA (T - T_amb) over dt with P held (exact); C = 0: the model is off."""
+    if c_j_per_k <= 0.0:
+        return temperature_c
+    if h_a_w_per_k <= 0.0:
+        return temperature_c + heat_w * dt_s / c_j_per_k
+    t_inf_c = ambient_c + heat_w / h_a_w_per_k
+    return t_inf_c + (temperature_c - t_inf_c) * math.exp(-h_a_w_per_k * dt_s / c_j_per_k)
+
+
+@njit
+def derate_band(temperature_c: float, start_c: float, limit_c: float) -> float:
+    """1 below start, 0 at and above limit, linear between (a controller's derating curve)."""
+    if temperature_c <= start_c:
+        return 1.0
+    if temperature_c >= limit_c:
+        return 0.0
+    return (limit_c - temperature_c) / (limit_c - start_c)
+
+
+@njit
+def derate_factor(p: ControllerParams, winding_c: float, inverter_c: float,
+                  pack_c: float) -> float:
+    """The smallest of the winding, inverter and pack bands (a NaN pack temperature: none)."""
+    f = min(derate_band(winding_c, p.winding_derate_start_c, p.winding_limit_c),
+            derate_band(inverter_c, p.inverter_derate_start_c, p.inverter_limit_c))
+    if pack_c == pack_c:
+        f = min(f, derate_band(pack_c, p.pack_derate_start_c, p.pack_limit_c))
+    return f
 
 
 def pi_gains_eq15_17(
@@ -234,7 +291,8 @@ def reference(
 ) -> ControllerState:
     """The state with a new torque reference (Algorithm 1), at a rider step."""
     return ControllerState(s.integ_d_as, s.integ_q_as, s.integ_ilim_nm, s.integ_vlim_nm,
-                           torque_reference(p, throttle, brake, omega_m_rad_s, soc))
+                           torque_reference(p, throttle, brake, omega_m_rad_s, soc),
+                           s.winding_temperature_c, s.inverter_temperature_c)
 
 
 @njit
@@ -259,6 +317,10 @@ def step(
         p, s.torque_ref_nm, u.bus_current_a, bus_voltage_v, u.soc, s.integ_ilim_nm,
         s.integ_vlim_nm, dt_s,
     )
+    derate = derate_factor(p, s.winding_temperature_c, s.inverter_temperature_c,
+                           u.battery_temperature_c)
+    if derate < 1.0:
+        torque_cmd *= derate
     v_s_max = bus_voltage_v / SQRT3  # space-vector modulation limit
     i_d_ref, i_q_ref = current_references(p, torque_cmd, omega_e, v_s_max)
     # Model-based PI current controllers (eq. 23-24).
@@ -291,9 +353,16 @@ def step(
     dc_power = ac_power / eff if ac_power >= 0.0 else ac_power * eff
     i_bus = dc_power / bus_voltage_v
     copper_w = copper_loss_w(p, i_d, i_q)  # eq. 39 with the controller's R_s
-    state = ControllerState(integ_d, integ_q, integ_ilim, integ_vlim, s.torque_ref_nm)
+    winding_c = lumped_temperature(s.winding_temperature_c, copper_w,
+                                   p.winding_heat_capacity_j_per_k,
+                                   p.winding_heat_transfer_w_per_k, p.ambient_c, dt_s)
+    inverter_c = lumped_temperature(s.inverter_temperature_c, dc_power - ac_power,
+                                    p.inverter_heat_capacity_j_per_k,
+                                    p.inverter_heat_transfer_w_per_k, p.ambient_c, dt_s)
+    state = ControllerState(integ_d, integ_q, integ_ilim, integ_vlim, s.torque_ref_nm, winding_c,
+                            inverter_c)
     out = ControllerOutput(
         v_a, v_b, v_c, i_bus, torque_cmd, i_d_ref, i_q_ref, i_d, i_q, v_d, v_q, ac_power, dc_power,
-        copper_w,
+        copper_w, derate,
     )
     return state, out

@@ -45,6 +45,9 @@ CHANNELS = (
     'throttle',  # rider input in force (0-1)
     'brake',  # 1 = electrical brake pressed
     'battery_temperature_c',  # pack temperature as BatteryState.temperature carries it (float32)
+    'winding_temperature_c',  # the controller's winding temperature (thermal observer)
+    'inverter_temperature_c',
+    'torque_derate',  # thermal derating factor on |tau*|, 0-1 (1 = none)
 )
 CH = {name: i for i, name in enumerate(CHANNELS)}
 # Channels held between their updates (rider rate); the others change every fast step.
@@ -68,6 +71,9 @@ _LOAD_TORQUE_NM = CH['load_torque_nm']
 _THROTTLE = CH['throttle']
 _BRAKE = CH['brake']
 _BATTERY_TEMPERATURE_C = CH['battery_temperature_c']
+_WINDING_TEMPERATURE_C = CH['winding_temperature_c']
+_INVERTER_TEMPERATURE_C = CH['inverter_temperature_c']
+_TORQUE_DERATE = CH['torque_derate']
 
 ENERGY_KEYS = ('battery', 'dc_bus', 'ac', 'copper', 'friction', 'road', 'slope', 'kinetic',
                'rolling', 'charged')
@@ -100,6 +106,15 @@ def record_battery(out: np.ndarray, col: int, t_s: float, voltage_v: float, curr
 def record_battery_temperature(out: np.ndarray, col: int, temperature_c: float) -> None:
     """The pack temperature of one kept step, as carried (float32)."""
     out[_BATTERY_TEMPERATURE_C, col] = f32(temperature_c)
+
+
+@njit
+def record_thermal(out: np.ndarray, col: int, winding_c: float, inverter_c: float,
+                   derate: float) -> None:
+    """The controller's winding and inverter temperatures and its derating of one kept step."""
+    out[_WINDING_TEMPERATURE_C, col] = winding_c
+    out[_INVERTER_TEMPERATURE_C, col] = inverter_c
+    out[_TORQUE_DERATE, col] = derate
 
 
 @njit

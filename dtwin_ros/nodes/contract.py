@@ -46,6 +46,7 @@ class Topic:
     PHASE_VOLTAGES = '/controller/phase_voltages'
     TORQUE = '/controller/torque'
     POWER = '/controller/power'
+    THERMAL = '/controller/thermal'
     PHASE_CURRENTS = '/motor/phase_currents'
     JOINT = '/motor/joint_state'
     DQ = '/motor/dq_currents'
@@ -77,6 +78,7 @@ READERS: dict[str, tuple[str, ...]] = {
     Topic.PHASE_VOLTAGES: ('motor',),
     Topic.TORQUE: ('recorder',),
     Topic.POWER: ('recorder',),
+    Topic.THERMAL: ('recorder',),
     Topic.PHASE_CURRENTS: ('controller',),
     Topic.JOINT: ('controller', 'vehicle', 'recorder'),
     Topic.DQ: ('recorder',),
@@ -87,7 +89,8 @@ READERS: dict[str, tuple[str, ...]] = {
 PRODUCER: dict[str, str] = {
     Topic.RIDER: 'source', Topic.GRADE: 'source', Topic.WIND: 'source', Topic.CLOCK: 'source',
     Topic.BATTERY: 'battery', Topic.DC_BUS: 'controller', Topic.PHASE_VOLTAGES: 'controller',
-    Topic.TORQUE: 'controller', Topic.POWER: 'controller', Topic.PHASE_CURRENTS: 'motor',
+    Topic.TORQUE: 'controller', Topic.POWER: 'controller', Topic.THERMAL: 'controller',
+    Topic.PHASE_CURRENTS: 'motor',
     Topic.JOINT: 'motor', Topic.DQ: 'motor', Topic.LOAD: 'vehicle', Topic.ODOM: 'vehicle',
 }
 

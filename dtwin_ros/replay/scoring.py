@@ -39,6 +39,7 @@ from dtwin_ros.models import metrics
 from dtwin_ros.models.battery_alone import BatteryAlone
 from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import RunResult
+from dtwin_ros.models.thermal_report import THERMAL_CHANNELS, thermal_summary
 from dtwin_ros.nodes.validation.scorer import Scorer
 from dtwin_ros.params import TwinConfig, battery_params
 from dtwin_ros.replay.prepare import RPM_PER_RAD_S, PreparedTrip
@@ -189,6 +190,7 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
     report['breakdown'] = {**energy_breakdown(result.energy_j, battery_params(prepared.config),
                                               float(result['soc'][0]), float(result['soc'][-1])),
                            'covers_s': float(result['time_s'][-1])}
+    report['thermal'] = thermal_summary({name: result[name] for name in THERMAL_CHANNELS})
     return report
 
 
@@ -207,6 +209,7 @@ def empty_report(prepared: PreparedTrip, engine: str) -> dict[str, Any]:
                 'initial_soc_source': prepared.initial_soc_source},
         'source': prepared.source, 'duration_s': float(prepared.duration_s), 'compared_s': 0.0,
         'span': span_info(0.0, prepared.duration_s, prepared.rider_period_s), 'complete': False,
+        'thermal': dict.fromkeys(REPORT_KEYS['thermal'] or ()),
     }
     return nothing
 
@@ -216,4 +219,6 @@ REPORT_KEYS: dict[str, tuple[str, ...] | None] = {
     **{key: SCORE_KEYS for key in SIGNALS}, 'energy': ENERGY_KEYS,
     'soc': ('predicted_change_pct', 'measured_change_pct'),
     'span': ('compared_s', 'rider_steps', 'short', 'note'), 'complete': None,
+    'thermal': ('battery_peak_c', 'winding_peak_c', 'inverter_peak_c', 'derated_s',
+                'derate_min'),
 }

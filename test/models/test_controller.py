@@ -22,7 +22,7 @@ from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 
 
 def feedback(i_abc, theta, omega, age=0, new=True, v_bus=80.0, i_bus=0.0, soc=0.5):
-    return ControllerInputs(v_bus, i_bus, soc, *i_abc, theta, omega, age, new)
+    return ControllerInputs(v_bus, i_bus, soc, *i_abc, theta, omega, age, new, 25.0)
 
 
 def with_reference(cp, torque_nm):

@@ -49,12 +49,19 @@ def header(t_ns: int) -> dict[str, Any]:
     return {'header': {'stamp': {'sec': sec, 'nsec': nsec}}, 't_s': t_ns / NS_PER_S}
 
 
-def battery_json(voltage_v: float, current_a: float, soc: float) -> dict[str, Any]:
-    """current_a in the paper's sign (+ = discharging); soc 0-1 or NaN."""
+def battery_json(voltage_v: float, current_a: float, soc: float,
+                 temperature_c: float = math.nan) -> dict[str, Any]:
+    """current_a in the paper's sign (+ = discharging); soc 0-1 or NaN; temperature deg C."""
     soc_value = _num(soc)
     return {'voltage_v': _num(voltage_v), 'current_a': _num(current_a),
             'power_w': _num(voltage_v * current_a), 'soc': soc_value,
-            'soc_pct': None if soc_value is None else 100.0 * soc_value}
+            'soc_pct': None if soc_value is None else 100.0 * soc_value,
+            'temperature_c': _num(temperature_c)}
+
+
+def thermal_json(winding_c: float, inverter_c: float, derate: float) -> dict[str, Any]:
+    return {'winding_temperature_c': _num(winding_c), 'inverter_temperature_c': _num(inverter_c),
+            'torque_derate': _num(derate)}
 
 
 def motor_json(speed_rad_s: float, torque_nm: float = math.nan) -> dict[str, Any]:
@@ -85,7 +92,7 @@ def rider_json(throttle: float, brake: float) -> dict[str, Any]:
 
 def battery_fields(msg: Any) -> dict[str, Any]:
     return battery_json(float(msg.voltage), paper_current_a(float(msg.current)),
-                        float(msg.percentage))
+                        float(msg.percentage), float(msg.temperature))
 
 
 def joint_fields(msg: Any) -> dict[str, Any]:
@@ -99,6 +106,10 @@ def dq_fields(msg: Any) -> dict[str, Any]:
 
 def torque_fields(msg: Any) -> dict[str, Any]:
     return torque_json(msg.vector.x, msg.vector.y)
+
+
+def thermal_fields(msg: Any) -> dict[str, Any]:
+    return thermal_json(msg.vector.x, msg.vector.y, msg.vector.z)
 
 
 def odom_fields(msg: Any) -> dict[str, Any]:
@@ -180,7 +191,8 @@ BATTERY_FIELDS = {'voltage_v': 'terminal voltage V_t, V',
                   'current_a': 'battery current, A (+ = discharging, paper sign)',
                   'power_w': 'battery power V_t * I, W (+ = discharging)',
                   'soc': 'state of charge, fraction 0-1 (absent when not logged)',
-                  'soc_pct': 'state of charge, %'}
+                  'soc_pct': 'state of charge, %',
+                  'temperature_c': 'pack temperature, deg C (absent when not logged)'}
 MOTOR_FIELDS = {'speed_rad_s': 'mechanical motor speed, rad/s',
                 'speed_rpm': 'mechanical motor speed, rpm',
                 'torque_nm': 'electromagnetic torque tau_e, N m (absent when not logged)'}
@@ -202,6 +214,10 @@ FEEDS: tuple[Feed, ...] = (
          {'torque_ref_nm': 'Algorithm 1 torque reference, N m',
           'torque_cmd_nm': 'torque command after battery limiting, N m'}, torque_fields,
          drives_clock=True),
+    Feed('/controller/thermal', ('geometry_msgs.msg', 'Vector3Stamped'), 'dtwin.Thermal',
+         {'winding_temperature_c': 'winding temperature (controller thermal observer), deg C',
+          'inverter_temperature_c': 'inverter temperature, deg C',
+          'torque_derate': 'thermal torque derating factor, 0-1 (1 = none)'}, thermal_fields),
     Feed('/vehicle/odom', ('nav_msgs.msg', 'Odometry'), 'dtwin.Odometry',
          {'speed_mps': 'bike speed, m/s', 'speed_kmh': 'bike speed, km/h',
           'distance_m': 'distance travelled, m'}, odom_fields, drives_clock=True),
@@ -220,7 +236,8 @@ FEEDS: tuple[Feed, ...] = (
 )
 # The fast loop's outputs (1 kHz): decimated to rate_hz. Every other topic is 50 Hz or slower
 # (trip bags log at ~50 Hz with jittered stamps) and is served as it comes.
-FAST_TOPICS = ('/battery/state', '/motor/joint_state', '/motor/dq_currents', '/controller/torque')
+FAST_TOPICS = ('/battery/state', '/motor/joint_state', '/motor/dq_currents', '/controller/torque',
+               '/controller/thermal')
 GPS_TOPIC = '/gps/fix'  # sensor_msgs/NavSatFix -> foxglove.LocationFix
 CLOCK_TOPIC = '/clock'  # rosgraph_msgs/Clock -> the broadcast sim time
 

@@ -44,6 +44,7 @@ from dtwin_ros.nodes.dashboard.feed import (
     odom_json,
     present,
     rider_json,
+    thermal_json,
     torque_json,
 )
 from dtwin_ros.nodes.dashboard.front import SubprotocolFront
@@ -165,12 +166,16 @@ class DashboardServer:
 # Recorded channels (models/run.CHANNELS) -> served topic and its JSON builder.
 RECORD_FEEDS: tuple[tuple[str, Callable[[np.ndarray], dict[str, Any]]], ...] = (
     ('/battery/state', lambda c: battery_json(c[CH['battery_voltage_v']],
-                                              c[CH['battery_current_a']], c[CH['soc']])),
+                                              c[CH['battery_current_a']], c[CH['soc']],
+                                              c[CH['battery_temperature_c']])),
     ('/motor/joint_state', lambda c: motor_json(c[CH['motor_speed_rad_s']],
                                                 c[CH['motor_torque_nm']])),
     ('/motor/dq_currents', lambda c: dq_json(c[CH['i_d_a']], c[CH['i_q_a']])),
     ('/controller/torque', lambda c: torque_json(c[CH['torque_ref_nm']],
                                                  c[CH['torque_cmd_nm']])),
+    ('/controller/thermal', lambda c: thermal_json(c[CH['winding_temperature_c']],
+                                                   c[CH['inverter_temperature_c']],
+                                                   c[CH['torque_derate']])),
     ('/vehicle/odom', lambda c: odom_json(c[CH['vehicle_speed_mps']], c[CH['distance_m']])),
     # held inputs: the recorder's array has them once their message arrived (see held_ready)
     ('/vehicle/load', lambda c: load_json(c[CH['load_torque_nm']])),

@@ -30,6 +30,7 @@ from dtwin_ros.nodes.contract import (
     fill_vector,
     joint_state_bytes,
     parse_battery_state,
+    parse_battery_temperature_c,
     raw_stamp_ns,
     set_stamp,
     stamp_ns,
@@ -112,7 +113,7 @@ class ComponentPlayer(Node):
 
     def _on_battery(self, msg: bytes) -> None:
         k = raw_stamp_ns(msg) // self.dt_ns
-        self._got(k, parse_battery_state(msg))
+        self._got(k, (*parse_battery_state(msg), parse_battery_temperature_c(msg)))
 
     # ---- vehicle ------------------------------------------------------------------------------
 

@@ -37,6 +37,7 @@ from dtwin_ros.models.recording import (
     record_battery_temperature,
     record_currents,
     record_motor,
+    record_thermal,
     record_torques,
     set_kinetic_energy,
 )
@@ -99,7 +100,7 @@ class Recorder(Node):
         self._t_first_s = math.nan
         self._t_last_s = math.nan
         self.complete = {Topic.BATTERY: False, Topic.JOINT: False, Topic.DQ: False,
-                         Topic.TORQUE: False, Topic.POWER: False}
+                         Topic.TORQUE: False, Topic.POWER: False, Topic.THERMAL: False}
         self._subs: dict[str, tuple[Any, Any]] = {}  # topic: (subscription, callback)
         for topic, msg_type, callback, raw in (
                 (Topic.BATTERY, BatteryState, self._on_battery, True),
@@ -107,6 +108,7 @@ class Recorder(Node):
                 (Topic.DQ, Vector3Stamped, self._on_dq, True),
                 (Topic.TORQUE, Vector3Stamped, self._on_torque, True),
                 (Topic.POWER, Vector3Stamped, self._on_power, True),
+                (Topic.THERMAL, Vector3Stamped, self._on_thermal, True),
                 (Topic.LOAD, WrenchStamped, self._on_load, False),
                 (Topic.RIDER, Joy, self._on_rider, False),
                 (Topic.GRADE, Vector3Stamped, self._on_grade, False)):
@@ -208,6 +210,11 @@ class Recorder(Node):
         if k >= 0 and k % self.every == 0:
             tau_ref, tau_cmd, _ = parse_vector(msg)
             record_torques(self.out, k // self.every, tau_ref, tau_cmd)
+
+    def _on_thermal(self, msg: bytes) -> None:
+        k = self._step_of(Topic.THERMAL, msg)
+        if k >= 0 and k % self.every == 0:
+            record_thermal(self.out, k // self.every, *parse_vector(msg))
 
     def _on_power(self, msg: bytes) -> None:
         k = self._step_of(Topic.POWER, msg)

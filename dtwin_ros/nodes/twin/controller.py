@@ -4,8 +4,10 @@ limiting (dtwin_ros.models.controller) between the pack, the rider and the motor
 Step k needs /battery/state, /motor/joint_state and /motor/phase_currents stamped k-1 and, at rider
 steps ((k-1) % steps_per_rider == 0), /rider/input stamped t_{k-1}. It publishes stamped k:
 /controller/phase_voltages, /controller/dc_bus (I_bus[k], ROS sign, and the bus voltage used),
-/controller/torque (x = tau_ref, y = tau_cmd N m) and /controller/power (x = P_dc, y = P_ac,
-z = P_copper W, the controller's estimates).
+/controller/torque (x = tau_ref, y = tau_cmd N m), /controller/power (x = P_dc, y = P_ac,
+z = P_copper W, the controller's estimates) and /controller/thermal (x = winding, y = inverter
+temperature deg C, z = the thermal derating factor 0-1; also stamped 0 at the start). The pack
+temperature for derating comes in /battery/state's temperature field.
 
 Real time: the battery state is the latest (zero-order hold). The motor feedback is the newest
 step s for which both /motor/joint_state and /motor/phase_currents have arrived (an angle and
@@ -31,6 +33,7 @@ from dtwin_ros.nodes.contract import (
     Topic,
     dc_bus_bytes,
     parse_battery_state,
+    parse_battery_temperature_c,
     parse_joint_state,
     parse_joy,
     parse_vector,
@@ -56,6 +59,7 @@ class ControllerNode(TwinNode):
         self.dc_bus_pub = self.add_output(Topic.DC_BUS, BatteryState)
         self.torque_pub = self.add_output(Topic.TORQUE, Vector3Stamped)
         self.power_pub = self.add_output(Topic.POWER, Vector3Stamped)
+        self.thermal_pub = self.add_output(Topic.THERMAL, Vector3Stamped)
         self.feedback_step = -1  # real time: step of the motor feedback used last
         self.stale_feedback = 0  # real time: steps whose feedback was older than k - 1
         self.held_integrators = 0  # real time: steps without new feedback
@@ -99,7 +103,8 @@ class ControllerNode(TwinNode):
 
     def step(self, k: int) -> None:
         j = k - 1
-        v_bus, i_bus, soc = parse_battery_state(self.take(self.battery, j))
+        battery_msg = self.take(self.battery, j)
+        v_bus, i_bus, soc = parse_battery_state(battery_msg)
         if self.options.realtime:
             theta, omega, i_a, i_b, i_c, age, fresh = self._realtime_feedback(k)
             rider = self.rider.take_latest() if self.rider.fresh else None
@@ -112,13 +117,23 @@ class ControllerNode(TwinNode):
         if rider is not None:  # Algorithm 1 at the rider rate
             self.state = reference(p, self.state, *parse_joy(rider), omega, soc)
         self.state, co = model_step(p, self.state, ControllerInputs(
-            v_bus, i_bus, soc, i_a, i_b, i_c, theta, omega, age, fresh), self.dt_s)
+            v_bus, i_bus, soc, i_a, i_b, i_c, theta, omega, age, fresh,
+            parse_battery_temperature_c(battery_msg)), self.dt_s)
         t_ns = k * self.dt_ns
         self.voltage_pub.publish(vector_bytes(t_ns, co.v_a_v, co.v_b_v, co.v_c_v))
         self.dc_bus_pub.publish(dc_bus_bytes(t_ns, v_bus, co.bus_current_a))
         self.torque_pub.publish(vector_bytes(t_ns, self.state.torque_ref_nm, co.torque_cmd_nm,
                                              0.0))
         self.power_pub.publish(vector_bytes(t_ns, co.dc_power_w, co.ac_power_w, co.copper_loss_w))
+        self._publish_thermal(t_ns, co.derate)
+
+    def publish_initial(self) -> None:
+        self._publish_thermal(0, 1.0)
+
+    def _publish_thermal(self, t_ns: int, derate: float) -> None:
+        s = self.state
+        self.thermal_pub.publish(vector_bytes(t_ns, s.winding_temperature_c,
+                                              s.inverter_temperature_c, derate))
 
     def counters(self) -> dict[str, int]:
         counts = super().counters()

@@ -36,7 +36,7 @@ def kernels() -> dict[str, Any]:
         'vehicle.road_load': vehicle.road_load,  # recorder: the slope force
         **{f'recording.{name}': getattr(recording, name) for name in (
             'f32', 'battery_power_w', 'record_battery', 'record_battery_temperature',
-            'record_motor', 'record_currents',
+            'record_thermal', 'record_motor', 'record_currents',
             'record_torques', 'add_energy_steps', 'set_kinetic_energy')},
         # the validator's battery model alone (nodes/validation/scorer.py)
         'run_battery_alone': run_battery_alone, 'battery.ecm_parameters': battery.ecm_parameters,
@@ -59,7 +59,7 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     cs = controller.initial_state(m.controller)  # controller node
     cs = controller.reference(m.controller, cs, 0.5, 0.0, 10.0, 0.8)
     controller.step(m.controller, cs, controller.ControllerInputs(
-        72.0, 1.0, 0.8, 0.0, 0.0, 0.0, 0.0, 10.0, 0, True), dt_s)
+        72.0, 1.0, 0.8, 0.0, 0.0, 0.0, 0.0, 10.0, 0, True, 25.0), dt_s)
     ms = motor.initial_state(m.motor, 10.0)  # motor node
     motor.output(m.motor, ms)
     ms = motor.with_load(ms, 1.0)
@@ -73,6 +73,7 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     recording.battery_power_w(72.0, 1.0)
     recording.record_battery(out, 0, 0.0, 72.0, 1.0, 0.8)
     recording.record_battery_temperature(out, 0, 25.0)
+    recording.record_thermal(out, 0, 25.0, 25.0, 1.0)
     recording.record_motor(out, 0, 0.07, 1.0, 10.0, 1.0)
     recording.record_currents(out, 0, 0.0, 1.0)
     recording.record_torques(out, 0, 1.0, 1.0)
