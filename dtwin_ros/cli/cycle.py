@@ -32,6 +32,7 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.cycle import cycle_drive, read_cycle
 from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import DriveInputs, RunResult
+from dtwin_ros.models.thermal_report import THERMAL_CHANNELS, thermal_summary
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.progress import Progress
 from dtwin_ros.replay.reports.cycle_outputs import (
@@ -170,6 +171,7 @@ def make_report(name: str, engine: str, result: RunResult, trace_mps: np.ndarray
         'breakdown': energy_breakdown(result.energy_j, models.battery, float(soc[0]),
                                       float(soc[-1])),
         'range_km': range_km,
+        'thermal': thermal_summary({name: result[name] for name in THERMAL_CHANNELS}),
         'range': {'usable_estimate_km': range_km, 'to_cutoff_km': None},
         'distance_km': m['distance_km'],
         'gross_mass_kg': m['gross_mass_kg'],

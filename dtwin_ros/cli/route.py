@@ -28,6 +28,7 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.route_input import OURS, RouteFixes, parse_map, read_route
 from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import RunResult
+from dtwin_ros.models.thermal_report import THERMAL_CHANNELS, thermal_summary
 from dtwin_ros.params import TwinConfig, build_models, rates
 from dtwin_ros.progress import Progress
 from dtwin_ros.replay.reports.route_html import profile_csv, render_route_html
@@ -99,6 +100,7 @@ def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: Run
         'notes': [*fixes.notes, *profile.notes],
         'breakdown': energy_breakdown(result.energy_j, bp, float(soc[0]), float(soc[-1])),
         'trace': trace_verdict(speed_error_kmh, float(result['time_s'][1] - result['time_s'][0])),
+        'thermal': thermal_summary({name: result[name] for name in THERMAL_CHANNELS}),
     }
     if report['trace']['trace_missed']:
         report['notes'].append(f'the twin missed the recorded speed: '

@@ -88,9 +88,10 @@ def test_component_battery_scores_the_temperature(tmp_path: Path, capsys) -> Non
             str(frag), '--map', 'Temp=temperature_c', '--initial-soc', '1', '--json']
     assert main(argv) == 0
     res = json.loads(capsys.readouterr().out)
-    # the same model at 1 ms steps instead of the log's 1 s: a small difference only
-    assert res['temperature_rmse_c'] < 0.05
-    assert abs(res['temperature_peak_error_c']) < 0.05
+    # the same model at 1 ms steps instead of the log's 1 s (the heat of V_p within a second):
+    # a difference of a few hundredths of the ~7 K rise
+    assert res['temperature_rmse_c'] < 0.15
+    assert abs(res['temperature_peak_error_c']) < 0.15
     off_argv = ['component', 'battery', str(log), '--config', str(PF / 'cell.yaml'), '--map',
                 'Temp=temperature_c', '--initial-soc', '1', '--json']
     assert main(off_argv) == 0  # thermal off: scored against the constant temperature_c

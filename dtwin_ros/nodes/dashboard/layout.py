@@ -52,12 +52,17 @@ PLOTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
     'Plot!road': ('Road grade, % and rider input', [
         ('/road/grade.grade_pct', 'grade %'), ('/rider/input.throttle', 'throttle 0-1'),
         ('/rider/input.brake', 'brake')]),
+    'Plot!thermal': ('Temperatures, deg C', [
+        ('/telemetry/battery.temperature_c', 'measured pack'),
+        ('/battery/state.temperature_c', 'pack'),
+        ('/controller/thermal.winding_temperature_c', 'winding'),
+        ('/controller/thermal.inverter_temperature_c', 'inverter')]),
 }
 MAP_ID = 'map!gps'
 METRICS_ID = 'RawMessages!metrics'
 ROWS = (('Plot!voltage', 'Plot!power', 'Plot!speed'),
         ('Plot!current', 'Plot!soc', 'Plot!torque'),
-        ('Plot!dq', 'Plot!vehicle', 'Plot!road'),
+        ('Plot!dq', 'Plot!vehicle', 'Plot!road', 'Plot!thermal'),
         (MAP_ID, 'Plot!scores', METRICS_ID))
 
 
