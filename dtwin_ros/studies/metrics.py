@@ -11,7 +11,9 @@ the ride's time), the breakdown (models/breakdown.py: aero_wh ... regen_wh), and
 the range by riding the ride down to the pack's cut-off (studies/cutoff.py: range_km,
 range_cutoff_km, range_laps, range_stop, range_ocv_wh, range_soc_end, range_voltage_end_v;
 without it the same keys, NaN, range_stop 'not computed'), next to the old estimate
-usable_range_km (usable pack Wh over the ride's OCV-side Wh, cli/ride.py's rule). No run time
+usable_range_km (usable pack Wh over the ride's OCV-side Wh, cli/ride.py's rule), and the heat
+(models/thermal_report.py: battery_peak_c, battery_mean_c, winding_peak_c, inverter_peak_c,
+derated_s; constant temperatures and 0 s with the thermal models off). No run time
 in the dict (it would break the bit-for-bit rule): time the call to measure it.
 
 performance_metrics: full throttle (1.0) from rest on a flat road in still air for PERF_DURATION_S
@@ -29,6 +31,7 @@ import numpy as np
 
 from dtwin_ros.models.breakdown import BREAKDOWN_TERMS, energy_breakdown, ocv_energy_wh
 from dtwin_ros.models.run import DriveInputs, RunResult
+from dtwin_ros.models.thermal_report import THERMAL_CHANNELS, thermal_summary
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.studies.cutoff import NO_RANGE, range_to_cutoff
 from dtwin_ros.studies.loading import LoadedRide, fused_run, load_ride
@@ -40,6 +43,8 @@ CURRENT_LIMIT_BAND = 0.02  # "at the limit": I >= (1 - 2 %) * bus_current_upper_
 PERF_DURATION_S = 120.0  # long enough for the Roam Air to settle at its top speed
 TOP_WINDOW_S = 5.0
 USABLE_SOC = (0.1, 1.0)  # the old estimate's window (cli/ride.py)
+THERMAL_KEYS = ('battery_peak_c', 'battery_mean_c', 'winding_peak_c', 'inverter_peak_c',
+                'derated_s')  # models/thermal_report.py
 
 
 def record_every(config: TwinConfig) -> int:
@@ -62,6 +67,7 @@ def run_metrics(result: RunResult, trace_mps: np.ndarray, models: TwinModels,
     soc = result['soc']
     breakdown = energy_breakdown(result.energy_j, models.battery, float(soc[0]), float(soc[-1]))
     usable_wh = ocv_energy_wh(models.battery, *USABLE_SOC)
+    summary = thermal_summary({name: result[name] for name in THERMAL_CHANNELS})
     ocv_wh = breakdown['ocv_side_wh']
     return {
         'distance_km': distance_km,
@@ -82,6 +88,7 @@ def run_metrics(result: RunResult, trace_mps: np.ndarray, models: TwinModels,
         'usable_range_km': (distance_km * usable_wh / ocv_wh if ocv_wh > 0 and distance_km > 0
                             else math.nan),
         'gross_mass_kg': float(config.node('vehicle')['gross_mass_kg']),
+        **{key: summary[key] for key in THERMAL_KEYS},
     }
 
 
