@@ -327,3 +327,28 @@ def test_out_of_order_rows_are_sorted_and_counted(tmp_path: Path) -> None:
     assert log.time_s.tolist() == [0, 1, 2, 3] and log.voltage_v[-1] == 3.79
     assert any('1 out-of-order time stamps: rows sorted' in n for n in log.notes)
     assert any('1 repeated time stamps: kept the last row' in n for n in log.notes)
+
+
+def test_min_pulse_s_reaches_unevenly_logged_per_soc_files(tmp_path: Path) -> None:
+    """A per-SoC directory logged unevenly (1 s at rest, 0.1 s in the pulse) whose pulse is cut
+    short at 1.5 s, as a cycler's cut-off does: refused by default, fitted with a shorter
+    --min-pulse-s (the option reaches the per-file fit)."""
+    from dtwin_ros.characterisation.hppc import fit_directory
+    r_s, r_p, tau_s, current_a = 0.05, 0.02, 10.0, 5.0
+    for soc_pct, v_oc in ((50, 3.65), (60, 3.74)):
+        t = np.concatenate([np.arange(0.0, 30.0, 1.0), np.round(np.arange(30.0, 31.5, 0.1), 3),
+                            np.round(np.arange(31.5, 40.0, 0.1), 3), np.arange(40.0, 100.0, 1.0)])
+        i_a = np.where((t > 30.0) & (t <= 31.5), current_a, 0.0)
+        v_p, volts = 0.0, []
+        for k in range(t.size):
+            dt = t[k] - t[k - 1] if k else 0.0
+            decay = np.exp(-dt / tau_s)
+            v_p = decay * v_p + (1.0 - decay) * r_p * i_a[k]
+            volts.append(v_oc - i_a[k] * r_s - v_p)
+        rows = ['time_s,current_a,voltage_v'] + [f'{a:.3f},{b:.3f},{c:.6f}'
+                                                  for a, b, c in zip(t, i_a, volts, strict=True)]
+        (tmp_path / f'hppc_soc{soc_pct:03d}.csv').write_text('\n'.join(rows) + '\n')
+    with pytest.raises(DtwinError, match='too short to fit'):
+        fit_directory(tmp_path)
+    res = fit_directory(tmp_path, Options(min_pulse_s=1.0))
+    assert res.ecm['discharge'].r_s_ohm == pytest.approx([r_s, r_s], rel=0.05)
