@@ -100,7 +100,9 @@ class Recorder(Node):
         self._t_first_s = math.nan
         self._t_last_s = math.nan
         self.complete = {Topic.BATTERY: False, Topic.JOINT: False, Topic.DQ: False,
-                         Topic.TORQUE: False, Topic.POWER: False, Topic.THERMAL: False}
+                         Topic.TORQUE: False, Topic.POWER: False}
+        # /controller/thermal joins once its step 0 arrived (the twin's controller publishes it at
+        # the start): a replacement controller without it leaves those channels NaN
         self._subs: dict[str, tuple[Any, Any]] = {}  # topic: (subscription, callback)
         for topic, msg_type, callback, raw in (
                 (Topic.BATTERY, BatteryState, self._on_battery, True),
@@ -212,6 +214,7 @@ class Recorder(Node):
             record_torques(self.out, k // self.every, tau_ref, tau_cmd)
 
     def _on_thermal(self, msg: bytes) -> None:
+        self.complete.setdefault(Topic.THERMAL, False)
         k = self._step_of(Topic.THERMAL, msg)
         if k >= 0 and k % self.every == 0:
             record_thermal(self.out, k // self.every, *parse_vector(msg))
