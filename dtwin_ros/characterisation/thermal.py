@@ -20,7 +20,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.models.battery import BatteryParams, electro_thermal_step, heat_w
+from dtwin_ros.models.battery import BatteryParams, heat_w
+from dtwin_ros.models.battery_alone import HOLD_BACKWARD, run_on_current
 from dtwin_ros.models.jit import njit
 
 C_START_J_PER_K = (10.0, 100.0, 1000.0)  # starts spanning a cell to a small pack
@@ -35,40 +36,32 @@ class ThermalFit(NamedTuple):
     rmse_c: float
     max_error_c: float
     predicted_c: np.ndarray  # at each sample
-    voltage_v: np.ndarray  # the ECM's V_t at each sample (sample 0: that of sample 1)
+    voltage_v: np.ndarray  # the ECM's V_t at each sample (sample 0: the rested cell's)
     heat_w: float  # mean heat generated, W
     time_constant_s: float  # C / h A
 
 
 @njit
-def _run(p: BatteryParams, soc: float, temp_c: float, time_s: np.ndarray,
-         current_a: np.ndarray, out_t: np.ndarray, out_v: np.ndarray) -> float:
-    """Steps the samples; returns the heat generated, J."""
-    out_t[0] = temp_c
-    v_p = 0.0
+def _heat_j(p: BatteryParams, time_s: np.ndarray, current_a: np.ndarray, volts: np.ndarray,
+            soc: np.ndarray, temp_c: np.ndarray) -> float:
+    """Heat generated over the steps at the stamps, J (step n: I[n], the maps at T[n-1])."""
     heat_j = 0.0
-    for n in range(1, time_s.size):  # I[n] held over (t[n-1], t[n]]
-        dt_s = time_s[n] - time_s[n - 1]
-        before_c = temp_c
-        v_t, soc, v_p, temp_c = electro_thermal_step(p, soc, v_p, temp_c, current_a[n], dt_s,
-                                                     0.0)
-        heat_j += heat_w(p, soc, before_c, current_a[n], v_t) * dt_s
-        out_t[n] = temp_c
-        out_v[n] = v_t
-    out_v[0] = out_v[1] if time_s.size > 1 else np.nan
+    for n in range(1, time_s.size):
+        heat_j += heat_w(p, soc[n], temp_c[n - 1], current_a[n], volts[n]) * (time_s[n]
+                                                                             - time_s[n - 1])
     return heat_j
 
 
 def simulate(params: BatteryParams, time_s: np.ndarray, current_a: np.ndarray,
              temperature0_c: float, soc0: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """(temperature deg C, V_t V at each sample, heat generated J) of the coupled model,
-    from a rested cell."""
-    out_t = np.empty(time_s.size)
-    out_v = np.empty(time_s.size)
-    heat_j = _run(params, float(soc0), float(temperature0_c),
-                  np.ascontiguousarray(time_s, float), np.ascontiguousarray(current_a, float),
-                  out_t, out_v)
-    return out_t, out_v, heat_j
+    """(temperature deg C, V_t V at each sample, heat generated J) of the coupled model on the
+    stamps (models/battery_alone.py, backward hold), from a rested cell."""
+    time_s = np.ascontiguousarray(time_s, dtype=np.float64)
+    current_a = np.ascontiguousarray(current_a, dtype=np.float64)
+    run = run_on_current(params, time_s, current_a, soc0, 0.0, hold=HOLD_BACKWARD,
+                         temperature0_c=temperature0_c)
+    heat_j = _heat_j(params, time_s, current_a, run.voltage_v, run.soc, run.temperature_c)
+    return run.temperature_c, run.voltage_v, heat_j
 
 
 def fit_thermal(params: BatteryParams, time_s: np.ndarray, current_a: np.ndarray,

@@ -5,10 +5,11 @@ the energy drawn from the battery (Wh, Wh/km: the paper's Table 12 quantities), 
 (the breakdown, models/breakdown.py), how closely the trace was followed and whether it was
 MISSED (studies/trace.py: a warning in the terminal and `trace.missed` in the report, since a bike
 that cannot keep up rides a slower, cheaper ride and its Wh/km is not comparable), and the range.
-OUT: report.json, timeseries.csv, cycle.png (replay/reports/cycle_outputs.py).
+OUT: report.json, report.html (replay/reports/cycle_html.py), timeseries.csv, cycle.png
+(replay/reports/cycle_outputs.py).
 
-Range: `range_km` is the old estimate, usable pack energy over the cycle's consumption at the
-OCV (E_usable = C * integral of OCV dSoC from SoC 0.1 to 1.0, Table 6 capacity, eq. 26 map;
+Range: `range_km` is the usable-energy estimate: usable pack energy over the cycle's consumption
+at the OCV (E_usable = C * integral of OCV dSoC from SoC 0.1 to 1.0, Table 6 capacity, eq. 26 map;
 range = distance * E_usable / the OCV-side energy the cycle used). --to-cutoff rides the cycle
 again and again from a full pack down to the pack's cut-off instead (studies/cutoff.py:
 voltage sag, current limit and SoC floor) and reports it under `range.to_cutoff_km`.
@@ -25,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.ride import USABLE_SOC, ride_config, ride_energy
+from dtwin_ros.cli.common import USABLE_SOC, default_out, ride_config, ride_energy
 from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.engines.request import ENGINES, RunRequest, engine
 from dtwin_ros.errors import DtwinError
@@ -35,12 +36,14 @@ from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.models.thermal_report import THERMAL_CHANNELS, thermal_summary
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.progress import Progress
+from dtwin_ros.replay.reports.cycle_html import render_cycle_html
 from dtwin_ros.replay.reports.cycle_outputs import (
     FIGURE_NAME,
     TIMESERIES_NAME,
     plot_cycle,
     write_timeseries,
 )
+from dtwin_ros.replay.reports.modelled import modelled_text, modelled_vehicle
 from dtwin_ros.replay.reports.report import jsonable
 from dtwin_ros.studies.cutoff import range_to_cutoff
 from dtwin_ros.studies.metrics import record_every, run_metrics
@@ -60,7 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--engine', choices=ENGINES, default='fused',
                    help='fused (default); composed/distributed replay the rider commands of a '
                    'fused run through the node graph')
-    p.add_argument('--out', type=Path, help='output directory (default out/cycle_<name>)')
+    p.add_argument('--out', type=Path, help='output directory (default dtwin_out/cycle_<name>)')
     p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
                    help='parameter file layered over config/roam_air.yaml (repeatable: later '
                         'files override earlier ones)')
@@ -105,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     report = make_report(name, args.engine, result, trace_mps, models, config, every)
     if args.to_cutoff:
         report['range'].update(_to_cutoff(name, config, models, drive, trace_mps, report))
-    out = args.out if args.out is not None else Path('out') / f'cycle_{name}'
+    out = args.out if args.out is not None else default_out('cycle', name)
     try:
         out.mkdir(parents=True, exist_ok=True)
         write_timeseries(out / TIMESERIES_NAME, result, trace_mps, spr * dt_s)
@@ -114,6 +117,11 @@ def run(args: argparse.Namespace) -> int:
         partial = out / 'report.json.partial'
         partial.write_text(json.dumps(jsonable(report), indent=2, allow_nan=False) + '\n')
         os.replace(partial, out / 'report.json')
+        partial = out / 'report.html.partial'
+        partial.write_text(render_cycle_html(report, result, trace_mps, spr * dt_s,
+                                             modelled_text(report['vehicle'])),
+                           encoding='utf-8')
+        os.replace(partial, out / 'report.html')
     except OSError as exc:
         raise DtwinError(f'--out {out}: cannot write ({exc.strerror or exc})') from None
     e, tr = report['energy'], report['trace']
@@ -175,6 +183,7 @@ def make_report(name: str, engine: str, result: RunResult, trace_mps: np.ndarray
         'range': {'usable_estimate_km': range_km, 'to_cutoff_km': None},
         'distance_km': m['distance_km'],
         'gross_mass_kg': m['gross_mass_kg'],
+        'vehicle': modelled_vehicle(config, models.battery),
         'soc': {'start': float(soc[0]), 'end': float(soc[-1])},
         'trace': {'rms_error_kmh': m['trace_rms_kmh'], 'max_error_kmh': m['trace_max_kmh'],
                   'time_outside_2kmh_s': m['time_outside_2kmh_s'],

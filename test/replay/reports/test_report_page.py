@@ -1,5 +1,5 @@
 """report.html as a reader sees it: a headline with Wh/km, the reason of an incomplete run,
-legends off the data, 5-8 nice ticks per axis (issue 11, section 7)."""
+legends off the data, 5-8 nice ticks per axis."""
 
 from __future__ import annotations
 
@@ -104,6 +104,7 @@ def test_every_plot_of_the_page_has_5_to_8_ticks_per_axis() -> None:
         assert 'time (s)' in body
 
 
+@pytest.mark.slow
 def test_headline_and_notes_render_in_headless_chromium(tmp_path: Path) -> None:
     from test_html_report import load_browser
 

@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 
 from dtwin_ros.characterisation.thermal import fit_thermal
-from dtwin_ros.cli.import_csv import _pairs
-from dtwin_ros.engines.battery_only import rest_soc
+from dtwin_ros.cli.common import pairs
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.measured import read_measured, temperature_score
+from dtwin_ros.models.battery_alone import rest_soc
 from dtwin_ros.params import battery_params, config_layers, load_config
 
 REST_C_RATE = 0.01  # |I| <= C/100 counts as rest for the initial SoC (as component battery)
@@ -54,7 +54,7 @@ def fit(args: argparse.Namespace) -> tuple[dict[str, Any], list[str], dict[str, 
         raise DtwinError(f'--initial-soc {args.initial_soc:g}: must be within 0-1')
     config = load_config(*config_layers(args.config))
     params = battery_params(config)
-    measured = read_measured(args.log, 'battery', _pairs(args.map, '--map'))
+    measured = read_measured(args.log, 'battery', pairs(args.map, '--map'))
     if 'temperature_c' not in measured.columns:
         raise DtwinError(f'{args.log}: missing column temperature_c (a log of the cell\'s '
                          'surface temperature; rename with --map THEIRS=temperature_c)')
