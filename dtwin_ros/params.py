@@ -48,6 +48,8 @@ SHARED = {
     'wheel_radius_m': _p('rear wheel radius r_wheel, m'),
     'sprocket_ratio': _p('sprocket ratio N_sprocket'),
     'gross_mass_kg': _p('gross vehicle mass m, kg'),
+    'ambient_temperature_c': Spec(float, 'any', 'ambient (air) temperature of the thermal '
+                                  'models (pack, winding, inverter), deg C', 25.0),
 }
 MOTOR_ELECTRICAL = {
     'r_s_ohm': _p('stator resistance per phase, ohm'),
@@ -80,6 +82,12 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'packaging_factor': Spec(float, 'positive', 'pack mass over its cells\' mass', 1.5),
         'specific_energy_wh_per_kg': Spec(float, 'nonneg', 'pack specific energy, Wh/kg: > 0 '
                                           'sizes the pack mass by it instead of its cells', 0.0),
+        'heat_capacity_j_per_k': Spec(float, 'nonneg', 'lumped heat capacity m c_p of the pack '
+                                      '(or cell), J/K; 0 = no thermal model (temperature_c '
+                                      'held)', 0.0),
+        'heat_transfer_w_per_k': Spec(float, 'nonneg', 'h A to the ambient at rest, W/K', 0.0),
+        'heat_transfer_w_per_k_per_mps': Spec(float, 'nonneg', 'rise of h A with bike speed '
+                                              '(airflow), W/K per m/s', 0.0),
     },
     'controller': {
         **MOTOR_ELECTRICAL,
@@ -100,6 +108,26 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         'current_limit_ki_nm_per_as': Spec(float, 'nonneg', 'current-limit PI K_i, N m/(A s)'),
         'voltage_limit_kp_nm_per_v': Spec(float, 'nonneg', 'voltage-limit PI K_p, N m/V'),
         'voltage_limit_ki_nm_per_vs': Spec(float, 'nonneg', 'voltage-limit PI K_i, N m/(V s)'),
+        'winding_heat_capacity_j_per_k': Spec(float, 'nonneg', 'lumped heat capacity of the '
+                                              'stator winding (thermal observer), J/K; 0 = off',
+                                              0.0),
+        'winding_heat_transfer_w_per_k': Spec(float, 'nonneg', 'winding h A to the ambient, '
+                                              'W/K', 0.0),
+        'inverter_heat_capacity_j_per_k': Spec(float, 'nonneg', 'lumped heat capacity of the '
+                                               'inverter power stage, J/K; 0 = off', 0.0),
+        'inverter_heat_transfer_w_per_k': Spec(float, 'nonneg', 'inverter h A to the ambient, '
+                                               'W/K', 0.0),
+        'winding_derate_start_c': Spec(float, 'any', 'winding temperature where torque '
+                                       'derating starts, deg C', 140.0),
+        'winding_limit_c': Spec(float, 'any', 'winding temperature of zero torque, deg C',
+                                160.0),
+        'inverter_derate_start_c': Spec(float, 'any', 'inverter temperature where torque '
+                                        'derating starts, deg C', 85.0),
+        'inverter_limit_c': Spec(float, 'any', 'inverter temperature of zero torque, deg C',
+                                 100.0),
+        'pack_derate_start_c': Spec(float, 'any', 'pack temperature where torque derating '
+                                    'starts, deg C', 55.0),
+        'pack_limit_c': Spec(float, 'any', 'pack temperature of zero torque, deg C', 65.0),
     },
     'motor': {
         **MOTOR_ELECTRICAL,
@@ -259,7 +287,7 @@ def load_config(path: str | Path = DEFAULT_CONFIG, *more: str | Path) -> TwinCon
                 if spec is not None and spec.check == 'file':
                     map_files[(node, key)] = _resolve_map(value, layer_path, paths[:i])
     for node in NODES:
-        for key, spec in SCHEMA[node].items():
+        for key, spec in {**SHARED, **SCHEMA[node]}.items():
             if spec.default is not None:
                 nodes[node].setdefault(key, spec.default)
         missing = [k for k in {**SHARED, **SCHEMA[node]} if k not in nodes[node]]
@@ -321,8 +349,8 @@ def battery_params(config: TwinConfig) -> BatteryParams:
     b = config.node('battery')
     ocv_path = config.map_path('battery', 'ocv_map_file')
     ecm_path = config.map_path('battery', 'ecm_map_file')
-    ocv_t, soc, ocv = _by_temperature(ocv_path, read_csv_map(ocv_path, ('soc', 'ocv_v')),
-                                      ('ocv_v',))
+    ocv_table = read_csv_map(ocv_path, ('soc', 'ocv_v'))
+    ocv_t, soc, ocv = _by_temperature(ocv_path, ocv_table, ('ocv_v',))
     ecm_t, ecm_soc, ecm = _by_temperature(
         ecm_path, read_csv_map(ecm_path, ('soc', *ECM_COLUMNS)), ECM_COLUMNS)
     if not np.array_equal(soc, ecm_soc):
@@ -336,15 +364,30 @@ def battery_params(config: TwinConfig) -> BatteryParams:
         _positive(ecm_path, name, rows)
     ecm[list(RESISTANCE_ROWS)] *= b['ecm_resistance_scale']  # R_s, R_p of eq. 27-28
     temperature_c = b['temperature_c']
+    thermal = _thermal(b, ocv_path, ocv_table)
     if len(ocv_t) == 1:  # one temperature: the 1-D maps are the model (as before)
         return BatteryParams(b['capacity_ah'], soc, ocv[0, 0], *ecm[:, 0], temperature_c,
-                             rest_current_a=b['rest_current_a'])
+                             rest_current_a=b['rest_current_a'], **thermal)
     j = int(np.clip(np.searchsorted(ocv_t, temperature_c) - 1, 0, len(ocv_t) - 2))
     w = float(np.clip((temperature_c - ocv_t[j]) / (ocv_t[j + 1] - ocv_t[j]), 0.0, 1.0))
     at_t = [(1.0 - w) * m[j] + w * m[j + 1] for m in (ocv[0], *ecm)]  # for table readers
     return BatteryParams(b['capacity_ah'], soc, *at_t, temperature_c, ocv_t,
                          np.ascontiguousarray(ocv[0]), np.ascontiguousarray(ecm.transpose(1, 0, 2)),
-                         b['rest_current_a'])
+                         b['rest_current_a'], **thermal)
+
+
+def _thermal(b: dict[str, Any], ocv_path: Path, ocv_table: dict[str, np.ndarray]
+             ) -> dict[str, Any]:
+    """The thermal fields of BatteryParams; the OCV map's optional dudt_v_per_k column (V/K,
+    the entropic coefficient; with several temperatures, the one at the lowest) on its soc axis."""
+    out: dict[str, Any] = {
+        **{k: b.get(k, 0.0) for k in ('heat_capacity_j_per_k', 'heat_transfer_w_per_k',
+                                       'heat_transfer_w_per_k_per_mps')},
+        'ambient_c': b.get('ambient_temperature_c', 25.0)}
+    if 'dudt_v_per_k' in ocv_table:
+        _, _, dudt = _by_temperature(ocv_path, ocv_table, ('dudt_v_per_k',))
+        out['dudt_v_per_k'] = np.ascontiguousarray(dudt[0, 0])
+    return out
 
 
 def _envelope(path: Path, sign: float) -> tuple[np.ndarray, np.ndarray]:
@@ -382,6 +425,14 @@ def controller_params(config: TwinConfig) -> ControllerParams:
     mtpa = mtpa_tables(c['lambda_pm_wb'], c['l_d_h'], c['l_q_h'], c['pole_pairs'],
                        c['stator_current_max_a'])
     shaft_per_mps = c['sprocket_ratio'] / c['wheel_radius_m']
+    for part in ('winding', 'inverter', 'pack'):
+        start_c = c.get(f'{part}_derate_start_c', SCHEMA['controller'][f'{part}_derate_start_c']
+                        .default)
+        limit_c = c.get(f'{part}_limit_c', SCHEMA['controller'][f'{part}_limit_c'].default)
+        if not limit_c > start_c:
+            raise DtwinError(f'{config.path}: controller.{part}_limit_c ({limit_c:g}) must be '
+                             f'above {part}_derate_start_c ({start_c:g})')
+    thermal = {k: c.get(k, SCHEMA['controller'][k].default) for k in CONTROLLER_THERMAL}
     return ControllerParams(
         c['r_s_ohm'], c['l_d_h'], c['l_q_h'], c['lambda_pm_wb'], c['pole_pairs'],
         c['current_lag_s'], c['current_feedback_gain'], c['inverter_gain'],
@@ -392,7 +443,14 @@ def controller_params(config: TwinConfig) -> ControllerParams:
         c['current_limit_kp_nm_per_a'], c['current_limit_ki_nm_per_as'],
         c['voltage_limit_kp_nm_per_v'], c['voltage_limit_ki_nm_per_vs'],
         *mtpa, eff_torque, eff_speed, eff,
+        ambient_c=c.get('ambient_temperature_c', 25.0), **{k: thermal[k] for k in thermal},
     )
+
+
+CONTROLLER_THERMAL = ('winding_heat_capacity_j_per_k', 'winding_heat_transfer_w_per_k',
+                      'inverter_heat_capacity_j_per_k', 'inverter_heat_transfer_w_per_k',
+                      'winding_derate_start_c', 'winding_limit_c', 'inverter_derate_start_c',
+                      'inverter_limit_c', 'pack_derate_start_c', 'pack_limit_c')
 
 
 def vehicle_params(config: TwinConfig) -> VehicleParams:

@@ -11,7 +11,8 @@ one `Component` entry (and its role in the component player).
 - battery: needs current_a (A, paper sign, + = discharge); a logged current is the current over
   the interval that ends at its stamp (cyclers and BMS loggers log so: the backward hold of
   models/battery_alone.py), I[k] for fast steps k = 1..n, n dt the span of time_s. Returns
-  'time_s', 'voltage_v', 'soc' at `record_steps` (default every step 0..n; step 0 = rested pack).
+  'time_s', 'voltage_v', 'soc', 'temperature_c' (the thermal model's, as BatteryState carries
+  it; constant when off) at `record_steps` (default every step 0..n; step 0 = rested pack).
 - vehicle: needs motor_speed_rad_s; optional grade_rad, headwind_mps, motor_position_rad (0 when
   absent). Rider step j uses the latest sample at or before t_j = t_0 + j spr dt (`hold_at`);
   returns 'time_s' (t_0 + (j spr + 1) dt, the node's stamp), 'load_torque_nm', 'load_force_n'.
@@ -76,13 +77,14 @@ def _battery_fused(models: TwinModels, signals: dict[str, np.ndarray], time_s: n
     run = run_on_current(models.battery, time_s, signals['current_a'], soc0, v_p0_v, dt_s=dt_s,
                          hold=HOLD_BACKWARD, wire_float32=True, record_steps=record_steps,
                          progress=progress)
-    return {'time_s': run.time_s, 'voltage_v': run.voltage_v, 'soc': run.soc}
+    return {'time_s': run.time_s, 'voltage_v': run.voltage_v, 'soc': run.soc,
+            'temperature_c': run.temperature_c}
 
 
 def _battery_rows(steps: list[int], rows: np.ndarray, t0_s: float, dt_s: float
                   ) -> dict[str, np.ndarray]:
     return {'time_s': t0_s + dt_s * np.array(steps, dtype=np.float64),
-            'voltage_v': rows[:, 0], 'soc': rows[:, 2]}
+            'voltage_v': rows[:, 0], 'soc': rows[:, 2], 'temperature_c': rows[:, 3]}
 
 
 def _rider_inputs(role: str, signals: dict[str, np.ndarray], time_s: np.ndarray, dt_s: float,

@@ -46,6 +46,7 @@ class Topic:
     PHASE_VOLTAGES = '/controller/phase_voltages'
     TORQUE = '/controller/torque'
     POWER = '/controller/power'
+    THERMAL = '/controller/thermal'
     PHASE_CURRENTS = '/motor/phase_currents'
     JOINT = '/motor/joint_state'
     DQ = '/motor/dq_currents'
@@ -77,6 +78,7 @@ READERS: dict[str, tuple[str, ...]] = {
     Topic.PHASE_VOLTAGES: ('motor',),
     Topic.TORQUE: ('recorder',),
     Topic.POWER: ('recorder',),
+    Topic.THERMAL: ('recorder',),
     Topic.PHASE_CURRENTS: ('controller',),
     Topic.JOINT: ('controller', 'vehicle', 'recorder'),
     Topic.DQ: ('recorder',),
@@ -87,7 +89,8 @@ READERS: dict[str, tuple[str, ...]] = {
 PRODUCER: dict[str, str] = {
     Topic.RIDER: 'source', Topic.GRADE: 'source', Topic.WIND: 'source', Topic.CLOCK: 'source',
     Topic.BATTERY: 'battery', Topic.DC_BUS: 'controller', Topic.PHASE_VOLTAGES: 'controller',
-    Topic.TORQUE: 'controller', Topic.POWER: 'controller', Topic.PHASE_CURRENTS: 'motor',
+    Topic.TORQUE: 'controller', Topic.POWER: 'controller', Topic.THERMAL: 'controller',
+    Topic.PHASE_CURRENTS: 'motor',
     Topic.JOINT: 'motor', Topic.DQ: 'motor', Topic.LOAD: 'vehicle', Topic.ODOM: 'vehicle',
 }
 
@@ -146,11 +149,17 @@ def battery_status(current_a: float) -> int:
 
 
 def battery_state_bytes(t_ns: int, voltage_v: float, current_a: float, soc: float,
-                        capacity_ah: float) -> bytes:
-    """/battery/state: current_a in paper sign; soc 0-1 (the percentage field, as defined)."""
+                        capacity_ah: float, temperature_c: float = math.nan) -> bytes:
+    """/battery/state: current_a in paper sign; soc 0-1 (the percentage field, as defined);
+    temperature_c the pack temperature, deg C."""
     return wire.encode_battery_state(t_ns, voltage_v, ros_current_a(current_a),
                                      soc * capacity_ah, capacity_ah, soc,
-                                     battery_status(current_a))
+                                     battery_status(current_a), temperature_c)
+
+
+def parse_battery_temperature_c(data: bytes) -> float:
+    """BatteryState.temperature, deg C, as carried (float32)."""
+    return wire.decode_battery_temperature(data)
 
 
 def parse_battery_state(data: bytes) -> tuple[float, float, float]:
