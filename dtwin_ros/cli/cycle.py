@@ -26,7 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.common import USABLE_SOC, default_out, ride_config, ride_energy
+from dtwin_ros.cli.common import (
+    USABLE_SOC,
+    add_config_argument,
+    default_out,
+    ride_config,
+    ride_energy,
+)
 from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.engines.request import ENGINES, RunRequest, engine
 from dtwin_ros.errors import DtwinError
@@ -63,9 +69,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='fused (default); composed/distributed replay the rider commands of a '
                    'fused run through the node graph')
     p.add_argument('--out', type=Path, help='output directory (default dtwin_out/cycle_<name>)')
-    p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
-                   help='parameter file layered over config/roam_air.yaml (repeatable: later '
-                        'files override earlier ones)')
+    add_config_argument(p)
     p.add_argument('--mass-kg', type=float, help='gross mass: bike + rider(s), kg')
     p.add_argument('--initial-soc', type=float, help='initial state of charge, 0-1 '
                    '(default: the parameter file)')

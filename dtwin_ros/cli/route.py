@@ -23,12 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.common import ride_config, ride_energy
+from dtwin_ros.cli.common import add_config_argument, ride_config, ride_energy
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.route_input import OURS, RouteFixes, parse_map, read_route
 from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import RunResult
-from dtwin_ros.params import TwinConfig, build_models, rates
+from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.progress import Progress
 from dtwin_ros.replay.reports.modelled import modelled_vehicle
 from dtwin_ros.replay.reports.route_html import profile_csv, render_route_html
@@ -49,9 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--map', action='append', default=[], metavar='THEIRS=OURS',
                    help='name a CSV column as one of ours (repeatable), e.g. '
                    '--map position_lat=lat_deg')
-    p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
-                   help='parameter file layered over config/roam_air.yaml (repeatable: later '
-                   'files override earlier ones)')
+    add_config_argument(p)
     p.add_argument('--mass-kg', type=float, metavar='M', help='gross mass: vehicle + rider(s), kg')
     p.add_argument('--initial-soc', type=float, metavar='S', help='initial state of charge, 0-1 '
                    '(default: the parameter file)')
@@ -64,8 +62,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: RunResult,
-                config: TwinConfig) -> dict[str, Any]:
-    bp = build_models(config).battery
+                config: TwinConfig, models: TwinModels) -> dict[str, Any]:
+    bp = models.battery
     followed_m = float(result['distance_m'][-1])
     energy_wh = result.energy_j['battery'] / 3600.0
     soc = result['soc']
@@ -139,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
         progress.update(0)
         result = predict_route(models, profile, dt_s, spr, soc0, name)
         progress.update(total)
-    report = make_report(name, fixes, profile, result, config)
+    report = make_report(name, fixes, profile, result, config, models)
     if args.out is not None:
         try:
             args.out.mkdir(parents=True, exist_ok=True)

@@ -154,13 +154,15 @@ def component_inputs(role: str, signals: dict[str, np.ndarray], time_s: np.ndarr
 
 def run_component(role: str, config: TwinConfig | None, signals: dict[str, np.ndarray],
                   time_s: np.ndarray, *, engine: str = 'composed',
+                  models: TwinModels | None = None,
                   initial_soc: float | None = None, initial_v_p_v: float = 0.0,
                   record_steps: np.ndarray | None = None, progress: Progress | None = None,
                   input_timeout_s: float = 5.0, domain_id: int | None = None,
                   window: int = 50) -> dict[str, np.ndarray]:
     """Run the `role` component alone against recorded neighbour signals (module doc).
 
-    `config` gives its parameters (default: the bundled config); `initial_soc` (battery) defaults
+    `config` gives its parameters (default: the bundled config; `models`: its models, built by
+    the caller, for the fused engine); `initial_soc` (battery) defaults
     to the config's initial_soc; `record_steps` (battery) picks the fast steps returned.
     Raises DtwinError on bad signals or a stalled node.
     """
@@ -174,7 +176,7 @@ def run_component(role: str, config: TwinConfig | None, signals: dict[str, np.nd
     dt_s, spr = rates(config)
     if engine == 'fused':
         return COMPONENTS[role].fused(
-            build_models(config), signals, time_s, dt_s, spr,
+            models if models is not None else build_models(config), signals, time_s, dt_s, spr,
             soc0=float(config.node('battery')['initial_soc']), v_p0_v=initial_v_p_v,
             record_steps=record_steps, progress=progress)
     inputs, n_steps = component_inputs(role, signals, time_s, dt_s, spr)

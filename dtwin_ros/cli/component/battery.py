@@ -16,7 +16,7 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.measured import read_measured, score
 from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.battery_alone import rest_soc
-from dtwin_ros.params import TwinConfig, battery_params, rates
+from dtwin_ros.params import TwinConfig, build_models, rates
 from dtwin_ros.progress import Progress
 
 REST_C_RATE = 0.01  # |I| <= C/100 counts as rest for the initial SoC
@@ -33,7 +33,8 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
         current_scale=1e-3 if args.current_unit == 'mA' else 1.0,
         voltage_scale=1e-3 if args.voltage_unit == 'mV' else 1.0,
         start_s=args.start_s, duration_s=args.duration_s)
-    params = battery_params(config)
+    models = build_models(config)
+    params = models.battery
     dt_s, _ = rates(config)
     t_s, i_a, v_meas = (measured.time_s, measured.columns['current_a'],
                         measured.columns['voltage_v'])
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
                                                                   + 1e-9)).astype(np.int64)
     progress = Progress(dt_s=dt_s, label=f'component battery {args.csv.name}')
     out = run_component('battery', config, {'current_a': i_a}, t_s, engine=args.engine,
-                        initial_soc=soc0, record_steps=record,
+                        models=models, initial_soc=soc0, record_steps=record,
                         progress=lambda done, total: progress.update(done, total))
     v_pred, soc_pred, steps = out['voltage_v'], out['soc'], int(record[-1])
     progress.finish()

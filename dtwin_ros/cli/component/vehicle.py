@@ -47,7 +47,7 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
                          f'{t_s[np.flatnonzero(omega < 0)[0]]:.3f} s)')
     signals = {'motor_speed_rad_s': omega}
     signals.update({k: cols[k] for k in ('grade_rad', 'headwind_mps') if k in cols})
-    out = run_component('vehicle', config, signals, t_s, engine=args.engine)
+    out = run_component('vehicle', config, signals, t_s, engine=args.engine, models=models)
     rider_dt_s = dt_s * spr
     at_s = t_s[0] + rider_dt_s * np.arange(out['load_force_n'].size)
     speed_mps = hold_at(t_s, omega, at_s) / shaft_per_mps
