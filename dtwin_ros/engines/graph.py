@@ -71,7 +71,7 @@ def prepare(request: RunRequest, present: tuple[str, ...] = ROLES) -> GraphSpec:
     if getattr(drive, 'target_speed_mps', None) is not None:
         raise DtwinError(f'{drive.name}: target-speed rides (rider model in the loop) run in the '
                          'fused engine only')
-    models = request.models if isinstance(request.models, TwinModels) else None
+    models = request.models if isinstance(request.models, TwinModels) else request.prebuilt
     if isinstance(request.models, TwinConfig):
         config = request.models
     else:

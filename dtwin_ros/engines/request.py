@@ -28,7 +28,8 @@ Progress = Callable[[int, int], None]  # (steps done, steps in the run)
 @dataclass(frozen=True)
 class RunRequest:
     """Everything an engine needs. `models` may be prebuilt TwinModels, a TwinConfig (the graph
-    engines take their nodes' ROS parameters from it) or None (the bundled config)."""
+    engines take their nodes' ROS parameters from it) or None (the bundled config); with a
+    config, `prebuilt` may hold its models, built once by the caller (a prepared trip's)."""
 
     models: TwinModels | TwinConfig | None
     drive: DriveInputs
@@ -50,6 +51,7 @@ class RunRequest:
     live: Callable[..., None] | None = None  # graph engines: live(channels, complete_columns)
     source_factory: Callable[..., Any] | None = None  # graph engines: replaces the DriveSource
     extra_nodes: tuple[Callable[..., Any], ...] = field(default=())
+    prebuilt: TwinModels | None = None  # the models of a config `models`, built by the caller
 
     @classmethod
     def for_config(cls, config: TwinConfig, drive: DriveInputs, **options: Any) -> RunRequest:
@@ -74,6 +76,8 @@ class RunRequest:
     def built_models(self) -> TwinModels:
         if isinstance(self.models, TwinModels):
             return self.models
+        if self.prebuilt is not None:
+            return self.prebuilt
         if isinstance(self.models, TwinConfig):
             return build_models(self.models)
         from dtwin_ros.params import DEFAULT_CONFIG, load_config

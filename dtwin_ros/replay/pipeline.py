@@ -32,7 +32,7 @@ from dtwin_ros.engines.request import Engine, RunRequest, engine
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.outputs import OutputsWriter
 from dtwin_ros.models.run import DriveInputs, RunResult
-from dtwin_ros.params import TwinConfig
+from dtwin_ros.params import TwinConfig, TwinModels
 from dtwin_ros.replay.prepare import PreparedTrip
 from dtwin_ros.replay.reports.html_report import gps_track_of, series_from_replay, write_html_report
 from dtwin_ros.replay.reports.report import write_report
@@ -59,13 +59,15 @@ def run_engine(name: str, request: RunRequest) -> RunResult:
 
 def engine_request(config: TwinConfig, drive: DriveInputs, duration_s: float | None,
                    record_every: int = RECORD_EVERY, progress: Progress | None = None,
-                   options: dict[str, Any] | None = None) -> RunRequest:
+                   options: dict[str, Any] | None = None,
+                   models: TwinModels | None = None) -> RunRequest:
     """A RunRequest at the config's rates; `progress(stage, ...)` gets stage 'engine';
-    `options` are more RunRequest fields (live, realtime, external, domain_id, ...)."""
+    `options` are more RunRequest fields (live, realtime, external, domain_id, ...); `models`:
+    the config's models, built once by the caller."""
     engine_progress = None if progress is None else (
         lambda done, total: progress('engine', done, total))
     return RunRequest.for_config(config, drive, duration_s=duration_s, record_every=record_every,
-                                 progress=engine_progress, **(options or {}))
+                                 progress=engine_progress, prebuilt=models, **(options or {}))
 
 
 def stamp_report(prepared: PreparedTrip) -> dict[str, dict[str, int]]:
@@ -114,7 +116,7 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
         live = LiveReplay(prepared)
         options = {**live.hooks(), **options}
     request = engine_request(prepared.config, prepared.drive, duration_s, record_every, progress,
-                             options)
+                             options, prepared.models)
     try:
         try:
             result = run_engine(engine, request)

@@ -48,7 +48,6 @@ from dtwin_ros.nodes.dashboard.feed import (
 )
 from dtwin_ros.nodes.dashboard.front import SubprotocolFront
 from dtwin_ros.nodes.validation.scorer import Scorer
-from dtwin_ros.params import battery_params
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
@@ -262,7 +261,7 @@ def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None, Inputs | None]:
     road = prepared.road  # the smoothed GPS path, as the validator's Wh/km (replay/live.py)
     x0_m = float(np.interp(prepared.sim_start_s, road.time_s, road.distance_m))
     inputs['distance'] = (road.time_s - prepared.sim_start_s, road.distance_m - x0_m)
-    inputs['battery'] = battery_params(prepared.config)  # the battery model alone
+    inputs['battery'] = prepared.models.battery  # the battery model alone
     if prepared.trip is not None:
         g = prepared.trip.gps
         fixes = (g.t_s - prepared.sim_start_s, g.lat_deg, g.lon_deg, g.alt_m)

@@ -42,7 +42,7 @@ from dtwin_ros.nodes.dashboard.feed import (
     diagnostics_fields,
 )
 from dtwin_ros.nodes.dashboard.node import DashboardNode, spawn_dashboard, start_dashboard
-from dtwin_ros.params import load_config
+from dtwin_ros.params import build_models, load_config
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 LIVE_SCORE_NAMES = ('battery_power', 'motor_speed', 'terminal_voltage_twin')
@@ -400,6 +400,7 @@ def test_live_dashboard_serves_a_replay_as_it_records() -> None:
     prepared = SimpleNamespace(measured=measured, trip=SimpleNamespace(gps=gps, rider=rider),
                                sim_start_s=10.0, drive=SimpleNamespace(grade_rad=np.zeros(5)),
                                rider_period_s=1.0, config=load_config(),
+                               models=build_models(load_config()),
                                road=SimpleNamespace(time_s=np.array([0.0, 20.0]),
                                                     distance_m=np.array([0.0, 200.0])))
     dash = start_dashboard(0)
