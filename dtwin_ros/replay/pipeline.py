@@ -11,6 +11,8 @@ its run after it (cli/replay.py).
 Files: report.json, report.md, predicted_vs_measured.png (with a result), outputs.mcap and
 report.html (`replay.reports.html_report`). report.html is always written: interrupted before
 any sample, it has the measured series, empty score tables and the "incomplete run" banner.
+report.json `warnings`: one-line warnings (a measured pack voltage the configured pack cannot
+give: `scoring.pack_voltage_warning`).
 
 Ctrl-C: the engine call and the writing of outputs.mcap sit inside one KeyboardInterrupt guard.
 outputs.mcap is always finished (footer written) by the OutputsWriter context manager; whatever
@@ -40,6 +42,7 @@ from dtwin_ros.replay.scoring import (
     COMPLETE_TOLERANCE_S,
     battery_only_voltage,
     empty_report,
+    pack_voltage_warning,
     score_run,
 )
 
@@ -143,6 +146,8 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
         report = score_run(prepared, result, complete=reached and not (interrupted or aborted),
                            battery_only=battery_only)
     report['interrupted'] = interrupted
+    warning = pack_voltage_warning(prepared)
+    report['warnings'] = [warning] if warning else []
     report.setdefault('sim', {})['compile_s'] = None if result is None else float(result.compile_s)
     report['bag_stamps'] = stamp_report(prepared)
     report['aborted'] = str(aborted) if aborted is not None else None
