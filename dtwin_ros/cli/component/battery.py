@@ -39,8 +39,8 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
     t_s, i_a, v_meas = (measured.time_s, measured.columns['current_a'],
                         measured.columns['voltage_v'])
     notes = list(measured.notes)
-    notes.append(f'current held over each sample (zero-order hold) onto the {dt_s * 1e3:g} ms '
-                 'step')
+    notes.append(f'each logged current held over the interval that ends at its stamp (backward '
+                 f'hold) onto the {dt_s * 1e3:g} ms step')
     if args.initial_soc is not None:
         soc0, soc_from = args.initial_soc, '--initial-soc'
     else:
