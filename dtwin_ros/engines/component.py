@@ -8,9 +8,10 @@ the same numbers up to the float32 the ROS messages carry. `COMPONENTS` is the r
 signals, its step grid, its fused loop and how the player's rows read back. Adding a component is
 one `Component` entry (and its role in the component player).
 
-- battery: needs current_a (A, paper sign, + = discharge); a logged current is the current over
-  the interval that ends at its stamp (cyclers and BMS loggers log so: the backward hold of
-  models/battery_alone.py), I[k] for fast steps k = 1..n, n dt the span of time_s. Returns
+- battery: needs current_a (A, paper sign, + = discharge), I[k] for fast steps k = 1..n, n dt the
+  span of time_s, by the current-hold rule `hold` (models/battery_alone.py): HOLD_BACKWARD (the
+  default) takes a logged current as the current over the interval that ends at its stamp, as
+  cyclers and BMS loggers log; HOLD_FORWARD holds each sample until the next stamp. Returns
   'time_s', 'voltage_v', 'soc' at `record_steps` (default every step 0..n; step 0 = rested pack).
 - vehicle: needs motor_speed_rad_s; optional grade_rad, headwind_mps, motor_position_rad (0 when
   absent). Rider step j uses the latest sample at or before t_j = t_0 + j spr dt (`hold_at`);
@@ -26,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.models.battery_alone import HOLD_BACKWARD, run_on_current
+from dtwin_ros.models.battery_alone import HOLD_BACKWARD, HOLD_FORWARD, HOLDS, run_on_current
 from dtwin_ros.models.vehicle import road_load
 from dtwin_ros.params import (
     DEFAULT_CONFIG,
@@ -68,13 +69,13 @@ def _fast_steps(time_s: np.ndarray, dt_s: float) -> int:
 
 
 def _battery_fused(models: TwinModels, signals: dict[str, np.ndarray], time_s: np.ndarray,
-                   dt_s: float, spr: int, *, soc0: float, v_p0_v: float,
+                   dt_s: float, spr: int, *, soc0: float, v_p0_v: float, hold: str,
                    record_steps: np.ndarray | None, progress: Progress | None
                    ) -> dict[str, np.ndarray]:
     if record_steps is None:  # every fast step, as the node publishes them
         record_steps = np.arange(_fast_steps(time_s, dt_s) + 1)
     run = run_on_current(models.battery, time_s, signals['current_a'], soc0, v_p0_v, dt_s=dt_s,
-                         hold=HOLD_BACKWARD, wire_float32=True, record_steps=record_steps,
+                         hold=hold, wire_float32=True, record_steps=record_steps,
                          progress=progress)
     return {'time_s': run.time_s, 'voltage_v': run.voltage_v, 'soc': run.soc}
 
@@ -141,20 +142,24 @@ def check_signals(role: str, signals: dict[str, np.ndarray], time_s: np.ndarray)
 
 
 def component_inputs(role: str, signals: dict[str, np.ndarray], time_s: np.ndarray,
-                     dt_s: float, steps_per_rider: int) -> tuple[dict[str, np.ndarray], int]:
+                     dt_s: float, steps_per_rider: int, hold: str = HOLD_BACKWARD
+                     ) -> tuple[dict[str, np.ndarray], int]:
     """The player's input series on the node's step grid, and the node's n_steps."""
     time_s = check_signals(role, signals, time_s)
     if COMPONENTS[role].rider_grid:
         inputs = _rider_inputs(role, signals, time_s, dt_s, steps_per_rider)
         return inputs, (next(iter(inputs.values())).size - 1) * steps_per_rider + 1
     n = _fast_steps(time_s, dt_s)
-    at_s = time_s[0] + dt_s * np.arange(1, n + 1)
+    if hold == HOLD_FORWARD:  # the sample in force at each step's start
+        start_s = time_s[0] + dt_s * np.arange(n)
+        return {k: hold_at(time_s, v, start_s) for k, v in signals.items()}, n
+    at_s = time_s[0] + dt_s * np.arange(1, n + 1)  # the first sample at or after its end
     return {k: hold_until(time_s, v, at_s) for k, v in signals.items()}, n
 
 
 def run_component(role: str, config: TwinConfig | None, signals: dict[str, np.ndarray],
                   time_s: np.ndarray, *, engine: str = 'composed',
-                  models: TwinModels | None = None,
+                  models: TwinModels | None = None, hold: str = HOLD_BACKWARD,
                   initial_soc: float | None = None, initial_v_p_v: float = 0.0,
                   record_steps: np.ndarray | None = None, progress: Progress | None = None,
                   input_timeout_s: float = 5.0, domain_id: int | None = None,
@@ -162,11 +167,13 @@ def run_component(role: str, config: TwinConfig | None, signals: dict[str, np.nd
     """Run the `role` component alone against recorded neighbour signals (module doc).
 
     `config` gives its parameters (default: the bundled config; `models`: its models, built by
-    the caller, for the fused engine); `initial_soc` (battery) defaults
-    to the config's initial_soc; `record_steps` (battery) picks the fast steps returned.
+    the caller, for the fused engine). Battery: `hold` is the current-hold rule, `initial_soc`
+    defaults to the config's initial_soc, `record_steps` picks the fast steps returned.
     Raises DtwinError on bad signals or a stalled node.
     """
     time_s = check_signals(role, signals, time_s)
+    if hold not in HOLDS:
+        raise DtwinError(f'component: current hold {hold!r} is not one of ' + ', '.join(HOLDS))
     if engine not in ENGINES:
         raise DtwinError(f'component: unknown engine {engine!r} (expected one of '
                          + ', '.join(ENGINES) + ')')
@@ -178,8 +185,8 @@ def run_component(role: str, config: TwinConfig | None, signals: dict[str, np.nd
         return COMPONENTS[role].fused(
             models if models is not None else build_models(config), signals, time_s, dt_s, spr,
             soc0=float(config.node('battery')['initial_soc']), v_p0_v=initial_v_p_v,
-            record_steps=record_steps, progress=progress)
-    inputs, n_steps = component_inputs(role, signals, time_s, dt_s, spr)
+            hold=hold, record_steps=record_steps, progress=progress)
+    inputs, n_steps = component_inputs(role, signals, time_s, dt_s, spr, hold)
     steps, rows = _run_graph(role, config, inputs, n_steps, dt_s, spr, initial_v_p_v,
                              input_timeout_s, domain_id, window)
     result = COMPONENTS[role].read_back(steps, rows, float(time_s[0]), dt_s)

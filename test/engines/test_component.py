@@ -81,3 +81,24 @@ def test_every_registered_component_names_its_signals() -> None:
     for role in COMPONENTS:
         with pytest.raises(DtwinError, match=f'component {role}: missing signal'):
             run_component(role, None, {}, np.arange(3.0), engine='fused')
+
+
+def test_the_current_hold_rule_is_explicit_and_both_engines_follow_it() -> None:
+    config = load_config()
+    time_s = np.array([0.0, 0.5, 1.5, 2.0])
+    current_a = np.array([0.0, 80.0, -30.0, 10.0])  # uneven, on no step boundary but the ends
+    signals = {'current_a': current_a}
+    runs = {hold: {engine: run_component('battery', config, signals, time_s, engine=engine,
+                                         hold=hold, initial_soc=0.7)
+                   for engine in ('fused', 'composed')}
+            for hold in ('backward', 'forward')}
+    for hold, by_engine in runs.items():
+        assert np.array_equal(by_engine['composed']['voltage_v'],
+                              by_engine['fused']['voltage_v'].astype(np.float32)), hold
+    p = build_models(config).battery
+    # the step ending at 0.5 s: backward holds the 80 A logged at 0.5 s, forward the 0 A of 0 s
+    assert runs['backward']['fused']['voltage_v'][500] < terminal_voltage(p, 0.7, 0.0, 0.0) - 0.5
+    assert runs['forward']['fused']['voltage_v'][500] == pytest.approx(
+        terminal_voltage(p, 0.7, 0.0, 0.0), abs=1e-12)
+    with pytest.raises(DtwinError, match='current hold'):
+        run_component('battery', config, signals, time_s, engine='fused', hold='sideways')

@@ -28,6 +28,7 @@ from dtwin_ros.cli.common import add_config_argument, load, pairs
 from dtwin_ros.cli.component import battery, vehicle
 from dtwin_ros.engines.component import ENGINES
 from dtwin_ros.io.battery_columns import SIGNS
+from dtwin_ros.models.battery_alone import HOLD_BACKWARD, HOLDS
 
 ROLES = {'battery': battery, 'vehicle': vehicle}  # role -> module with run(args, config, map)
 
@@ -68,6 +69,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--current-sign', choices=SIGNS, default='auto',
                    help='sign of a discharge current in the file (default: from the voltage '
                    'response, as characterise hppc)')
+    p.add_argument('--current-hold', choices=HOLDS, default=HOLD_BACKWARD,
+                   help='backward (default): a logged current is the current over the interval '
+                   'that ends at its stamp, as cyclers log; forward: it holds until the next '
+                   'stamp')
     p.add_argument('--current-unit', choices=('A', 'mA'), default='A')
     p.add_argument('--voltage-unit', choices=('V', 'mV'), default='V')
 

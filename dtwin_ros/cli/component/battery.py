@@ -39,8 +39,8 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
     t_s, i_a, v_meas = (measured.time_s, measured.columns['current_a'],
                         measured.columns['voltage_v'])
     notes = list(measured.notes)
-    notes.append(f'each logged current held over the interval that ends at its stamp (backward '
-                 f'hold) onto the {dt_s * 1e3:g} ms step')
+    notes.append(f'{args.current_hold} hold of each logged current (until its stamp, or from '
+                 f'it) onto the {dt_s * 1e3:g} ms step')
     if args.initial_soc is not None:
         soc0, soc_from = args.initial_soc, '--initial-soc'
     else:
@@ -55,7 +55,8 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
                                                                   + 1e-9)).astype(np.int64)
     progress = Progress(dt_s=dt_s, label=f'component battery {args.csv.name}')
     out = run_component('battery', config, {'current_a': i_a}, t_s, engine=args.engine,
-                        models=models, initial_soc=soc0, record_steps=record,
+                        models=models, hold=args.current_hold, initial_soc=soc0,
+                        record_steps=record,
                         progress=lambda done, total: progress.update(done, total))
     v_pred, soc_pred, steps = out['voltage_v'], out['soc'], int(record[-1])
     progress.finish()
@@ -66,6 +67,7 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
         'soc_change_pct': 100.0 * (float(soc_pred[-1]) - soc0),
         'steps': int(steps), 'samples': int(t_s.size), 'duration_s': float(t_s[-1] - t_s[0]),
         'capacity_ah': params.capacity_ah, 'initial_soc_from': soc_from,
+        'current_hold': args.current_hold,
     }
     result.update(map_coverage(params, soc_pred, v_pred, v_meas))
     if result['samples_outside_map']:
