@@ -17,7 +17,7 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.measured import read_measured, score, temperature_score
 from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.battery_alone import rest_soc
-from dtwin_ros.params import TwinConfig, battery_params, rates
+from dtwin_ros.params import TwinConfig, build_models, rates
 from dtwin_ros.progress import Progress
 
 REST_C_RATE = 0.01  # |I| <= C/100 counts as rest for the initial SoC
@@ -38,7 +38,8 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
     thermal_on = config.node('battery').get('heat_capacity_j_per_k', 0.0) > 0.0
     if temp_meas is not None and thermal_on:  # the pack starts at its measured temperature
         config = config.with_overrides({'battery': {'temperature_c': float(temp_meas[0])}})
-    params = battery_params(config)
+    models = build_models(config)
+    params = models.battery
     dt_s, _ = rates(config)
     t_s, i_a, v_meas = (measured.time_s, measured.columns['current_a'],
                         measured.columns['voltage_v'])
@@ -46,8 +47,8 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
     if temp_meas is not None and not thermal_on:
         notes.append('thermal model off (battery.heat_capacity_j_per_k = 0): the predicted '
                      f'temperature is the constant {params.temperature_c:g} C')
-    notes.append(f'current held over each sample (zero-order hold) onto the {dt_s * 1e3:g} ms '
-                 'step')
+    notes.append(f'{args.current_hold} hold of each logged current (until its stamp, or from '
+                 f'it) onto the {dt_s * 1e3:g} ms step')
     if args.initial_soc is not None:
         soc0, soc_from = args.initial_soc, '--initial-soc'
     else:
@@ -62,7 +63,8 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
                                                                   + 1e-9)).astype(np.int64)
     progress = Progress(dt_s=dt_s, label=f'component battery {args.csv.name}')
     out = run_component('battery', config, {'current_a': i_a}, t_s, engine=args.engine,
-                        initial_soc=soc0, record_steps=record,
+                        models=models, hold=args.current_hold, initial_soc=soc0,
+                        record_steps=record,
                         progress=lambda done, total: progress.update(done, total))
     v_pred, soc_pred, steps = out['voltage_v'], out['soc'], int(record[-1])
     temp_pred = out['temperature_c']
@@ -74,6 +76,7 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
         'soc_change_pct': 100.0 * (float(soc_pred[-1]) - soc0),
         'steps': int(steps), 'samples': int(t_s.size), 'duration_s': float(t_s[-1] - t_s[0]),
         'capacity_ah': params.capacity_ah, 'initial_soc_from': soc_from,
+        'current_hold': args.current_hold,
     }
     result.update(map_coverage(params, soc_pred, v_pred, v_meas))
     if temp_meas is not None:
