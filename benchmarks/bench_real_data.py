@@ -5,15 +5,23 @@
   default pack, uneven stamps; target under 30 s end to end on this machine), the fused loop's
   steps/s, the node graph's steps/s (--engine composed, on a short slice) and peak memory;
 - `route`: `dtwin route` wall time per ride hour on the real e-bike and e-scooter rides
-  (benchmarks/bench_route.py).
+  (benchmarks/bench_route.py);
+- `ride`: `dtwin import`, `dtwin characterise ride` and `dtwin replay --engine fused` of a
+  40-minute ride log (target: < 30 s in all). The log is the real WheelLog ride
+  (data/real/euc_wheellog, 334 s) concatenated end to end until --ride-minutes: real samples,
+  repeated, with a speed step at each join; the CSV says so in a '#' line. The vehicle is the
+  README's KS-16S-like unicycle from `dtwin vehicle new` (not timed). The bag is a rosbag2
+  directory and the replay runs with --no-outputs; the cost of outputs.mcap is measured
+  per record and printed beside.
 
-Run: .venv/bin/python benchmarks/bench_real_data.py [--section hppc|component|route]...
-     [--minutes 60] [--composed-seconds 10] [--repeat 3]
+Run: .venv/bin/python benchmarks/bench_real_data.py [--section hppc|component|route|ride]...
+     [--minutes 60] [--composed-seconds 10] [--repeat 3] [--ride-minutes 40]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import subprocess
@@ -97,6 +105,91 @@ def component(args: argparse.Namespace) -> None:
               f's end to end, {n_short / wall:,.0f} steps/s incl. start-up')
 
 
+EUC_LOG = Path(__file__).resolve().parents[1] / 'data/real/euc_wheellog/2020_05_16_08_02_06.csv'
+EUC_VEHICLE = ['--kind', 'unicycle', '--pack-series', '16', '--pack-parallel', '4', '--cell',
+               'panasonic_18650pf', '--capacity-ah', '14', '--wheel-diameter-in', '16',
+               '--motor-peak-power-w', '2000', '--top-speed-kmh', '35', '--mass-kg', '95']
+
+
+def long_ride_csv(path: Path, minutes: float) -> tuple[int, int]:
+    """The real WheelLog ride repeated end to end to `minutes` (module doc); (rows, laps)."""
+    lines = EUC_LOG.read_text().splitlines()
+    header, rows = lines[0], [r.split(',') for r in lines[1:]]
+    stamps = np.array([f'{r[0]}T{r[1]}' for r in rows], dtype='datetime64[ms]')
+    lap_ms = int((stamps[-1] - stamps[0]).astype(np.int64)) + 200
+    trip_m = float(rows[-1][7]) - float(rows[0][7])
+    out, laps = [], 0
+    while len(out) * 0.2 < minutes * 60.0:  # ~5 Hz
+        for k, cells in enumerate(rows):
+            stamp = stamps[k] + np.timedelta64(laps * lap_ms, 'ms')
+            date, time_of_day = str(stamp).split('T')
+            cells = [date, time_of_day, *cells[2:]]
+            cells[7] = f'{float(cells[7]) + laps * trip_m:.0f}'
+            cells[8] = f'{float(cells[8]) + laps * trip_m:.0f}'
+            out.append(','.join(cells))
+        laps += 1
+    keep = int(round(minutes * 60.0 / 0.2))
+    out = out[:keep]
+    path.write_text(f'# SYNTHETIC CONCATENATION: {EUC_LOG.name} (real samples) repeated '
+                    f'{laps} times end to end, cut at {minutes:g} min; speed steps at the '
+                    f'joins\n{header}\n' + '\n'.join(out) + '\n')
+    return len(out), laps
+
+
+def ride(args: argparse.Namespace) -> None:
+    from dtwin_ros.cli.main import main as dtwin
+    print(f'== ride: import, fit and replay of a {args.ride_minutes:g}-minute ride', flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        csv = work / 'euc_long.csv'
+        rows, laps = long_ride_csv(csv, args.ride_minutes)
+        print(f'  log: {rows:,} rows ({laps} laps of the real 334 s WheelLog ride, '
+              f'{csv.stat().st_size / 1e6:.1f} MB)')
+        with open(os.devnull, 'w') as null:
+            saved, sys.stdout = sys.stdout, null
+            try:
+                assert dtwin(['vehicle', 'new', str(work / 'euc.yaml'), *EUC_VEHICLE]) == 0
+                timings = {}
+                bag = work / 'ride_bag'  # a rosbag2 directory: no single-file zstd-19 repack
+                for name, argv in (
+                        ('import', ['import', str(csv), '--out', str(bag)]),
+                        ('fit', ['characterise', 'ride', str(csv), '--config',
+                                 str(work / 'euc.yaml'), '--out', str(work / 'fit')]),
+                        ('replay', ['replay', str(bag), '--engine', 'fused', '--no-outputs',
+                                    '--config', str(work / 'euc.yaml'), '--out',
+                                    str(work / 'replay')])):
+                    start = time.perf_counter()
+                    code = dtwin(argv)
+                    timings[name] = time.perf_counter() - start
+                    if code != 0:
+                        raise SystemExit(f'dtwin {" ".join(argv[:2])} failed ({code})')
+            finally:
+                sys.stdout = saved
+        report = json.loads((work / 'replay' / 'report.json').read_text())
+        sim = report['sim']
+        for name, wall_s in timings.items():
+            print(f'  {name:7s} {wall_s:6.2f} s')
+        total = sum(timings.values())
+        print(f'  total   {total:6.2f} s (target < 30 s: {"met" if total < 30 else "MISSED"})')
+        print(f'  replay: {sim["steps"]:,} fused steps in {sim["wall_s"]:.2f} s '
+              f'({sim["realtime_factor"]:,.0f}x real time; compile/cache load '
+              f'{sim["compile_s"]:.2f} s); battery power r {report["battery_power"]["r"]:.3f}, '
+              f'energy error {report["energy"]["error_pct"]:+.1f} %')
+        records = 5000
+        from dtwin_ros.io.outputs import OutputsWriter
+        with OutputsWriter(work / 'probe.mcap') as writer:
+            start = time.perf_counter()
+            for k in range(records):
+                writer.write_step(0.01 * k, 65.0, 5.0, 0.9, 50.0, 1.0, 2.0, 0.0, 3.0, 5.0, 1.0)
+            per_record_s = (time.perf_counter() - start) / records
+        n_records = sim['steps'] // 10
+        print(f'  not timed: outputs.mcap (--no-outputs): {per_record_s * 1e3:.2f} ms per record '
+              f'(3 messages) here, so ~{n_records * per_record_s:.0f} s more for this ride\'s '
+              f'{n_records:,} records; a single-file .mcap import adds its zstd-19 repack')
+        peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(f'  peak resident memory of this process: {peak_mb:.0f} MB')
+
+
 def script(name: str) -> Callable[[argparse.Namespace], None]:
     """A section that is its own script beside this one, run in a fresh process."""
     def run(args: argparse.Namespace) -> None:
@@ -106,7 +199,7 @@ def script(name: str) -> Callable[[argparse.Namespace], None]:
 
 
 SECTIONS = {'hppc': script('bench_hppc_real.py'), 'component': component,
-            'route': script('bench_route.py')}
+            'route': script('bench_route.py'), 'ride': ride}
 
 
 def main() -> None:
@@ -115,6 +208,7 @@ def main() -> None:
     parser.add_argument('--minutes', type=float, default=60.0)
     parser.add_argument('--composed-seconds', type=float, default=10.0)
     parser.add_argument('--repeat', type=int, default=3)
+    parser.add_argument('--ride-minutes', type=float, default=40.0)
     args = parser.parse_args()
     for name in args.section or SECTIONS:
         SECTIONS[name](args)

@@ -83,6 +83,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    choices=('battery', 'controller', 'motor', 'vehicle'),
                    help='graph engines: leave this node out; another process (a BMS driver, a '
                         'motor-controller bridge) publishes its topics (repeatable)')
+    p.add_argument('--no-outputs', action='store_true',
+                   help='do not write outputs.mcap (the predicted signals as ROS messages, '
+                        '100 records/s: most of the wall time of a long ride); scores, '
+                        'report and plots are the same')
     p.add_argument('--keep-temp', action='store_true',
                    help='graph engines: keep the run\'s temporary folder (the parameter file an '
                         'external node reads, the distributed children\'s logs); by default it '
@@ -129,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
             if domain_id is not None:
                 options['domain_id'] = domain_id
             outcome = replay_prepared(prepared, engine, out, args.duration, progress=progress,
-                                      options=options)
+                                      write_outputs=not args.no_outputs, options=options)
         except DtwinError as exc:
             progress.finish()
             serve_result(dash, getattr(exc, 'partial', None))
