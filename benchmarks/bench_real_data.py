@@ -10,7 +10,9 @@
   40-minute ride log (target: < 30 s in all). The log is the real WheelLog ride
   (data/real/euc_wheellog, 334 s) concatenated end to end until --ride-minutes: real samples,
   repeated, with a speed step at each join; the CSV says so in a '#' line. The vehicle is the
-  README's KS-16S-like unicycle from `dtwin vehicle new` (not timed). The bag is a rosbag2
+  README's KS-16S-like unicycle from `dtwin vehicle new` (not timed), replayed with the
+  fitted fragment layered over it (fitted and scored on the same ride: a timing, not a
+  validation). The bag is a rosbag2
   directory and the replay runs with --no-outputs; the cost of outputs.mcap is measured
   per record and printed beside.
 
@@ -156,7 +158,8 @@ def ride(args: argparse.Namespace) -> None:
                         ('fit', ['characterise', 'ride', str(csv), '--config',
                                  str(work / 'euc.yaml'), '--out', str(work / 'fit')]),
                         ('replay', ['replay', str(bag), '--engine', 'fused', '--no-outputs',
-                                    '--config', str(work / 'euc.yaml'), '--out',
+                                    '--config', str(work / 'euc.yaml'), '--config',
+                                    str(work / 'fit' / 'vehicle.yaml'), '--out',
                                     str(work / 'replay')])):
                     start = time.perf_counter()
                     code = dtwin(argv)
