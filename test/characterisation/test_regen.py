@@ -122,8 +122,8 @@ def test_no_regeneration_at_all_is_one_error(regen_bags: dict[float, Path]) -> N
 
 
 @pytest.mark.parametrize(('rename', 'message'), [
-    ({'/telemetry/rider': None}, r'missing required topic /telemetry/rider'),
-    ({'/telemetry/rider': '/rider'}, r'missing required topic /telemetry/rider'),
+    ({'/telemetry/rider': None}, r'/telemetry/rider \(throttle\)'),
+    ({'/telemetry/rider': '/rider'}, r'/telemetry/rider \(throttle\)'),
     ({'/telemetry/battery': '/telemetry/motor_battery'}, 'missing required topic /telemetry/batt'),
 ])
 def test_missing_or_wrong_topics_are_one_error(regen_bags: dict[float, Path], tmp_path: Path,
