@@ -1,8 +1,10 @@
 """One way to call an engine: a RunRequest (what to run, how) given to `engine(name).run(request)`.
 
 Engines: 'fused' (one compiled loop, engines/fused.py), 'composed' (the node graph in one
-process) and 'distributed' (one process per node); each returns a RunResult with the same
-channels. The graph engines are imported only when asked for (they need rclpy).
+process), 'distributed' (one process per node) and 'quasistatic' (one closed-form step per rider
+period, engines/quasistatic.py: design studies; no 1 kHz dynamics, one record a rider period);
+each returns a RunResult with the same channels. The graph engines are imported only when asked
+for (they need rclpy).
 
 The request carries the shared rules: `n_steps()` (the whole ride by default, never beyond it)
 and the initial conditions (`initial_speed_rad_s()`: motor speed from the ride's initial bike
@@ -106,6 +108,7 @@ ENGINES: dict[str, tuple[str, str]] = {
     'fused': ('dtwin_ros.engines.fused_engine', 'FUSED'),
     'composed': ('dtwin_ros.engines.composed', 'COMPOSED'),
     'distributed': ('dtwin_ros.engines.distributed', 'DISTRIBUTED'),
+    'quasistatic': ('dtwin_ros.engines.quasistatic', 'QUASISTATIC'),
 }
 
 

@@ -127,13 +127,32 @@ def direction_current(p: BatteryParams, current_a: float, v_p_v: float) -> float
 
 
 @njit
+def polarisation_after(v_p_v: float, current_a: float, r_p_ohm: float, tau_p_s: float,
+                       t_s: float) -> float:
+    """V_p after t_s with current_a held: the exact solution of the RC branch (eq. 47)."""
+    decay = math.exp(-t_s / tau_p_s)
+    return decay * v_p_v + (1.0 - decay) * r_p_ohm * current_a
+
+
+@njit
+def current_for_power(ocv_v: float, r_s_ohm: float, v_p_v: float, power_w: float) -> float:
+    """The current (+ = discharge) at which the pack's terminals give power_w (eq. 1 times I:
+    P = I (V_oc - V_p - R_s I)), the root on the pack's side of its power maximum; a power
+    beyond the maximum gets the current of the maximum."""
+    emf_v = ocv_v - v_p_v
+    disc = emf_v * emf_v - 4.0 * r_s_ohm * power_w
+    if disc <= 0.0:
+        return emf_v / (2.0 * r_s_ohm)
+    return 2.0 * power_w / (emf_v + math.sqrt(disc))
+
+
+@njit
 def battery_step(
     p: BatteryParams, soc: float, v_p_v: float, current_a: float, dt_s: float
 ) -> tuple[float, float, float]:
     """Advance one step with bus current I[n]; returns (V_t[n], SoC[n], V_p[n])."""
     r_s_ohm, r_p_ohm, tau_p_s = ecm_parameters(p, soc, direction_current(p, current_a, v_p_v))
-    decay = math.exp(-dt_s / tau_p_s)
-    v_p_new = decay * v_p_v + (1.0 - decay) * r_p_ohm * current_a  # eq. 47
+    v_p_new = polarisation_after(v_p_v, current_a, r_p_ohm, tau_p_s, dt_s)
     soc_new = soc - current_a * dt_s / (p.capacity_ah * 3600.0)  # eq. 30
     v_t = open_circuit_voltage(p, soc_new) - current_a * r_s_ohm - v_p_new  # eq. 1
     return v_t, soc_new, v_p_new

@@ -172,6 +172,18 @@ def inverter_efficiency(p: ControllerParams, torque_nm: float, speed_rpm: float)
 
 
 @njit
+def dc_power_w(p: ControllerParams, ac_power_w: float, i_d_a: float, i_q_a: float,
+               omega_m_rad_s: float) -> float:
+    """DC-bus power for the AC power into the motor: the inverter efficiency map (Figure 6) at
+    the torque the controller estimates from the currents (eq. 37) and the speed; motoring
+    draws P_ac / eta, regeneration returns P_ac * eta."""
+    torque_est = 1.5 * p.pole_pairs * (p.lambda_pm_wb * i_q_a
+                                       + (p.l_d_h - p.l_q_h) * i_d_a * i_q_a)
+    eff = inverter_efficiency(p, torque_est, omega_m_rad_s * 30.0 / math.pi)
+    return ac_power_w / eff if ac_power_w >= 0.0 else ac_power_w * eff
+
+
+@njit
 def limit_torque(
     p: ControllerParams, torque_ref_nm: float, bus_current_a: float, bus_voltage_v: float,
     soc: float, integ_ilim_nm: float, integ_vlim_nm: float, dt_s: float,
@@ -286,9 +298,7 @@ def step(
     v_a, v_b, v_c = dq_to_abc(v_d, v_q, theta_e)  # eq. 6-10
     # DC bus from the power balance with the inverter efficiency map (Figure 6).
     ac_power = 1.5 * (v_d * i_d + v_q * i_q)
-    torque_est = 1.5 * p.pole_pairs * (p.lambda_pm_wb * i_q + (p.l_d_h - p.l_q_h) * i_d * i_q)
-    eff = inverter_efficiency(p, torque_est, u.omega_m_rad_s * 30.0 / math.pi)
-    dc_power = ac_power / eff if ac_power >= 0.0 else ac_power * eff
+    dc_power = dc_power_w(p, ac_power, i_d, i_q, u.omega_m_rad_s)
     i_bus = dc_power / bus_voltage_v
     copper_w = copper_loss_w(p, i_d, i_q)  # eq. 39 with the controller's R_s
     state = ControllerState(integ_d, integ_q, integ_ilim, integ_vlim, s.torque_ref_nm)

@@ -22,7 +22,8 @@ from typing import TypeVar
 
 F = TypeVar('F', bound=Callable)
 PACKAGE = Path(__file__).resolve().parents[1]
-KERNEL_SOURCES = (*sorted((PACKAGE / 'models').glob('*.py')), PACKAGE / 'engines' / 'fused.py')
+KERNEL_SOURCES = (*sorted((PACKAGE / 'models').glob('*.py')), PACKAGE / 'engines' / 'fused.py',
+                  PACKAGE / 'engines' / 'quasistatic.py')
 
 try:
     if os.environ.get('DTWIN_NO_JIT'):

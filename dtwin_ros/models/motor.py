@@ -73,6 +73,26 @@ def copper_loss_w(p: MotorParams, i_d_a: float, i_q_a: float) -> float:
 
 
 @njit
+def dq_voltages(
+    p: MotorParams, i_d_a: float, i_q_a: float, di_d_a_s: float, di_q_a_s: float,
+    omega_m_rad_s: float,
+) -> tuple[float, float]:
+    """(v_d, v_q) that drive the currents at the rates di/dt at this speed: eq. 34-35 solved
+    for the voltages (their steady state with di/dt = 0)."""
+    omega_e = p.pole_pairs * omega_m_rad_s  # eq. 36
+    v_d = p.r_s_ohm * i_d_a + p.l_d_h * di_d_a_s - omega_e * p.l_q_h * i_q_a
+    v_q = (p.r_s_ohm * i_q_a + p.l_q_h * di_q_a_s
+           + omega_e * (p.l_d_h * i_d_a + p.lambda_pm_wb))
+    return v_d, v_q
+
+
+@njit
+def magnetic_energy_j(p: MotorParams, i_d_a: float, i_q_a: float) -> float:
+    """Energy in the stator inductances, 3/2 * 1/2 (L_d i_d^2 + L_q i_q^2), J (dq frame)."""
+    return 0.75 * (p.l_d_h * i_d_a * i_d_a + p.l_q_h * i_q_a * i_q_a)
+
+
+@njit
 def mechanical_loss_w(p: MotorParams, omega_m_rad_s: float) -> float:
     """P_mech = omega_m^2 B + |omega_m| tau_f (eq. 40)."""
     return omega_m_rad_s * omega_m_rad_s * p.viscous_friction_nms + abs(

@@ -146,10 +146,38 @@ def add_step_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: flo
     e[5] += load_torque_nm * omega_avg * dt_s
     if load_torque_nm != 0.0:
         e[6] += slope_force_n * vp.wheel_radius_m / vp.sprocket_ratio * omega_avg * dt_s
-        weight_n = vp.mass_kg * vp.gravity_mps2
-        sin_grade = slope_force_n / weight_n
-        rolling_n = vp.rolling_resistance_coefficient * weight_n * np.sqrt(1.0 - sin_grade ** 2)
-        e[8] += rolling_n * vp.wheel_radius_m / vp.sprocket_ratio * omega_avg * dt_s
+        e[8] += rolling_force_n(vp, slope_force_n) * vp.wheel_radius_m / vp.sprocket_ratio \
+            * omega_avg * dt_s
+
+
+@njit
+def rolling_force_n(vp: VehicleParams, slope_force_n: float) -> float:
+    """F_roll = C_rr m g cos(theta) (eq. 41), cos(theta) from F_slope = m g sin(theta)."""
+    weight_n = vp.mass_kg * vp.gravity_mps2
+    sin_grade = slope_force_n / weight_n
+    return vp.rolling_resistance_coefficient * weight_n * np.sqrt(1.0 - sin_grade ** 2)
+
+
+@njit
+def add_interval_energy(e: np.ndarray, vp: VehicleParams, battery_j: float, charged_j: float,
+                        dc_j: float, ac_j: float, copper_j: float, friction_j: float,
+                        turned_rad: float, load_torque_nm: float, slope_force_n: float) -> None:
+    """Add an interval's energy terms to `e` (ENERGY_KEYS order) from their integrals over it
+    (an engine that integrates a step in closed form): battery_j = integral of V_t I,
+    charged_j of -V_t I while I < 0, turned_rad the shaft's angle over the interval, with the
+    load torque and slope force held over it (road = tau_l * angle, slope and rolling the same
+    way while the load acts, as add_step_energy)."""
+    e[0] += battery_j
+    e[9] += charged_j
+    e[1] += dc_j
+    e[2] += ac_j
+    e[3] += copper_j
+    e[4] += friction_j
+    e[5] += load_torque_nm * turned_rad
+    if load_torque_nm != 0.0:
+        r_over_n_m = vp.wheel_radius_m / vp.sprocket_ratio
+        e[6] += slope_force_n * r_over_n_m * turned_rad
+        e[8] += rolling_force_n(vp, slope_force_n) * r_over_n_m * turned_rad
 
 
 # Columns of a batch of steps for add_energy_steps (one row a step, in step order).

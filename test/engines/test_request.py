@@ -16,10 +16,10 @@ def request(**options) -> RunRequest:
     return RunRequest.for_config(load_config(), brake_test_ride(3), **options)
 
 
-def test_registry_names_the_three_engines_and_rejects_others() -> None:
-    assert tuple(ENGINES) == ('fused', 'composed', 'distributed')
+def test_registry_names_the_four_engines_and_rejects_others() -> None:
+    assert tuple(ENGINES) == ('fused', 'composed', 'distributed', 'quasistatic')
     assert [engine(name).name for name in ENGINES] == list(ENGINES)
-    assert [engine(name).graph for name in ENGINES] == [False, True, True]
+    assert [engine(name).graph for name in ENGINES] == [False, True, True, False]
     with pytest.raises(DtwinError, match="unknown engine 'turbo'"):
         engine('turbo')
 

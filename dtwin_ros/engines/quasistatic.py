@@ -1,0 +1,469 @@
+"""Quasi-static engine: one step per rider period (1 s on a cycle), each solved in closed form from
+the same component equations the 1 kHz engines step (models/); docs/PERFORMANCE.md compares them.
+
+Per step of length h (rider inputs, Algorithm 1's tau_ref and the vehicle's load held, as in the
+fused engine): the rider model and `controller.reference` from the speed and SoC at the step's
+start; `vehicle.step` for tau_l; the controller's operating point (`controller.current_references`:
+MTPA / flux weakening, at the start's speed and bus voltage) with its battery limits solved in
+steady state (the largest |tau*| <= |tau_ref| whose bus current and voltage stay within them over
+the step, instead of the limiting PI loops' transient); the current loop's first-order lag (eq. 18,
+time constant T_i: i = i_ref / K_i + (i_0 - i_ref / K_i) e^{-t/T_i}) and the shaft (eq. 38, with
+Coulomb friction sticking at rest) integrated exactly; the motor's dq voltages (eq. 34-35) and the
+inverter map (`controller.dc_power_w`) on Gauss-Legendre nodes of each piece of the step; the pack
+current from the terminal power (eq. 1) and the step's mean current through `battery.step`, whose
+RC branch is the exact solution over the step (eq. 47). Viscous friction uses the step's start
+speed; the inverter gain K_r is taken as 1 (the loop's design, eq. 20-24).
+Outputs: the channels of models/recording.py, one record per step (instantaneous values at its
+end), and the same energy terms (exact integrals over each step, add_interval_energy).
+Refused where the 1 kHz dynamics are the point (real time, external nodes, players, hooks).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from dtwin_ros.engines.fused import drive_arguments, initial_states
+from dtwin_ros.engines.request import RunRequest
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.models import battery, controller, motor, vehicle
+from dtwin_ros.models.battery import (
+    current_for_power,
+    ecm_parameters,
+    open_circuit_voltage,
+    polarisation_after,
+    terminal_voltage,
+)
+from dtwin_ros.models.controller import SQRT3, current_references, dc_power_w
+from dtwin_ros.models.jit import njit
+from dtwin_ros.models.motor import (
+    MotorState,
+    copper_loss_w,
+    dq_voltages,
+    electromagnetic_torque,
+    magnetic_energy_j,
+)
+from dtwin_ros.models.recording import (
+    ENERGY_KEYS,
+    add_interval_energy,
+    f32,
+    record_battery,
+    record_currents,
+    record_held,
+    record_motor,
+    record_torques,
+    set_kinetic_energy,
+)
+from dtwin_ros.models.rider import DEFAULT_RIDER, RiderParams, rider_step
+from dtwin_ros.models.run import CHANNELS, DriveInputs, RunResult
+from dtwin_ros.models.vehicle import VehicleInputs, bike_speed_mps
+from dtwin_ros.params import TwinModels
+
+# Gauss-Legendre nodes and weights on [-1, 1] (exact for polynomials of degree 7).
+GL_X = (-0.8611363115940526, -0.3399810435848563, 0.3399810435848563, 0.8611363115940526)
+GL_W = (0.3478548451374538, 0.6521451548625461, 0.6521451548625461, 0.3478548451374538)
+NODES = 3 * len(GL_X)  # three pieces a step: moving, standing still, moving from rest
+BISECTIONS = 40
+
+
+@njit
+def _quadratic_in_lag(f0: float, f_half: float, f1: float) -> tuple[float, float, float]:
+    """(c0, c1, c2) of c0 + c1 e + c2 e^2 through f(e=0), f(1/2), f(1): a quantity quadratic in
+    the currents i = a + b e (torque eq. 37, copper loss eq. 39) is quadratic in e."""
+    c2 = 2.0 * (f1 - 2.0 * f_half + f0)
+    return f0, f1 - f0 - c2, c2
+
+
+@njit
+def _lag_integral(c0: float, c1: float, c2: float, lag_s: float, h_s: float) -> float:
+    """Integral over [0, h] of c0 + c1 e + c2 e^2, e = exp(-t / lag)."""
+    e_h = math.exp(-h_s / lag_s)
+    return c0 * h_s + c1 * lag_s * (1.0 - e_h) + 0.5 * c2 * lag_s * (1.0 - e_h * e_h)
+
+
+@njit
+def _speed_gain(k: float, c1: float, c2: float, lag_s: float, t_a: float, t: float,
+                inv_j: float) -> float:
+    """omega(t) - omega(t_a) while moving, net torque k + c1 e + c2 e^2 (k = c0 - resistance)."""
+    ea = math.exp(-t_a / lag_s)
+    et = math.exp(-t / lag_s)
+    return (k * (t - t_a) + c1 * lag_s * (ea - et) + 0.5 * c2 * lag_s * (ea * ea - et * et)) \
+        * inv_j
+
+
+@njit
+def _angle_gain(w_a: float, k: float, c1: float, c2: float, lag_s: float, t_a: float, t: float,
+                inv_j: float) -> float:
+    """theta(t) - theta(t_a) while moving from speed w_a at t_a."""
+    d = t - t_a
+    ea = math.exp(-t_a / lag_s)
+    et = math.exp(-t / lag_s)
+    return w_a * d + (0.5 * k * d * d + c1 * lag_s * (ea * d - lag_s * (ea - et))
+                      + 0.5 * c2 * lag_s * (ea * ea * d - 0.5 * lag_s * (ea * ea - et * et))) \
+        * inv_j
+
+
+@njit
+def _net_torque(k: float, c1: float, c2: float, lag_s: float, t: float) -> float:
+    e = math.exp(-t / lag_s)
+    return k + c1 * e + c2 * e * e
+
+
+@njit
+def _sign_changes(k: float, c1: float, c2: float, lag_s: float, h_s: float) -> tuple[float, float]:
+    """The times in (0, h) where the net torque k + c1 e + c2 e^2 changes sign, ascending; an
+    absent one is 0 (first) or the first (second), so the pieces [0, z1], [z1, z2], [z2, h] are
+    each monotone in speed."""
+    r1 = math.nan
+    r2 = math.nan
+    if c2 == 0.0:
+        if c1 != 0.0:
+            r1 = -k / c1
+    else:
+        disc = c1 * c1 - 4.0 * c2 * k
+        if disc >= 0.0:
+            q = -0.5 * (c1 + math.copysign(math.sqrt(disc), c1))
+            r1 = q / c2
+            r2 = k / q if q != 0.0 else math.nan
+    e_h = math.exp(-h_s / lag_s)
+    z1 = -lag_s * math.log(r1) if e_h < r1 < 1.0 else math.nan
+    z2 = -lag_s * math.log(r2) if e_h < r2 < 1.0 else math.nan
+    if math.isnan(z1) or (not math.isnan(z2) and z2 < z1):
+        z1, z2 = z2, z1
+    if math.isnan(z1):
+        return 0.0, 0.0
+    if math.isnan(z2):
+        return z1, z1
+    return z1, z2
+
+
+@njit
+def _motion(k: float, c1: float, c2: float, lag_s: float, w0: float, h_s: float,
+            inv_j: float) -> tuple[float, float]:
+    """(t_stop, t_go): the shaft moves from w0 over [0, t_stop], stands still (Coulomb friction,
+    eq. 38) over [t_stop, t_go] and moves from rest over [t_go, h]; h, h: it never stops."""
+    z1, z2 = _sign_changes(k, c1, c2, lag_s, h_s)
+    t_stop = h_s
+    if w0 <= 0.0:
+        t_stop = 0.0
+    else:
+        lo = 0.0
+        for piece in range(3):
+            hi = z1 if piece == 0 else (z2 if piece == 1 else h_s)
+            if hi > lo and w0 + _speed_gain(k, c1, c2, lag_s, 0.0, hi, inv_j) < 0.0:
+                a, b = lo, hi
+                for _ in range(BISECTIONS):
+                    mid = 0.5 * (a + b)
+                    if w0 + _speed_gain(k, c1, c2, lag_s, 0.0, mid, inv_j) < 0.0:
+                        b = mid
+                    else:
+                        a = mid
+                t_stop = a
+                break
+            lo = max(lo, hi)
+    if t_stop >= h_s:
+        return h_s, h_s
+    if _net_torque(k, c1, c2, lag_s, t_stop) > 0.0:
+        return t_stop, t_stop
+    for z in (z1, z2):
+        if z > t_stop and _net_torque(k, c1, c2, lag_s, min(h_s, z + 1e-9)) > 0.0:
+            return t_stop, z
+    return t_stop, h_s
+
+
+@njit
+def _speed_at(t: float, w0: float, t_stop: float, t_go: float, k: float, c1: float, c2: float,
+              lag_s: float, inv_j: float) -> float:
+    if t <= t_stop:
+        return max(0.0, w0 + _speed_gain(k, c1, c2, lag_s, 0.0, t, inv_j))
+    if t < t_go:
+        return 0.0
+    return max(0.0, _speed_gain(k, c1, c2, lag_s, t_go, t, inv_j))
+
+
+@njit
+def _powers_at(cp, mp, a_d, a_q, b_d, b_q, lag_s, t, omega):
+    """(P_ac, P_dc) at time t: the motor's dq voltages for the lagging currents (eq. 34-35) and
+    the DC-bus power through the inverter map."""
+    e = math.exp(-t / lag_s)
+    i_d = a_d + b_d * e
+    i_q = a_q + b_q * e
+    v_d, v_q = dq_voltages(mp, i_d, i_q, -b_d * e / lag_s, -b_q * e / lag_s, omega)
+    ac_w = 1.5 * (v_d * i_d + v_q * i_q)
+    return ac_w, dc_power_w(cp, ac_w, i_d, i_q, omega)
+
+
+@njit
+def _pack_current(bp, ocv_v, soc, v_p_v, power_w):
+    r_s_ohm, _, _ = ecm_parameters(bp, soc, power_w)
+    return current_for_power(ocv_v, r_s_ohm, v_p_v, power_w)
+
+
+@njit
+def _evaluate(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_cmd_nm, resist_nm, h_s,
+              work):
+    """One step at the command torque_cmd: (w_h, turned_rad, i_d_h, i_q_h, copper_j, ac_j,
+    inverter_j, charged_j, i_mean_a, i_max_a, i_min_a, v_charge_max_v, p_end_w, i_d_ref,
+    i_q_ref); work holds the nodes (time, weight, P_dc, pack current)."""
+    lag_s = cp.current_lag_s
+    i_d_ref, i_q_ref = current_references(cp, torque_cmd_nm, cp.pole_pairs * w0,
+                                          v_bus_v / SQRT3)
+    a_d = i_d_ref / cp.current_feedback_gain
+    a_q = i_q_ref / cp.current_feedback_gain
+    b_d = i_d0 - a_d
+    b_q = i_q0 - a_q
+    c0, c1, c2 = _quadratic_in_lag(
+        electromagnetic_torque(mp, a_d, a_q),
+        electromagnetic_torque(mp, a_d + 0.5 * b_d, a_q + 0.5 * b_q),
+        electromagnetic_torque(mp, a_d + b_d, a_q + b_q))
+    k = c0 - resist_nm
+    inv_j = 1.0 / mp.inertia_kgm2
+    t_stop, t_go = _motion(k, c1, c2, lag_s, w0, h_s, inv_j)
+    turned = 0.0
+    w_h = 0.0
+    if t_stop > 0.0:
+        turned += _angle_gain(w0, k, c1, c2, lag_s, 0.0, t_stop, inv_j)
+        if t_stop >= h_s:
+            w_h = max(0.0, w0 + _speed_gain(k, c1, c2, lag_s, 0.0, h_s, inv_j))
+    if t_go < h_s:
+        turned += _angle_gain(0.0, k, c1, c2, lag_s, t_go, h_s, inv_j)
+        w_h = max(0.0, _speed_gain(k, c1, c2, lag_s, t_go, h_s, inv_j))
+    turned = max(0.0, turned)
+    q0, q1, q2 = _quadratic_in_lag(
+        copper_loss_w(mp, a_d, a_q), copper_loss_w(mp, a_d + 0.5 * b_d, a_q + 0.5 * b_q),
+        copper_loss_w(mp, a_d + b_d, a_q + b_q))
+    copper_j = _lag_integral(q0, q1, q2, lag_s, h_s)
+    e_h = math.exp(-h_s / lag_s)
+    i_d_h = a_d + b_d * e_h
+    i_q_h = a_q + b_q * e_h
+    # AC energy: copper + shaft work (eq. 38 times omega) + the inductances' energy change.
+    ac_j = (copper_j + 0.5 * mp.inertia_kgm2 * (w_h * w_h - w0 * w0) + resist_nm * turned
+            + magnetic_energy_j(mp, i_d_h, i_q_h) - magnetic_energy_j(mp, i_d0, i_q0))
+    # Inverter loss and the pack current on Gauss-Legendre nodes of each piece.
+    inverter_j = 0.0
+    charged_j = 0.0
+    n = 0
+    for piece in range(3):
+        lo = 0.0 if piece == 0 else (t_stop if piece == 1 else t_go)
+        hi = t_stop if piece == 0 else (t_go if piece == 1 else h_s)
+        if hi <= lo:
+            continue
+        half = 0.5 * (hi - lo)
+        for g in range(len(GL_X)):
+            t = lo + half * (GL_X[g] + 1.0)
+            omega = _speed_at(t, w0, t_stop, t_go, k, c1, c2, lag_s, inv_j)
+            ac_w, dc_w = _powers_at(cp, mp, a_d, a_q, b_d, b_q, lag_s, t, omega)
+            w = half * GL_W[g]
+            inverter_j += w * (dc_w - ac_w)
+            if dc_w < 0.0:
+                charged_j -= w * dc_w
+            work[n, 0] = t
+            work[n, 1] = w
+            work[n, 2] = dc_w
+            n += 1
+    _, p_end_w = _powers_at(cp, mp, a_d, a_q, b_d, b_q, lag_s, h_s, w_h)
+    # The pack: current from the terminal power at each node (V_p first held, then along the
+    # RC branch's exact path for the step's mean current), whose mean drives battery.step.
+    ocv_v = open_circuit_voltage(bp, soc)
+    i_mean = 0.0
+    for m in range(n):
+        i_mean += work[m, 1] * _pack_current(bp, ocv_v, soc, v_p_v, work[m, 2])
+    i_mean /= h_s
+    _, r_p_ohm, tau_p_s = ecm_parameters(bp, soc, battery.direction_current(bp, i_mean, v_p_v))
+    i_sum = 0.0
+    i_max = -math.inf
+    i_min = math.inf
+    v_charge_max = -math.inf
+    for m in range(n + 1):
+        t = work[m, 0] if m < n else h_s
+        p_w = work[m, 2] if m < n else p_end_w
+        v_p_t = polarisation_after(v_p_v, i_mean, r_p_ohm, tau_p_s, t)
+        i_a = _pack_current(bp, ocv_v, soc, v_p_t, p_w)
+        if m < n:
+            i_sum += work[m, 1] * i_a
+            work[m, 3] = i_a
+        i_max = max(i_max, i_a)
+        i_min = min(i_min, i_a)
+        if i_a < 0.0:
+            v_charge_max = max(v_charge_max, p_w / i_a)
+    return (w_h, turned, i_d_h, i_q_h, copper_j, ac_j, inverter_j, charged_j, i_sum / h_s,
+            i_max, i_min, v_charge_max, p_end_w, i_d_ref, i_q_ref)
+
+
+@njit
+def _clipped_mean_a(cp, res, work) -> float:
+    """The step's mean current with the unlimited step's current clipped to the limits: what the
+    limiting loops of Algorithm 3 let through, in steady state (they act once the current
+    reaches a limit, and hold it there)."""
+    if res[9] <= cp.bus_current_upper_a and res[10] >= -cp.bus_current_lower_a:
+        return res[8]
+    total = 0.0
+    duration = 0.0
+    for m in range(NODES):
+        if work[m, 1] == 0.0:
+            break
+        total += work[m, 1] * min(max(work[m, 3], -cp.bus_current_lower_a),
+                                  cp.bus_current_upper_a)
+        duration += work[m, 1]
+    return total / duration
+
+
+@njit
+def _excess(cp, soc, res, clipped_mean_a) -> float:
+    """> 0 when a step breaks a battery limit: its mean current beyond the clipped mean (the
+    discharge or charge current limit, Algorithm 3), or its peak voltage while charging below
+    the regeneration SoC beyond the upper voltage (Algorithm 4)."""
+    if res[8] >= 0.0:
+        over = res[8] - max(clipped_mean_a, 0.0) if res[9] > cp.bus_current_upper_a else -1.0
+    else:
+        over = min(clipped_mean_a, 0.0) - res[8] if res[10] < -cp.bus_current_lower_a else -1.0
+    if soc < cp.soc_threshold and res[10] < 0.0:
+        over = max(over, res[11] - cp.bus_voltage_upper_v)
+    return over
+
+
+@njit
+def _limited_step(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_ref_nm, resist_nm,
+                  h_s, work):
+    """(tau_cmd, the step at it): tau_ref, or the largest |tau| below it within the limits."""
+    for m in range(NODES):
+        work[m, 1] = 0.0
+    res = _evaluate(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_ref_nm, resist_nm,
+                    h_s, work)
+    clipped_a = _clipped_mean_a(cp, res, work)
+    if torque_ref_nm == 0.0 or _excess(cp, soc, res, clipped_a) <= 0.0:
+        return torque_ref_nm, res
+    lo = 0.0
+    hi = 1.0
+    for _ in range(BISECTIONS // 2):
+        mid = 0.5 * (lo + hi)
+        trial = _evaluate(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, mid * torque_ref_nm,
+                          resist_nm, h_s, work)
+        if _excess(cp, soc, trial, clipped_a) > 0.0:
+            hi = mid
+        else:
+            lo = mid
+    torque_cmd = lo * torque_ref_nm
+    return torque_cmd, _evaluate(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_cmd,
+                                 resist_nm, h_s, work)
+
+
+@njit
+def _record(out, r, t_s, v_t, i_a, soc, vp, mp, ms, torque_ref_nm, torque_cmd_nm, load_nm,
+            throttle, brake):
+    record_battery(out, r, t_s, f32(v_t), f32(i_a), f32(soc))
+    record_motor(out, r, vp.wheel_radius_m / vp.sprocket_ratio, ms.theta_m_rad,
+                 ms.omega_m_rad_s, electromagnetic_torque(mp, ms.i_d_a, ms.i_q_a))
+    record_currents(out, r, ms.i_d_a, ms.i_q_a)
+    record_torques(out, r, torque_ref_nm, torque_cmd_nm)
+    record_held(out, r, load_nm, throttle, brake)
+
+
+@njit
+def _quasi_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, use_rider, bs,
+                cs, ms, vs, n_steps, h_s, substeps, out, energy, work):
+    v_t = terminal_voltage(bp, bs.soc, bs.v_p_v, 0.0)
+    omega0 = ms.omega_m_rad_s
+    throttle = 0.0
+    brake = 0.0
+    slope_n = 0.0
+    torque_cmd = 0.0
+    rider_integral_m = 0.0
+    _record(out, 0, 0.0, v_t, 0.0, bs.soc, vp, mp, ms, 0.0, 0.0, 0.0, throttle, brake)
+    for s in range(n_steps):
+        if s % substeps == 0:
+            j = s // substeps
+            if use_rider:
+                throttle, brake, rider_integral_m = rider_step(
+                    rp, rider_integral_m, target[j], bike_speed_mps(vp, ms.omega_m_rad_s),
+                    h_s * substeps)
+                throttle = f32(throttle)
+            else:
+                throttle = throttle_in[j]
+                brake = brake_in[j]
+            cs = controller.reference(cp, cs, throttle, brake, ms.omega_m_rad_s, f32(bs.soc))
+            vs, vo = vehicle.step(vp, vs, VehicleInputs(ms.omega_m_rad_s, grade[j], wind[j]),
+                                  h_s * substeps)
+            ms = motor.with_load(ms, vo.load_torque_nm)
+            slope_n = vo.slope_force_n
+        w0 = ms.omega_m_rad_s
+        friction_nm = mp.coulomb_friction_nm + mp.viscous_friction_nms * w0
+        torque_cmd, res = _limited_step(bp, cp, mp, f32(bs.soc), bs.v_p_v, w0, ms.i_d_a,
+                                        ms.i_q_a, v_t, cs.torque_ref_nm,
+                                        ms.load_torque_nm + friction_nm, h_s, work)
+        w_h, turned, i_d_h, i_q_h, copper_j, ac_j, inverter_j, charged_j, i_mean = res[:9]
+        bs, _ = battery.step(bp, bs, i_mean, h_s)
+        dc_j = ac_j + inverter_j
+        add_interval_energy(energy, vp, dc_j, charged_j, dc_j, ac_j, copper_j,
+                            friction_nm * turned, turned, ms.load_torque_nm, slope_n)
+        ms = MotorState(i_d_h, i_q_h, w_h, ms.theta_m_rad + turned, ms.load_torque_nm)
+        r_s_ohm, _, _ = ecm_parameters(bp, bs.soc, res[12])
+        i_end = current_for_power(open_circuit_voltage(bp, bs.soc), r_s_ohm, bs.v_p_v, res[12])
+        v_t = terminal_voltage(bp, bs.soc, bs.v_p_v, i_end)
+        _record(out, s + 1, (s + 1) * h_s, v_t, i_end, bs.soc, vp, mp, ms, cs.torque_ref_nm,
+                torque_cmd, ms.load_torque_nm, throttle, brake)
+    set_kinetic_energy(energy, mp, omega0, ms.omega_m_rad_s)
+
+
+def quasi_steps(drive: DriveInputs, rider_period_s: float, duration_s: float | None,
+                substeps: int) -> int:
+    """Quasi-static steps of a run: the whole ride by default, never beyond it."""
+    available_s = drive.rider_steps * rider_period_s
+    duration_s = available_s if duration_s is None else float(duration_s)
+    if duration_s <= 0 or duration_s > available_s + 1e-9:
+        raise DtwinError(f'{drive.name}: duration {duration_s:g} s outside the ride\'s '
+                         f'{available_s:g} s')
+    if substeps < 1:
+        raise DtwinError('quasistatic: substeps must be >= 1')
+    return max(1, int(round(duration_s / rider_period_s * substeps)))
+
+
+def run_quasistatic(models: TwinModels, drive: DriveInputs, rider_period_s: float,
+                    duration_s: float | None = None, rider: RiderParams = DEFAULT_RIDER,
+                    substeps: int = 1) -> RunResult:
+    """The ride in quasi-static steps of rider_period_s / substeps; one record a step."""
+    n_steps = quasi_steps(drive, rider_period_s, duration_s, substeps)
+    out = np.empty((len(CHANNELS), n_steps + 1))
+    energy = np.zeros(len(ENERGY_KEYS))
+    work = np.zeros((NODES, 4))
+    start = time.perf_counter()
+    _quasi_loop(models.battery, models.controller, models.motor, models.vehicle, rider,
+                *drive_arguments(drive), *initial_states(models, drive), n_steps,
+                float(rider_period_s) / substeps, int(substeps), out, energy, work)
+    wall_s = time.perf_counter() - start
+    return RunResult(out, dict(zip(ENERGY_KEYS, energy.tolist(), strict=True)), n_steps, wall_s,
+                     'quasistatic')
+
+
+def compile_quasistatic(models: TwinModels, rider: RiderParams = DEFAULT_RIDER) -> float:
+    """Compile (or load) the loop for these argument types, open loop and rider; seconds."""
+    start_s = time.perf_counter()
+    for target in (None, np.ones(1)):
+        one = DriveInputs(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), 0.5,
+                          name='warm-up', target_speed_mps=target)
+        run_quasistatic(models, one, 1.0, rider=rider)
+    return time.perf_counter() - start_s
+
+
+class QuasistaticEngine:
+    name = 'quasistatic'
+    graph = False
+
+    def run(self, request: RunRequest) -> RunResult:
+        unsupported = request.graph_only()
+        if unsupported:
+            raise DtwinError(f'{", ".join(unsupported)}: need the 1 kHz dynamics of a graph '
+                             'engine (composed or distributed), not the quasistatic engine')
+        rider_period_s = request.dt_s * request.steps_per_rider
+        models = request.built_models()
+        rider = DEFAULT_RIDER if request.rider is None else request.rider
+        compile_s = compile_quasistatic(models, rider)
+        result = run_quasistatic(models, request.drive, rider_period_s,
+                                 duration_s=request.duration_s, rider=rider)
+        result.compile_s = compile_s
+        return result
+
+
+QUASISTATIC = QuasistaticEngine()

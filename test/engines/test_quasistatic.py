@@ -1,0 +1,153 @@
+"""The quasi-static engine against the 1 kHz fused engine and against closed-form solutions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dtwin_ros.engines.fused import run_fused
+from dtwin_ros.engines.quasistatic import run_quasistatic
+from dtwin_ros.engines.request import ENGINES, RunRequest, engine
+from dtwin_ros.errors import DtwinError
+from dtwin_ros.io.cycle import cycle_drive, read_cycle
+from dtwin_ros.models.battery import ecm_parameters, open_circuit_voltage
+from dtwin_ros.models.breakdown import BREAKDOWN_TERMS, energy_breakdown
+from dtwin_ros.models.run import DriveInputs
+from dtwin_ros.params import build_models, load_config, rates
+from dtwin_ros.studies.loading import load_ride
+from dtwin_ros.studies.ridespec import RideSpec
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = load_config()
+MODELS = build_models(CONFIG)
+DT_S, SPR = rates(CONFIG)
+RIDER_S = DT_S * SPR
+WH_PER_KM_REL = 0.01  # the accuracy asked of the engine (docs/PERFORMANCE.md)
+TERM_REL = 0.02
+# A term smaller than this share of the ride's chemical energy is held to it instead: a single
+# rider decision (one second of braking more or less at the 0.5 m/s margin) moves the small
+# terms by more than 2 % of themselves (docs/PERFORMANCE.md).
+TERM_FLOOR_OF_OCV = 0.005
+
+
+def both(models, drive):
+    fused = run_fused(models, drive, DT_S, SPR, record_every=SPR)
+    quasi = run_quasistatic(models, drive, RIDER_S)
+    return fused, quasi
+
+
+def assert_agree(models, fused, quasi):
+    km_f = fused['distance_m'][-1] / 1000.0
+    km_q = quasi['distance_m'][-1] / 1000.0
+    wh_km_f = fused.energy_j['battery'] / 3600.0 / km_f
+    wh_km_q = quasi.energy_j['battery'] / 3600.0 / km_q
+    assert wh_km_q == pytest.approx(wh_km_f, rel=WH_PER_KM_REL)
+    bf = energy_breakdown(fused.energy_j, models.battery, fused['soc'][0], fused['soc'][-1])
+    bq = energy_breakdown(quasi.energy_j, models.battery, quasi['soc'][0], quasi['soc'][-1])
+    floor_wh = TERM_FLOOR_OF_OCV * abs(bf['ocv_side_wh'])
+    for term in (*BREAKDOWN_TERMS, 'terminal', 'ocv_side'):
+        key = f'{term}_wh'
+        tolerance = max(TERM_REL * abs(bf[key]), floor_wh)
+        assert abs(bq[key] - bf[key]) <= tolerance, (key, bf[key], bq[key])
+
+
+@pytest.mark.parametrize('cycle', ['udds.csv', 'wmtc_part1.csv', 'wmtc_part2.csv'])
+def test_agrees_with_the_fused_engine_on_drive_cycles(cycle):
+    drive, _ = cycle_drive(*read_cycle(ROOT / 'cycles' / cycle), RIDER_S, 0.8, cycle)
+    assert_agree(MODELS, *both(MODELS, drive))
+
+
+@pytest.mark.parametrize('bag', sorted(p.name for p in (ROOT / 'bags').glob('*.mcap')))
+def test_agrees_with_the_fused_engine_on_the_bundled_trips_followed(bag):
+    loaded = load_ride(CONFIG, RideSpec(ROOT / 'bags' / bag))
+    models = build_models(loaded.config)
+    assert_agree(models, *both(models, loaded.drive))
+
+
+def test_energy_terms_close_the_balance():
+    drive, _ = cycle_drive(*read_cycle(ROOT / 'cycles' / 'wmtc_part1.csv'), RIDER_S, 0.8, 'w')
+    quasi = run_quasistatic(MODELS, drive, RIDER_S)
+    b = energy_breakdown(quasi.energy_j, MODELS.battery, quasi['soc'][0], quasi['soc'][-1])
+    # exact integrals: only the stator's magnetic energy, end - start, is left over
+    assert abs(b['residual_wh']) < 1e-6 * b['terminal_wh']
+    assert b['bus_wh'] == 0.0
+    assert quasi.steps == drive.rider_steps and quasi.channels.shape[1] == drive.rider_steps + 1
+
+
+def test_coast_down_stops_where_friction_says():
+    """No road load: the shaft decelerates at tau_f / J (eq. 38) and sticks at rest."""
+    vehicle = MODELS.vehicle._replace(rolling_resistance_coefficient=0.0, drag_coefficient=0.0)
+    models = MODELS._replace(vehicle=vehicle)
+    n = 40
+    v0_mps = 3.0
+    drive = DriveInputs(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), 0.8, v0_mps)
+    quasi = run_quasistatic(models, drive, RIDER_S)
+    mp, vp = models.motor, models.vehicle
+    r_over_n = vp.wheel_radius_m / vp.sprocket_ratio
+    omega0 = v0_mps / r_over_n
+    decel = mp.coulomb_friction_nm / mp.inertia_kgm2
+    t_stop = omega0 / decel
+    assert 5.0 < t_stop < n - 5.0
+    expected = np.maximum(omega0 - decel * quasi['time_s'], 0.0)
+    np.testing.assert_allclose(quasi['motor_speed_rad_s'], expected, atol=1e-9)
+    assert quasi['distance_m'][-1] == pytest.approx(r_over_n * omega0 ** 2 / (2 * decel),
+                                                    rel=1e-9)
+    assert quasi.energy_j['friction'] == pytest.approx(0.5 * mp.inertia_kgm2 * omega0 ** 2,
+                                                       rel=1e-9)
+
+
+def test_currents_follow_the_current_loop_lag():
+    """A held torque from rest: i_q = i_q* (1 - exp(-t / T_i)) (eq. 18), sampled each second."""
+    n = 3
+    drive = DriveInputs(np.full(n, 0.3), np.zeros(n), np.zeros(n), np.zeros(n), 0.8)
+    quasi = run_quasistatic(MODELS, drive, RIDER_S)
+    cp = MODELS.controller
+    torque_nm = drive.throttle[0] * 54.0  # the throttle as a float32 message carries it
+    assert np.all(quasi['torque_cmd_nm'][1:] == pytest.approx(torque_nm, rel=1e-15))
+    i_q_ref = np.interp(torque_nm, cp.mtpa_torque_nm, cp.mtpa_i_q_a)
+    t_s = quasi['time_s'][1:]
+    np.testing.assert_allclose(quasi['i_q_a'][1:],
+                               i_q_ref * (1.0 - np.exp(-t_s / cp.current_lag_s)), rtol=1e-12)
+
+
+def test_rc_branch_relaxes_exactly_over_whole_steps():
+    """At rest with no current, V_t = V_oc - V_p0 exp(-t / tau_p) (eq. 47) at every 1 s step
+    (a backward-Euler step of eq. 2 would give V_p0 / (1 + dt / tau_p)^k instead)."""
+    n = 20
+    v_p0 = 2.0
+    drive = DriveInputs(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), 0.6,
+                        initial_v_p_v=v_p0)
+    quasi = run_quasistatic(MODELS, drive, RIDER_S)
+    bp = MODELS.battery
+    _, _, tau_p_s = ecm_parameters(bp, 0.6, 0.0)
+    expected = open_circuit_voltage(bp, 0.6) - v_p0 * np.exp(-quasi['time_s'] / tau_p_s)
+    np.testing.assert_allclose(quasi['battery_voltage_v'], expected.astype(np.float32),
+                               rtol=1e-6)
+    assert np.all(quasi['battery_current_a'] == 0.0)
+    euler = open_circuit_voltage(bp, 0.6) - v_p0 / (1 + RIDER_S / tau_p_s) ** np.arange(n + 1)
+    assert np.max(np.abs(euler - expected)) > 100 * 1e-6 * expected[0]
+
+
+def test_full_throttle_keeps_the_mean_bus_current_at_the_limit():
+    n = 40
+    drive = DriveInputs(np.ones(n), np.zeros(n), np.zeros(n), np.zeros(n), 0.5)
+    quasi = run_quasistatic(MODELS, drive, RIDER_S)
+    soc = quasi['soc']
+    mean_current_a = (soc[:-1] - soc[1:]) * MODELS.battery.capacity_ah * 3600.0 / RIDER_S
+    upper_a = MODELS.controller.bus_current_upper_a
+    assert mean_current_a.max() <= upper_a * (1 + 1e-3)  # SoC as a float32 carries it
+    assert np.sum(mean_current_a > upper_a * 0.999) >= 5  # the limit held for a while
+    assert np.all(np.abs(quasi['torque_cmd_nm']) <= np.abs(quasi['torque_ref_nm']) + 1e-12)
+
+
+def test_registered_and_refuses_what_needs_the_1khz_graph():
+    assert 'quasistatic' in ENGINES
+    drive = DriveInputs(np.full(3, 0.2), np.zeros(3), np.zeros(3), np.zeros(3), 0.8)
+    request = RunRequest(MODELS, drive, DT_S, SPR)
+    result = engine('quasistatic').run(request)
+    assert result.engine == 'quasistatic' and result.steps == 3
+    for option in ({'realtime': True}, {'external': ('battery',)}):
+        with pytest.raises(DtwinError, match='1 kHz'):
+            engine('quasistatic').run(request.with_(**option))
