@@ -18,7 +18,12 @@ from pathlib import Path
 from typing import Any
 
 from dtwin_ros.cli.replay import bundled_bag_dirs
-from dtwin_ros.cli.sweep import EXIT_INTERRUPTED, add_cluster_arguments, print_stats
+from dtwin_ros.cli.sweep import (
+    EXIT_INTERRUPTED,
+    add_cluster_arguments,
+    add_engine_argument,
+    print_stats,
+)
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import DEFAULT_CONFIG
 from dtwin_ros.studies.runner import RunStats
@@ -54,6 +59,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--no-cutoff', action='store_true',
                    help='range from one ride\'s consumption instead of riding to the cut-off')
     add_cluster_arguments(p)
+    add_engine_argument(p)
     p.set_defaults(func=run)
 
 
@@ -72,7 +78,8 @@ def names_of(a: Path, b: Path) -> tuple[str, str]:
     return (na, nb) if na != nb else (f'A_{na}', f'B_{nb}')
 
 
-def compare_spec(a: Path, b: Path, rides: list[Path], to_cutoff: bool = True) -> StudySpec:
+def compare_spec(a: Path, b: Path, rides: list[Path], to_cutoff: bool = True,
+                 engine: str = 'fused') -> StudySpec:
     from dtwin_ros.studies.rides import ride_spec
     cwd = Path.cwd()
     na, nb = names_of(a, b)
@@ -87,7 +94,7 @@ def compare_spec(a: Path, b: Path, rides: list[Path], to_cutoff: bool = True) ->
     parsed = tuple(ride_spec(resolve_path(r, cwd, 'compare: rides'), cwd) for r in rides)
     spec = StudySpec(None, (DEFAULT_CONFIG.resolve(),), parsed,
                      (Variant(na, {PRESET: na}), Variant(nb, {PRESET: nb})), (), files,
-                     to_cutoff)
+                     to_cutoff, engine)
     spec.configs()  # both load
     return spec
 
@@ -184,7 +191,7 @@ def _cell(value: float | None) -> str:
 
 def run(args: argparse.Namespace) -> int:
     rides = list(args.rides) or default_rides()
-    spec = compare_spec(args.a, args.b, rides, not args.no_cutoff)
+    spec = compare_spec(args.a, args.b, rides, not args.no_cutoff, args.engine or 'fused')
     na, nb = names_of(args.a, args.b)
     out = args.out if args.out is not None else Path('dtwin_out') / f'compare_{na}_{nb}'
     print(f'compare {na} against {nb} on {len(ride_names(spec.rides))} ride(s)', file=sys.stderr)

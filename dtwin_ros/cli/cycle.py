@@ -57,8 +57,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='cycle at ~1 Hz: cycSecs,cycMps[,cycGrade][,cycRoadType] (FASTSim) or '
                    'time_s,speed_kmh|speed_mps[,grade]; grade as rise/run')
     p.add_argument('--engine', choices=ENGINES, default='fused',
-                   help='fused (default); composed/distributed replay the rider commands of a '
-                   'fused run through the node graph')
+                   help='fused (default); quasistatic: one closed-form step a second, for '
+                   'design studies (docs/PERFORMANCE.md); composed/distributed replay the rider '
+                   'commands of a fused run through the node graph')
     p.add_argument('--out', type=Path, help='output directory (default out/cycle_<name>)')
     p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
                    help='parameter file layered over config/roam_air.yaml (repeatable: later '
@@ -68,12 +69,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    '(default: the parameter file)')
     p.add_argument('--to-cutoff', action='store_true',
                    help='also ride the cycle again and again from a full pack down to the '
-                   "pack's cut-off (voltage, SoC floor) for the range (fused engine; slower)")
+                   "pack's cut-off (voltage, SoC floor) for the range (on the quasistatic "
+                   'engine with --engine quasistatic, else the fused one; slower)')
     p.set_defaults(func=run)
 
 
 def _run_engine(engine_name: str, models: Any, drive: DriveInputs, dt_s: float,
                 spr: int, every: int) -> RunResult:
+    if engine_name == 'quasistatic':
+        return engine(engine_name).run(RunRequest(models, drive, dt_s, spr, record_every=spr))
     result = engine('fused').run(RunRequest(models, drive, dt_s, spr, record_every=every))
     if engine_name == 'fused':
         return result
@@ -99,11 +103,13 @@ def run(args: argparse.Namespace) -> int:
     dt_s, spr = rates(config)
     name = args.csv.stem
     drive, trace_mps = cycle_drive(time_s, speed_mps, grade, spr * dt_s, soc0, name)
-    every = record_every(config)
+    study_engine = 'quasistatic' if args.engine == 'quasistatic' else 'fused'
+    every = record_every(config, study_engine)
     result = _run_engine(args.engine, models, drive, dt_s, spr, every)
     report = make_report(name, args.engine, result, trace_mps, models, config, every)
     if args.to_cutoff:
-        report['range'].update(_to_cutoff(name, config, models, drive, trace_mps, report))
+        report['range'].update(_to_cutoff(name, config, models, drive, trace_mps, report,
+                                          study_engine))
     out = args.out if args.out is not None else Path('out') / f'cycle_{name}'
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -132,12 +138,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _to_cutoff(name: str, config: TwinConfig, models: TwinModels, drive: DriveInputs,
-               trace_mps: np.ndarray, report: dict[str, Any]) -> dict[str, Any]:
+               trace_mps: np.ndarray, report: dict[str, Any],
+               engine_name: str) -> dict[str, Any]:
     loaded = LoadedRide(name, 'cycle', config, drive, trace_mps)
     with Progress(label=f'cycle {name} to the cut-off') as progress:
-        progress.message(f'riding {name} from a full pack down to the cut-off (fused engine)')
+        progress.message(f'riding {name} from a full pack down to the cut-off ({engine_name} '
+                         'engine)')
         found = range_to_cutoff(loaded, models, lap_ocv_wh=report['energy']['ocv_side_wh'],
-                                first_lap_missed=report['trace']['missed'])
+                                first_lap_missed=report['trace']['missed'], engine=engine_name)
     return {'to_cutoff_km': found['range_km'], 'pack_cutoff_km': found['range_cutoff_km'],
             'laps': found['range_laps'],
             'stop': found['range_stop'], 'to_cutoff_ocv_wh': found['range_ocv_wh'],

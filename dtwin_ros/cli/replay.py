@@ -147,7 +147,14 @@ def run_domain(args: argparse.Namespace, engine: str) -> Iterator[int | None]:
 
 
 def choose_engine(requested: str | None) -> str:
-    """The requested engine (DtwinError if unavailable); by default composed, else fused."""
+    """The requested engine (DtwinError if unavailable); by default composed, else fused.
+    The quasistatic engine is refused: a replay scores the twin's 1 kHz response (current and
+    voltage at the recorded rate, the controller's transients) against the measured trip, and
+    feeds dashboards, bridges and hardware in the loop, none of which one step a second has."""
+    if requested == 'quasistatic':
+        raise DtwinError('--engine quasistatic: replay and validation score the 1 kHz dynamics '
+                         'against measurements; use fused, composed or distributed (the '
+                         'quasistatic engine is for cycle, route and studies)')
     if requested is not None:
         get_engine(requested)
         return requested

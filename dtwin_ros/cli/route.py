@@ -2,13 +2,13 @@
 
 The route's GPS fixes go through the paper's preprocessing made robust to real GPS faults
 (`replay/route.py`); the twin's rider model follows the recorded speed (or, without timestamps,
-its cruise speed) on the fused engine, with the grade from the smoothed altitude and the headwind
-from the wind columns. Prints distance, ascent, descent, duration, energy, Wh/km, SoC change and
-the range the pack gives at that consumption (`--json`: those keys and more); `--out DIR` writes
-report.html, report.json and route.csv (each written whole, then renamed into place).
-Range as `dtwin cycle`: usable pack energy over the ride's OCV-side consumption. report.json also
-holds the energy breakdown (models/breakdown.py) and the trace verdict (studies/trace.py; a missed
-recorded speed is a note).
+its cruise speed) on the fused engine (or --engine quasistatic), with the grade from the smoothed
+altitude and the headwind from the wind columns. Prints distance, ascent, descent, duration,
+energy, Wh/km, SoC change and the range the pack gives at that consumption (`--json`: those keys
+and more); `--out DIR` writes report.html, report.json and route.csv (each written whole, then
+renamed into place). Range as `dtwin cycle`: usable pack energy over the ride's OCV-side
+consumption. report.json also holds the energy breakdown (models/breakdown.py) and the trace
+verdict (studies/trace.py; a missed recorded speed is a note).
 """
 
 from __future__ import annotations
@@ -62,6 +62,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--out', type=Path, metavar='DIR',
                    help='write report.html, report.json, route.csv here')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')
+    p.add_argument('--engine', choices=('fused', 'quasistatic'), default='fused',
+                   help='fused (1 kHz, default) or quasistatic (one closed-form step a second; '
+                        'docs/PERFORMANCE.md)')
     p.set_defaults(func=run)
 
 
@@ -95,7 +98,7 @@ def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: Run
         'soc_start': float(soc[0]), 'soc_end': float(soc[-1]),
         'usable_pack_wh': ride.usable_pack_wh,
         'gross_mass_kg': float(config.node('vehicle')['gross_mass_kg']),
-        'engine': 'fused', 'steps': int(result.steps), 'wall_s': float(result.wall_s),
+        'engine': result.engine, 'steps': int(result.steps), 'wall_s': float(result.wall_s),
         'notes': [*fixes.notes, *profile.notes],
         'breakdown': energy_breakdown(result.energy_j, bp, float(soc[0]), float(soc[-1])),
         'trace': trace_verdict(speed_error_kmh, float(result['time_s'][1] - result['time_s'][0])),
@@ -134,9 +137,9 @@ def run(args: argparse.Namespace) -> int:
     total = int(round(profile.time_s[-1] / (dt_s * spr))) * spr
     with Progress(total_steps=total, dt_s=dt_s, label=f'route {name}') as progress:
         progress.message(f'riding {name}: {profile.distance_m[-1] / 1000:.2f} km, '
-                         f'{profile.time_s[-1]:.0f} s (fused engine)')
+                         f'{profile.time_s[-1]:.0f} s ({args.engine} engine)')
         progress.update(0)
-        result = predict_route(models, profile, dt_s, spr, soc0, name)
+        result = predict_route(models, profile, dt_s, spr, soc0, name, args.engine)
         progress.update(total)
     report = make_report(name, fixes, profile, result, config)
     if args.out is not None:

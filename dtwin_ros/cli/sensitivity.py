@@ -16,7 +16,13 @@ import argparse
 import time
 from pathlib import Path
 
-from dtwin_ros.cli.sweep import add_cluster_arguments, print_stats, task_progress
+from dtwin_ros.cli.sweep import (
+    add_cluster_arguments,
+    add_engine_argument,
+    print_stats,
+    task_progress,
+    with_engine,
+)
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import config_layers, load_config
 from dtwin_ros.studies.sensitivity import RANK_BY, SIGNED  # registers the sample methods
@@ -45,6 +51,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='output directory (default dtwin_out/figure18_<trip> or '
                         'dtwin_out/sensitivity_<spec>)')
     add_cluster_arguments(p)
+    add_engine_argument(p)
     p.set_defaults(func=run)
 
 
@@ -67,7 +74,8 @@ def _figure18(args: argparse.Namespace) -> int:
     progress = task_progress('figure18 replays', 2 * len(set(changes) - {0.0}) + 1)
     try:
         rows = figure18_rows(config, bag, [0.0, *changes], scheduler=args.scheduler,
-                             workers=args.workers, progress=progress)
+                             workers=args.workers, progress=progress,
+                             engine=args.engine or 'fused')
     finally:
         progress.finish()
     paths = write_figure18(out, rows, Path(bag).stem)
@@ -84,6 +92,7 @@ def _spec(args: argparse.Namespace) -> int:
         raise DtwinError(f'{args.bag}: a spec names its rides; BAG is for figure18 only')
     path = Path(args.target)
     spec, design = load_sensitivity(path)
+    spec = with_engine(spec, args.engine)
     out = args.out or Path('dtwin_out') / f'sensitivity_{path.stem}'
     n_tasks = len(spec.variants) * (len(spec.rides) + 1)
     stats = RunStats()

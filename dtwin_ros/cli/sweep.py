@@ -13,13 +13,15 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.progress import Progress, format_duration
+from dtwin_ros.studies.loading import STUDY_ENGINES
 from dtwin_ros.studies.runner import RunStats
-from dtwin_ros.studies.spec import ignored_on_trips, load_spec
+from dtwin_ros.studies.spec import StudySpec, ignored_on_trips, load_spec
 from dtwin_ros.studies.sweep import ride_names, run_study
 from dtwin_ros.studies.sweep_report import number, pareto_front, pareto_points, write_report
 
@@ -35,6 +37,18 @@ def add_cluster_arguments(p: argparse.ArgumentParser) -> None:
                         'LocalCluster (its workers need dtwin_ros and the same files)')
 
 
+def add_engine_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--engine', choices=STUDY_ENGINES,
+                   help="engine the rides run on: fused (1 kHz, the default, or the spec's "
+                        '`engine:`) or quasistatic (one closed-form step a rider period, about '
+                        'a hundred times faster; docs/PERFORMANCE.md)')
+
+
+def with_engine(spec: StudySpec, name: str | None) -> StudySpec:
+    """The spec with --engine over its own `engine:`."""
+    return spec if name is None else replace(spec, engine=name)
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         'sweep', help='run a design study (variants x rides) on Dask; table and report',
@@ -43,6 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--out', type=Path, metavar='DIR',
                    help='output directory (default: dtwin_out/sweep_<spec name>)')
     add_cluster_arguments(p)
+    add_engine_argument(p)
     p.add_argument('--batch', type=int, default=0, metavar='N',
                    help='ride N variants per task in one batch call of the fused engine (the '
                         'same rows); 0: one task per variant and ride (default)')
@@ -95,7 +110,7 @@ def summary_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    spec = load_spec(args.spec)
+    spec = with_engine(load_spec(args.spec), args.engine)
     out = args.out if args.out is not None else Path('dtwin_out') / f'sweep_{args.spec.stem}'
     n_rides = len(ride_names(spec.rides))
     n_tasks = len(spec.variants) * (n_rides + 1)
@@ -104,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
     if args.batch > 0:
         n_tasks = len(spec.variants) + n_rides * -(-len(spec.variants) // args.batch)
     print(f'{args.spec}: {len(spec.variants)} variant(s) x {n_rides} ride(s) = '
-          f'{len(spec.variants) * n_rides} rows, {n_tasks} tasks', file=sys.stderr)
+          f'{len(spec.variants) * n_rides} rows, {n_tasks} tasks ({spec.engine} engine)',
+          file=sys.stderr)
     for note in ignored_on_trips(spec):
         print(f'dtwin: note: {note}', file=sys.stderr)
     stats = RunStats()

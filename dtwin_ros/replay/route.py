@@ -297,7 +297,11 @@ def drive_inputs(profile: RouteProfile, rider_dt_s: float, initial_soc: float,
 
 
 def predict_route(models: TwinModels, profile: RouteProfile, dt_s: float, spr: int,
-                  initial_soc: float, name: str) -> RunResult:
-    """Ride the profile with the fused engine and its rider model; one record per rider step."""
+                  initial_soc: float, name: str, engine_name: str = 'fused') -> RunResult:
+    """Ride the profile with the fused engine (or 'quasistatic') and its rider model; one record
+    per rider step."""
     drive = drive_inputs(profile, dt_s * spr, initial_soc, name)
-    return run_fused(models, drive, dt_s, spr, record_every=spr)
+    if engine_name == 'fused':
+        return run_fused(models, drive, dt_s, spr, record_every=spr)
+    from dtwin_ros.engines.request import RunRequest, engine
+    return engine(engine_name).run(RunRequest(models, drive, dt_s, spr, record_every=spr))

@@ -19,7 +19,7 @@ from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.studies.loading import LoadedRide, load_ride
-from dtwin_ros.studies.metrics import record_every, ride_row
+from dtwin_ros.studies.metrics import record_every, ride_metrics, ride_row
 from dtwin_ros.studies.ridespec import RideSpec
 
 
@@ -50,9 +50,14 @@ def batch_groups(keys: list[tuple], models: list[TwinModels],
 
 
 def ride_metrics_batch(configs: Sequence[TwinConfig], ride: RideSpec, *,
-                       to_cutoff: bool = True, threads: int | None = 1) -> list[dict[str, Any]]:
+                       to_cutoff: bool = True, threads: int | None = 1,
+                       engine: str = 'fused') -> list[dict[str, Any]]:
     """ride_metrics of each config on `ride` (module docstring). threads: numba threads of the
-    batch (1 under a Dask worker, which is one single-threaded process a core)."""
+    batch (1 under a Dask worker, which is one single-threaded process a core). The
+    quasistatic engine has no batch entry: its variants ride one after the other."""
+    if engine != 'fused':
+        return [ride_metrics(config, ride, to_cutoff=to_cutoff, engine=engine)
+                for config in configs]
     loaded = [load_ride(config, ride) for config in configs]
     models = [build_models(item.config) for item in loaded]
     keys = [(*rates(item.config), record_every(item.config)) for item in loaded]

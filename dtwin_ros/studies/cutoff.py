@@ -18,7 +18,8 @@ pack's chemical energy used (C * integral of OCV dSoC from the start to the stop
 range_cutoff_km the distance to the pack's own stop (voltage or SoC floor) whether or not the
 trace was kept to the end (NaN when the laps ridden did not reach it).
 Records every RANGE_RECORD_S: a voltage dip shorter than that may be missed (the current limiter
-settles in about 2 s, so sags last longer).
+settles in about 2 s, so sags last longer). On the quasistatic engine: a record each rider period,
+the voltage at its end (the step's peak current at a launch, where the sag is deepest).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ import numpy as np
 from dtwin_ros.models.breakdown import ocv_energy_wh, ocv_side_wh
 from dtwin_ros.models.run import DriveInputs
 from dtwin_ros.params import TwinModels, rates
-from dtwin_ros.studies.loading import LoadedRide, fused_run
+from dtwin_ros.studies.loading import LoadedRide, ride_run
 from dtwin_ros.studies.trace import trace_errors_kmh, trace_verdict
 
 RANGE_START_SOC = 1.0  # a full pack
@@ -65,12 +66,13 @@ def _planned_laps(loaded: LoadedRide, models: TwinModels, lap_ocv_wh: float,
 
 
 def range_to_cutoff(loaded: LoadedRide, models: TwinModels, *, lap_ocv_wh: float,
-                    first_lap_missed: bool) -> dict[str, Any]:
+                    first_lap_missed: bool, engine: str = 'fused') -> dict[str, Any]:
     """range_km, range_cutoff_km, range_laps, range_stop, range_ocv_wh, range_soc_end,
-    range_voltage_end_v (module docstring)."""
+    range_voltage_end_v (module docstring); on the fused engine or `engine`."""
     config = loaded.config
     dt_s, spr = rates(config)
-    every = math.gcd(spr, max(1, int(round(RANGE_RECORD_S / dt_s))))
+    every = (spr if engine == 'quasistatic'
+             else math.gcd(spr, max(1, int(round(RANGE_RECORD_S / dt_s)))))
     per_rider = spr // every
     battery = config.node('battery')
     cutoff_v, cutoff_soc = float(battery['cutoff_voltage_v']), float(battery['cutoff_soc'])
@@ -80,7 +82,7 @@ def range_to_cutoff(loaded: LoadedRide, models: TwinModels, *, lap_ocv_wh: float
         return {**NO_RANGE, 'range_km': math.inf, 'range_stop': 'the ride charges the pack'}
     laps = _planned_laps(loaded, models, lap_ocv_wh, lap_s)
     while True:
-        result = fused_run(models, config, _laps(loaded.drive, laps), every)
+        result = ride_run(models, config, _laps(loaded.drive, laps), every, engine)
         below_v = np.flatnonzero(result['battery_voltage_v'] < cutoff_v)
         below_soc = np.flatnonzero(result['soc'] < cutoff_soc)
         stops = {'cut-off voltage': below_v[0] if below_v.size else None,

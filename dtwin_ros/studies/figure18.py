@@ -59,11 +59,12 @@ def figure18_rides(bag: str | Path, changes_pct: Sequence[float] = CHANGES_PCT
 
 def figure18_rows(config: TwinConfig, bag: str | Path, changes_pct: Sequence[float] = CHANGES_PCT,
                   *, scheduler: str | None = None, workers: int | None = 0,
-                  progress: Any = None) -> list[dict[str, Any]]:
+                  progress: Any = None, engine: str = 'fused') -> list[dict[str, Any]]:
     """Run the study (the sweep's runner: workers 0 in this process, N a LocalCluster, or a
     scheduler) and return one row per (input, change), the base rows included."""
     points = figure18_rides(bag, changes_pct)
-    tasks = [Task(f'figure18|{ride.name}', ride_metrics, (config, ride), {'to_cutoff': False})
+    tasks = [Task(f'figure18|{ride.name}', ride_metrics, (config, ride),
+                  {'to_cutoff': False, 'engine': engine})
              for _, _, ride in points]
     results = run_tasks(tasks, scheduler=scheduler, workers=workers, progress=progress)
     base = results[0]

@@ -1,5 +1,7 @@
-"""The engine inputs of a ride on a configuration (`load_ride` -> `LoadedRide`) and the fused run
-of them (`fused_run`); the kinds of ride and the follow/replay modes: studies/rides.py.
+"""The engine inputs of a ride on a configuration (`load_ride` -> `LoadedRide`) and the run of
+them on a study engine (`ride_run`: STUDY_ENGINES, 'fused' by default, or 'quasistatic' with one
+record a rider period; `fused_run`); the kinds of ride and the follow/replay modes:
+studies/rides.py.
 """
 
 from __future__ import annotations
@@ -104,5 +106,23 @@ def load_ride(config: TwinConfig, ride: RideSpec) -> LoadedRide:
 def fused_run(models: TwinModels, config: TwinConfig, drive: DriveInputs,
               every: int) -> RunResult:
     """`drive` on the fused engine at the config's rates, a record every `every` fast steps."""
+    return ride_run(models, config, drive, every, 'fused')
+
+
+STUDY_ENGINES = ('fused', 'quasistatic')  # the engines a study's rides run on
+
+
+def check_study_engine(name: str) -> str:
+    """`name` if a study can ride on it, else DtwinError (the graph engines serve replays)."""
+    if name not in STUDY_ENGINES:
+        raise DtwinError(f'engine {name!r}: a study rides on {" or ".join(STUDY_ENGINES)}')
+    return name
+
+
+def ride_run(models: TwinModels, config: TwinConfig, drive: DriveInputs, every: int,
+             engine_name: str) -> RunResult:
+    """`drive` on a study engine at the config's rates; `every`: fast steps between records
+    (the quasistatic engine records once a rider period whatever it is)."""
     dt_s, spr = rates(config)
-    return engine('fused').run(RunRequest(models, drive, dt_s, spr, record_every=every))
+    return engine(check_study_engine(engine_name)).run(
+        RunRequest(models, drive, dt_s, spr, record_every=every))

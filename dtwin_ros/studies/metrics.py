@@ -1,4 +1,5 @@
-"""Per-ride and per-design metrics of a study, on the fused engine (engines/request.py):
+"""Per-ride and per-design metrics of a study, on the fused engine (engines/request.py) or, with
+engine='quasistatic', the quasi-static one (one record a rider period):
 `ride_metrics(config, ride)` and `performance_metrics(config)`; plain picklable dicts, the same
 bits for the same inputs.
 
@@ -31,7 +32,7 @@ from dtwin_ros.models.breakdown import BREAKDOWN_TERMS, energy_breakdown, ocv_en
 from dtwin_ros.models.run import DriveInputs, RunResult
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.studies.cutoff import NO_RANGE, range_to_cutoff
-from dtwin_ros.studies.loading import LoadedRide, fused_run, load_ride
+from dtwin_ros.studies.loading import LoadedRide, load_ride, ride_run
 from dtwin_ros.studies.ridespec import RideSpec
 from dtwin_ros.studies.trace import trace_errors_kmh, trace_verdict
 
@@ -42,9 +43,12 @@ TOP_WINDOW_S = 5.0
 USABLE_SOC = (0.1, 1.0)  # the old estimate's window (cli/ride.py)
 
 
-def record_every(config: TwinConfig) -> int:
-    """Fast steps between records: about RECORDS_PER_S a second, a divisor of a rider period."""
+def record_every(config: TwinConfig, engine: str = 'fused') -> int:
+    """Fast steps between records: about RECORDS_PER_S a second, a divisor of a rider period
+    (the quasistatic engine: a rider period, its step)."""
     dt_s, spr = rates(config)
+    if engine == 'quasistatic':
+        return spr
     return math.gcd(spr, max(1, int(round(1.0 / (dt_s * RECORDS_PER_S)))))
 
 
@@ -86,37 +90,38 @@ def run_metrics(result: RunResult, trace_mps: np.ndarray, models: TwinModels,
 
 
 def ride_row(ride: RideSpec, loaded: LoadedRide, models: TwinModels, result: RunResult,
-             every: int, to_cutoff: bool) -> dict[str, Any]:
+             every: int, to_cutoff: bool, engine: str = 'fused') -> dict[str, Any]:
     """One ride's row from its run: run_metrics, then (to_cutoff) the range to the cut-off."""
     row: dict[str, Any] = {'ride': ride.name, 'ride_kind': loaded.kind, 'ride_mode': ride.mode,
                            **run_metrics(result, loaded.trace_mps, models, loaded.config, every)}
     if to_cutoff:
         row.update(range_to_cutoff(loaded, models, lap_ocv_wh=row['ocv_side_wh'],
-                                   first_lap_missed=row['trace_missed']))
+                                   first_lap_missed=row['trace_missed'], engine=engine))
     else:
         row.update(NO_RANGE)
     return row
 
 
-def ride_metrics(config: TwinConfig, ride: RideSpec, *, to_cutoff: bool = True) -> dict[str, Any]:
-    """Ride `ride` once on `config` (fused engine), plus (to_cutoff) the range to the pack's
-    cut-off. Keys: the module docstring."""
+def ride_metrics(config: TwinConfig, ride: RideSpec, *, to_cutoff: bool = True,
+                 engine: str = 'fused') -> dict[str, Any]:
+    """Ride `ride` once on `config` (the fused engine, or `engine`), plus (to_cutoff) the range
+    to the pack's cut-off. Keys: the module docstring."""
     loaded: LoadedRide = load_ride(config, ride)
     models = build_models(loaded.config)
-    every = record_every(loaded.config)
-    result = fused_run(models, loaded.config, loaded.drive, every)
-    return ride_row(ride, loaded, models, result, every, to_cutoff)
+    every = record_every(loaded.config, engine)
+    result = ride_run(models, loaded.config, loaded.drive, every, engine)
+    return ride_row(ride, loaded, models, result, every, to_cutoff, engine)
 
 
-def performance_metrics(config: TwinConfig) -> dict[str, float]:
+def performance_metrics(config: TwinConfig, engine: str = 'fused') -> dict[str, float]:
     """Full throttle from rest, flat road, no wind: top_speed_kmh and t_0_50_s (docstring)."""
     dt_s, spr = rates(config)
     n = int(round(PERF_DURATION_S / (spr * dt_s)))
     soc0 = float(config.node('battery')['initial_soc'])
     drive = DriveInputs(np.ones(n), np.zeros(n), np.zeros(n), np.zeros(n), soc0,
                         name='full throttle')
-    every = record_every(config)
-    result = fused_run(build_models(config), config, drive, every)
+    every = record_every(config, engine)
+    result = ride_run(build_models(config), config, drive, every, engine)
     t_s = result['time_s']
     speed_kmh = result['vehicle_speed_mps'] * 3.6
     window = t_s >= t_s[-1] - TOP_WINDOW_S

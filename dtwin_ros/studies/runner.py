@@ -56,10 +56,12 @@ class RunStats:
 
 
 def warm_up() -> float:
-    """Load (or compile) the fused engine's kernels: one tiny ride; returns the seconds taken."""
+    """Load (or compile) the study engines' kernels (fused, quasistatic): tiny rides; returns the
+    seconds taken."""
     import numpy as np
 
     from dtwin_ros.engines.fused import run_fused
+    from dtwin_ros.engines.quasistatic import compile_quasistatic
     from dtwin_ros.models.run import DriveInputs
     from dtwin_ros.params import build_models, load_config, rates
     start = time.perf_counter()
@@ -71,6 +73,7 @@ def warm_up() -> float:
                             initial_soc=0.8, target_speed_mps=target)
         run_fused(build_models(config), drive, dt_s, spr, duration_s=2 * spr * dt_s,
                   record_every=10)
+    compile_quasistatic(build_models(config))
     return time.perf_counter() - start
 
 

@@ -10,6 +10,7 @@
     # or  variants: [{name: light, vehicle.drag_coefficient: 0.6}, ...]
     # or  sample: {n: 16, seed: 1, method: lhs}   with {from, to} ranges under vary:
     to_cutoff: true                       # range by riding down to the cut-off (rides.py)
+    engine: fused                         # or quasistatic (one closed-form step a second)
 
 Paths resolve from the spec's folder, then as given (the working directory), then from the
 repository root (bags/, cycles/, config/ of the checkout). `load_spec(path)` returns a StudySpec
@@ -20,7 +21,7 @@ naming the spec and the key.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +43,7 @@ from dtwin_ros.studies.variants import (
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SPEC_KEYS = ('name', 'description', 'config', 'rides', 'presets', 'vary', 'variants', 'sample',
-             'to_cutoff')
+             'to_cutoff', 'engine')
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,7 @@ class StudySpec:
     parameters: tuple[str, ...] = ()  # the varied parameters (table columns), spec order
     presets: Mapping[str, tuple[Path, ...]] = field(default_factory=dict)
     to_cutoff: bool = True
+    engine: str = 'fused'  # studies/loading.py STUDY_ENGINES
 
     def base_config(self) -> TwinConfig:
         return load_config(*self.layers)
@@ -251,8 +253,11 @@ def parse_spec(raw: Any, base_dir: Path, where: str,
     to_cutoff = raw.get('to_cutoff', True)
     if not isinstance(to_cutoff, bool):
         raise DtwinError(f'{where}: to_cutoff: expected true or false')
+    engine = raw.get('engine', 'fused')
+    if engine not in ('fused', 'quasistatic'):
+        raise DtwinError(f'{where}: engine: {engine!r}; expected fused or quasistatic')
     spec = StudySpec(None, layers, tuple(rides), tuple(variants), tuple(names), presets,
-                     to_cutoff)
+                     to_cutoff, engine)
     try:
         spec.configs()  # every variant applies (values within the schema, presets defined)
     except DtwinError as exc:
@@ -265,5 +270,4 @@ def load_spec(path: str | Path,
     path = Path(path)
     raw = read_yaml(path, 'spec file')
     spec = parse_spec(raw, path.resolve().parent, str(path), ride_parser)
-    return StudySpec(path, spec.layers, spec.rides, spec.variants, spec.parameters,
-                     spec.presets, spec.to_cutoff)
+    return replace(spec, path=path)

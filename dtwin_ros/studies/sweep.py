@@ -51,19 +51,21 @@ def study_tasks(spec: StudySpec, batch: int = 0) -> tuple[list[Task], dict[str, 
     tasks, tags = [], {}
     configs = list(spec.configs())
     for variant, config in configs:
-        perf = Task(f'{variant.name}|performance', performance_metrics, (config,), priority=1)
+        perf = Task(f'{variant.name}|performance', performance_metrics, (config,),
+                    {'engine': spec.engine}, priority=1)
         tasks.append(perf)
         tags[perf.key] = (variant.name, None)
         for ride, name in zip(spec.rides, names, strict=True) if batch <= 0 else ():
             task = Task(f'{variant.name}|{name}', ride_metrics, (config, ride),
-                        {'to_cutoff': spec.to_cutoff})
+                        {'to_cutoff': spec.to_cutoff, 'engine': spec.engine})
             tasks.append(task)
             tags[task.key] = (variant.name, name)
     for start in range(0, len(configs), batch) if batch > 0 else ():
         chunk = configs[start:start + batch]
         for ride, name in zip(spec.rides, names, strict=True):
             task = Task(f'{chunk[0][0].name}..{chunk[-1][0].name}|{name}', ride_metrics_batch,
-                        ([c for _, c in chunk], ride), {'to_cutoff': spec.to_cutoff})
+                        ([c for _, c in chunk], ride),
+                        {'to_cutoff': spec.to_cutoff, 'engine': spec.engine})
             tasks.append(task)
             tags[task.key] = (tuple(v.name for v, _ in chunk), name)
     return tasks, tags
