@@ -66,6 +66,9 @@ GL_X = (-0.8611363115940526, -0.3399810435848563, 0.3399810435848563, 0.86113631
 GL_W = (0.3478548451374538, 0.6521451548625461, 0.6521451548625461, 0.3478548451374538)
 NODES = 3 * len(GL_X)  # three pieces a step: moving, standing still, moving from rest
 BISECTIONS = 40
+LIMIT_ITERATIONS = 30  # the limiter's root search: at most, on the fraction of tau_ref
+LIMIT_TOLERANCE = 1e-9  # bracket width, fraction of tau_ref
+LIMIT_EXCESS_TOLERANCE = 1e-4  # A (or V) beyond the limit: close enough
 
 
 @njit
@@ -196,13 +199,23 @@ def _powers_at(cp, mp, a_d, a_q, b_d, b_q, lag_s, t, omega):
 
 
 @njit
-def _pack_current(bp, ocv_v, soc, v_p_v, power_w):
-    r_s_ohm, _, _ = ecm_parameters(bp, soc, power_w)
-    return current_for_power(ocv_v, r_s_ohm, v_p_v, power_w)
+def _pack_maps(bp, soc):
+    """(V_oc, R_s, R_p, tau_p discharging, R_s, R_p, tau_p charging) at this SoC (eq. 26-29),
+    looked up once a step."""
+    r_s_d, r_p_d, tau_d = ecm_parameters(bp, soc, 1.0)
+    r_s_c, r_p_c, tau_c = ecm_parameters(bp, soc, -1.0)
+    return open_circuit_voltage(bp, soc), r_s_d, r_p_d, tau_d, r_s_c, r_p_c, tau_c
 
 
 @njit
-def _evaluate(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_cmd_nm, resist_nm, h_s,
+def _pack_current(pack, v_p_v, power_w):
+    """The pack current for a terminal power, with the maps of its direction."""
+    r_s_ohm = pack[1] if power_w >= 0.0 else pack[4]
+    return current_for_power(pack[0], r_s_ohm, v_p_v, power_w)
+
+
+@njit
+def _evaluate(bp, cp, mp, pack, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_cmd_nm, resist_nm, h_s,
               work):
     """One step at the command torque_cmd: (w_h, turned_rad, i_d_h, i_q_h, copper_j, ac_j,
     inverter_j, charged_j, i_mean_a, i_max_a, i_min_a, v_charge_max_v, p_end_w, i_d_ref,
@@ -266,12 +279,14 @@ def _evaluate(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_cmd_nm, re
     _, p_end_w = _powers_at(cp, mp, a_d, a_q, b_d, b_q, lag_s, h_s, w_h)
     # The pack: current from the terminal power at each node (V_p first held, then along the
     # RC branch's exact path for the step's mean current), whose mean drives battery.step.
-    ocv_v = open_circuit_voltage(bp, soc)
     i_mean = 0.0
     for m in range(n):
-        i_mean += work[m, 1] * _pack_current(bp, ocv_v, soc, v_p_v, work[m, 2])
+        i_mean += work[m, 1] * _pack_current(pack, v_p_v, work[m, 2])
     i_mean /= h_s
-    _, r_p_ohm, tau_p_s = ecm_parameters(bp, soc, battery.direction_current(bp, i_mean, v_p_v))
+    if battery.direction_current(bp, i_mean, v_p_v) >= 0.0:
+        r_p_ohm, tau_p_s = pack[2], pack[3]
+    else:
+        r_p_ohm, tau_p_s = pack[5], pack[6]
     i_sum = 0.0
     i_max = -math.inf
     i_min = math.inf
@@ -280,7 +295,7 @@ def _evaluate(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_cmd_nm, re
         t = work[m, 0] if m < n else h_s
         p_w = work[m, 2] if m < n else p_end_w
         v_p_t = polarisation_after(v_p_v, i_mean, r_p_ohm, tau_p_s, t)
-        i_a = _pack_current(bp, ocv_v, soc, v_p_t, p_w)
+        i_a = _pack_current(pack, v_p_t, p_w)
         if m < n:
             i_sum += work[m, 1] * i_a
             work[m, 3] = i_a
@@ -311,14 +326,13 @@ def _clipped_mean_a(cp, res, work) -> float:
 
 
 @njit
-def _excess(cp, soc, res, clipped_mean_a) -> float:
-    """> 0 when a step breaks a battery limit: its mean current beyond the clipped mean (the
-    discharge or charge current limit, Algorithm 3), or its peak voltage while charging below
-    the regeneration SoC beyond the upper voltage (Algorithm 4)."""
-    if res[8] >= 0.0:
-        over = res[8] - max(clipped_mean_a, 0.0) if res[9] > cp.bus_current_upper_a else -1.0
-    else:
-        over = min(clipped_mean_a, 0.0) - res[8] if res[10] < -cp.bus_current_lower_a else -1.0
+def _excess(cp, soc, res, clipped_mean_a, current_limited) -> float:
+    """> 0 when a step breaks a battery limit: with current_limited (the unlimited step reached
+    a current limit, Algorithm 3) its mean current beyond the clipped mean; below the
+    regeneration SoC while charging, its peak voltage beyond the upper one (Algorithm 4)."""
+    over = -1.0  # within every limit (a finite value for the root search)
+    if current_limited:
+        over = res[8] - clipped_mean_a if clipped_mean_a >= 0.0 else clipped_mean_a - res[8]
     if soc < cp.soc_threshold and res[10] < 0.0:
         over = max(over, res[11] - cp.bus_voltage_upper_v)
     return over
@@ -327,26 +341,44 @@ def _excess(cp, soc, res, clipped_mean_a) -> float:
 @njit
 def _limited_step(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_ref_nm, resist_nm,
                   h_s, work):
-    """(tau_cmd, the step at it): tau_ref, or the largest |tau| below it within the limits."""
+    """(tau_cmd, the step at it): tau_ref, or the largest |tau| below it within the limits
+    (regula falsi, Illinois variant, on the fraction of tau_ref; the bracket's feasible end)."""
     for m in range(NODES):
         work[m, 1] = 0.0
-    res = _evaluate(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_ref_nm, resist_nm,
+    pack = _pack_maps(bp, soc)
+    res = _evaluate(bp, cp, mp, pack, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_ref_nm, resist_nm,
                     h_s, work)
     clipped_a = _clipped_mean_a(cp, res, work)
-    if torque_ref_nm == 0.0 or _excess(cp, soc, res, clipped_a) <= 0.0:
+    limited = res[9] > cp.bus_current_upper_a or res[10] < -cp.bus_current_lower_a
+    f_hi = _excess(cp, soc, res, clipped_a, limited)
+    if torque_ref_nm == 0.0 or f_hi <= 0.0:
         return torque_ref_nm, res
-    lo = 0.0
-    hi = 1.0
-    for _ in range(BISECTIONS // 2):
-        mid = 0.5 * (lo + hi)
-        trial = _evaluate(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, mid * torque_ref_nm,
-                          resist_nm, h_s, work)
-        if _excess(cp, soc, trial, clipped_a) > 0.0:
-            hi = mid
+    lo, hi = 0.0, 1.0
+    f_lo = _excess(cp, soc, _evaluate(bp, cp, mp, pack, v_p_v, w0, i_d0, i_q0, v_bus_v, 0.0,
+                                      resist_nm, h_s, work), clipped_a, limited)
+    side = 0
+    for _ in range(LIMIT_ITERATIONS):
+        if f_lo > 0.0 or hi - lo < LIMIT_TOLERANCE:
+            break
+        mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        mid = min(max(mid, lo + 0.01 * (hi - lo)), hi - 0.01 * (hi - lo))
+        f_mid = _excess(cp, soc, _evaluate(bp, cp, mp, pack, v_p_v, w0, i_d0, i_q0, v_bus_v,
+                                           mid * torque_ref_nm, resist_nm, h_s, work),
+                        clipped_a, limited)
+        if f_mid > 0.0:
+            hi, f_hi = mid, f_mid
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
         else:
-            lo = mid
+            lo, f_lo = mid, f_mid
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        if abs(f_mid) < LIMIT_EXCESS_TOLERANCE:
+            break
     torque_cmd = lo * torque_ref_nm
-    return torque_cmd, _evaluate(bp, cp, mp, soc, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_cmd,
+    return torque_cmd, _evaluate(bp, cp, mp, pack, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_cmd,
                                  resist_nm, h_s, work)
 
 
@@ -401,6 +433,8 @@ def _quasi_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
         ms = MotorState(i_d_h, i_q_h, w_h, ms.theta_m_rad + turned, ms.load_torque_nm)
         r_s_ohm, _, _ = ecm_parameters(bp, bs.soc, res[12])
         i_end = current_for_power(open_circuit_voltage(bp, bs.soc), r_s_ohm, bs.v_p_v, res[12])
+        if torque_cmd != cs.torque_ref_nm:  # the limiting loops hold the current at its limit
+            i_end = min(max(i_end, -cp.bus_current_lower_a), cp.bus_current_upper_a)
         v_t = terminal_voltage(bp, bs.soc, bs.v_p_v, i_end)
         _record(out, s + 1, (s + 1) * h_s, v_t, i_end, bs.soc, vp, mp, ms, cs.torque_ref_nm,
                 torque_cmd, ms.load_torque_nm, throttle, brake)

@@ -16,7 +16,9 @@ from dtwin_ros.models.battery import ecm_parameters, open_circuit_voltage
 from dtwin_ros.models.breakdown import BREAKDOWN_TERMS, energy_breakdown
 from dtwin_ros.models.run import DriveInputs
 from dtwin_ros.params import build_models, load_config, rates
-from dtwin_ros.studies.loading import load_ride
+from dtwin_ros.studies.cutoff import range_to_cutoff
+from dtwin_ros.studies.loading import load_ride, ride_run
+from dtwin_ros.studies.metrics import record_every
 from dtwin_ros.studies.ridespec import RideSpec
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -26,6 +28,7 @@ DT_S, SPR = rates(CONFIG)
 RIDER_S = DT_S * SPR
 WH_PER_KM_REL = 0.01  # the accuracy asked of the engine (docs/PERFORMANCE.md)
 TERM_REL = 0.02
+RANGE_REL = 0.02
 # A term smaller than this share of the ride's chemical energy is held to it instead: a single
 # rider decision (one second of braking more or less at the 0.5 m/s margin) moves the small
 # terms by more than 2 % of themselves (docs/PERFORMANCE.md).
@@ -151,3 +154,19 @@ def test_registered_and_refuses_what_needs_the_1khz_graph():
     for option in ({'realtime': True}, {'external': ('battery',)}):
         with pytest.raises(DtwinError, match='1 kHz'):
             engine('quasistatic').run(request.with_(**option))
+
+
+@pytest.mark.parametrize('cycle', ['wmtc_part1.csv', 'udds.csv'])
+def test_range_to_the_cutoff_agrees_with_the_fused_engine(cycle):
+    """Ridden lap after lap from a full pack to the pack's cut-off (studies/cutoff.py)."""
+    loaded = load_ride(CONFIG, RideSpec(ROOT / 'cycles' / cycle))
+    found = {}
+    for name in ('fused', 'quasistatic'):
+        result = ride_run(MODELS, CONFIG, loaded.drive, record_every(CONFIG, name), name)
+        b = energy_breakdown(result.energy_j, MODELS.battery, result['soc'][0],
+                             result['soc'][-1])
+        found[name] = range_to_cutoff(loaded, MODELS, lap_ocv_wh=b['ocv_side_wh'],
+                                      first_lap_missed=False, engine=name)
+    assert found['quasistatic']['range_stop'] == found['fused']['range_stop']
+    assert found['quasistatic']['range_km'] == pytest.approx(found['fused']['range_km'],
+                                                             rel=RANGE_REL)
