@@ -6,7 +6,8 @@
    cycles/udds.csv (the same trace, cycles/README.md) by its own wall_s; the fused engine once,
    for scale. Best of --repeat each. Target: quasistatic <= 1/10 of FASTSim.
 2. Sweeps through Dask as `dtwin sweep` runs them (studies/sweep.py run_study, an embedded
-   LocalCluster of 1 and 2 single-threaded workers; cluster start and warm-up not counted): N
+   LocalCluster of 1 and 2 single-threaded workers, and in this process, whose CPU time gives
+   the rate an idle core would; cluster start and warm-up not counted): N
    variants of battery.capacity_ah on WMTC part 1, with and without the range to the cut-off,
    on the quasistatic engine; variant-rides/s (rows, each with its variant's full-throttle run)
    and the time 10 000 variants would take. Target: 10 000 variants to the cut-off < 10 min.
@@ -83,18 +84,21 @@ def time_engines(repeat: int) -> dict[str, float]:
     return {'quasistatic': best, 'fused': fused, 'steps': drive.rider_steps}
 
 
-def sweep_rate(variants: int, workers: int, to_cutoff: bool, batch: int) -> float:
-    """Rows (variant-rides) per second of a quasistatic sweep on WMTC part 1."""
+def sweep_rate(variants: int, workers: int, to_cutoff: bool, batch: int) -> tuple[float, float]:
+    """(rows per wall second, rows per CPU second of this process) of a quasistatic sweep on
+    WMTC part 1 (the CPU rate means something with workers 0 only: the rows run here)."""
     with tempfile.TemporaryDirectory() as tmp:
         spec_path = Path(tmp) / 'pack.yaml'
         spec_path.write_text(yaml.safe_dump({
             'rides': [str(WMTC1)], 'engine': 'quasistatic', 'to_cutoff': to_cutoff,
             'vary': {'battery.capacity_ah': {'from': 30.0, 'to': 60.0, 'steps': variants}}}))
         stats = RunStats()
+        cpu_s = time.process_time()
         rows = run_study(load_spec(spec_path), Path(tmp) / 'out', workers=workers, stats=stats,
                          batch=batch)
+        cpu_s = time.process_time() - cpu_s
         assert len(rows) == variants
-        return variants / stats.wall_s
+        return variants / stats.wall_s, variants / cpu_s
 
 
 def main() -> None:
@@ -122,12 +126,14 @@ def main() -> None:
     if args.no_sweep:
         return
     for to_cutoff in (False, True):
-        for workers in (1, 2):
-            rate = sweep_rate(args.variants, workers, to_cutoff, args.batch)
+        for workers in (0, 1, 2):
+            rate, cpu_rate = sweep_rate(args.variants, workers, to_cutoff, args.batch)
+            extra = (f'; {cpu_rate:.1f} per CPU s of this process, 2 cores -> '
+                     f'{PROJECT_VARIANTS / (2 * cpu_rate) / 60:.1f} min' if workers == 0 else '')
             print(f'sweep WMTC part 1, {args.variants} variants, '
                   f'{"to the cut-off" if to_cutoff else "one ride"}, {workers} worker(s), '
                   f'batch {args.batch}: {rate:.1f} variant-rides/s -> {PROJECT_VARIANTS} '
-                  f'variants in {PROJECT_VARIANTS / rate / 60:.1f} min  (load {load()})',
+                  f'variants in {PROJECT_VARIANTS / rate / 60:.1f} min{extra}  (load {load()})',
                   flush=True)
 
 

@@ -59,8 +59,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_cluster_arguments(p)
     add_engine_argument(p)
     p.add_argument('--batch', type=int, default=0, metavar='N',
-                   help='ride N variants per task in one batch call of the fused engine (the '
-                        'same rows); 0: one task per variant and ride (default)')
+                   help='ride N variants per task (the fused engine: in one batch call; the '
+                        'same rows), their full-throttle runs N per task too; 0: one task per '
+                        'variant and ride (default)')
     p.set_defaults(func=run)
 
 
@@ -117,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     if args.batch < 0:
         raise DtwinError(f'--batch {args.batch}: must be >= 0')
     if args.batch > 0:
-        n_tasks = len(spec.variants) + n_rides * -(-len(spec.variants) // args.batch)
+        n_tasks = (n_rides + 1) * -(-len(spec.variants) // args.batch)
     print(f'{args.spec}: {len(spec.variants)} variant(s) x {n_rides} ride(s) = '
           f'{len(spec.variants) * n_rides} rows, {n_tasks} tasks ({spec.engine} engine)',
           file=sys.stderr)

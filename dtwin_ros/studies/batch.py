@@ -19,7 +19,7 @@ from dtwin_ros.engines.request import RunRequest
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.studies.loading import LoadedRide, load_ride
-from dtwin_ros.studies.metrics import record_every, ride_metrics, ride_row
+from dtwin_ros.studies.metrics import performance_metrics, record_every, ride_metrics, ride_row
 from dtwin_ros.studies.ridespec import RideSpec
 
 
@@ -47,6 +47,12 @@ def batch_groups(keys: list[tuple], models: list[TwinModels],
         else:
             home.append(k)
     return groups
+
+
+def performance_metrics_batch(configs: Sequence[TwinConfig],
+                              engine: str = 'fused') -> list[dict[str, float]]:
+    """performance_metrics of each config, one after the other (one task for many variants)."""
+    return [performance_metrics(config, engine) for config in configs]
 
 
 def ride_metrics_batch(configs: Sequence[TwinConfig], ride: RideSpec, *,

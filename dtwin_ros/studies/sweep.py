@@ -44,13 +44,14 @@ def ride_names(rides: Sequence[Any]) -> list[str]:
 def study_tasks(spec: StudySpec, batch: int = 0) -> tuple[list[Task], dict[str, tuple[Any, Any]]]:
     """The tasks of a study and, per task, (variant name, ride name or None for performance).
     batch N > 0: each ride's variants N at a time in one task (studies/batch.py
-    ride_metrics_batch, the same rows), tagged (variant names, ride name)."""
-    from dtwin_ros.studies.batch import ride_metrics_batch
+    ride_metrics_batch, the same rows), tagged (variant names, ride name), and their
+    performance runs N at a time too (performance_metrics_batch), tagged (variant names, None)."""
+    from dtwin_ros.studies.batch import performance_metrics_batch, ride_metrics_batch
     from dtwin_ros.studies.rides import performance_metrics, ride_metrics
     names = ride_names(spec.rides)
     tasks, tags = [], {}
     configs = list(spec.configs())
-    for variant, config in configs:
+    for variant, config in configs if batch <= 0 else ():
         perf = Task(f'{variant.name}|performance', performance_metrics, (config,),
                     {'engine': spec.engine}, priority=1)
         tasks.append(perf)
@@ -62,6 +63,11 @@ def study_tasks(spec: StudySpec, batch: int = 0) -> tuple[list[Task], dict[str, 
             tags[task.key] = (variant.name, name)
     for start in range(0, len(configs), batch) if batch > 0 else ():
         chunk = configs[start:start + batch]
+        perf = Task(f'{chunk[0][0].name}..{chunk[-1][0].name}|performance',
+                    performance_metrics_batch, ([c for _, c in chunk],),
+                    {'engine': spec.engine}, priority=1)
+        tasks.append(perf)
+        tags[perf.key] = (tuple(v.name for v, _ in chunk), None)
         for ride, name in zip(spec.rides, names, strict=True):
             task = Task(f'{chunk[0][0].name}..{chunk[-1][0].name}|{name}', ride_metrics_batch,
                         ([c for _, c in chunk], ride),
@@ -89,15 +95,21 @@ class _Rows:
 
     def __call__(self, task: Task, result: Any) -> None:
         variant, ride = self.tags[task.key]
-        if isinstance(variant, tuple):  # a batch task: one row a variant
-            for name, metrics in zip(variant, result, strict=True):
-                self.ride_row(name, ride, metrics)
+        if isinstance(variant, tuple):  # a batch task: one result a variant
+            for name, item in zip(variant, result, strict=True):
+                if ride is None:
+                    self.performance_row(name, item)
+                else:
+                    self.ride_row(name, ride, item)
         elif ride is None:
-            self.performance[variant] = dict(result)
-            for name, metrics in self.waiting.pop(variant, []):
-                self.table.add(self.row(variant, name, metrics, result))
+            self.performance_row(variant, result)
         else:
             self.ride_row(variant, ride, result)
+
+    def performance_row(self, variant: str, result: Any) -> None:
+        self.performance[variant] = dict(result)
+        for name, metrics in self.waiting.pop(variant, []):
+            self.table.add(self.row(variant, name, metrics, result))
 
     def ride_row(self, variant: str, ride: str, result: Any) -> None:
         if variant in self.performance:

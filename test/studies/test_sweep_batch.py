@@ -14,7 +14,7 @@ def test_batched_study_gives_the_same_rows(tmp_path, short_cycle):
                          'vary:\n  battery.capacity_ah: [30, 45, 60]\n')
     spec = load_spec(spec_path)
     tasks, _ = study_tasks(spec, batch=2)
-    assert len(tasks) == 3 + 2  # 3 performance runs, the ride in 2 batches (2 + 1 variants)
+    assert len(tasks) == 2 + 2  # performance runs and the ride, each in 2 batches (2 + 1)
     plain = run_study(spec, tmp_path / 'plain', workers=0)
     batched = run_study(spec, tmp_path / 'batched', workers=0, batch=2)
     assert [(r['variant'], r['ride']) for r in batched] == [(r['variant'], r['ride'])
