@@ -65,7 +65,7 @@ def test_agrees_with_the_fused_engine_on_drive_cycles(cycle):
 @pytest.mark.parametrize('bag', sorted(p.name for p in (ROOT / 'bags').glob('*.mcap')))
 def test_agrees_with_the_fused_engine_on_the_bundled_trips_followed(bag):
     loaded = load_ride(CONFIG, RideSpec(ROOT / 'bags' / bag))
-    models = build_models(loaded.config)
+    models = loaded.built_models()
     assert_agree(models, *both(models, loaded.drive))
 
 

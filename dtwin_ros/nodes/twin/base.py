@@ -160,8 +160,33 @@ class TwinNode(Node):
     initial state, publish_initial()."""
 
     ROLE = ''
+    EXECUTABLE = ''  # = ROLE: `ros2 run dtwin_ros ROLE` (nodes/run.py)
     RIDER_ONLY = False  # True for the vehicle: it steps at rider steps only
     STEPS_FROM_INITIAL_STATE = 0  # 1: step 1 needs only the others' initial states
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.EXECUTABLE = cls.ROLE
+
+    # ---- as its own process: run_node's protocol (nodes/run.py, nodes/twin/runner.py) -------
+
+    @classmethod
+    def argument_parser(cls) -> Any:
+        from dtwin_ros.nodes.twin.runner import build_parser
+        return build_parser(cls.ROLE)
+
+    @classmethod
+    def from_arguments(cls, args: Any, ros_argv: list[str]) -> TwinNode:
+        from dtwin_ros.nodes.twin.runner import from_arguments
+        return from_arguments(cls, ros_argv)
+
+    def spin_until_done(self, executor: Any) -> None:
+        from dtwin_ros.nodes.twin.runner import spin_until_done
+        spin_until_done(self, executor)
+
+    def finish(self, interrupted: bool) -> tuple[int, str | None]:
+        from dtwin_ros.nodes.twin.runner import finish
+        return finish(self, interrupted)
 
     def __init__(self, values: dict[str, Any] | None, options: RunOptions | None, *,
                  context: Context | None = None, model: Any = None,
@@ -183,7 +208,7 @@ class TwinNode(Node):
         self.dt_s = options.dt_s
         self.dt_ns = step_ns(options.dt_s)
         self.spr = options.steps_per_rider
-        self.model = model if model is not None else self._build_checked(self.values)
+        self.model = model if model is not None else self.build_model(self.values)
         if self.has_parameter('input_timeout_s'):
             self.input_timeout_s = float(self.get_parameter('input_timeout_s').value)
         else:
@@ -226,9 +251,6 @@ class TwinNode(Node):
                 value = resolve(key, value)
             declared[key] = value
         return declared
-
-    def _build_checked(self, values: dict[str, Any]) -> Any:
-        return self.build_model(values)
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         values = dict(self.values)
@@ -495,5 +517,3 @@ class TwinNode(Node):
         """Real time: whether the node can take its first step (beyond one of each input)."""
         return True
 
-
-Factory = Callable[..., TwinNode]
