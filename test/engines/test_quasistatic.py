@@ -18,7 +18,7 @@ from dtwin_ros.models.run import DriveInputs
 from dtwin_ros.params import build_models, load_config, rates
 from dtwin_ros.studies.cutoff import range_to_cutoff
 from dtwin_ros.studies.loading import load_ride, ride_run
-from dtwin_ros.studies.metrics import record_every
+from dtwin_ros.studies.metrics import performance_metrics, record_every
 from dtwin_ros.studies.ridespec import RideSpec
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -170,3 +170,12 @@ def test_range_to_the_cutoff_agrees_with_the_fused_engine(cycle):
     assert found['quasistatic']['range_stop'] == found['fused']['range_stop']
     assert found['quasistatic']['range_km'] == pytest.approx(found['fused']['range_km'],
                                                              rel=RANGE_REL)
+
+
+def test_full_throttle_figures_agree_with_the_fused_engine():
+    """Top speed and 0-50 km/h (studies/metrics.py), the sweep's performance columns."""
+    fused = performance_metrics(CONFIG, 'fused')
+    quasi = performance_metrics(CONFIG, 'quasistatic')
+    assert quasi['top_speed_kmh'] == pytest.approx(fused['top_speed_kmh'], rel=1e-3)
+    # 0-50 km/h: linear between records, a second apart on the quasistatic engine
+    assert quasi['t_0_50_s'] == pytest.approx(fused['t_0_50_s'], rel=0.02)
