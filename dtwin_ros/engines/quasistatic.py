@@ -4,11 +4,13 @@ the same component equations the 1 kHz engines step (models/); docs/PERFORMANCE.
 Per step of length h (rider inputs, Algorithm 1's tau_ref and the vehicle's load held, as in the
 fused engine): the rider model and `controller.reference` from the speed and SoC at the step's
 start; `vehicle.step` for tau_l; the controller's operating point (`controller.current_references`:
-MTPA / flux weakening, at the start's speed and bus voltage) with its battery limits solved in
-steady state (the largest |tau*| <= |tau_ref| whose bus current and voltage stay within them over
-the step, instead of the limiting PI loops' transient); the current loop's first-order lag (eq. 18,
-time constant T_i: i = i_ref / K_i + (i_0 - i_ref / K_i) e^{-t/T_i}) and the shaft (eq. 38, with
-Coulomb friction sticking at rest) integrated exactly; the motor's dq voltages (eq. 34-35) and the
+MTPA / flux weakening, at the start's speed and bus voltage) with its battery limits in steady
+state instead of the limiting PI loops' transient (the largest |tau*| <= |tau_ref| whose mean
+current is the unlimited step's current clipped to the limits, the current recorded at a limited
+step's end the limit; the peak voltage while charging); the current loop's first-order lag
+(eq. 18, time constant T_i: i = i_ref / K_i + (i_0 - i_ref / K_i) e^{-t/T_i}) and the shaft
+(eq. 38, Coulomb friction sticking at rest) integrated exactly (models/lagged_shaft.py); the
+motor's dq voltages (eq. 34-35) and the
 inverter map (`controller.dc_power_w`) on Gauss-Legendre nodes of each piece of the step; the pack
 current from the terminal power (eq. 1) and the step's mean current through `battery.step`, whose
 RC branch is the exact solution over the step (eq. 47). Viscous friction uses the step's start
@@ -38,6 +40,14 @@ from dtwin_ros.models.battery import (
 )
 from dtwin_ros.models.controller import SQRT3, current_references, dc_power_w
 from dtwin_ros.models.jit import njit
+from dtwin_ros.models.lagged_shaft import (
+    angle_gain,
+    lag_integral,
+    quadratic_in_lag,
+    shaft_motion,
+    speed_at,
+    speed_gain,
+)
 from dtwin_ros.models.motor import (
     MotorState,
     copper_loss_w,
@@ -65,125 +75,9 @@ from dtwin_ros.params import TwinModels
 GL_X = (-0.8611363115940526, -0.3399810435848563, 0.3399810435848563, 0.8611363115940526)
 GL_W = (0.3478548451374538, 0.6521451548625461, 0.6521451548625461, 0.3478548451374538)
 NODES = 3 * len(GL_X)  # three pieces a step: moving, standing still, moving from rest
-BISECTIONS = 40
 LIMIT_ITERATIONS = 30  # the limiter's root search: at most, on the fraction of tau_ref
 LIMIT_TOLERANCE = 1e-9  # bracket width, fraction of tau_ref
 LIMIT_EXCESS_TOLERANCE = 1e-4  # A (or V) beyond the limit: close enough
-
-
-@njit
-def _quadratic_in_lag(f0: float, f_half: float, f1: float) -> tuple[float, float, float]:
-    """(c0, c1, c2) of c0 + c1 e + c2 e^2 through f(e=0), f(1/2), f(1): a quantity quadratic in
-    the currents i = a + b e (torque eq. 37, copper loss eq. 39) is quadratic in e."""
-    c2 = 2.0 * (f1 - 2.0 * f_half + f0)
-    return f0, f1 - f0 - c2, c2
-
-
-@njit
-def _lag_integral(c0: float, c1: float, c2: float, lag_s: float, h_s: float) -> float:
-    """Integral over [0, h] of c0 + c1 e + c2 e^2, e = exp(-t / lag)."""
-    e_h = math.exp(-h_s / lag_s)
-    return c0 * h_s + c1 * lag_s * (1.0 - e_h) + 0.5 * c2 * lag_s * (1.0 - e_h * e_h)
-
-
-@njit
-def _speed_gain(k: float, c1: float, c2: float, lag_s: float, t_a: float, t: float,
-                inv_j: float) -> float:
-    """omega(t) - omega(t_a) while moving, net torque k + c1 e + c2 e^2 (k = c0 - resistance)."""
-    ea = math.exp(-t_a / lag_s)
-    et = math.exp(-t / lag_s)
-    return (k * (t - t_a) + c1 * lag_s * (ea - et) + 0.5 * c2 * lag_s * (ea * ea - et * et)) \
-        * inv_j
-
-
-@njit
-def _angle_gain(w_a: float, k: float, c1: float, c2: float, lag_s: float, t_a: float, t: float,
-                inv_j: float) -> float:
-    """theta(t) - theta(t_a) while moving from speed w_a at t_a."""
-    d = t - t_a
-    ea = math.exp(-t_a / lag_s)
-    et = math.exp(-t / lag_s)
-    return w_a * d + (0.5 * k * d * d + c1 * lag_s * (ea * d - lag_s * (ea - et))
-                      + 0.5 * c2 * lag_s * (ea * ea * d - 0.5 * lag_s * (ea * ea - et * et))) \
-        * inv_j
-
-
-@njit
-def _net_torque(k: float, c1: float, c2: float, lag_s: float, t: float) -> float:
-    e = math.exp(-t / lag_s)
-    return k + c1 * e + c2 * e * e
-
-
-@njit
-def _sign_changes(k: float, c1: float, c2: float, lag_s: float, h_s: float) -> tuple[float, float]:
-    """The times in (0, h) where the net torque k + c1 e + c2 e^2 changes sign, ascending; an
-    absent one is 0 (first) or the first (second), so the pieces [0, z1], [z1, z2], [z2, h] are
-    each monotone in speed."""
-    r1 = math.nan
-    r2 = math.nan
-    if c2 == 0.0:
-        if c1 != 0.0:
-            r1 = -k / c1
-    else:
-        disc = c1 * c1 - 4.0 * c2 * k
-        if disc >= 0.0:
-            q = -0.5 * (c1 + math.copysign(math.sqrt(disc), c1))
-            r1 = q / c2
-            r2 = k / q if q != 0.0 else math.nan
-    e_h = math.exp(-h_s / lag_s)
-    z1 = -lag_s * math.log(r1) if e_h < r1 < 1.0 else math.nan
-    z2 = -lag_s * math.log(r2) if e_h < r2 < 1.0 else math.nan
-    if math.isnan(z1) or (not math.isnan(z2) and z2 < z1):
-        z1, z2 = z2, z1
-    if math.isnan(z1):
-        return 0.0, 0.0
-    if math.isnan(z2):
-        return z1, z1
-    return z1, z2
-
-
-@njit
-def _motion(k: float, c1: float, c2: float, lag_s: float, w0: float, h_s: float,
-            inv_j: float) -> tuple[float, float]:
-    """(t_stop, t_go): the shaft moves from w0 over [0, t_stop], stands still (Coulomb friction,
-    eq. 38) over [t_stop, t_go] and moves from rest over [t_go, h]; h, h: it never stops."""
-    z1, z2 = _sign_changes(k, c1, c2, lag_s, h_s)
-    t_stop = h_s
-    if w0 <= 0.0:
-        t_stop = 0.0
-    else:
-        lo = 0.0
-        for piece in range(3):
-            hi = z1 if piece == 0 else (z2 if piece == 1 else h_s)
-            if hi > lo and w0 + _speed_gain(k, c1, c2, lag_s, 0.0, hi, inv_j) < 0.0:
-                a, b = lo, hi
-                for _ in range(BISECTIONS):
-                    mid = 0.5 * (a + b)
-                    if w0 + _speed_gain(k, c1, c2, lag_s, 0.0, mid, inv_j) < 0.0:
-                        b = mid
-                    else:
-                        a = mid
-                t_stop = a
-                break
-            lo = max(lo, hi)
-    if t_stop >= h_s:
-        return h_s, h_s
-    if _net_torque(k, c1, c2, lag_s, t_stop) > 0.0:
-        return t_stop, t_stop
-    for z in (z1, z2):
-        if z > t_stop and _net_torque(k, c1, c2, lag_s, min(h_s, z + 1e-9)) > 0.0:
-            return t_stop, z
-    return t_stop, h_s
-
-
-@njit
-def _speed_at(t: float, w0: float, t_stop: float, t_go: float, k: float, c1: float, c2: float,
-              lag_s: float, inv_j: float) -> float:
-    if t <= t_stop:
-        return max(0.0, w0 + _speed_gain(k, c1, c2, lag_s, 0.0, t, inv_j))
-    if t < t_go:
-        return 0.0
-    return max(0.0, _speed_gain(k, c1, c2, lag_s, t_go, t, inv_j))
 
 
 @njit
@@ -227,27 +121,27 @@ def _evaluate(bp, cp, mp, pack, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_cmd_nm, r
     a_q = i_q_ref / cp.current_feedback_gain
     b_d = i_d0 - a_d
     b_q = i_q0 - a_q
-    c0, c1, c2 = _quadratic_in_lag(
+    c0, c1, c2 = quadratic_in_lag(
         electromagnetic_torque(mp, a_d, a_q),
         electromagnetic_torque(mp, a_d + 0.5 * b_d, a_q + 0.5 * b_q),
         electromagnetic_torque(mp, a_d + b_d, a_q + b_q))
     k = c0 - resist_nm
     inv_j = 1.0 / mp.inertia_kgm2
-    t_stop, t_go = _motion(k, c1, c2, lag_s, w0, h_s, inv_j)
+    t_stop, t_go = shaft_motion(k, c1, c2, lag_s, w0, h_s, inv_j)
     turned = 0.0
     w_h = 0.0
     if t_stop > 0.0:
-        turned += _angle_gain(w0, k, c1, c2, lag_s, 0.0, t_stop, inv_j)
+        turned += angle_gain(w0, k, c1, c2, lag_s, 0.0, t_stop, inv_j)
         if t_stop >= h_s:
-            w_h = max(0.0, w0 + _speed_gain(k, c1, c2, lag_s, 0.0, h_s, inv_j))
+            w_h = max(0.0, w0 + speed_gain(k, c1, c2, lag_s, 0.0, h_s, inv_j))
     if t_go < h_s:
-        turned += _angle_gain(0.0, k, c1, c2, lag_s, t_go, h_s, inv_j)
-        w_h = max(0.0, _speed_gain(k, c1, c2, lag_s, t_go, h_s, inv_j))
+        turned += angle_gain(0.0, k, c1, c2, lag_s, t_go, h_s, inv_j)
+        w_h = max(0.0, speed_gain(k, c1, c2, lag_s, t_go, h_s, inv_j))
     turned = max(0.0, turned)
-    q0, q1, q2 = _quadratic_in_lag(
+    q0, q1, q2 = quadratic_in_lag(
         copper_loss_w(mp, a_d, a_q), copper_loss_w(mp, a_d + 0.5 * b_d, a_q + 0.5 * b_q),
         copper_loss_w(mp, a_d + b_d, a_q + b_q))
-    copper_j = _lag_integral(q0, q1, q2, lag_s, h_s)
+    copper_j = lag_integral(q0, q1, q2, lag_s, h_s)
     e_h = math.exp(-h_s / lag_s)
     i_d_h = a_d + b_d * e_h
     i_q_h = a_q + b_q * e_h
@@ -266,7 +160,7 @@ def _evaluate(bp, cp, mp, pack, v_p_v, w0, i_d0, i_q0, v_bus_v, torque_cmd_nm, r
         half = 0.5 * (hi - lo)
         for g in range(len(GL_X)):
             t = lo + half * (GL_X[g] + 1.0)
-            omega = _speed_at(t, w0, t_stop, t_go, k, c1, c2, lag_s, inv_j)
+            omega = speed_at(t, w0, t_stop, t_go, k, c1, c2, lag_s, inv_j)
             ac_w, dc_w = _powers_at(cp, mp, a_d, a_q, b_d, b_q, lag_s, t, omega)
             w = half * GL_W[g]
             inverter_j += w * (dc_w - ac_w)
