@@ -258,18 +258,18 @@ def _duty_curve(config: TwinConfig, ride: RideSpec, years: float, rides_per_day:
 
 
 def aged_ride_metrics(config: TwinConfig, ride: RideSpec, use: Mapping[str, Any], *,
-                      to_cutoff: bool = True) -> dict[str, Any]:
+                      to_cutoff: bool = True, engine: str = 'fused') -> dict[str, Any]:
     """One sweep row of the aged pack (module docstring)."""
     years = float(use['years'])
     model = None if use.get('model') in (None, 'default') else str(use['model'])
     if years == 0.0:
         chemistry = str(config.node('battery')['chemistry'])
-        row = ride_metrics(config, ride, to_cutoff=to_cutoff)
+        row = ride_metrics(config, ride, to_cutoff=to_cutoff, engine=engine)
         return {**row, 'capacity_retention': 1.0, 'resistance_growth': 1.0,
                 'ageing_model': model or default_model(chemistry)}
     _, curve, _ = _duty_curve(config, ride, years, int(use['rides_per_day']),
                               float(use['ambient_c']), model, new_to_cutoff=False)
     q, r = curve.at(years)
-    row = ride_metrics(aged_config(config, q, r), ride, to_cutoff=to_cutoff)
+    row = ride_metrics(aged_config(config, q, r), ride, to_cutoff=to_cutoff, engine=engine)
     return {**row, 'capacity_retention': q, 'resistance_growth': math.nan if r is None else r,
             'ageing_model': curve.model}

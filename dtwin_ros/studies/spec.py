@@ -11,6 +11,7 @@
     # or  sample: {n: 16, seed: 1, method: lhs}   with {from, to} ranges under vary:
     to_cutoff: true                       # range by riding down to the cut-off (rides.py)
     hold: [mass]                          # keep gross_mass_kg when the pack changes (packmass.py)
+    engine: fused                         # or quasistatic (one closed-form step a second)
 
 A variant's pack is weighed (studies/packmass.py): a capacity or cell count other than the
 base's changes its gross mass by the pack's mass difference, unless `hold: [mass]`.
@@ -26,7 +27,7 @@ naming the spec and the key.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +50,7 @@ from dtwin_ros.studies.variants import (
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SPEC_KEYS = ('name', 'description', 'config', 'rides', 'presets', 'vary', 'variants', 'sample',
-             'to_cutoff', 'hold')
+             'to_cutoff', 'hold', 'engine')
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,7 @@ class StudySpec:
     presets: Mapping[str, tuple[Path, ...]] = field(default_factory=dict)
     to_cutoff: bool = True
     hold: tuple[str, ...] = ()  # 'mass': the pack's size leaves gross_mass_kg as configured
+    engine: str = 'fused'  # studies/loading.py STUDY_ENGINES
 
     def base_config(self) -> TwinConfig:
         return load_config(*self.layers)
@@ -262,12 +264,15 @@ def parse_spec(raw: Any, base_dir: Path, where: str,
     to_cutoff = raw.get('to_cutoff', True)
     if not isinstance(to_cutoff, bool):
         raise DtwinError(f'{where}: to_cutoff: expected true or false')
+    engine = raw.get('engine', 'fused')
+    if engine not in ('fused', 'quasistatic'):
+        raise DtwinError(f'{where}: engine: {engine!r}; expected fused or quasistatic')
     hold = tuple(str(h) for h in _as_list(raw.get('hold'), f'{where}: hold'))
     for h in hold:
         if h not in HOLD_OPTIONS:
             raise DtwinError(f'{where}: hold: {h!r} unknown (expected {", ".join(HOLD_OPTIONS)})')
     spec = StudySpec(None, layers, tuple(rides), tuple(variants), tuple(names), presets,
-                     to_cutoff, hold)
+                     to_cutoff, hold, engine)
     try:
         spec.configs()  # every variant applies (values within the schema, presets defined)
     except DtwinError as exc:
@@ -280,5 +285,4 @@ def load_spec(path: str | Path,
     path = Path(path)
     raw = read_yaml(path, 'spec file')
     spec = parse_spec(raw, path.resolve().parent, str(path), ride_parser)
-    return StudySpec(path, spec.layers, spec.rides, spec.variants, spec.parameters,
-                     spec.presets, spec.to_cutoff, spec.hold)
+    return replace(spec, path=path)
