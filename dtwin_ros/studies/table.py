@@ -20,6 +20,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from dtwin_ros.csvfile import read_table as read_csv_table
 from dtwin_ros.errors import DtwinError
 
 KEY_COLUMNS = ('variant', 'ride')
@@ -133,8 +134,10 @@ def read_table(path: str | Path) -> list[dict[str, Any]]:
             return pq.read_table(path).to_pylist()
         except pa.ArrowException as exc:
             raise DtwinError(f'{path}: not a readable Parquet file ({exc})') from None
-    with path.open(newline='') as f:
-        return [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    table = read_csv_table(path, header=True, what='results CSV', delimiters=',')
+    header = table.header or []
+    return [{name: _parse(row[i] if i < len(row) else '') for i, name in enumerate(header)}
+            for row in table.rows]
 
 
 def parameters_of(path: str | Path) -> list[str]:
