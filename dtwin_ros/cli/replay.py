@@ -122,6 +122,10 @@ def run(args: argparse.Namespace) -> int:
     if prepared.ride_mode:
         print(f'dtwin: note: {prepared.source}: no throttle logged: the rider model follows '
               f'the logged wheel speed at {1.0 / prepared.rider_period_s:g} Hz', file=sys.stderr)
+        if args.engine is None and engine != 'fused':  # the rider model runs in the fused loop
+            print('dtwin: note: a ride without throttle runs in the fused engine (the rider '
+                  'model is in its loop)', file=sys.stderr)
+            engine = 'fused'
     out = args.out if args.out is not None else default_out('replay', Path(bag).stem)
     print_stamp_issues(prepared)
     with dashboard(args.dashboard) as dash, run_domain(args, engine) as domain_id:

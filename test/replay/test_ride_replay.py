@@ -1,6 +1,7 @@
 """Replay of a ride without throttle: the rider model follows the logged wheel speed."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -75,3 +76,19 @@ def test_ride_replay_report(euc_trip, tmp_path):
     # the rider model follows the logged speed: motor speed (= wheel speed) r close to 1
     assert report['motor_speed']['r'] > 0.9
     assert (tmp_path / 'report.json').exists() and (tmp_path / 'report.html').exists()
+
+
+def test_dtwin_replay_of_a_ride_bag(tmp_path, capsys):
+    from dtwin_ros.cli.main import main
+    from dtwin_ros.io.ride_import import import_ride
+    import_ride(EUC, tmp_path / 'euc_bag')
+    out = tmp_path / 'out'
+    assert main(['replay', str(tmp_path / 'euc_bag'), '--duration', '20', '--no-outputs',
+                 '--out', str(out)]) == 0
+    err = capsys.readouterr().err
+    assert 'dtwin: warning: ' in err and 'another vehicle' in err  # the Roam Air's config
+    assert 'runs in the fused engine' in err and 'at 5 Hz' in err
+    report = json.loads((out / 'report.json').read_text())
+    assert report['engine'] == 'fused' and report['outputs'] is None
+    assert not (out / 'outputs.mcap').exists()
+    assert report['warnings'] and report['distance']['measured_source'] == 'wheel'
