@@ -114,3 +114,20 @@ def test_bad_files(tmp_path):
     idle = write(tmp_path, [euc_lines()[0]] + euc_lines()[-3:], 'idle.csv')
     with pytest.raises(DtwinError, match='no ride left after cleaning'):
         read_ride_log(idle)
+
+
+def test_wheellog_with_gps_and_a_datetime_column(tmp_path):
+    """The GPS variant (datetime, latitude, longitude, gps_alt, phase_current before current)."""
+    lines = euc_lines()
+    out = ['datetime,latitude,longitude,gps_speed,gps_alt,speed,voltage,phase_current,current,'
+           'power,battery_level,distance,system_temp']
+    for k, line in enumerate(lines[1:]):
+        c = line.split(',')
+        out.append(f'{c[0]} {c[1]},{53.38 + 1e-6 * k},-6.25,0,{20 + 0.01 * k},{c[2]},{c[3]},'
+                   f'{3 * float(c[4]):.2f},{c[4]},{c[5]},{c[6]},{c[7]},{c[9]}')
+    log = read_ride_log(write(tmp_path, out))
+    plain = read_ride_log(EUC)
+    assert log.format == 'wheellog'
+    np.testing.assert_allclose(log.pack_current_a, plain.pack_current_a)  # not phase current
+    np.testing.assert_allclose(log.t_s, plain.t_s)
+    assert log.lat_deg[0] == pytest.approx(53.38) and log.alt_m[0] == pytest.approx(20.0)
