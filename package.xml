@@ -39,6 +39,8 @@
   <exec_depend>cloudpickle</exec_depend>
   <exec_depend>SALib</exec_depend>
   <exec_depend>python3-pandas</exec_depend>
+  <!-- pack ageing: NREL BLAST-Lite 1.1.1 from PyPI (requirements-nodeps.txt) -->
+  <exec_depend>python3-blast-lite-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>ruff</test_depend>

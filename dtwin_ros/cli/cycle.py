@@ -26,13 +26,20 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.common import USABLE_SOC, default_out, ride_config, ride_energy
+from dtwin_ros.cli.common import (
+    USABLE_SOC,
+    add_config_argument,
+    default_out,
+    ride_config,
+    ride_energy,
+)
 from dtwin_ros.engines.domains import isolated_domain
 from dtwin_ros.engines.request import ENGINES, RunRequest, engine
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.cycle import cycle_drive, read_cycle
 from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import DriveInputs, RunResult
+from dtwin_ros.models.thermal_report import THERMAL_CHANNELS, thermal_summary
 from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.progress import Progress
 from dtwin_ros.replay.reports.cycle_html import render_cycle_html
@@ -63,9 +70,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='fused (default); composed/distributed replay the rider commands of a '
                    'fused run through the node graph')
     p.add_argument('--out', type=Path, help='output directory (default dtwin_out/cycle_<name>)')
-    p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
-                   help='parameter file layered over config/roam_air.yaml (repeatable: later '
-                        'files override earlier ones)')
+    add_config_argument(p)
     p.add_argument('--mass-kg', type=float, help='gross mass: bike + rider(s), kg')
     p.add_argument('--initial-soc', type=float, help='initial state of charge, 0-1 '
                    '(default: the parameter file)')
@@ -178,6 +183,7 @@ def make_report(name: str, engine: str, result: RunResult, trace_mps: np.ndarray
         'breakdown': energy_breakdown(result.energy_j, models.battery, float(soc[0]),
                                       float(soc[-1])),
         'range_km': range_km,
+        'thermal': thermal_summary({name: result[name] for name in THERMAL_CHANNELS}),
         'range': {'usable_estimate_km': range_km, 'to_cutoff_km': None},
         'distance_km': m['distance_km'],
         'gross_mass_kg': m['gross_mass_kg'],

@@ -6,7 +6,7 @@ cycler names (Bitrode, Arbin) are recognised without a map (io/battery_columns.p
 
 | role | required | optional |
 |---|---|---|
-| battery | time_s (s), current_a (A, + = discharge), voltage_v (V) | soc (0-1) |
+| battery | time_s (s), current_a (A, + = discharge), voltage_v (V) | soc (0-1), temperature_c |
 | vehicle | time_s (s), speed_mps, speed_kmh or motor_rpm | grade_rad, headwind_mps, load_force_n |
 
 `current_sign` says how the file counts current: 'discharge-positive' (ours), 'discharge-negative'
@@ -32,7 +32,7 @@ from dtwin_ros.io.csv_import import read_csv_columns
 from dtwin_ros.models import metrics
 
 BATTERY_REQUIRED = ('time_s', 'current_a', 'voltage_v')
-BATTERY_OPTIONAL = ('soc',)
+BATTERY_OPTIONAL = ('soc', 'temperature_c')
 SPEED_COLUMNS = ('speed_mps', 'speed_kmh', 'motor_rpm')
 VEHICLE_OPTIONAL = ('grade_rad', 'headwind_mps', 'load_force_n')
 
@@ -86,7 +86,7 @@ def read_measured(path: str | Path, role: str, column_map: dict[str, str] | None
         raise DtwinError(f'{path}: fewer than 2 samples in the window')
     columns: dict[str, np.ndarray] = {}
     for name, values in raw.items():
-        if name in ('soc', 'load_force_n') and np.all(np.isnan(values[window])):
+        if name in ('soc', 'load_force_n', 'temperature_c') and np.all(np.isnan(values[window])):
             continue  # not logged
         if name != 'soc':  # blank SoC cells = not logged at that sample (as dtwin import)
             _finite(path, name, values[window], t_s[window])
@@ -128,3 +128,19 @@ def score(predicted: np.ndarray, measured: np.ndarray, unit_scale: float, unit: 
            f'max_{unit}': float(err.max()) * unit_scale, f'range_{unit}': s['range'] * unit_scale,
            'nrmse': s['nrmse'], 'r': s['r']}
     return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
+
+
+def temperature_score(predicted_c: np.ndarray, measured_c: np.ndarray, current_a: np.ndarray,
+                      rest_current_a: float) -> dict[str, float]:
+    """Pack temperature scores, K: RMSE and largest |error| over every sample; the peak error
+    (predicted peak - measured peak) over the samples from the first one that carries current
+    (|I| > rest_current_a), so a log that starts warm from its charge is judged on its ride."""
+    err = np.asarray(predicted_c) - np.asarray(measured_c)
+    moving = np.flatnonzero(np.abs(current_a) > rest_current_a)
+    first = int(moving[0]) if moving.size else 0
+    return {'temperature_rmse_c': float(np.sqrt(np.mean(err ** 2))),
+            'temperature_max_error_c': float(np.max(np.abs(err))),
+            'temperature_peak_error_c': float(np.max(predicted_c[first:])
+                                              - np.max(measured_c[first:])),
+            'temperature_peak_measured_c': float(np.max(measured_c[first:])),
+            'temperature_start_c': float(measured_c[0])}

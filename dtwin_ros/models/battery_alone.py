@@ -15,7 +15,9 @@ Current-hold rule, explicit (`hold`):
 `wire_float32` rounds the currents to float32 as /controller/dc_bus carries them (so a fused run
 matches the battery node). Step 0 is the initial state, V_t at `initial_current_a`. V_t (V) and
 SoC (0-1) are recorded at `record_steps` (default: the step each sample ends, round((t_i - t_0)
-/ dt)); memory is O(records), not O(steps).
+/ dt)); memory is O(records), not O(steps). The pack temperature (deg C) too: the thermal model
+(models/battery.py) steps in still air from `temperature0_c` (default the parameter
+temperature_c), and stays there when it is off.
 """
 
 from __future__ import annotations
@@ -28,10 +30,11 @@ import numpy as np
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.battery import (
     BatteryParams,
-    battery_step,
     ecm_parameters,
+    electro_thermal_step,
     soc_from_rest_voltage,
     terminal_voltage,
+    terminal_voltage_at,
 )
 from dtwin_ros.models.jit import njit
 
@@ -47,6 +50,7 @@ class BatteryRun(NamedTuple):
     time_s: np.ndarray  # the recorded steps' times, s
     voltage_v: np.ndarray  # predicted V_t, V
     soc: np.ndarray  # predicted SoC, 0-1
+    temperature_c: np.ndarray  # predicted pack temperature, deg C
     soc_end: float
     v_p_end_v: float
     steps: int  # n
@@ -90,11 +94,13 @@ def rest_soc(params: BatteryParams, time_s: np.ndarray, current_a: np.ndarray,
 
 
 @njit
-def battery_loop(p: BatteryParams, soc: float, v_p: float, t0_s: float, dt_s: float,
-                 backward: bool, k_first: int, k_last: int, j: int, r: int, time_s: np.ndarray,
-                 current_a: np.ndarray, record: np.ndarray, v_out: np.ndarray,
-                 soc_out: np.ndarray) -> tuple[float, float, int, int]:
-    """Steps k_first..k_last (dt_s = 0: at the stamps); j = held sample, r = next record slot."""
+def battery_loop(p: BatteryParams, soc: float, v_p: float, temp_c: float, t0_s: float,
+                 dt_s: float, backward: bool, k_first: int, k_last: int, j: int, r: int,
+                 time_s: np.ndarray, current_a: np.ndarray, record: np.ndarray,
+                 v_out: np.ndarray, soc_out: np.ndarray, temp_out: np.ndarray
+                 ) -> tuple[float, float, float, int, int]:
+    """Steps k_first..k_last (dt_s = 0: at the stamps); j = held sample, r = next record slot;
+    temp_c the pack temperature (models/battery.py electro_thermal_step, still air)."""
     n_samples = time_s.size
     n_rec = record.size
     for k in range(k_first, k_last + 1):
@@ -110,19 +116,22 @@ def battery_loop(p: BatteryParams, soc: float, v_p: float, t0_s: float, dt_s: fl
         else:
             while j + 1 < n_samples and time_s[j + 1] <= end_s - h_s + HOLD_EPS_S:
                 j += 1
-        v_t, soc, v_p = battery_step(p, soc, v_p, current_a[j], h_s)
+        v_t, soc, v_p, temp_c = electro_thermal_step(p, soc, v_p, temp_c, current_a[j], h_s,
+                                                     0.0)
         while r < n_rec and record[r] == k:
             v_out[r] = v_t
             soc_out[r] = soc
+            temp_out[r] = temp_c
             r += 1
-    return soc, v_p, j, r
+    return soc, v_p, temp_c, j, r
 
 
 def run_on_current(params: BatteryParams, time_s: np.ndarray, current_a: np.ndarray,
                    soc0: float, v_p0_v: float = 0.0, *, dt_s: float | None = None,
                    hold: str = HOLD_BACKWARD, initial_current_a: float = 0.0,
                    wire_float32: bool = False, record_steps: np.ndarray | None = None,
-                   progress: Callable[[int, int], None] | None = None) -> BatteryRun:
+                   progress: Callable[[int, int], None] | None = None,
+                   temperature0_c: float | None = None) -> BatteryRun:
     """Run the battery on measured current samples (module doc); `progress(done, total)`."""
     if hold not in HOLDS:
         raise DtwinError(f'battery: hold {hold!r} is not one of ' + ', '.join(HOLDS))
@@ -145,22 +154,25 @@ def run_on_current(params: BatteryParams, time_s: np.ndarray, current_a: np.ndar
         raise DtwinError('battery: record steps must be ascending within 0..n')
     v_out = np.empty(record.size)
     soc_out = np.empty(record.size)
+    temp_out = np.empty(record.size)
     soc, v_p, j, r = float(soc0), float(v_p0_v), 0, 0
+    temp_c = float(params.temperature_c if temperature0_c is None else temperature0_c)
     while r < record.size and record[r] == 0:
-        v_out[r] = terminal_voltage(params, soc, v_p, float(initial_current_a))
+        v_out[r] = terminal_voltage_at(params, soc, v_p, temp_c, float(initial_current_a))
         soc_out[r] = soc
+        temp_out[r] = temp_c
         r += 1
     k = 1
     while k <= n:
         last = min(n, k + CHUNK_STEPS - 1)
-        soc, v_p, j, r = battery_loop(params, soc, v_p, float(time_s[0]),
-                                      float(dt_s) if on_grid else 0.0, hold == HOLD_BACKWARD,
-                                      k, last, j, r, time_s, held, record, v_out, soc_out)
+        soc, v_p, temp_c, j, r = battery_loop(
+            params, soc, v_p, temp_c, float(time_s[0]), float(dt_s) if on_grid else 0.0,
+            hold == HOLD_BACKWARD, k, last, j, r, time_s, held, record, v_out, soc_out, temp_out)
         k = last + 1
         if progress is not None:
             progress(last, n)
     times = time_s[0] + dt_s * record if on_grid else time_s[record]
-    return BatteryRun(record, times, v_out, soc_out, float(soc), float(v_p), n)
+    return BatteryRun(record, times, v_out, soc_out, temp_out, float(soc), float(v_p), n)
 
 
 class BatteryAlone:
@@ -170,7 +182,8 @@ class BatteryAlone:
 
     def __init__(self, params: BatteryParams) -> None:
         self.params = params
-        self.state: tuple[float, float, float] | None = None  # (t_s, SoC, V_p) after the last
+        # (t_s, SoC, V_p, T) after the last sample
+        self.state: tuple[float, float, float, float] | None = None
 
     def step(self, time_s: np.ndarray, current_a: np.ndarray,
              voltage_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -190,15 +203,16 @@ class BatteryAlone:
             v_p = steady_polarisation_v(bp, soc, i0)
             out_v[0] = terminal_voltage(bp, soc, v_p, i0)
             out_soc[0] = soc
-            self.state = (float(time_s[0]), soc, v_p)
+            self.state = (float(time_s[0]), soc, v_p, float(bp.temperature_c))
             first = 1
-        t_s, soc, v_p = self.state
+        t_s, soc, v_p, temp_c = self.state
         m = time_s.size - first
         if m:  # the same loop on the stamps [last stamp, new stamps...], backward hold
             grid = np.concatenate([[t_s], time_s[first:]])
             held = np.concatenate([[0.0], current_a[first:]])
-            soc, v_p, _, _ = battery_loop(bp, soc, v_p, t_s, 0.0, True, 1, m, 0, 0, grid, held,
-                                          np.arange(1, m + 1, dtype=np.int64), out_v[first:],
-                                          out_soc[first:])
-        self.state = (float(time_s[-1]), float(soc), float(v_p))
+            soc, v_p, temp_c, _, _ = battery_loop(
+                bp, soc, v_p, temp_c, t_s, 0.0, True, 1, m, 0, 0, grid, held,
+                np.arange(1, m + 1, dtype=np.int64), out_v[first:], out_soc[first:],
+                np.empty(m))
+        self.state = (float(time_s[-1]), float(soc), float(v_p), float(temp_c))
         return out_v, out_soc

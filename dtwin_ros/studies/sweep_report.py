@@ -23,10 +23,12 @@ from pathlib import Path
 from typing import Any
 
 from dtwin_ros.replay.reports.html_report import CSS
+from dtwin_ros.studies.pack_report import PACK_PARAMETERS, pack_figure, pack_html, payback
 from dtwin_ros.studies.variants import display_name
 
 BREAKDOWN = (('aero_wh', 'aerodynamic'), ('rolling_wh', 'rolling'), ('grade_wh', 'grade'),
-             ('friction_wh', 'friction'), ('copper_wh', 'copper'), ('inverter_wh', 'inverter'),
+             ('friction_wh', 'friction'), ('brake_wh', 'friction brake'),
+             ('copper_wh', 'copper'), ('inverter_wh', 'inverter'),
              ('battery_loss_wh', 'battery I\u00b2R'))
 REGEN = ('regen_wh', 'regeneration recovered')
 TABLE_COLUMNS = (('wh_per_km', 'Wh/km', 1), ('energy_wh', 'energy Wh', 1),
@@ -166,7 +168,8 @@ def breakdown_figure(rows: Sequence[Mapping[str, Any]]) -> Any | None:
     longest = max(len(variant_label(v)) for v in variants)
     fig, axes = figure(len(rides), max(7.0, 0.07 * longest + 3.2 * len(rides)),
                        max(2.6, 1.2 + 0.28 * len(variants)))
-    colours = ('#1f77b4', '#ff7f0e', '#8c564b', '#7f7f7f', '#2ca02c', '#9467bd', '#d62728')
+    colours = ('#1f77b4', '#ff7f0e', '#8c564b', '#7f7f7f', '#bcbd22', '#2ca02c', '#9467bd',
+               '#d62728')
     for i, (ax, (ride, ride_rows)) in enumerate(zip(axes, rides.items(), strict=True)):
         y = [at[str(r['variant'])] for r in ride_rows]
         per_km = [1.0 / d if (d := number(r.get('distance_km'))) else math.nan for r in ride_rows]
@@ -227,6 +230,11 @@ def write_report(out_dir: str | Path, rows: Sequence[Mapping[str, Any]],
     breakdown = breakdown_figure(rows)
     if breakdown is not None:
         figures.append(('breakdown', 'Energy breakdown per ride (Wh/km)', breakdown))
+    pack = next((payback(rows, p, [q for q in parameters if q != p])
+                 for p in PACK_PARAMETERS if p in parameters), None)
+    if pack:
+        figures.append(('pack', 'Range against pack capacity, the pack\'s mass counted',
+                        pack_figure(pack)))
     body = [f'<h1>{escape(title)}</h1>',
             f'<p class="meta">{len(rows)} rows: {len({r.get("variant") for r in rows})} '
             f'variants \u00d7 {len({r.get("ride") for r in rows})} rides</p>']
@@ -246,6 +254,8 @@ def write_report(out_dir: str | Path, rows: Sequence[Mapping[str, Any]],
         (out / f'{stem}.png').write_bytes(png)
         body.append(f'<h2>{escape(caption)}</h2><img id="fig-{stem}" alt="{escape(caption)}" '
                     f'src="data:image/png;base64,{base64.b64encode(png).decode()}">')
+        if stem == 'pack':
+            body.append(pack_html(pack))
     body += ['<h2>Results</h2>', results_table(rows, parameters),
              '<footer>dtwin_ros design study; results.csv and results.parquet hold every '
              'column.</footer>']

@@ -191,6 +191,13 @@ def design(spec: VehicleSpec) -> Design:
             'ecm_resistance_scale': (1.0, 'the map as is'),
             'cutoff_voltage_v': (s * cell.v_min_v, f'{cell_src}: {cell.v_min_v:g} V x {s}'),
             'cutoff_soc': (soc_floor, 'the OCV curve floor, at least 10 % (Section 4.1)'),
+            'chemistry': (cell.chemistry.lower(), f'{cell_src} (the default ageing model)'),
+            'series_cells': (float(s), 'spec'),
+            'parallel_cells': (float(p), f'spec (P from {p_src})'),
+            'cell_mass_kg': (0.0, 'unknown (the cell table has no mass): set it, or '
+                             'specific_energy_wh_per_kg, to weigh the pack in a sweep'),
+            'packaging_factor': (1.5, 'estimate: cells ~2/3 of a small pack (as the Roam Air)'),
+            'specific_energy_wh_per_kg': (0.0, '0: the pack mass from its cells'),
         },
         'controller': {
             'current_lag_s': (CURRENT_LAG_S, f'{rule}: hub-motor controller torque response'),
@@ -228,6 +235,8 @@ def design(spec: VehicleSpec) -> Design:
             'drag_coefficient': (kind.drag_coefficient, kind.road_source),
             'frontal_area_m2': (kind.frontal_area_m2, kind.road_source),
             'air_density_kgpm3': (rho, 'dry air, 20 deg C, sea level'),
+            'brake_full_decel_mps2': (2.0, 'estimate: full brake demand = 0.2 g service braking '
+                                      '(as the Roam Air)'),
         },
     }
     electrical = {

@@ -34,8 +34,10 @@ from dtwin_ros.models.recording import (
     add_energy_steps,
     battery_power_w,
     record_battery,
+    record_battery_temperature,
     record_currents,
     record_motor,
+    record_thermal,
     record_torques,
     set_kinetic_energy,
 )
@@ -44,8 +46,10 @@ from dtwin_ros.nodes.contract import (
     STREAM_QOS,
     Topic,
     parse_battery_state,
+    parse_battery_temperature_c,
     parse_joint_state,
     parse_joy,
+    parse_load,
     parse_vector,
     raw_stamp_ns,
     stamp_ns,
@@ -79,7 +83,7 @@ class Recorder(Node):
         for name in HELD:
             if name in CH and name not in ARRIVING:
                 self.out[CH[name]] = 0.0
-        self.loads: list[tuple[int, float, float]] = []  # (step, tau_l, F_slope)
+        self.loads: list[tuple[int, float, float, float]] = []  # (step, tau_l, F_slope, demand)
         self.riders: list[tuple[int, float, float]] = []  # (first step it applies, thr, brake)
         self.grades: dict[int, float] = {}
         self.energy = np.zeros(len(ENERGY_KEYS))
@@ -98,6 +102,8 @@ class Recorder(Node):
         self._t_last_s = math.nan
         self.complete = {Topic.BATTERY: False, Topic.JOINT: False, Topic.DQ: False,
                          Topic.TORQUE: False, Topic.POWER: False}
+        # /controller/thermal joins once its step 0 arrived (the twin's controller publishes it at
+        # the start): a replacement controller without it leaves those channels NaN
         self._subs: dict[str, tuple[Any, Any]] = {}  # topic: (subscription, callback)
         for topic, msg_type, callback, raw in (
                 (Topic.BATTERY, BatteryState, self._on_battery, True),
@@ -105,6 +111,7 @@ class Recorder(Node):
                 (Topic.DQ, Vector3Stamped, self._on_dq, True),
                 (Topic.TORQUE, Vector3Stamped, self._on_torque, True),
                 (Topic.POWER, Vector3Stamped, self._on_power, True),
+                (Topic.THERMAL, Vector3Stamped, self._on_thermal, True),
                 (Topic.LOAD, WrenchStamped, self._on_load, False),
                 (Topic.RIDER, Joy, self._on_rider, False),
                 (Topic.GRADE, Vector3Stamped, self._on_grade, False)):
@@ -174,6 +181,7 @@ class Recorder(Node):
         v, i, soc = parse_battery_state(msg)
         if k % self.every == 0:
             record_battery(self.out, k // self.every, k * self.dt_s, v, i, soc)
+            record_battery_temperature(self.out, k // self.every, parse_battery_temperature_c(msg))
         if k:
             self._part(k, 0, battery_power_w(v, i))
 
@@ -188,7 +196,7 @@ class Recorder(Node):
             self.omega0 = self._omega_prev = omega
             self._drain()
         else:
-            self._part(k, 2, omega)
+            self._part(k, 2, (omega, tau_e))
 
     def _on_dq(self, msg: bytes) -> None:
         k = self._step_of(Topic.DQ, msg)
@@ -205,6 +213,12 @@ class Recorder(Node):
         if k >= 0 and k % self.every == 0:
             tau_ref, tau_cmd, _ = parse_vector(msg)
             record_torques(self.out, k // self.every, tau_ref, tau_cmd)
+
+    def _on_thermal(self, msg: bytes) -> None:
+        self.complete.setdefault(Topic.THERMAL, False)
+        k = self._step_of(Topic.THERMAL, msg)
+        if k >= 0 and k % self.every == 0:
+            record_thermal(self.out, k // self.every, *parse_vector(msg))
 
     def _on_power(self, msg: bytes) -> None:
         k = self._step_of(Topic.POWER, msg)
@@ -224,8 +238,9 @@ class Recorder(Node):
             if step < max(older):
                 del self.grades[step]
         f_slope = road_load(self.vp, 0.0, grade, 0.0)[3]  # as the vehicle computed it
-        self._hold('load_torque_nm', k, msg.wrench.torque.z, not self.loads)
-        self.loads.append((k, msg.wrench.torque.z, f_slope))
+        load_nm, brake_nm = parse_load(msg)
+        self._hold('load_torque_nm', k, load_nm, not self.loads)
+        self.loads.append((k, load_nm, f_slope, brake_nm))
         self._drain()
 
     def _on_rider(self, msg: Joy) -> None:
@@ -272,11 +287,11 @@ class Recorder(Node):
                 return
             if not self.loads or self.loads[-1][0] < k - (k - 1) % self.spr:
                 return  # this rider step's load has not arrived yet
-            tau_l, f_slope = self._load_at(k)
+            tau_l, f_slope, brake_nm = self._load_at(k)
             del self._pending[k]
-            battery_w, (dc_w, ac_w, _), omega, (i_d, i_q) = entry
+            battery_w, (dc_w, ac_w, _), (omega, tau_e), (i_d, i_q) = entry
             self._steps[self._batched] = (battery_w, dc_w, ac_w, i_d, i_q, self._omega_prev,
-                                          omega, tau_l, f_slope)
+                                          omega, tau_l, f_slope, brake_nm, tau_e)
             self._batched += 1
             if self._batched == ENERGY_BATCH:
                 self._add_energy()
@@ -289,16 +304,16 @@ class Recorder(Node):
         add_energy_steps(self.energy, self.mp, self.vp, self.dt_s, self._steps, self._batched)
         self._batched = 0
 
-    def _load_at(self, k: int) -> tuple[float, float]:
-        """(tau_l, F_slope) in force at step k (the last load stamped <= k)."""
+    def _load_at(self, k: int) -> tuple[float, float, float]:
+        """(tau_l, F_slope, brake demand) in force at step k (the last load stamped <= k)."""
         loads = self.loads
         i = self._load_idx
         while i + 1 < len(loads) and loads[i + 1][0] <= k:
             i += 1
         self._load_idx = i
         if loads[i][0] > k:
-            return 0.0, 0.0
-        return loads[i][1], loads[i][2]
+            return 0.0, 0.0, 0.0
+        return loads[i][1], loads[i][2], loads[i][3]
 
     # ---- result -----------------------------------------------------------------------------
 
