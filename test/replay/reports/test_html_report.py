@@ -106,14 +106,15 @@ def test_tables_carry_the_report_values_in_the_paper_layout() -> None:
 def test_the_energy_breakdown_table() -> None:
     report = sample_report()
     assert 'id="table-breakdown"' not in render_html(report, {}, None)  # an older report
-    terms = dict(aero_wh=90.0, rolling_wh=50.0, grade_wh=-3.0, friction_wh=38.0, copper_wh=7.0,
-                 inverter_wh=4.0, battery_loss_wh=10.0, kinetic_wh=1.5, bus_wh=0.0,
+    terms = dict(aero_wh=90.0, rolling_wh=50.0, grade_wh=-3.0, friction_wh=36.0, brake_wh=2.0,
+                 copper_wh=7.0, inverter_wh=4.0, battery_loss_wh=10.0, kinetic_wh=1.5, bus_wh=0.0,
                  residual_wh=0.01, regen_wh=22.0)
     report['breakdown'] = {**terms, 'terminal_wh': 187.51, 'ocv_side_wh': 197.51}
     table = re.search(r'<table id="table-breakdown".*?</table>', render_html(report, {}, None),
                       re.S).group(0)
     assert 'aerodynamic drag (eq. 43)' in table and '<td>90.0</td>' in table
     assert '<td>\u22123.0</td>' in table  # downhill: negative
+    assert 'friction brake' in table and '<td>2.0</td>' in table
     assert '<td>197.5</td><td>100.0</td>' in table  # the pack's energy is the 100 %
 
 
