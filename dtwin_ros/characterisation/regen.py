@@ -17,6 +17,8 @@ The events and their eq. 38 torque come from `regen_events`. From them:
   min_speed its middle (the highest cut-off alone if the brackets disagree);
 - coasting: Section 4.3 found no regeneration without the brake; `coasting_regen` says whether
   any coast charged the battery.
+The test is ridden on the electrical brake alone, as the paper's was: an event in which the
+friction brake also acted decelerates beyond eq. 38's regen torque, so its torque reads high.
 """
 
 from __future__ import annotations

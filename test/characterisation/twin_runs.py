@@ -26,7 +26,10 @@ Segment = tuple[float, float, int]  # (throttle 0-1, brake 0/1, seconds)
 
 def drive(config: TwinConfig, segments: Sequence[Segment], initial_soc: float,
           initial_speed_kmh: float, name: str = 'run', headwind_mps: float = 0.0) -> RunResult:
-    """Run the fused twin through rider-rate segments on a flat road, recording at RECORD_HZ."""
+    """Run the fused twin through rider-rate segments on a flat road, recording at RECORD_HZ.
+    The brake is the electrical brake alone (no friction brake), as a regeneration test is
+    ridden: the brake lever's switch with the friction brake left unused."""
+    config = config.with_overrides({'vehicle': {'brake_full_decel_mps2': 0.0}})
     dt_s, steps_per_rider = rates(config)
     rider_hz = config.node('vehicle')['rider_rate_hz']
     throttle = np.concatenate([np.full(int(s * rider_hz), th) for th, _, s in segments])
