@@ -21,10 +21,10 @@ Method (paper Section 4.1):
 
 from __future__ import annotations
 
-import gzip
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -39,6 +39,7 @@ from dtwin_ros.characterisation.ecm_result import (
     PulseFit,
     reject_outliers,
 )
+from dtwin_ros.csvfile import read_table
 from dtwin_ros.errors import DtwinError
 
 COLUMNS = ('time_s', 'current_a', 'voltage_v')
@@ -62,21 +63,13 @@ class NonUniformSamplingError(DtwinError):
 
 def read_hppc_csv(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return (time_s, current_a, voltage_v); DtwinError names the file on any defect."""
-    opener = gzip.open if path.suffix == '.gz' else open
-    try:
-        with opener(path, 'rt') as fh:
-            header = tuple(c.strip() for c in fh.readline().split(','))
-            if header != COLUMNS:
-                raise DtwinError(f'{path}: expected columns {",".join(COLUMNS)}, '
-                                 f'got {",".join(header)}')
-            data = np.loadtxt(fh, delimiter=',', ndmin=2)
-    except (OSError, ValueError, EOFError) as exc:
-        raise DtwinError(f'{path}: unreadable HPPC CSV ({exc})'.splitlines()[0]) from exc
-    if data.shape[0] < 2 or data.shape[1] != 3:
-        raise DtwinError(f'{path}: need >= 2 rows of 3 columns, got shape {data.shape}')
-    if not np.all(np.isfinite(data)):
-        row = int(np.flatnonzero(~np.all(np.isfinite(data), axis=1))[0]) + 2
-        raise DtwinError(f'{path}: NaN or infinite value in line {row}')
+    table = read_table(path, header=True, what='HPPC CSV')
+    if tuple(table.header or ()) != COLUMNS:
+        raise DtwinError(f'{path}: expected columns {",".join(COLUMNS)}, '
+                         f'got {",".join(table.header or ())}')
+    if len(table.rows) < 2:
+        raise DtwinError(f'{path}: need >= 2 rows of 3 columns, got {len(table.rows)} row(s)')
+    data = table.numbers()
     time_s, current_a, voltage_v = data.T
     dt = np.diff(time_s)
     if np.any(dt <= 0) or np.ptp(dt) > 0.01 * np.median(dt):
@@ -189,17 +182,18 @@ def fit_pulse(time_s: np.ndarray, current_a: np.ndarray, voltage_v: np.ndarray, 
                     time_s[lo + k // 2:pulse.stop - k // 2], v_f, model_f)
 
 
-def fit_file(path: Path, soc: float, notes: list[str] | None = None
+def fit_file(path: Path, soc: float, notes: list[str] | None = None, opts: Any = None
              ) -> tuple[float, list[PulseFit]]:
     """OCV (mean voltage before the first pulse) and the fits of every pulse in one file.
 
     A file with uneven sampling or repeated stamps is fitted sample by sample with windows in
-    seconds (hppc_continuous.fit_single_file); what was handled goes to `notes`."""
+    seconds (hppc_continuous.fit_single_file, with its `opts`: hppc_continuous.Options);
+    what was handled goes to `notes`."""
     try:
         time_s, current_a, voltage_v = read_hppc_csv(path)
     except NonUniformSamplingError:
         from dtwin_ros.characterisation.hppc_continuous import fit_single_file
-        return fit_single_file(path, soc, notes if notes is not None else [])
+        return fit_single_file(path, soc, notes if notes is not None else [], opts)
     dt_s = float(np.median(np.diff(time_s)))
     pulses = detect_pulses(current_a, str(path), dt_s)
     ocv_v = float(np.mean(voltage_v[:pulses[0].start]))
@@ -222,8 +216,9 @@ def hppc_files(directory: Path) -> dict[int, list[Path]]:
     return groups
 
 
-def fit_directory(directory: Path | str) -> HppcResult:
-    """Fit every HPPC file of a directory; one row per SoC, both current directions."""
+def fit_directory(directory: Path | str, opts: Any = None) -> HppcResult:
+    """Fit every HPPC file of a directory; one row per SoC, both current directions (`opts`:
+    hppc_continuous.Options for unevenly logged files)."""
     directory = Path(directory)
     socs, ocvs, pulses, notes = [], [], [], []
     table: dict[str, list[list[float]]] = {d: [] for d in DIRECTIONS}
@@ -232,7 +227,7 @@ def fit_directory(directory: Path | str) -> HppcResult:
     for soc_pct, paths in groups:
         file_ocvs, soc_fits = [], []
         for path in paths:
-            ocv_v, fits = fit_file(path, soc_pct / 100.0, notes)
+            ocv_v, fits = fit_file(path, soc_pct / 100.0, notes, opts)
             file_ocvs.append(ocv_v)
             soc_fits.extend(fits)
         fitted.append((soc_pct, paths, file_ocvs, soc_fits))

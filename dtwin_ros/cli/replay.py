@@ -52,6 +52,7 @@ from dtwin_ros.replay.pipeline import (
 )
 from dtwin_ros.replay.prepare import RPM_PER_RAD_S, prepare_trip
 from dtwin_ros.replay.reports.report import tables
+from dtwin_ros.replay.scoring import pack_voltage_warning
 from dtwin_ros.synthetic.demo_ride import synthetic_ride
 
 SYNTHETIC_DURATION_S = 600.0
@@ -82,6 +83,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    choices=('battery', 'controller', 'motor', 'vehicle'),
                    help='graph engines: leave this node out; another process (a BMS driver, a '
                         'motor-controller bridge) publishes its topics (repeatable)')
+    p.add_argument('--no-outputs', action='store_true',
+                   help='do not write outputs.mcap (the predicted signals as ROS messages, '
+                        '100 records/s: most of the wall time of a long ride); scores, '
+                        'report and plots are the same')
     p.add_argument('--keep-temp', action='store_true',
                    help='graph engines: keep the run\'s temporary folder (the parameter file an '
                         'external node reads, the distributed children\'s logs); by default it '
@@ -111,6 +116,16 @@ def run(args: argparse.Namespace) -> int:
     if bag is None:
         return run_synthetic(args, config, engine)
     prepared = prepare_trip(bag, config)
+    warning = pack_voltage_warning(prepared)
+    if warning:
+        print(f'dtwin: warning: {warning}', file=sys.stderr)
+    if prepared.ride_mode:
+        print(f'dtwin: note: {prepared.source}: no throttle logged: the rider model follows '
+              f'the logged wheel speed at {1.0 / prepared.rider_period_s:g} Hz', file=sys.stderr)
+        if args.engine is None and engine != 'fused':  # the rider model runs in the fused loop
+            print('dtwin: note: a ride without throttle runs in the fused engine (the rider '
+                  'model is in its loop)', file=sys.stderr)
+            engine = 'fused'
     out = args.out if args.out is not None else default_out('replay', Path(bag).stem)
     print_stamp_issues(prepared)
     with dashboard(args.dashboard) as dash, run_domain(args, engine) as domain_id:
@@ -122,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
             if domain_id is not None:
                 options['domain_id'] = domain_id
             outcome = replay_prepared(prepared, engine, out, args.duration, progress=progress,
-                                      options=options)
+                                      write_outputs=not args.no_outputs, options=options)
         except DtwinError as exc:
             progress.finish()
             serve_result(dash, getattr(exc, 'partial', None))

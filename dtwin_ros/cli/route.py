@@ -2,13 +2,13 @@
 
 The route's GPS fixes go through the paper's preprocessing made robust to real GPS faults
 (`replay/route.py`); the twin's rider model follows the recorded speed (or, without timestamps,
-its cruise speed) on the fused engine, with the grade from the smoothed altitude and the headwind
-from the wind columns. Prints distance, ascent, descent, duration, energy, Wh/km, SoC change and
-the range the pack gives at that consumption (`--json`: those keys and more); `--out DIR` writes
-report.html, report.json and route.csv (each written whole, then renamed into place).
-Range as `dtwin cycle`: usable pack energy over the ride's OCV-side consumption. report.json also
-holds the energy breakdown (models/breakdown.py) and the trace verdict (studies/trace.py; a missed
-recorded speed is a note).
+its cruise speed) on the fused engine (or --engine quasistatic), with the grade from the smoothed
+altitude and the headwind from the wind columns. Prints distance, ascent, descent, duration,
+energy, Wh/km, SoC change and the range the pack gives at that consumption (`--json`: those keys
+and more); `--out DIR` writes report.html, report.json and route.csv (each written whole, then
+renamed into place). Range as `dtwin cycle`: usable pack energy over the ride's OCV-side
+consumption. report.json also holds the energy breakdown (models/breakdown.py) and the trace
+verdict (studies/trace.py; a missed recorded speed is a note).
 """
 
 from __future__ import annotations
@@ -23,12 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.common import ride_config, ride_energy
+from dtwin_ros.cli.common import add_config_argument, ride_config, ride_energy
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.route_input import OURS, RouteFixes, parse_map, read_route
 from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import RunResult
-from dtwin_ros.params import TwinConfig, build_models, rates
+from dtwin_ros.models.thermal_report import THERMAL_CHANNELS, thermal_summary
+from dtwin_ros.params import TwinConfig, TwinModels, build_models, rates
 from dtwin_ros.progress import Progress
 from dtwin_ros.replay.reports.modelled import modelled_vehicle
 from dtwin_ros.replay.reports.route_html import profile_csv, render_route_html
@@ -49,9 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--map', action='append', default=[], metavar='THEIRS=OURS',
                    help='name a CSV column as one of ours (repeatable), e.g. '
                    '--map position_lat=lat_deg')
-    p.add_argument('--config', type=Path, action='append', default=[], metavar='YAML',
-                   help='parameter file layered over config/roam_air.yaml (repeatable: later '
-                   'files override earlier ones)')
+    add_config_argument(p)
     p.add_argument('--mass-kg', type=float, metavar='M', help='gross mass: vehicle + rider(s), kg')
     p.add_argument('--initial-soc', type=float, metavar='S', help='initial state of charge, 0-1 '
                    '(default: the parameter file)')
@@ -60,12 +59,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--out', type=Path, metavar='DIR',
                    help='write report.html, report.json, route.csv here')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')
+    p.add_argument('--engine', choices=('fused', 'quasistatic'), default='fused',
+                   help='fused (1 kHz, default) or quasistatic (one closed-form step a second; '
+                        'docs/PERFORMANCE.md)')
     p.set_defaults(func=run)
 
 
 def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: RunResult,
-                config: TwinConfig) -> dict[str, Any]:
-    bp = build_models(config).battery
+                config: TwinConfig, models: TwinModels) -> dict[str, Any]:
+    bp = models.battery
     followed_m = float(result['distance_m'][-1])
     energy_wh = result.energy_j['battery'] / 3600.0
     soc = result['soc']
@@ -94,10 +96,11 @@ def make_report(name: str, fixes: RouteFixes, profile: RouteProfile, result: Run
         'usable_pack_wh': ride.usable_pack_wh,
         'gross_mass_kg': float(config.node('vehicle')['gross_mass_kg']),
         'vehicle': modelled_vehicle(config, bp),
-        'engine': 'fused', 'steps': int(result.steps), 'wall_s': float(result.wall_s),
+        'engine': result.engine, 'steps': int(result.steps), 'wall_s': float(result.wall_s),
         'notes': [*fixes.notes, *profile.notes],
         'breakdown': energy_breakdown(result.energy_j, bp, float(soc[0]), float(soc[-1])),
         'trace': trace_verdict(speed_error_kmh, float(result['time_s'][1] - result['time_s'][0])),
+        'thermal': thermal_summary({name: result[name] for name in THERMAL_CHANNELS}),
     }
     if report['trace']['trace_missed']:
         report['notes'].append(f'the twin missed the recorded speed: '
@@ -135,11 +138,11 @@ def run(args: argparse.Namespace) -> int:
     total = int(round(profile.time_s[-1] / (dt_s * spr))) * spr
     with Progress(total_steps=total, dt_s=dt_s, label=f'route {name}') as progress:
         progress.message(f'riding {name}: {profile.distance_m[-1] / 1000:.2f} km, '
-                         f'{profile.time_s[-1]:.0f} s (fused engine)')
+                         f'{profile.time_s[-1]:.0f} s ({args.engine} engine)')
         progress.update(0)
-        result = predict_route(models, profile, dt_s, spr, soc0, name)
+        result = predict_route(models, profile, dt_s, spr, soc0, name, args.engine)
         progress.update(total)
-    report = make_report(name, fixes, profile, result, config)
+    report = make_report(name, fixes, profile, result, config, models)
     if args.out is not None:
         try:
             args.out.mkdir(parents=True, exist_ok=True)

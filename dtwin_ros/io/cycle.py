@@ -10,15 +10,14 @@ as on a chassis dynamometer), and the bike's speed at t_j+1 is scored against v[
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
 import numpy as np
 
+from dtwin_ros.csvfile import read_table
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models.run import DriveInputs
-from dtwin_ros.textfile import read_text
 
 TIME_COLUMNS = ('cycSecs', 'time_s')
 SPEED_COLUMNS = {'cycMps': 1.0, 'speed_mps': 1.0, 'speed_kmh': 1.0 / 3.6}  # -> m/s
@@ -36,9 +35,8 @@ def _number(text: str, where: str) -> float:
 
 
 def _rows(path: Path) -> list[list[str]]:
-    lines = [ln for ln in read_text(path, 'cycle file').splitlines()
-             if ln.strip() and ln[0] != '#']
-    return list(csv.reader(lines))
+    table = read_table(path, header=False, what='cycle', delimiters=',')
+    return table.rows
 
 
 def is_cycle_csv(path: Path) -> bool:

@@ -7,7 +7,8 @@ discrete first-order lag of eq. 18. Speed uses the new torque (semi-implicit Eul
 the new speed. The rotor angle is kept unwrapped (it doubles as the odometer: distance =
 r_wheel / N_sprocket * theta_m).
 
-Interface: `initial_state(p, omega_m)`; `with_load(state, tau_l)` when the vehicle's load changes;
+Interface: `initial_state(p, omega_m)`; `with_load(state, tau_l, brake_demand_nm)` when the
+vehicle's load or the rider's brake demand changes;
 `step(p, state, MotorInputs, dt_s) -> (MotorState, MotorOutput)`; `output(p, state)` for step 0.
 A command computed for another rotor angle than the present one (real time: a late command) is
 held in the rotor frame, i.e. re-projected to the present angle.
@@ -39,6 +40,7 @@ class MotorState(NamedTuple):
     omega_m_rad_s: float
     theta_m_rad: float  # unwrapped
     load_torque_nm: float  # tau_l at the shaft in force (held between the vehicle's updates)
+    brake_demand_nm: float  # rider's brake demand at the shaft, >= 0 (held likewise)
 
 
 class MotorInputs(NamedTuple):
@@ -57,7 +59,7 @@ class MotorOutput(NamedTuple):
 
 def initial_state(p: MotorParams, omega_m_rad_s: float = 0.0) -> MotorState:
     """No current, at the rotor angle 0, no load yet."""
-    return MotorState(0.0, 0.0, float(omega_m_rad_s), 0.0, 0.0)
+    return MotorState(0.0, 0.0, float(omega_m_rad_s), 0.0, 0.0, 0.0)
 
 
 @njit
@@ -73,6 +75,26 @@ def copper_loss_w(p: MotorParams, i_d_a: float, i_q_a: float) -> float:
 
 
 @njit
+def dq_voltages(
+    p: MotorParams, i_d_a: float, i_q_a: float, di_d_a_s: float, di_q_a_s: float,
+    omega_m_rad_s: float,
+) -> tuple[float, float]:
+    """(v_d, v_q) that drive the currents at the rates di/dt at this speed: eq. 34-35 solved
+    for the voltages (their steady state with di/dt = 0)."""
+    omega_e = p.pole_pairs * omega_m_rad_s  # eq. 36
+    v_d = p.r_s_ohm * i_d_a + p.l_d_h * di_d_a_s - omega_e * p.l_q_h * i_q_a
+    v_q = (p.r_s_ohm * i_q_a + p.l_q_h * di_q_a_s
+           + omega_e * (p.l_d_h * i_d_a + p.lambda_pm_wb))
+    return v_d, v_q
+
+
+@njit
+def magnetic_energy_j(p: MotorParams, i_d_a: float, i_q_a: float) -> float:
+    """Energy in the stator inductances, 3/2 * 1/2 (L_d i_d^2 + L_q i_q^2), J (dq frame)."""
+    return 0.75 * (p.l_d_h * i_d_a * i_d_a + p.l_q_h * i_q_a * i_q_a)
+
+
+@njit
 def mechanical_loss_w(p: MotorParams, omega_m_rad_s: float) -> float:
     """P_mech = omega_m^2 B + |omega_m| tau_f (eq. 40)."""
     return omega_m_rad_s * omega_m_rad_s * p.viscous_friction_nms + abs(
@@ -81,24 +103,47 @@ def mechanical_loss_w(p: MotorParams, omega_m_rad_s: float) -> float:
 
 
 @njit
-def shaft_acceleration(
-    p: MotorParams, torque_e_nm: float, omega_m_rad_s: float, load_torque_nm: float
-) -> float:
-    """d omega_m / dt of eq. 38, with Coulomb friction opposing motion and sticking at rest."""
-    drive_nm = torque_e_nm - p.viscous_friction_nms * omega_m_rad_s - load_torque_nm
-    if omega_m_rad_s > 0.0:
-        return (drive_nm - p.coulomb_friction_nm) / p.inertia_kgm2
-    if omega_m_rad_s < 0.0:
-        return (drive_nm + p.coulomb_friction_nm) / p.inertia_kgm2
-    if abs(drive_nm) <= p.coulomb_friction_nm:
+def friction_brake_nm(brake_demand_nm: float, omega_m_rad_s: float,
+                      torque_e_nm: float) -> float:
+    """The friction brake's torque at the shaft (>= 0): the demand less the regeneration the
+    motor gives while it turns (regeneration first, Algorithm 1; friction for the rest); at rest
+    the whole demand holds (a standing motor's torque is no brake)."""
+    if brake_demand_nm <= 0.0:
         return 0.0
-    return (drive_nm - math.copysign(p.coulomb_friction_nm, drive_nm)) / p.inertia_kgm2
+    if omega_m_rad_s == 0.0:
+        return brake_demand_nm
+    regen_nm = max(0.0, -math.copysign(1.0, omega_m_rad_s) * torque_e_nm)
+    return max(0.0, brake_demand_nm - regen_nm)
 
 
 @njit
-def with_load(s: MotorState, load_torque_nm: float) -> MotorState:
-    """The state with a new load torque at the shaft (the vehicle's, at rider steps)."""
-    return MotorState(s.i_d_a, s.i_q_a, s.omega_m_rad_s, s.theta_m_rad, load_torque_nm)
+def shaft_acceleration(
+    p: MotorParams, torque_e_nm: float, omega_m_rad_s: float, load_torque_nm: float,
+    brake_torque_nm: float,
+) -> float:
+    """d omega_m / dt of eq. 38, with Coulomb friction and the friction brake opposing motion and
+    sticking at rest (the brake holds up to its torque). The road load acts while the shaft
+    turns (eq. 46: none at rest), so a load held from a rider step cannot push a stopped bike
+    backwards."""
+    if omega_m_rad_s == 0.0:
+        load_torque_nm = 0.0
+    drive_nm = torque_e_nm - p.viscous_friction_nms * omega_m_rad_s - load_torque_nm
+    dry_nm = p.coulomb_friction_nm + brake_torque_nm
+    if omega_m_rad_s > 0.0:
+        return (drive_nm - dry_nm) / p.inertia_kgm2
+    if omega_m_rad_s < 0.0:
+        return (drive_nm + dry_nm) / p.inertia_kgm2
+    if abs(drive_nm) <= dry_nm:
+        return 0.0
+    return (drive_nm - math.copysign(dry_nm, drive_nm)) / p.inertia_kgm2
+
+
+@njit
+def with_load(s: MotorState, load_torque_nm: float, brake_demand_nm: float) -> MotorState:
+    """The state with a new load torque and brake demand at the shaft (the vehicle's, at rider
+    steps)."""
+    return MotorState(s.i_d_a, s.i_q_a, s.omega_m_rad_s, s.theta_m_rad, load_torque_nm,
+                      brake_demand_nm)
 
 
 @njit
@@ -123,12 +168,15 @@ def step(
     i_d_new = s.i_d_a + dt_s * di_d
     i_q_new = s.i_q_a + dt_s * di_q
     torque_e_nm = electromagnetic_torque(p, i_d_new, i_q_new)
-    omega_new = omega + dt_s * shaft_acceleration(p, torque_e_nm, omega, s.load_torque_nm)
-    if omega * omega_new < 0.0:  # friction cannot reverse the shaft: it stops
+    brake_nm = friction_brake_nm(s.brake_demand_nm, omega, torque_e_nm)
+    omega_new = omega + dt_s * shaft_acceleration(p, torque_e_nm, omega, s.load_torque_nm,
+                                                  brake_nm)
+    if omega * omega_new < 0.0:  # friction and brake cannot reverse the shaft: it stops
         omega_new = 0.0
     theta_new = s.theta_m_rad + dt_s * omega_new
     i_a, i_b, i_c = phase_currents(p, i_d_new, i_q_new, theta_new)
-    return (MotorState(i_d_new, i_q_new, omega_new, theta_new, s.load_torque_nm),
+    return (MotorState(i_d_new, i_q_new, omega_new, theta_new, s.load_torque_nm,
+                       s.brake_demand_nm),
             MotorOutput(torque_e_nm, i_a, i_b, i_c))
 
 

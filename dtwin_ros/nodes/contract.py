@@ -46,6 +46,7 @@ class Topic:
     PHASE_VOLTAGES = '/controller/phase_voltages'
     TORQUE = '/controller/torque'
     POWER = '/controller/power'
+    THERMAL = '/controller/thermal'
     PHASE_CURRENTS = '/motor/phase_currents'
     JOINT = '/motor/joint_state'
     DQ = '/motor/dq_currents'
@@ -69,7 +70,7 @@ ROLES = (*NODE_ROLES, 'source', 'recorder')
 # Who must be listening before a writer may publish (lockstep start barrier). /clock, /vehicle/odom
 # and /diagnostics have no required readers.
 READERS: dict[str, tuple[str, ...]] = {
-    Topic.RIDER: ('controller', 'recorder'),
+    Topic.RIDER: ('controller', 'vehicle', 'recorder'),
     Topic.GRADE: ('vehicle', 'recorder'),
     Topic.WIND: ('vehicle',),
     Topic.BATTERY: ('controller', 'source', 'recorder'),
@@ -77,6 +78,7 @@ READERS: dict[str, tuple[str, ...]] = {
     Topic.PHASE_VOLTAGES: ('motor',),
     Topic.TORQUE: ('recorder',),
     Topic.POWER: ('recorder',),
+    Topic.THERMAL: ('recorder',),
     Topic.PHASE_CURRENTS: ('controller',),
     Topic.JOINT: ('controller', 'vehicle', 'recorder'),
     Topic.DQ: ('recorder',),
@@ -87,7 +89,8 @@ READERS: dict[str, tuple[str, ...]] = {
 PRODUCER: dict[str, str] = {
     Topic.RIDER: 'source', Topic.GRADE: 'source', Topic.WIND: 'source', Topic.CLOCK: 'source',
     Topic.BATTERY: 'battery', Topic.DC_BUS: 'controller', Topic.PHASE_VOLTAGES: 'controller',
-    Topic.TORQUE: 'controller', Topic.POWER: 'controller', Topic.PHASE_CURRENTS: 'motor',
+    Topic.TORQUE: 'controller', Topic.POWER: 'controller', Topic.THERMAL: 'controller',
+    Topic.PHASE_CURRENTS: 'motor',
     Topic.JOINT: 'motor', Topic.DQ: 'motor', Topic.LOAD: 'vehicle', Topic.ODOM: 'vehicle',
 }
 
@@ -146,11 +149,17 @@ def battery_status(current_a: float) -> int:
 
 
 def battery_state_bytes(t_ns: int, voltage_v: float, current_a: float, soc: float,
-                        capacity_ah: float) -> bytes:
-    """/battery/state: current_a in paper sign; soc 0-1 (the percentage field, as defined)."""
+                        capacity_ah: float, temperature_c: float = math.nan) -> bytes:
+    """/battery/state: current_a in paper sign; soc 0-1 (the percentage field, as defined);
+    temperature_c the pack temperature, deg C."""
     return wire.encode_battery_state(t_ns, voltage_v, ros_current_a(current_a),
                                      soc * capacity_ah, capacity_ah, soc,
-                                     battery_status(current_a))
+                                     battery_status(current_a), temperature_c)
+
+
+def parse_battery_temperature_c(data: bytes) -> float:
+    """BatteryState.temperature, deg C, as carried (float32)."""
+    return wire.decode_battery_temperature(data)
 
 
 def parse_battery_state(data: bytes) -> tuple[float, float, float]:
@@ -191,26 +200,40 @@ def fill_vector(msg: Vector3Stamped, x: float, y: float, z: float) -> None:
 
 def new_joy() -> Joy:
     msg = Joy()
-    msg.axes = [0.0]
+    msg.axes = [0.0, 0.0]
     msg.buttons = [0]
     return msg
 
 
 def fill_joy(msg: Joy, throttle: float, brake: float) -> None:
+    """axes[0] throttle 0-1, axes[1] brake demand 0-1, buttons[0] the brake lever (demand > 0)."""
     msg.axes[0] = throttle
-    msg.buttons[0] = 1 if brake > 0.5 else 0
+    msg.axes[1] = brake
+    msg.buttons[0] = 1 if brake > 0.0 else 0
 
 
 def parse_joy(msg: Joy) -> tuple[float, float]:
-    """(throttle 0-1, brake 0/1) with throttle as the float32 the message carries."""
+    """(throttle 0-1, brake demand 0-1) as the float32 values the message carries; without
+    axes[1] the demand is the lever, buttons[0] (0 or 1)."""
     if len(msg.axes) < 1 or len(msg.buttons) < 1:
         raise DtwinError(f'{Topic.RIDER}: expected axes[0] throttle and buttons[0] brake')
+    if len(msg.axes) >= 2:
+        return msg.axes[0], msg.axes[1]
     return msg.axes[0], 1.0 if msg.buttons[0] else 0.0
 
 
-def fill_load(msg: WrenchStamped, load_torque_nm: float, load_force_n: float) -> None:
+def fill_load(msg: WrenchStamped, load_torque_nm: float, load_force_n: float,
+              brake_demand_nm: float) -> None:
+    """torque.z tau_l at the motor shaft N m, force.x F_l at the wheel N, torque.x the rider's
+    brake demand at the motor shaft N m (>= 0; the motor blends it with regeneration)."""
     msg.wrench.torque.z = load_torque_nm
     msg.wrench.force.x = load_force_n
+    msg.wrench.torque.x = brake_demand_nm
+
+
+def parse_load(msg: WrenchStamped) -> tuple[float, float]:
+    """(tau_l, brake demand) at the motor shaft, N m."""
+    return msg.wrench.torque.z, msg.wrench.torque.x
 
 
 def fill_odom(msg: Odometry, speed_mps: float, distance_m: float) -> None:

@@ -11,6 +11,8 @@ its run after it (cli/replay.py).
 Files: report.json, report.md, predicted_vs_measured.png (with a result), outputs.mcap and
 report.html (`replay.reports.html_report`). report.html is always written: interrupted before
 any sample, it has the measured series, empty score tables and the "incomplete run" banner.
+report.json `warnings`: one-line warnings (a measured pack voltage the configured pack cannot
+give: `scoring.pack_voltage_warning`).
 
 Ctrl-C: the engine call and the writing of outputs.mcap sit inside one KeyboardInterrupt guard.
 outputs.mcap is always finished (footer written) by the OutputsWriter context manager; whatever
@@ -32,7 +34,7 @@ from dtwin_ros.engines.request import Engine, RunRequest, engine
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.outputs import OutputsWriter
 from dtwin_ros.models.run import DriveInputs, RunResult
-from dtwin_ros.params import TwinConfig
+from dtwin_ros.params import TwinConfig, TwinModels
 from dtwin_ros.replay.prepare import PreparedTrip
 from dtwin_ros.replay.reports.html_report import gps_track_of, series_from_replay, write_html_report
 from dtwin_ros.replay.reports.report import write_report
@@ -40,6 +42,7 @@ from dtwin_ros.replay.scoring import (
     COMPLETE_TOLERANCE_S,
     battery_only_voltage,
     empty_report,
+    pack_voltage_warning,
     score_run,
 )
 
@@ -59,13 +62,15 @@ def run_engine(name: str, request: RunRequest) -> RunResult:
 
 def engine_request(config: TwinConfig, drive: DriveInputs, duration_s: float | None,
                    record_every: int = RECORD_EVERY, progress: Progress | None = None,
-                   options: dict[str, Any] | None = None) -> RunRequest:
+                   options: dict[str, Any] | None = None,
+                   models: TwinModels | None = None) -> RunRequest:
     """A RunRequest at the config's rates; `progress(stage, ...)` gets stage 'engine';
-    `options` are more RunRequest fields (live, realtime, external, domain_id, ...)."""
+    `options` are more RunRequest fields (live, realtime, external, domain_id, ...); `models`:
+    the config's models, built once by the caller."""
     engine_progress = None if progress is None else (
         lambda done, total: progress('engine', done, total))
     return RunRequest.for_config(config, drive, duration_s=duration_s, record_every=record_every,
-                                 progress=engine_progress, **(options or {}))
+                                 progress=engine_progress, prebuilt=models, **(options or {}))
 
 
 def stamp_report(prepared: PreparedTrip) -> dict[str, dict[str, int]]:
@@ -114,7 +119,7 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
         live = LiveReplay(prepared)
         options = {**live.hooks(), **options}
     request = engine_request(prepared.config, prepared.drive, duration_s, record_every, progress,
-                             options)
+                             options, prepared.models)
     try:
         try:
             result = run_engine(engine, request)
@@ -141,6 +146,8 @@ def replay_prepared(prepared: PreparedTrip, engine: str, out_dir: str | Path,
         report = score_run(prepared, result, complete=reached and not (interrupted or aborted),
                            battery_only=battery_only)
     report['interrupted'] = interrupted
+    warning = pack_voltage_warning(prepared)
+    report['warnings'] = [warning] if warning else []
     report.setdefault('sim', {})['compile_s'] = None if result is None else float(result.compile_s)
     report['bag_stamps'] = stamp_report(prepared)
     report['aborted'] = str(aborted) if aborted is not None else None

@@ -5,9 +5,11 @@ fast step, 1 ms by default, uneven sampling and repeated stamps handled); the
 predicted terminal voltage is scored against the measured one at every logged sample: MAE, RMSE,
 largest |error| (mV), NRMSE, Pearson r, and the SoC it ends at. Initial SoC: --initial-soc, else
 the OCV map inverted at the last sample of the rest the log starts with (the paper initialises
-from the first measured voltage, Section 5.2). Engines: fused (one compiled loop of the battery
-kernel) or composed (the battery node with a component player); both give the same V_t up to
-the float32 of the ROS message.
+from the first measured voltage, Section 5.2). With a temperature_c column (deg C) the pack
+temperature is scored too (RMSE, peak error = predicted peak - measured peak); with the thermal
+model on it starts at the first measured temperature. Engines: fused (one compiled loop of the
+battery kernel) or composed (the battery node with a component player); both give the same V_t
+up to the float32 of the ROS message.
 
 vehicle: the measured speed drives the vehicle's road-load model (eq. 41-46) at the rider rate;
 it predicts the load force at the wheel and the torque at the motor, the road-load energy and
@@ -28,6 +30,7 @@ from dtwin_ros.cli.common import add_config_argument, load, pairs
 from dtwin_ros.cli.component import battery, vehicle
 from dtwin_ros.engines.component import ENGINES
 from dtwin_ros.io.battery_columns import SIGNS
+from dtwin_ros.models.battery_alone import HOLD_BACKWARD, HOLDS
 
 ROLES = {'battery': battery, 'vehicle': vehicle}  # role -> module with run(args, config, map)
 
@@ -59,7 +62,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         'battery', help='measured current in, terminal voltage scored',
         description='Drive the battery with a measured current and score the terminal voltage. '
         'CSV columns: time_s (s), current_a (A, + = discharge), voltage_v (V), optional soc '
-        '(0-1); known cycler names (Bitrode, Arbin) need no --map, others go through --map.',
+        '(0-1) and temperature_c (deg C); known cycler names (Bitrode, Arbin) need no --map, '
+        'others go through --map.',
         epilog=__doc__.split('\n\n')[1] if __doc__ else None)
     common(p)
     p.add_argument('--capacity-ah', type=float, help='capacity, A h (default: from --config)')
@@ -68,6 +72,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--current-sign', choices=SIGNS, default='auto',
                    help='sign of a discharge current in the file (default: from the voltage '
                    'response, as characterise hppc)')
+    p.add_argument('--current-hold', choices=HOLDS, default=HOLD_BACKWARD,
+                   help='backward (default): a logged current is the current over the interval '
+                   'that ends at its stamp, as cyclers log; forward: it holds until the next '
+                   'stamp')
     p.add_argument('--current-unit', choices=('A', 'mA'), default='A')
     p.add_argument('--voltage-unit', choices=('V', 'mV'), default='V')
 

@@ -44,11 +44,11 @@ from dtwin_ros.nodes.dashboard.feed import (
     odom_json,
     present,
     rider_json,
+    thermal_json,
     torque_json,
 )
 from dtwin_ros.nodes.dashboard.front import SubprotocolFront
 from dtwin_ros.nodes.validation.scorer import Scorer
-from dtwin_ros.params import battery_params
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = '127.0.0.1'
@@ -165,12 +165,16 @@ class DashboardServer:
 # Recorded channels (models/run.CHANNELS) -> served topic and its JSON builder.
 RECORD_FEEDS: tuple[tuple[str, Callable[[np.ndarray], dict[str, Any]]], ...] = (
     ('/battery/state', lambda c: battery_json(c[CH['battery_voltage_v']],
-                                              c[CH['battery_current_a']], c[CH['soc']])),
+                                              c[CH['battery_current_a']], c[CH['soc']],
+                                              c[CH['battery_temperature_c']])),
     ('/motor/joint_state', lambda c: motor_json(c[CH['motor_speed_rad_s']],
                                                 c[CH['motor_torque_nm']])),
     ('/motor/dq_currents', lambda c: dq_json(c[CH['i_d_a']], c[CH['i_q_a']])),
     ('/controller/torque', lambda c: torque_json(c[CH['torque_ref_nm']],
                                                  c[CH['torque_cmd_nm']])),
+    ('/controller/thermal', lambda c: thermal_json(c[CH['winding_temperature_c']],
+                                                   c[CH['inverter_temperature_c']],
+                                                   c[CH['torque_derate']])),
     ('/vehicle/odom', lambda c: odom_json(c[CH['vehicle_speed_mps']], c[CH['distance_m']])),
     # held inputs: the recorder's array has them once their message arrived (see held_ready)
     ('/vehicle/load', lambda c: load_json(c[CH['load_torque_nm']])),
@@ -262,11 +266,12 @@ def trip_feeds(prepared: Any) -> tuple[Any, Fixes | None, Inputs | None]:
     road = prepared.road  # the smoothed GPS path, as the validator's Wh/km (replay/live.py)
     x0_m = float(np.interp(prepared.sim_start_s, road.time_s, road.distance_m))
     inputs['distance'] = (road.time_s - prepared.sim_start_s, road.distance_m - x0_m)
-    inputs['battery'] = battery_params(prepared.config)  # the battery model alone
-    if prepared.trip is not None:
-        g = prepared.trip.gps
+    inputs['battery'] = prepared.models.battery  # the battery model alone
+    g = prepared.trip.gps if prepared.trip is not None else None
+    if g is not None:
         fixes = (g.t_s - prepared.sim_start_s, g.lat_deg, g.lon_deg, g.alt_m)
-        r = prepared.trip.rider
+    r = prepared.trip.rider if prepared.trip is not None else None
+    if r is not None:
         inputs['rider'] = (np.asarray(r.t_s) - prepared.sim_start_s,
                            np.asarray(r.throttle, dtype=np.float64),
                            np.asarray(r.brake, dtype=np.float64))

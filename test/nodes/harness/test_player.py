@@ -75,7 +75,9 @@ def stamps_s(msgs) -> np.ndarray:
 
 def test_replayed_inputs_and_telemetry_equal_prepare_trip(spinner, collector, prepared_trip):
     p = prepared_trip
-    options = options_for(p, present=('controller', 'vehicle'))
+    # the vehicle reads /rider/input (brake demand), /road/grade and /environment/wind: one
+    # reader each, as the collector gives
+    options = options_for(p, present=('vehicle',))
     player = TripPlayer(p, options, context=spinner.executor.context)
     got, graph = start(spinner, collector, player, {**INPUTS, **TELEMETRY, Topic.CLOCK: Clock})
     window = player.window
@@ -217,5 +219,5 @@ def test_cli_plays_a_bag_to_the_end_and_rejects_bad_arguments(trip_bag):
     assert bad.returncode == 2 and "--remap 'nonsense': expected FROM:=TO" in bad.stderr
     bad = subprocess.run([*command, '--ros-args', '-p', 'window:=0'], capture_output=True,
                          text=True, timeout=60, env=env)  # a ROS parameter overrides --window
-    assert bad.returncode == 2 and bad.stderr.strip() == 'dtwin player: error: window must be ' \
-        '>= 1, got 0'
+    assert bad.returncode == 2
+    assert bad.stderr.strip() == 'dtwin trip_player: error: window must be >= 1, got 0'
