@@ -39,6 +39,9 @@
   <exec_depend>cloudpickle</exec_depend>
   <exec_depend>SALib</exec_depend>
   <exec_depend>python3-pandas</exec_depend>
+  <exec_depend>h5pyd</exec_depend>
+  <exec_depend>python3-geopy</exec_depend>
+  <exec_depend>blast-lite</exec_depend>  <!-- requirements-nodeps.txt -->
   <!-- pack ageing: NREL BLAST-Lite 1.1.1 from PyPI (requirements-nodeps.txt) -->
   <exec_depend>python3-blast-lite-pip</exec_depend>
 

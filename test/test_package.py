@@ -18,8 +18,10 @@ def manifest() -> ET.Element:
 
 
 def pinned_requirements() -> list[str]:
+    """requirements.txt and requirements-nodeps.txt (installed without their dependencies)."""
     names = []
-    for line in (REPO / 'requirements.txt').read_text().splitlines():
+    files = [REPO / 'requirements.txt', *REPO.glob('requirements-nodeps.txt')]
+    for line in (line for f in files for line in f.read_text().splitlines()):
         line = line.split('#', 1)[0].strip()
         if line:
             names.append(re.split(r'[=<>!~\[ ]', line, maxsplit=1)[0].lower())
