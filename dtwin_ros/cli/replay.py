@@ -83,6 +83,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    choices=('battery', 'controller', 'motor', 'vehicle'),
                    help='graph engines: leave this node out; another process (a BMS driver, a '
                         'motor-controller bridge) publishes its topics (repeatable)')
+    p.add_argument('--no-outputs', action='store_true',
+                   help='do not write outputs.mcap (the predicted signals as ROS messages, '
+                        '100 records/s: most of the wall time of a long ride); scores, '
+                        'report and plots are the same')
     p.add_argument('--keep-temp', action='store_true',
                    help='graph engines: keep the run\'s temporary folder (the parameter file an '
                         'external node reads, the distributed children\'s logs); by default it '
@@ -118,6 +122,10 @@ def run(args: argparse.Namespace) -> int:
     if prepared.ride_mode:
         print(f'dtwin: note: {prepared.source}: no throttle logged: the rider model follows '
               f'the logged wheel speed at {1.0 / prepared.rider_period_s:g} Hz', file=sys.stderr)
+        if args.engine is None and engine != 'fused':  # the rider model runs in the fused loop
+            print('dtwin: note: a ride without throttle runs in the fused engine (the rider '
+                  'model is in its loop)', file=sys.stderr)
+            engine = 'fused'
     out = args.out if args.out is not None else default_out('replay', Path(bag).stem)
     print_stamp_issues(prepared)
     with dashboard(args.dashboard) as dash, run_domain(args, engine) as domain_id:
@@ -129,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
             if domain_id is not None:
                 options['domain_id'] = domain_id
             outcome = replay_prepared(prepared, engine, out, args.duration, progress=progress,
-                                      options=options)
+                                      write_outputs=not args.no_outputs, options=options)
         except DtwinError as exc:
             progress.finish()
             serve_result(dash, getattr(exc, 'partial', None))

@@ -1,8 +1,10 @@
 """One way to call an engine: a RunRequest (what to run, how) given to `engine(name).run(request)`.
 
 Engines: 'fused' (one compiled loop, engines/fused.py), 'composed' (the node graph in one
-process) and 'distributed' (one process per node); each returns a RunResult with the same
-channels. The graph engines are imported only when asked for (they need rclpy).
+process), 'distributed' (one process per node) and 'quasistatic' (one closed-form step per rider
+period, engines/quasistatic.py: design studies; no 1 kHz dynamics, one record a rider period);
+each returns a RunResult with the same channels. The graph engines are imported only when asked
+for (they need rclpy).
 
 The request carries the shared rules: `n_steps()` (the whole ride by default, never beyond it)
 and the initial conditions (`initial_speed_rad_s()`: motor speed from the ride's initial bike
@@ -28,7 +30,8 @@ Progress = Callable[[int, int], None]  # (steps done, steps in the run)
 @dataclass(frozen=True)
 class RunRequest:
     """Everything an engine needs. `models` may be prebuilt TwinModels, a TwinConfig (the graph
-    engines take their nodes' ROS parameters from it) or None (the bundled config)."""
+    engines take their nodes' ROS parameters from it) or None (the bundled config); with a
+    config, `prebuilt` may hold its models, built once by the caller (a prepared trip's)."""
 
     models: TwinModels | TwinConfig | None
     drive: DriveInputs
@@ -50,6 +53,7 @@ class RunRequest:
     live: Callable[..., None] | None = None  # graph engines: live(channels, complete_columns)
     source_factory: Callable[..., Any] | None = None  # graph engines: replaces the DriveSource
     extra_nodes: tuple[Callable[..., Any], ...] = field(default=())
+    prebuilt: TwinModels | None = None  # the models of a config `models`, built by the caller
 
     @classmethod
     def for_config(cls, config: TwinConfig, drive: DriveInputs, **options: Any) -> RunRequest:
@@ -74,6 +78,8 @@ class RunRequest:
     def built_models(self) -> TwinModels:
         if isinstance(self.models, TwinModels):
             return self.models
+        if self.prebuilt is not None:
+            return self.prebuilt
         if isinstance(self.models, TwinConfig):
             return build_models(self.models)
         from dtwin_ros.params import DEFAULT_CONFIG, load_config
@@ -107,6 +113,7 @@ ENGINES: dict[str, tuple[str, str]] = {
     'fused': ('dtwin_ros.engines.fused_engine', 'FUSED'),
     'composed': ('dtwin_ros.engines.composed', 'COMPOSED'),
     'distributed': ('dtwin_ros.engines.distributed', 'DISTRIBUTED'),
+    'quasistatic': ('dtwin_ros.engines.quasistatic', 'QUASISTATIC'),
 }
 
 

@@ -1,5 +1,6 @@
 """`dtwin component battery CSV`: the measured current drives the battery, the predicted
-terminal voltage is scored against the measured one (the sub-command's doc: __init__.py)."""
+terminal voltage is scored against the measured one, and the pack temperature when the log has
+a temperature_c column (the sub-command's doc: __init__.py; docs/THERMAL.md)."""
 
 from __future__ import annotations
 
@@ -13,10 +14,10 @@ from dtwin_ros.cli.common import fmt_r, pyplot, thin
 from dtwin_ros.cli.component.output import note, report, write_outputs
 from dtwin_ros.engines.component import run_component
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.io.measured import read_measured, score
+from dtwin_ros.io.measured import read_measured, score, temperature_score
 from dtwin_ros.models.battery import BatteryParams
 from dtwin_ros.models.battery_alone import rest_soc
-from dtwin_ros.params import TwinConfig, battery_params, rates
+from dtwin_ros.params import TwinConfig, build_models, rates
 from dtwin_ros.progress import Progress
 
 REST_C_RATE = 0.01  # |I| <= C/100 counts as rest for the initial SoC
@@ -33,13 +34,21 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
         current_scale=1e-3 if args.current_unit == 'mA' else 1.0,
         voltage_scale=1e-3 if args.voltage_unit == 'mV' else 1.0,
         start_s=args.start_s, duration_s=args.duration_s)
-    params = battery_params(config)
+    temp_meas = measured.columns.get('temperature_c')
+    thermal_on = config.node('battery').get('heat_capacity_j_per_k', 0.0) > 0.0
+    if temp_meas is not None and thermal_on:  # the pack starts at its measured temperature
+        config = config.with_overrides({'battery': {'temperature_c': float(temp_meas[0])}})
+    models = build_models(config)
+    params = models.battery
     dt_s, _ = rates(config)
     t_s, i_a, v_meas = (measured.time_s, measured.columns['current_a'],
                         measured.columns['voltage_v'])
     notes = list(measured.notes)
-    notes.append(f'current held over each sample (zero-order hold) onto the {dt_s * 1e3:g} ms '
-                 'step')
+    if temp_meas is not None and not thermal_on:
+        notes.append('thermal model off (battery.heat_capacity_j_per_k = 0): the predicted '
+                     f'temperature is the constant {params.temperature_c:g} C')
+    notes.append(f'{args.current_hold} hold of each logged current (until its stamp, or from '
+                 f'it) onto the {dt_s * 1e3:g} ms step')
     if args.initial_soc is not None:
         soc0, soc_from = args.initial_soc, '--initial-soc'
     else:
@@ -54,9 +63,11 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
                                                                   + 1e-9)).astype(np.int64)
     progress = Progress(dt_s=dt_s, label=f'component battery {args.csv.name}')
     out = run_component('battery', config, {'current_a': i_a}, t_s, engine=args.engine,
-                        initial_soc=soc0, record_steps=record,
+                        models=models, hold=args.current_hold, initial_soc=soc0,
+                        record_steps=record,
                         progress=lambda done, total: progress.update(done, total))
     v_pred, soc_pred, steps = out['voltage_v'], out['soc'], int(record[-1])
+    temp_pred = out['temperature_c']
     progress.finish()
     result: dict[str, Any] = {
         'component': 'battery', 'engine': args.engine, 'csv': str(args.csv),
@@ -65,8 +76,12 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
         'soc_change_pct': 100.0 * (float(soc_pred[-1]) - soc0),
         'steps': int(steps), 'samples': int(t_s.size), 'duration_s': float(t_s[-1] - t_s[0]),
         'capacity_ah': params.capacity_ah, 'initial_soc_from': soc_from,
+        'current_hold': args.current_hold,
     }
     result.update(map_coverage(params, soc_pred, v_pred, v_meas))
+    if temp_meas is not None:
+        result.update(temperature_score(temp_pred, temp_meas, i_a,
+                                        REST_C_RATE * params.capacity_ah))
     if result['samples_outside_map']:
         notes.append(f"{result['samples_outside_map']} samples with the SoC outside the OCV "
                      f"map ({params.soc_axis[0]:.2f}-{params.soc_axis[-1]:.2f}), where V_oc is "
@@ -78,13 +93,17 @@ def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]
     series = {'time_s': t_s, 'current_a': i_a, 'measured_voltage_v': v_meas,
               'predicted_voltage_v': v_pred, 'error_mv': (v_pred - v_meas) * 1e3,
               'predicted_soc': soc_pred}
+    if temp_meas is not None:
+        series.update(measured_temperature_c=temp_meas, predicted_temperature_c=temp_pred)
     if args.out:
         files = write_outputs(args.out, result, series, battery_plot)
         notes += [f'wrote {f}' for f in files]
     report(args, result, notes, f"V_t: MAE {result['mae_mv']:.1f} mV, RMSE "
            f"{result['rmse_mv']:.1f} mV, max {result['max_mv']:.1f} mV, r {fmt_r(result['r'])}; "
            f"SoC {soc0:.3f} -> {result['soc_end']:.3f} ({result['steps']:,} steps, "
-           f"{args.engine})")
+           f"{args.engine})" + (f"; T: RMSE {result['temperature_rmse_c']:.2f} K, peak "
+                                f"{result['temperature_peak_error_c']:+.2f} K"
+                                if temp_meas is not None else ''))
     return 0
 
 
@@ -103,8 +122,16 @@ def battery_plot(png: Path, series: dict[str, np.ndarray], result: dict[str, Any
     plt = pyplot()
     s = thin(series)
     t_h = (s['time_s'] - s['time_s'][0]) / 3600.0
-    fig, (ax_v, ax_e, ax_i) = plt.subplots(3, 1, figsize=(10, 7), sharex=True,
-                                           gridspec_kw={'height_ratios': [3, 2, 1.4]})
+    has_t = 'measured_temperature_c' in s
+    fig, axes = plt.subplots(3 + has_t, 1, figsize=(10, 7 + 2 * has_t), sharex=True,
+                             gridspec_kw={'height_ratios': [3, 2, 1.4, 2][:3 + has_t]})
+    ax_v, ax_e, ax_i = axes[:3]
+    if has_t:
+        axes[3].plot(t_h, s['measured_temperature_c'], color='0.4', lw=1, label='measured')
+        axes[3].plot(t_h, s['predicted_temperature_c'], color='tab:red', lw=1,
+                     label='predicted')
+        axes[3].set_ylabel('temperature C')
+        axes[3].legend(fontsize=8)
     ax_v.plot(t_h, s['measured_voltage_v'], color='0.4', lw=1, label='measured')
     ax_v.plot(t_h, s['predicted_voltage_v'], color='tab:red', lw=1, label='predicted')
     ax_v.set_ylabel('terminal voltage V')

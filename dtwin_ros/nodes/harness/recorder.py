@@ -34,8 +34,10 @@ from dtwin_ros.models.recording import (
     add_energy_steps,
     battery_power_w,
     record_battery,
+    record_battery_temperature,
     record_currents,
     record_motor,
+    record_thermal,
     record_torques,
     set_kinetic_energy,
 )
@@ -44,6 +46,7 @@ from dtwin_ros.nodes.contract import (
     STREAM_QOS,
     Topic,
     parse_battery_state,
+    parse_battery_temperature_c,
     parse_joint_state,
     parse_joy,
     parse_load,
@@ -99,6 +102,8 @@ class Recorder(Node):
         self._t_last_s = math.nan
         self.complete = {Topic.BATTERY: False, Topic.JOINT: False, Topic.DQ: False,
                          Topic.TORQUE: False, Topic.POWER: False}
+        # /controller/thermal joins once its step 0 arrived (the twin's controller publishes it at
+        # the start): a replacement controller without it leaves those channels NaN
         self._subs: dict[str, tuple[Any, Any]] = {}  # topic: (subscription, callback)
         for topic, msg_type, callback, raw in (
                 (Topic.BATTERY, BatteryState, self._on_battery, True),
@@ -106,6 +111,7 @@ class Recorder(Node):
                 (Topic.DQ, Vector3Stamped, self._on_dq, True),
                 (Topic.TORQUE, Vector3Stamped, self._on_torque, True),
                 (Topic.POWER, Vector3Stamped, self._on_power, True),
+                (Topic.THERMAL, Vector3Stamped, self._on_thermal, True),
                 (Topic.LOAD, WrenchStamped, self._on_load, False),
                 (Topic.RIDER, Joy, self._on_rider, False),
                 (Topic.GRADE, Vector3Stamped, self._on_grade, False)):
@@ -175,6 +181,7 @@ class Recorder(Node):
         v, i, soc = parse_battery_state(msg)
         if k % self.every == 0:
             record_battery(self.out, k // self.every, k * self.dt_s, v, i, soc)
+            record_battery_temperature(self.out, k // self.every, parse_battery_temperature_c(msg))
         if k:
             self._part(k, 0, battery_power_w(v, i))
 
@@ -206,6 +213,12 @@ class Recorder(Node):
         if k >= 0 and k % self.every == 0:
             tau_ref, tau_cmd, _ = parse_vector(msg)
             record_torques(self.out, k // self.every, tau_ref, tau_cmd)
+
+    def _on_thermal(self, msg: bytes) -> None:
+        self.complete.setdefault(Topic.THERMAL, False)
+        k = self._step_of(Topic.THERMAL, msg)
+        if k >= 0 and k % self.every == 0:
+            record_thermal(self.out, k // self.every, *parse_vector(msg))
 
     def _on_power(self, msg: bytes) -> None:
         k = self._step_of(Topic.POWER, msg)
