@@ -11,6 +11,8 @@ back to full; rest at the ambient. BLAST-Lite repeats this day for the years ask
 `age_pack(model, profile, years)`: AgeingCurve (days, capacity retention q, resistance growth r;
 r is None when the cell model predicts capacity only).
 `aged_config(config, q, r)`: battery.capacity_ah x q, battery.ecm_resistance_scale x r.
+Every ride here is ridden in the climate (`in_climate`: the thermal ambient and the pack's
+starting temperature at ambient_c), new and aged alike.
 `age_ride(config, ride, ...)`: all of it for one ride (the `dtwin age` report).
 `aged_ride_metrics(config, ride, use)`: a sweep row (studies/metrics.py ride_metrics) of the pack
 aged by `use` {years, ambient_c, rides_per_day, model} on this ride's duty, with
@@ -189,6 +191,13 @@ def aged_config(config: TwinConfig, q: float, r: float | None) -> TwinConfig:
     return config.with_overrides({'battery': overrides})
 
 
+def in_climate(config: TwinConfig, ambient_c: float) -> TwinConfig:
+    """The configuration ridden at `ambient_c`: the thermal models' ambient, and the pack
+    starting at it (held there when its thermal model is off)."""
+    return config.with_overrides({'*': {'ambient_temperature_c': float(ambient_c)},
+                                  'battery': {'temperature_c': float(ambient_c)}})
+
+
 def check_use(years: float, rides_per_day: float, ambient_c: float) -> None:
     if not math.isfinite(years) or years <= 0:
         raise DtwinError(f'--years {years:g}: must be > 0')
@@ -213,7 +222,8 @@ def age_ride(config: TwinConfig, ride: RideSpec, *, years: float, rides_per_day:
         if i == 0:
             km = new['range_km']
         else:
-            km = ride_metrics(aged_config(config, q, r), ride, to_cutoff=True)['range_km']
+            km = ride_metrics(in_climate(aged_config(config, q, r), ambient_c), ride,
+                              to_cutoff=True)['range_km']
         table.append({'years': float(age), 'capacity_retention': q, 'resistance_growth': r,
                       'range_km': km})
         if progress is not None:
@@ -247,7 +257,7 @@ def _duty_curve(config: TwinConfig, ride: RideSpec, years: float, rides_per_day:
     check_use(years, rides_per_day, ambient_c)
     battery = config.node('battery')
     model = check_model(model) if model else default_model(str(battery['chemistry']))
-    loaded = load_ride(config, ride)
+    loaded = load_ride(in_climate(config, ambient_c), ride)
     models = build_models(loaded.config)
     every = record_every(loaded.config)
     result = fused_run(models, loaded.config, loaded.drive, every)
@@ -264,12 +274,14 @@ def aged_ride_metrics(config: TwinConfig, ride: RideSpec, use: Mapping[str, Any]
     model = None if use.get('model') in (None, 'default') else str(use['model'])
     if years == 0.0:
         chemistry = str(config.node('battery')['chemistry'])
-        row = ride_metrics(config, ride, to_cutoff=to_cutoff, engine=engine)
+        row = ride_metrics(in_climate(config, float(use['ambient_c'])), ride,
+                           to_cutoff=to_cutoff, engine=engine)
         return {**row, 'capacity_retention': 1.0, 'resistance_growth': 1.0,
                 'ageing_model': model or default_model(chemistry)}
     _, curve, _ = _duty_curve(config, ride, years, int(use['rides_per_day']),
                               float(use['ambient_c']), model, new_to_cutoff=False)
     q, r = curve.at(years)
-    row = ride_metrics(aged_config(config, q, r), ride, to_cutoff=to_cutoff, engine=engine)
+    row = ride_metrics(in_climate(aged_config(config, q, r), float(use['ambient_c'])), ride,
+                       to_cutoff=to_cutoff, engine=engine)
     return {**row, 'capacity_retention': q, 'resistance_growth': math.nan if r is None else r,
             'ageing_model': curve.model}

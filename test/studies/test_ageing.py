@@ -16,6 +16,7 @@ from dtwin_ros.studies.ageing import (
     aged_config,
     available_models,
     day_profile,
+    in_climate,
 )
 from dtwin_ros.studies.rides import ride_metrics, ride_spec
 
@@ -80,7 +81,8 @@ def test_ageing_reduces_the_range(short_cycle):
     assert 0.0 < report['range_km_aged'] < report['range_km_new']
     # the aged range is the ride to the cut-off on the aged pack, not a scaled estimate
     aged = aged_config(load_config(), report['capacity_retention'], report['resistance_growth'])
-    assert report['range_km_aged'] == ride_metrics(aged, ride)['range_km']
+    assert report['range_km_aged'] == ride_metrics(in_climate(aged, 30.0), ride)['range_km']
+    assert report['duty']['temperature_c_mean'] == pytest.approx(30.0)  # the pack at ambient
     assert [row['years'] for row in report['over_years']] == [0.0, 4.0]
 
 
