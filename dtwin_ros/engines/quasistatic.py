@@ -309,22 +309,27 @@ def _quasi_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
             else:
                 throttle = throttle_in[j]
                 brake = brake_in[j]
+            brake = f32(brake)  # sensor_msgs/Joy axes[1], as the fused engine
             cs = controller.reference(cp, cs, throttle, brake, ms.omega_m_rad_s, f32(bs.soc))
-            vs, vo = vehicle.step(vp, vs, VehicleInputs(ms.omega_m_rad_s, grade[j], wind[j]),
-                                  h_s * substeps)
-            ms = motor.with_load(ms, vo.load_torque_nm)
+            vs, vo = vehicle.step(vp, vs, VehicleInputs(ms.omega_m_rad_s, grade[j], wind[j],
+                                                        brake), h_s * substeps)
+            ms = motor.with_load(ms, vo.load_torque_nm, vo.brake_demand_nm)
             slope_n = vo.slope_force_n
         w0 = ms.omega_m_rad_s
         friction_nm = mp.coulomb_friction_nm + mp.viscous_friction_nms * w0
+        # the friction brake: the demand less the regeneration (at steady state tau_e = tau_ref)
+        brake_nm = motor.friction_brake_nm(ms.brake_demand_nm, w0, cs.torque_ref_nm)
         torque_cmd, res = _limited_step(bp, cp, mp, f32(bs.soc), bs.v_p_v, w0, ms.i_d_a,
                                         ms.i_q_a, v_t, cs.torque_ref_nm,
-                                        ms.load_torque_nm + friction_nm, h_s, work)
+                                        ms.load_torque_nm + friction_nm + brake_nm, h_s, work)
         w_h, turned, i_d_h, i_q_h, copper_j, ac_j, inverter_j, charged_j, i_mean = res[:9]
         bs, _ = battery.step(bp, bs, i_mean, h_s)
         dc_j = ac_j + inverter_j
         add_interval_energy(energy, vp, dc_j, charged_j, dc_j, ac_j, copper_j,
-                            friction_nm * turned, turned, ms.load_torque_nm, slope_n)
-        ms = MotorState(i_d_h, i_q_h, w_h, ms.theta_m_rad + turned, ms.load_torque_nm)
+                            friction_nm * turned, turned, ms.load_torque_nm, slope_n,
+                            brake_nm * abs(turned))
+        ms = MotorState(i_d_h, i_q_h, w_h, ms.theta_m_rad + turned, ms.load_torque_nm,
+                        ms.brake_demand_nm)
         r_s_ohm, _, _ = ecm_parameters(bp, bs.soc, res[12])
         i_end = current_for_power(open_circuit_voltage(bp, bs.soc), r_s_ohm, bs.v_p_v, res[12])
         if torque_cmd != cs.torque_ref_nm:  # the limiting loops hold the current at its limit
