@@ -1,7 +1,9 @@
 """Closed-form solutions over a step for a current that follows the current loop's first-order lag
 (eq. 18: i = a + b e, e = exp(-t / T_i)) and the shaft it drives (eq. 38 with a held load and
 Coulomb friction that sticks at rest, as motor.shaft_acceleration): the engine that steps once a
-rider period (engines/quasistatic.py) integrates with these.
+rider period (engines/quasistatic.py) integrates with these. The friction brake (docs/BRAKES.md)
+splits a step where its blend with regeneration changes form (brake_breaks); on each piece the
+net torque is again of that form (piece_torque).
 
 Net torque at the shaft: k + c1 e + c2 e^2 (torque eq. 37 is quadratic in the currents, so in e;
 k = c0 - the held load, friction and viscous torque). Times in s from the step's start, speeds in
@@ -14,6 +16,7 @@ from __future__ import annotations
 import math
 
 from dtwin_ros.models.jit import njit
+from dtwin_ros.models.motor import friction_brake_nm
 
 BISECTIONS = 40  # the stop time to h / 2^40
 
@@ -131,3 +134,45 @@ def speed_at(t: float, w0: float, t_stop: float, t_go: float, k: float, c1: floa
     if t < t_go:
         return 0.0
     return max(0.0, speed_gain(k, c1, c2, lag_s, t_go, t, inv_j))
+
+
+@njit
+def brake_breaks(c0: float, c1: float, c2: float, lag_s: float, brake_nm: float,
+                 h_s: float) -> tuple[float, float, float, float]:
+    """The times in (0, h) where the blend of the friction brake (motor.friction_brake_nm:
+    regeneration first, friction for the rest) changes form: tau_e = c0 + c1 e + c2 e^2 crosses
+    0 or -brake_nm; ascending, padded with h. Between them the net torque is again quadratic in
+    e (piece_torque), so every closed form above holds piecewise."""
+    if brake_nm <= 0.0:
+        return h_s, h_s, h_s, h_s
+    a1, a2 = sign_changes(c0, c1, c2, lag_s, h_s)
+    b1, b2 = sign_changes(c0 + brake_nm, c1, c2, lag_s, h_s)
+    z = (a1 if 0.0 < a1 < h_s else h_s, a2 if 0.0 < a2 < h_s else h_s,
+         b1 if 0.0 < b1 < h_s else h_s, b2 if 0.0 < b2 < h_s else h_s)
+    lo_a, hi_a = min(z[0], z[1]), max(z[0], z[1])
+    lo_b, hi_b = min(z[2], z[3]), max(z[2], z[3])
+    first, last = min(lo_a, lo_b), max(hi_a, hi_b)
+    mid_1, mid_2 = max(lo_a, lo_b), min(hi_a, hi_b)
+    return first, min(mid_1, mid_2), max(mid_1, mid_2), last
+
+
+@njit
+def piece_torque(c0: float, c1: float, c2: float, lag_s: float, resist_nm: float,
+                 brake_nm: float, t_a: float, t_b: float) -> tuple[float, float, float]:
+    """(k, c1', c2') of the net torque on [t_a, t_b] in the piece's own time t - t_a
+    (e' = exp(-(t - t_a) / lag)): tau_e - resistance - the blended brake, whose form on a
+    piece is fixed (motor.friction_brake_nm at its middle): the whole demand (tau_e >= 0),
+    what regeneration leaves (demand + tau_e, so the net is -demand - resistance) or none."""
+    e_a = math.exp(-t_a / lag_s)
+    d1 = c1 * e_a
+    d2 = c2 * e_a * e_a
+    if brake_nm <= 0.0:
+        return c0 - resist_nm, d1, d2
+    mid = 0.5 * (t_b - t_a)
+    tau_mid = net_torque(c0, d1, d2, lag_s, mid)
+    b_mid = friction_brake_nm(brake_nm, 1.0, tau_mid)
+    if b_mid >= brake_nm:
+        return c0 - resist_nm - brake_nm, d1, d2
+    if b_mid <= 0.0:
+        return c0 - resist_nm, d1, d2
+    return -brake_nm - resist_nm, 0.0, 0.0

@@ -190,14 +190,16 @@ def rolling_force_n(vp: VehicleParams, slope_force_n: float) -> float:
 @njit
 def add_interval_energy(e: np.ndarray, vp: VehicleParams, battery_j: float, charged_j: float,
                         dc_j: float, ac_j: float, copper_j: float, friction_j: float,
-                        turned_rad: float, load_torque_nm: float, slope_force_n: float) -> None:
+                        turned_rad: float, load_torque_nm: float, slope_force_n: float,
+                        brake_j: float) -> None:
     """Add an interval's energy terms to `e` (ENERGY_KEYS order) from their integrals over it
     (an engine that integrates a step in closed form): battery_j = integral of V_t I,
     charged_j of -V_t I while I < 0, turned_rad the shaft's angle over the interval, with the
     load torque and slope force held over it (road = tau_l * angle, slope and rolling the same
-    way while the load acts, as add_step_energy)."""
+    way while the load acts, as add_step_energy; brake_j the friction brake's heat)."""
     e[0] += battery_j
     e[9] += charged_j
+    e[10] += brake_j
     e[1] += dc_j
     e[2] += ac_j
     e[3] += copper_j
