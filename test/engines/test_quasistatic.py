@@ -50,9 +50,16 @@ def assert_agree(models, fused, quasi):
     bf = energy_breakdown(fused.energy_j, models.battery, fused['soc'][0], fused['soc'][-1])
     bq = energy_breakdown(quasi.energy_j, models.battery, quasi['soc'][0], quasi['soc'][-1])
     floor_wh = TERM_FLOOR_OF_OCV * abs(bf['ocv_side_wh'])
+    # The brake's heat follows the rider's demand: the share by which the two riders' demands
+    # differ (a braking event a rider period earlier or later) is added to its tolerance; the
+    # heat per demand is held to 1 % by the open-loop test below (docs/PERFORMANCE.md).
+    demand_f = fused['brake'].sum()
+    demand_shift = abs(quasi['brake'].sum() - demand_f) / demand_f if demand_f > 0 else 0.0
     for term in (*BREAKDOWN_TERMS, 'terminal', 'ocv_side'):
         key = f'{term}_wh'
         tolerance = max(TERM_REL * abs(bf[key]), floor_wh)
+        if term == 'brake':
+            tolerance += demand_shift * abs(bf[key])
         assert abs(bq[key] - bf[key]) <= tolerance, (key, bf[key], bq[key])
 
 
@@ -179,3 +186,66 @@ def test_full_throttle_figures_agree_with_the_fused_engine():
     assert quasi['top_speed_kmh'] == pytest.approx(fused['top_speed_kmh'], rel=1e-3)
     # 0-50 km/h: linear between records, a second apart on the quasistatic engine
     assert quasi['t_0_50_s'] == pytest.approx(fused['t_0_50_s'], rel=0.02)
+
+
+def test_brake_heat_agrees_with_the_fused_engine_on_a_ride_with_stops():
+    """The same brake and throttle series in both engines (the fused rider's, WMTC part 1 with
+    its stops, played open loop: a logical brake, full demand): the friction brake's heat (the
+    blend of motor.friction_brake_nm, regeneration first) and the hold at the stops."""
+    drive, _ = cycle_drive(*read_cycle(ROOT / 'cycles' / 'wmtc_part1.csv'), RIDER_S, 0.8, 'w')
+    rider = run_fused(MODELS, drive, DT_S, SPR, record_every=SPR)
+    n = drive.rider_steps
+    played = DriveInputs(rider['throttle'][1:n + 1], rider['brake'][1:n + 1], drive.grade_rad,
+                         drive.headwind_mps, 0.8, name='played')
+    fused, quasi = both(MODELS, played)
+    assert fused.energy_j['brake'] > 0.05 * fused.energy_j['battery']  # braking matters
+    assert quasi.energy_j['brake'] == pytest.approx(fused.energy_j['brake'], rel=0.01)
+    assert quasi['distance_m'][-1] == pytest.approx(fused['distance_m'][-1], rel=0.01)
+    # held at the stops: never rolling backwards; standing wherever both engines stand
+    assert quasi['vehicle_speed_mps'].min() == 0.0
+    stopped = fused['vehicle_speed_mps'][:n + 1] == 0.0
+    assert stopped.sum() > 10
+    assert np.all(quasi['vehicle_speed_mps'][:n + 1][stopped] < 0.5)
+
+
+def thermal_models(**controller):
+    """The twin with its pack, winding and inverter thermal models on (small heat capacities,
+    so a cycle heats them by tens of kelvin)."""
+    bp = MODELS.battery._replace(heat_capacity_j_per_k=3000.0, heat_transfer_w_per_k=2.0,
+                                 heat_transfer_w_per_k_per_mps=0.2)
+    cp = MODELS.controller._replace(winding_heat_capacity_j_per_k=400.0,
+                                    winding_heat_transfer_w_per_k=2.0,
+                                    inverter_heat_capacity_j_per_k=300.0,
+                                    inverter_heat_transfer_w_per_k=1.5, **controller)
+    return MODELS._replace(battery=bp, controller=cp)
+
+
+THERMAL_REL = 0.01  # of each temperature's rise over the ride (measured: 0.2 % or less)
+
+
+def test_temperatures_agree_with_the_fused_engine():
+    """Pack (battery.thermal_step with the step's mean heat), winding and inverter
+    (controller.lumped_temperature with the step's mean losses) on UDDS."""
+    models = thermal_models()
+    drive, _ = cycle_drive(*read_cycle(ROOT / 'cycles' / 'udds.csv'), RIDER_S, 0.8, 'udds')
+    fused, quasi = both(models, drive)
+    n = drive.rider_steps + 1
+    for channel in ('battery_temperature_c', 'winding_temperature_c', 'inverter_temperature_c'):
+        rise = fused[channel][:n] - fused[channel][0]
+        assert rise.max() > 10.0, channel
+        error = np.abs(quasi[channel][:n] - fused[channel][:n]).max()
+        assert error <= THERMAL_REL * rise.max(), (channel, error, rise.max())
+    assert_agree(models, fused, quasi)
+
+
+def test_pack_derating_agrees_with_the_fused_engine():
+    """Derating bands low enough for the pack to reach them on UDDS: controller.derate_factor
+    cuts the torque in both engines alike."""
+    models = thermal_models(pack_derate_start_c=30.0, pack_limit_c=45.0)
+    drive, _ = cycle_drive(*read_cycle(ROOT / 'cycles' / 'udds.csv'), RIDER_S, 0.8, 'udds')
+    fused, quasi = both(models, drive)
+    n = drive.rider_steps + 1
+    assert fused['torque_derate'][:n].min() < 0.9
+    np.testing.assert_allclose(quasi['torque_derate'][:n], fused['torque_derate'][:n],
+                               atol=0.02)
+    assert_agree(models, fused, quasi)
