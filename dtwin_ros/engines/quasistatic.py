@@ -14,7 +14,10 @@ motor's dq voltages (eq. 34-35) and the
 inverter map (`controller.dc_power_w`) on Gauss-Legendre nodes of each piece of the step; the pack
 current from the terminal power (eq. 1) and the step's mean current through `battery.step`, whose
 RC branch is the exact solution over the step (eq. 47). Viscous friction uses the step's start
-speed; the inverter gain K_r is taken as 1 (the loop's design, eq. 20-24).
+speed; the inverter gain K_r is taken as 1 (the loop's design, eq. 20-24). The friction brake
+(motor.friction_brake_nm, regeneration first) splits the shaft's step where its blend changes
+form (models/lagged_shaft.py). Thermal models, when on: pack, winding and inverter stepped
+exactly with the step's mean heat; derating from the step's start temperatures.
 Outputs: the channels of models/recording.py, one record per step (instantaneous values at its
 end), and the same energy terms (exact integrals over each step, add_interval_energy).
 Refused where the 1 kHz dynamics are the point (real time, external nodes, players, hooks).
