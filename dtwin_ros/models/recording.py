@@ -196,7 +196,7 @@ def add_interval_energy(e: np.ndarray, vp: VehicleParams, battery_j: float, char
     (an engine that integrates a step in closed form): battery_j = integral of V_t I,
     charged_j of -V_t I while I < 0, turned_rad the shaft's angle over the interval, with the
     load torque and slope force held over it (road = tau_l * angle, slope and rolling the same
-    way while the load acts, as add_step_energy)."""
+    way while the load acts, as add_step_energy; brake_j the friction brake's heat)."""
     e[0] += battery_j
     e[9] += charged_j
     e[1] += dc_j
