@@ -31,6 +31,7 @@ controller:
     pole_pairs: 5.0               # estimate: 54 N m = 1.5 P lambda i_q within 300 A_rms needs P = 5
     current_lag_s: 0.5            # Table 4 desired lag T_i
     current_feedback_gain: 1.0    # Table 4 feedback current gain K_i
+    current_loop_hz: 0.0          # 0: at fast_rate_hz, the paper's 1 kHz (Section 3.2); real inverters 10-20 kHz
     inverter_gain: 1.0            # K_r of eq. 20-24 (estimate: ideal modulator)
     stator_current_max_a: 424.26  # estimate: 300 A_rms (Table 7) x sqrt(2), peak
     base_speed_rpm: 3800.0        # Table 7

@@ -75,6 +75,9 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         **MOTOR_ELECTRICAL,
         'current_lag_s': _p('PI current-loop lag T_i, s'),
         'current_feedback_gain': _p('feedback current gain K_i'),
+        'current_loop_hz': Spec(float, 'nonneg', 'current-loop (and motor plant) rate, Hz: a '
+                                'whole multiple of fast_rate_hz, sub-stepped inside each fast '
+                                'step; 0 = the fast rate', 0.0),
         'inverter_gain': _p('inverter gain K_r'),
         'stator_current_max_a': _p('maximum stator current i_s,max (peak), A'),
         'base_speed_rpm': _p('motor base speed, rpm'),
@@ -393,8 +396,21 @@ def controller_params(config: TwinConfig) -> ControllerParams:
         c['bus_current_upper_a'], c['bus_current_lower_a'], c['bus_voltage_upper_v'],
         c['current_limit_kp_nm_per_a'], c['current_limit_ki_nm_per_as'],
         c['voltage_limit_kp_nm_per_v'], c['voltage_limit_ki_nm_per_vs'],
-        *mtpa, eff_torque, eff_speed, eff,
+        *mtpa, eff_torque, eff_speed, eff, current_loop_steps(config),
     )
+
+
+def current_loop_steps(config: TwinConfig) -> int:
+    """Current-loop sub-steps per fast step: current_loop_hz / fast_rate_hz (1 at 0)."""
+    c = config.node('controller')
+    loop_hz, fast_hz = c['current_loop_hz'], c['fast_rate_hz']
+    if loop_hz == 0.0:
+        return 1
+    ratio = loop_hz / fast_hz
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise DtwinError(f'{config.path}: controller.current_loop_hz ({loop_hz:g}) must be 0 or '
+                         f'a whole multiple of fast_rate_hz ({fast_hz:g})')
+    return int(round(ratio))
 
 
 def vehicle_params(config: TwinConfig) -> VehicleParams:

@@ -4,7 +4,8 @@ Per fast step k (sim time t_k = k dt; k = 0 is the initial state):
   1. at rider steps ((k-1) % steps_per_rider == 0): Algorithm 1 from the rider sample, the motor
      speed and SoC of step k-1; the vehicle's load torque from the same speed, grade and wind;
   2. controller from the battery state and motor feedback of step k-1 -> phase voltages, I_bus[k];
-  3. motor with v_abc[k] and the held load torque -> currents, speed, angle of step k;
+  3. motor with v_abc[k] and the held load torque -> currents, speed, angle of step k
+     (2-3 repeat at the current-loop rate when it is faster: models/current_loop.py);
   4. battery with I_bus[k] -> V_t[k], SoC[k].
 Values that cross a float32 message field in the node graph (sensor_msgs/BatteryState voltage,
 current and percentage; sensor_msgs/Joy throttle) are rounded to float32 here too, and recorded as
@@ -24,12 +25,11 @@ import numpy as np
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.models import battery, controller, motor, vehicle
 from dtwin_ros.models.battery import terminal_voltage
-from dtwin_ros.models.controller import ControllerInputs
+from dtwin_ros.models.current_loop import current_loop_step
 from dtwin_ros.models.jit import njit
-from dtwin_ros.models.motor import MotorInputs
 from dtwin_ros.models.recording import (
     ENERGY_KEYS,
-    add_step_energy,
+    add_battery_energy,
     battery_power_w,
     f32,
     record_battery,
@@ -86,19 +86,13 @@ def _fused_loop(bp, cp, mp, vp, rp, throttle_in, brake_in, grade, wind, target, 
             vs, vo = vehicle.step(vp, vs, VehicleInputs(ms.omega_m_rad_s, grade[j], wind[j]),
                                   rider_dt_s)
             ms = motor.with_load(ms, vo.load_torque_nm)
-        cs, co = controller.step(cp, cs, ControllerInputs(
-            v_msg, i_msg, soc_msg, mo.i_a_a, mo.i_b_a, mo.i_c_a, ms.theta_m_rad,
-            ms.omega_m_rad_s, 0, True), dt_s)
-        i_msg = f32(co.bus_current_a)
-        before = ms
-        ms, mo = motor.step(mp, ms, MotorInputs(co.v_a_v, co.v_b_v, co.v_c_v, before.theta_m_rad),
-                            dt_s)
+        cs, co, ms, mo, i_bus = current_loop_step(cp, mp, vp, cs, ms, mo, v_msg, i_msg,
+                                                  soc_msg, vo.slope_force_n, dt_s, energy)
+        i_msg = f32(i_bus)
         bs, v_t = battery.step(bp, bs, i_msg, dt_s)
         v_msg = f32(v_t)
         soc_msg = f32(bs.soc)
-        add_step_energy(energy, mp, vp, dt_s, battery_power_w(v_msg, i_msg), co.dc_power_w,
-                        co.ac_power_w, before.i_d_a, before.i_q_a, before.omega_m_rad_s,
-                        ms.omega_m_rad_s, vo.load_torque_nm, vo.slope_force_n)
+        add_battery_energy(energy, dt_s, battery_power_w(v_msg, i_msg))
         if k % record_every == 0:
             _record(out, r, k * dt_s, v_msg, i_msg, soc_msg, vp, ms, mo, cs.torque_ref_nm,
                     co.torque_cmd_nm, vo, throttle, brake)

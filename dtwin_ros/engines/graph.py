@@ -83,7 +83,11 @@ def prepare(request: RunRequest, present: tuple[str, ...] = ROLES) -> GraphSpec:
         '*': {'fast_rate_hz': fast_rate_hz, 'rider_rate_hz': fast_rate_hz / steps_per_rider},
         'battery': {'initial_soc': float(drive.initial_soc)},
     })
-    omega0 = request.initial_speed_rad_s(models if models is not None else build_models(config))
+    built = models if models is not None else build_models(config)
+    if built.controller.current_loop_steps != 1:
+        raise DtwinError('controller.current_loop_hz above fast_rate_hz runs in the fused engine '
+                         'only (the node graph steps the current loop at the topic rate)')
+    omega0 = request.initial_speed_rad_s(built)
     # lockstep: every role of the run in the start handshake but those another program provides
     peers = () if request.realtime else tuple(r for r in present if r not in request.external)
     options = RunOptions(float(dt_s), int(steps_per_rider), n_steps, request.realtime,

@@ -62,6 +62,8 @@ class ControllerParams(NamedTuple):
     eff_torque_axis_nm: np.ndarray
     eff_speed_axis_rpm: np.ndarray
     eff_map: np.ndarray
+    # Current-loop sub-steps per fast step (models/current_loop.py); 1 = the paper's loop.
+    current_loop_steps: int = 1
 
 
 class ControllerState(NamedTuple):

@@ -1,14 +1,15 @@
 """IPMSM dq model with drivetrain mechanics (paper eq. 34-40).
 
-Electrical states are integrated with forward Euler at the fast rate, the same discretisation as a
-discrete Simulink PMSM block: with the controller's decoupling terms (eq. 23-24) computed from the
-same step's feedback the cross-coupling cancels exactly, so the closed current loop is the
-discrete first-order lag of eq. 18. Speed uses the new torque (semi-implicit Euler) and the angle
-the new speed. The rotor angle is kept unwrapped (it doubles as the odometer: distance =
-r_wheel / N_sprocket * theta_m).
+The dq electrical equations (eq. 34-35) are integrated exactly over each step for the voltage
+held in the rotor frame during it, at the step's speed: at a given speed they are linear,
+di/dt = A(omega_e) i + b, and `electrical_step` applies the closed-form 2x2 matrix exponential,
+so the plant is right for any controller and any omega_e dt (docs/MOTOR.md). Speed uses the new
+torque (semi-implicit Euler) and the angle the new speed. The rotor angle is kept unwrapped (it
+doubles as the odometer: distance = r_wheel / N_sprocket * theta_m).
 
 Interface: `initial_state(p, omega_m)`; `with_load(state, tau_l)` when the vehicle's load changes;
-`step(p, state, MotorInputs, dt_s) -> (MotorState, MotorOutput)`; `output(p, state)` for step 0.
+`step(p, state, MotorInputs, dt_s) -> (MotorState, MotorOutput)`; `output(p, state)` for step 0;
+`electrical_step(p, i_d, i_q, v_d, v_q, omega_e, dt_s)` for the currents alone.
 A command computed for another rotor angle than the present one (real time: a late command) is
 held in the rotor frame, i.e. re-projected to the present angle.
 """
@@ -101,27 +102,71 @@ def with_load(s: MotorState, load_torque_nm: float) -> MotorState:
     return MotorState(s.i_d_a, s.i_q_a, s.omega_m_rad_s, s.theta_m_rad, load_torque_nm)
 
 
+# Below this |eigenvalue spread| * dt the exponential's sin(x)/x, sinh(x)/x use their series.
+_SERIES_LIMIT = 1e-4
+
+
+@njit
+def electrical_step(
+    p: MotorParams, i_d_a: float, i_q_a: float, v_d_v: float, v_q_v: float,
+    omega_e_rad_s: float, dt_s: float,
+) -> tuple[float, float]:
+    """Currents after dt_s of eq. 34-35 with v_d, v_q and omega_e held, solved exactly.
+
+    i' = A i + b with A = [[-R/L_d, omega_e L_q/L_d], [-omega_e L_d/L_q, -R/L_q]] and
+    b = [v_d/L_d, (v_q - omega_e lambda_pm)/L_q]; det A = R^2/(L_d L_q) + omega_e^2 > 0, so the
+    steady state i_ss = -A^-1 b exists and i(dt) = i_ss + exp(A dt) (i(0) - i_ss). With
+    m = tr(A)/2 and N = A - m I (N^2 = disc I, disc = delta^2 - omega_e^2, delta = R/2
+    (1/L_q - 1/L_d)): exp(A dt) = e^(m dt) [c I + s N], c = cos or cosh(sqrt|disc| dt),
+    s = sin or sinh(sqrt|disc| dt)/sqrt|disc|; L_d = L_q gives delta = 0, a pure rotation.
+    """
+    r, ld, lq = p.r_s_ohm, p.l_d_h, p.l_q_h
+    w = omega_e_rad_s
+    a11 = -r / ld
+    a12 = w * lq / ld
+    a21 = -w * ld / lq
+    a22 = -r / lq
+    b1 = v_d_v / ld
+    b2 = (v_q_v - w * p.lambda_pm_wb) / lq
+    det = a11 * a22 - a12 * a21
+    ss_d = (a12 * b2 - a22 * b1) / det  # -A^-1 b
+    ss_q = (a21 * b1 - a11 * b2) / det
+    m = 0.5 * (a11 + a22)
+    delta = 0.5 * (a11 - a22)
+    disc = delta * delta + a12 * a21
+    x = math.sqrt(abs(disc)) * dt_s
+    if x < _SERIES_LIMIT:  # cos/cosh(x) ~ 1 + sign x^2/2, sin/sinh(x)/x ~ 1 + sign x^2/6
+        sign = 1.0 if disc > 0.0 else -1.0
+        c = 1.0 + sign * 0.5 * x * x
+        s = dt_s * (1.0 + sign * x * x / 6.0)
+    elif disc > 0.0:
+        c = math.cosh(x)
+        s = math.sinh(x) / x * dt_s
+    else:
+        c = math.cos(x)
+        s = math.sin(x) / x * dt_s
+    decay = math.exp(m * dt_s)
+    e_d = i_d_a - ss_d
+    e_q = i_q_a - ss_q
+    i_d_new = ss_d + decay * ((c + s * delta) * e_d + s * a12 * e_q)
+    i_q_new = ss_q + decay * (s * a21 * e_d + (c - s * delta) * e_q)
+    return i_d_new, i_q_new
+
+
 @njit
 def step(
     p: MotorParams, s: MotorState, u: MotorInputs, dt_s: float
 ) -> tuple[MotorState, MotorOutput]:
-    """One step with phase voltages v_abc[n] and the load torque in force."""
+    """One step with phase voltages v_abc[n] (held in the rotor frame over the step) and the load
+    torque in force."""
     v_a, v_b, v_c = u.v_a_v, u.v_b_v, u.v_c_v
     if u.command_theta_m_rad != s.theta_m_rad:  # hold the command in the rotor frame
         v_d, v_q = abc_to_dq(v_a, v_b, v_c, p.pole_pairs * u.command_theta_m_rad)
         v_a, v_b, v_c = dq_to_abc(v_d, v_q, p.pole_pairs * s.theta_m_rad)
     omega = s.omega_m_rad_s
-    omega_e = p.pole_pairs * omega  # eq. 36
     v_d, v_q = abc_to_dq(v_a, v_b, v_c, p.pole_pairs * s.theta_m_rad)
-    di_d = v_d / p.l_d_h - p.r_s_ohm / p.l_d_h * s.i_d_a + p.l_q_h / p.l_d_h * omega_e * s.i_q_a
-    di_q = (
-        v_q / p.l_q_h
-        - p.r_s_ohm / p.l_q_h * s.i_q_a
-        - p.l_d_h / p.l_q_h * omega_e * s.i_d_a
-        - p.lambda_pm_wb * omega_e / p.l_q_h
-    )  # eq. 34-35
-    i_d_new = s.i_d_a + dt_s * di_d
-    i_q_new = s.i_q_a + dt_s * di_q
+    i_d_new, i_q_new = electrical_step(p, s.i_d_a, s.i_q_a, v_d, v_q, p.pole_pairs * omega,
+                                       dt_s)  # eq. 34-36
     torque_e_nm = electromagnetic_torque(p, i_d_new, i_q_new)
     omega_new = omega + dt_s * shaft_acceleration(p, torque_e_nm, omega, s.load_torque_nm)
     if omega * omega_new < 0.0:  # friction cannot reverse the shaft: it stops

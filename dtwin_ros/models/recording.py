@@ -7,7 +7,7 @@ Energy (ENERGY_KEYS, J), summed over steps k = 1..n, step k covering (t_{k-1}, t
   battery   V_t I of the pack, from the float32 values carried
   dc_bus    P_dc the controller draws;  ac: P_ac into the motor
   copper    3/2 R_s (i_d^2 + i_q^2) (eq. 39) with the motor's own R_s and currents at the step's
-            start (the loss happens in the motor; its forward-Euler step drops R_s i[k-1])
+            start (the loss happens in the motor; rectangle rule over the step)
   friction  eq. 40 at the step's mean speed; road: tau_l times the mean speed
   slope     F_slope r_wheel / N_sprocket times the mean speed, while the load acts (eq. 42, 46)
   kinetic   1/2 J (omega_n^2 - omega_0^2)
@@ -16,6 +16,8 @@ Energy (ENERGY_KEYS, J), summed over steps k = 1..n, step k covering (t_{k-1}, t
             slope force they already pass (the aerodynamic work is road - slope - rolling, eq. 44)
   charged   -V_t I while the pack charges (I < 0): the terminal energy regeneration returns, >= 0
 Mean speed: (omega[k-1] + omega[k]) / 2, as the semi-implicit speed update implies.
+With a current loop faster than the fast rate, the drive terms (all but battery and charged) are
+summed over its sub-steps (models/current_loop.py).
 """
 
 from __future__ import annotations
@@ -133,10 +135,25 @@ def add_step_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: flo
                     slope_force_n: float) -> None:
     """Add step k's energy terms to `e` (ENERGY_KEYS order). i_d_a, i_q_a: the motor's currents
     at the step's start; omega_prev, omega: its speed at the start and the end."""
-    omega_avg = 0.5 * (omega_prev + omega)
+    add_battery_energy(e, dt_s, battery_w)
+    add_drive_energy(e, mp, vp, dt_s, dc_w, ac_w, i_d_a, i_q_a, omega_prev, omega,
+                     load_torque_nm, slope_force_n)
+
+
+@njit
+def add_battery_energy(e: np.ndarray, dt_s: float, battery_w: float) -> None:
+    """The pack's terms (battery, charged) of a step."""
     e[0] += battery_w * dt_s
     if battery_w < 0.0:
         e[9] -= battery_w * dt_s
+
+
+@njit
+def add_drive_energy(e: np.ndarray, mp: MotorParams, vp: VehicleParams, dt_s: float,
+                     dc_w: float, ac_w: float, i_d_a: float, i_q_a: float, omega_prev: float,
+                     omega: float, load_torque_nm: float, slope_force_n: float) -> None:
+    """The controller's, motor's and road's terms of a step (or of a current-loop sub-step)."""
+    omega_avg = 0.5 * (omega_prev + omega)
     e[1] += dc_w * dt_s
     e[2] += ac_w * dt_s
     e[3] += copper_loss_w(mp, i_d_a, i_q_a) * dt_s

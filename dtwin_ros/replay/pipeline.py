@@ -9,8 +9,8 @@ the request. The fused engine calls no `live`: a dashboard gets
 its run after it (cli/replay.py).
 
 Files: report.json, report.md, predicted_vs_measured.png (with a result), outputs.mcap and
-report.html (`replay.reports.html_report`). report.html is always written: interrupted before any sample,
-it has the measured series, empty score tables and the "incomplete run" banner.
+report.html (`replay.reports.html_report`). report.html is always written: interrupted before any
+sample, it has the measured series, empty score tables and the "incomplete run" banner.
 
 Ctrl-C: the engine call and the writing of outputs.mcap sit inside one KeyboardInterrupt guard.
 outputs.mcap is always finished (footer written) by the OutputsWriter context manager; whatever

@@ -119,3 +119,24 @@ def test_bad_inputs_are_named():
         ride(np.array([0.5, 1.5]))
     with pytest.raises(DtwinError, match='grade_rad'):
         DriveInputs(np.zeros(2), np.zeros(2), np.array([0.0, np.nan]), np.zeros(2), 0.5)
+
+
+def test_a_20khz_current_loop_conserves_energy_and_keeps_the_papers_figures():
+    """current_loop_hz = 20 kHz: 20 sub-steps of the current loop and plant per fast step."""
+    fast = build_models(CONFIG.with_overrides({'controller': {'current_loop_hz': 20000.0}}))
+    drive = synthetic_ride(300.0)
+    paper = run_fused(MODELS, drive, DT_S, SPR, record_every=100)
+    real = run_fused(fast, drive, DT_S, SPR, record_every=100)
+    e = real.energy_j
+    accounted = (e['dc_bus'] - e['ac']) + e['copper'] + e['friction'] + e['road'] + e['kinetic']
+    assert accounted == pytest.approx(e['battery'], rel=0.01)
+    assert e['battery'] == pytest.approx(paper.energy_j['battery'], rel=0.01)
+    assert not np.array_equal(real['i_q_a'], paper['i_q_a'])  # the sub-steps did run
+
+
+def test_graph_engines_refuse_a_faster_current_loop():
+    from dtwin_ros.engines.graph import prepare
+    from dtwin_ros.engines.request import RunRequest
+    fast = CONFIG.with_overrides({'controller': {'current_loop_hz': 10000.0}})
+    with pytest.raises(DtwinError, match='fused engine only'):
+        prepare(RunRequest(fast, synthetic_ride(10.0), DT_S, SPR))
