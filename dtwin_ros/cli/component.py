@@ -1,4 +1,5 @@
-"""`dtwin component {battery,vehicle} CSV`: one twin component alone on measured data (Table 11).
+"""`dtwin component {battery,vehicle,motor} CSV`: one twin component alone on measured data
+(Table 11).
 
 battery: the measured current drives the battery (zero-order hold of each logged sample onto the
 fast step, 1 ms by default, uneven sampling and repeated stamps handled); the
@@ -13,6 +14,9 @@ vehicle: the measured speed drives the vehicle's road-load model (eq. 41-46) at 
 it predicts the load force at the wheel and the torque at the motor, the road-load energy and
 distance. With a measured load_force_n column (a dynamometer, a coast-down: m dv/dt) the force is
 scored the same way (N).
+
+motor: a dynamometer log (speed imposed, voltages in) drives the motor's dq model; the
+currents and the shaft torque are scored (A, N m) when logged (cli/component_motor.py).
 
 Code: reading in io/measured.py, the fused loop in engines/battery_only.py, the node graph in
 engines/component.py, outputs in cli/component_output.py.
@@ -41,8 +45,8 @@ ENGINES = ('fused', 'composed')
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        'component', help='run one component (battery, vehicle) alone on measured data and '
-        'score it (paper Table 11)', description=__doc__.split('\n\n')[0] if __doc__ else None)
+        'component', help='run one component (battery, vehicle, motor) alone on measured data '
+        'and score it (paper Table 11)', description=__doc__.split('\n\n')[0] if __doc__ else None)
     sub = parser.add_subparsers(dest='role', metavar='COMPONENT')
     sub.required = True
 
@@ -90,12 +94,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='the log is a coast-down (no drive, no brake): score the road load '
                    'against the measured one, -m_eff dv/dt - tau_f N / r_wheel')
 
+    p = sub.add_parser(
+        'motor', help='dynamometer log in (speed, voltages), currents and torque scored',
+        description='Drive the motor dq model with logged voltages at an imposed shaft speed. '
+        'CSV columns: time_s (s), speed_rpm (shaft), v_d_v and v_q_v (V) or v_a_v, v_b_v, '
+        'v_c_v with theta_e_rad (or theta_m_rad); optional i_d_a, i_q_a (or i_a_a, i_b_a, '
+        'i_c_a) and torque_nm (shaft, N m) to score.',
+        epilog=__doc__.split('\n\n')[3] if __doc__ else None)
+    common(p)
+
 
 def run(args: argparse.Namespace) -> int:
     config = load_config(*config_layers(args.config))
     column_map = _pairs(args.map, '--map')
     if args.role == 'battery':
         return _battery(args, config, column_map)
+    if args.role == 'motor':
+        from dtwin_ros.cli.component_motor import motor
+        return motor(args, config, column_map)
     from dtwin_ros.cli.component_vehicle import vehicle
     return vehicle(args, config, column_map)
 

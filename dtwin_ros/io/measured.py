@@ -7,6 +7,9 @@ A CSV (or .csv.gz) with a header row; our column names, or theirs through `colum
 |---|---|---|
 | battery | time_s (s), current_a (A, + = discharge), voltage_v (V) | soc (0-1) |
 | vehicle | time_s (s), speed_mps, speed_kmh or motor_rpm | grade_rad, headwind_mps, load_force_n |
+| motor | time_s, speed_rpm, voltages (below) | i_d_a, i_q_a or i_a_a, i_b_a, i_c_a, torque_nm |
+
+Motor voltages: v_d_v and v_q_v, or v_a_v, v_b_v, v_c_v with theta_e_rad or theta_m_rad.
 
 `current_sign=-1` flips a cycler's sign (current + = charge); `current_scale`, `voltage_scale`
 convert units (mA: 0.001). Rows stay in file order: time must not go backwards (DtwinError);
@@ -31,6 +34,10 @@ BATTERY_REQUIRED = ('time_s', 'current_a', 'voltage_v')
 BATTERY_OPTIONAL = ('soc',)
 SPEED_COLUMNS = ('speed_mps', 'speed_kmh', 'motor_rpm')
 VEHICLE_OPTIONAL = ('grade_rad', 'headwind_mps', 'load_force_n')
+MOTOR_VOLTAGES = (('v_d_v', 'v_q_v'), ('v_a_v', 'v_b_v', 'v_c_v'))
+MOTOR_ANGLES = ('theta_e_rad', 'theta_m_rad')
+MOTOR_OPTIONAL = ('i_d_a', 'i_q_a', 'i_a_a', 'i_b_a', 'i_c_a', 'torque_nm')
+SCORED = ('soc', 'load_force_n', *MOTOR_OPTIONAL)  # all-blank: not logged, left out
 
 
 @dataclass
@@ -52,12 +59,18 @@ def read_measured(path: str | Path, role: str, column_map: dict[str, str] | None
     path = Path(path)
     if role == 'battery':
         required, known = BATTERY_REQUIRED, BATTERY_REQUIRED + BATTERY_OPTIONAL
+    elif role == 'motor':
+        required = ('time_s', 'speed_rpm')
+        known = (*required, *(c for group in MOTOR_VOLTAGES for c in group), *MOTOR_ANGLES,
+                 *MOTOR_OPTIONAL)
     else:
         required, known = ('time_s',), ('time_s', *SPEED_COLUMNS, *VEHICLE_OPTIONAL)
     raw = read_csv_columns(path, column_map, required=required, known=known)
     if role == 'vehicle' and not any(c in raw for c in SPEED_COLUMNS):
         raise DtwinError(f'{path}: missing a speed column (one of {", ".join(SPEED_COLUMNS)}; '
                          f'rename with --map THEIRS=speed_kmh)')
+    if role == 'motor':
+        _motor_columns(path, raw)
     notes: list[str] = []
     t_s = raw.pop('time_s')
     _finite(path, 'time_s', t_s)
@@ -81,7 +94,7 @@ def read_measured(path: str | Path, role: str, column_map: dict[str, str] | None
         raise DtwinError(f'{path}: fewer than 2 samples in the window')
     columns: dict[str, np.ndarray] = {}
     for name, values in raw.items():
-        if name in ('soc', 'load_force_n') and np.all(np.isnan(values[window])):
+        if name in SCORED and np.all(np.isnan(values[window])):
             continue  # not logged
         if name != 'soc':  # blank SoC cells = not logged at that sample (as dtwin import)
             _finite(path, name, values[window], t_s[window])
@@ -98,6 +111,20 @@ def read_measured(path: str | Path, role: str, column_map: dict[str, str] | None
     notes.append(f'{time_s.size} samples over {time_s[-1] - time_s[0]:.1f} s, sample period '
                  f'{periods.min():.3g}-{periods.max():.3g} s (median {np.median(periods):.3g} s)')
     return Measured(path, time_s, columns, notes)
+
+
+def _motor_columns(path: Path, raw: dict[str, np.ndarray]) -> None:
+    """DtwinError unless the voltages come as v_d_v, v_q_v or as phase voltages with an angle."""
+    dq, abc = MOTOR_VOLTAGES
+    if all(c in raw for c in dq):
+        return
+    if all(c in raw for c in abc) and any(c in raw for c in MOTOR_ANGLES):
+        return
+    if all(c in raw for c in abc):
+        raise DtwinError(f'{path}: phase voltages need the rotor angle: a theta_e_rad '
+                         '(electrical) or theta_m_rad (shaft) column')
+    raise DtwinError(f'{path}: missing the voltages: v_d_v and v_q_v, or v_a_v, v_b_v, v_c_v '
+                     'with theta_e_rad (rename with --map THEIRS=v_d_v)')
 
 
 def _finite(path: Path, name: str, values: np.ndarray, t_s: np.ndarray | None = None) -> None:

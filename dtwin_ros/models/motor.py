@@ -190,3 +190,18 @@ def phase_currents(
 ) -> tuple[float, float, float]:
     """Stator-frame currents fed back to the controller (inverse of eq. 11-14)."""
     return dq_to_abc(i_d_a, i_q_a, p.pole_pairs * theta_m_rad)
+
+
+@njit
+def drive_currents(
+    p: MotorParams, interval_s, v_d_v, v_q_v, omega_e_rad_s, i_d_a, i_q_a, torque_e_nm,
+) -> None:
+    """The currents and torque (eq. 37) of an open-loop run, in place: sample i + 1 from sample
+    i with the voltage and speed of sample i held over interval_s[i] (`electrical_step`);
+    i_d_a[0], i_q_a[0] hold the initial currents on entry. A dynamometer run: the speed is
+    imposed, not integrated."""
+    torque_e_nm[0] = electromagnetic_torque(p, i_d_a[0], i_q_a[0])
+    for i in range(interval_s.shape[0]):
+        i_d_a[i + 1], i_q_a[i + 1] = electrical_step(
+            p, i_d_a[i], i_q_a[i], v_d_v[i], v_q_v[i], omega_e_rad_s[i], interval_s[i])
+        torque_e_nm[i + 1] = electromagnetic_torque(p, i_d_a[i + 1], i_q_a[i + 1])

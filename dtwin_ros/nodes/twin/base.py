@@ -154,6 +154,22 @@ class Tap:
         return getattr(self.pub, name)
 
 
+class RawPublisher:
+    """Lockstep output of serialized messages: `publish` is rclpy's publish_raw itself. rclpy's
+    Publisher.publish checks the message's type and enters the handle's context on every call,
+    about as long as the DDS write of a small message; a node publishes only while its
+    executor spins, before the handle is destroyed, so the guard has nothing to guard here."""
+
+    __slots__ = ('pub', 'publish')
+
+    def __init__(self, pub: Publisher) -> None:
+        self.pub = pub
+        self.publish = pub.handle.publish_raw
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.pub, name)
+
+
 class TwinNode(Node):
     """Base of the four powertrain nodes. Subclasses set ROLE and implement build_model(),
     missing(k) (the input topic step k still waits for, or None), step(k) and, for nodes with an
@@ -209,6 +225,17 @@ class TwinNode(Node):
         self.handshake: Handshake | None = None  # lockstep with peers: created in _poll
         self._start_clock: StartClock | None = None
         self._slow_warned = False
+
+    @property
+    def model(self) -> Any:
+        """The component's parameter tuple; `model_args` is it as a plain tuple, what the
+        models/node_kernels.py step functions take."""
+        return self._model
+
+    @model.setter
+    def model(self, model: Any) -> None:
+        self._model = model
+        self.model_args = tuple(model) if isinstance(model, tuple) else model
 
     # ---- parameters -------------------------------------------------------------------------
 
@@ -277,11 +304,14 @@ class TwinNode(Node):
                                                       raw=raw)
         return inbox
 
-    def add_output(self, topic: str, msg_type: type) -> Any:
+    def add_output(self, topic: str, msg_type: type, raw: bool = False) -> Any:
+        """A publisher of `topic`; raw: it publishes serialized bytes only (nodes/wire.py)."""
         tap = Tap(self.create_publisher(msg_type, topic, STREAM_QOS))
         self._outputs.append((tap, required_readers(topic, self.options.present,
                                                               self.options.realtime)))
-        return tap if self.options.realtime else tap.pub  # lockstep: no in-process hand-over
+        if self.options.realtime:
+            return tap
+        return RawPublisher(tap.pub) if raw else tap.pub  # lockstep: no in-process hand-over
 
     def hand_over(self, topic: str, sink: Callable[[Any], None]) -> None:
         """Real time: deliver `topic` to `sink` in-process; that reader leaves the barrier."""

@@ -15,7 +15,7 @@ from sensor_msgs.msg import BatteryState
 
 from dtwin_ros.models.battery import BatteryParams, terminal_voltage
 from dtwin_ros.models.battery import initial_state as model_initial_state
-from dtwin_ros.models.battery import step as model_step
+from dtwin_ros.models.node_kernels import battery_step
 from dtwin_ros.nodes.contract import Topic, battery_state_bytes, parse_dc_bus
 from dtwin_ros.nodes.twin.base import RunOptions, TwinNode
 from dtwin_ros.params import TwinConfig, battery_params
@@ -30,7 +30,7 @@ class BatteryNode(TwinNode):
         initial_v_p_v = self.run_extras.get('initial_v_p_v', initial_v_p_v)
         self.state = model_initial_state(self.model, self.values['initial_soc'], initial_v_p_v)
         self.dc_bus = self.add_input(Topic.DC_BUS, BatteryState)
-        self.state_pub = self.add_output(Topic.BATTERY, BatteryState)
+        self.state_pub = self.add_output(Topic.BATTERY, BatteryState, raw=True)
 
     def build_model(self, values: dict[str, Any]) -> BatteryParams:
         return battery_params(TwinConfig(Path('/'), {'battery': values}))
@@ -44,7 +44,7 @@ class BatteryNode(TwinNode):
 
     def step(self, k: int) -> None:
         current_a = parse_dc_bus(self.take(self.dc_bus, k))
-        self.state, v_t = model_step(self.model, self.state, current_a, self.dt_s)
+        self.state, v_t = battery_step(self.model_args, tuple(self.state), current_a, self.dt_s)
         self._publish(k, v_t, current_a)
 
     def _publish(self, k: int, v_t: float, current_a: float) -> None:

@@ -24,9 +24,9 @@ from typing import Any
 from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import BatteryState, JointState, Joy
 
-from dtwin_ros.models.controller import ControllerInputs, ControllerParams, reference
+from dtwin_ros.models.controller import ControllerParams, reference
 from dtwin_ros.models.controller import initial_state as model_initial_state
-from dtwin_ros.models.controller import step as model_step
+from dtwin_ros.models.node_kernels import controller_step
 from dtwin_ros.nodes.contract import (
     Topic,
     dc_bus_bytes,
@@ -52,10 +52,10 @@ class ControllerNode(TwinNode):
         self.joint = self.add_input(Topic.JOINT, JointState)
         self.currents = self.add_input(Topic.PHASE_CURRENTS, Vector3Stamped)
         self.rider = self.add_input(Topic.RIDER, Joy, required=False, raw=False)
-        self.voltage_pub = self.add_output(Topic.PHASE_VOLTAGES, Vector3Stamped)
-        self.dc_bus_pub = self.add_output(Topic.DC_BUS, BatteryState)
-        self.torque_pub = self.add_output(Topic.TORQUE, Vector3Stamped)
-        self.power_pub = self.add_output(Topic.POWER, Vector3Stamped)
+        self.voltage_pub = self.add_output(Topic.PHASE_VOLTAGES, Vector3Stamped, raw=True)
+        self.dc_bus_pub = self.add_output(Topic.DC_BUS, BatteryState, raw=True)
+        self.torque_pub = self.add_output(Topic.TORQUE, Vector3Stamped, raw=True)
+        self.power_pub = self.add_output(Topic.POWER, Vector3Stamped, raw=True)
         self.feedback_step = -1  # real time: step of the motor feedback used last
         self.stale_feedback = 0  # real time: steps whose feedback was older than k - 1
         self.held_integrators = 0  # real time: steps without new feedback
@@ -111,7 +111,7 @@ class ControllerNode(TwinNode):
         p = self.model
         if rider is not None:  # Algorithm 1 at the rider rate
             self.state = reference(p, self.state, *parse_joy(rider), omega, soc)
-        self.state, co = model_step(p, self.state, ControllerInputs(
+        self.state, co = controller_step(self.model_args, tuple(self.state), (  # ControllerInputs
             v_bus, i_bus, soc, i_a, i_b, i_c, theta, omega, age, fresh), self.dt_s)
         t_ns = k * self.dt_ns
         self.voltage_pub.publish(vector_bytes(t_ns, co.v_a_v, co.v_b_v, co.v_c_v))

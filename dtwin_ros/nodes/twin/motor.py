@@ -22,9 +22,9 @@ from typing import Any
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from sensor_msgs.msg import JointState
 
-from dtwin_ros.models.motor import MotorInputs, MotorOutput, MotorParams, output, with_load
+from dtwin_ros.models.motor import MotorOutput, MotorParams, output, with_load
 from dtwin_ros.models.motor import initial_state as model_initial_state
-from dtwin_ros.models.motor import step as model_step
+from dtwin_ros.models.node_kernels import motor_step
 from dtwin_ros.nodes.contract import (
     Topic,
     joint_state_bytes,
@@ -48,9 +48,9 @@ class MotorNode(TwinNode):
         self.state = model_initial_state(self.model, initial_speed_rad_s)
         self.voltages = self.add_input(Topic.PHASE_VOLTAGES, Vector3Stamped)
         self.load = self.add_input(Topic.LOAD, WrenchStamped, required=False, raw=False)
-        self.joint_pub = self.add_output(Topic.JOINT, JointState)
-        self.currents_pub = self.add_output(Topic.PHASE_CURRENTS, Vector3Stamped)
-        self.dq_pub = self.add_output(Topic.DQ, Vector3Stamped)
+        self.joint_pub = self.add_output(Topic.JOINT, JointState, raw=True)
+        self.currents_pub = self.add_output(Topic.PHASE_CURRENTS, Vector3Stamped, raw=True)
+        self.dq_pub = self.add_output(Topic.DQ, Vector3Stamped, raw=True)
         self.theta_at: dict[int, float] = {0: 0.0}  # real time: recent rotor angles by step
         self.held_commands = 0  # real time: steps that used an older command
 
@@ -83,8 +83,9 @@ class MotorNode(TwinNode):
                 self.state = with_load(self.state, self.load.take_latest().wrench.torque.z)
         elif (k - 1) % self.spr == 0:
             self.state = with_load(self.state, self.take(self.load, k).wrench.torque.z)
-        self.state, out = model_step(self.model, self.state,
-                                     MotorInputs(*parse_vector(msg), command_theta), self.dt_s)
+        v_a, v_b, v_c = parse_vector(msg)  # MotorInputs, as a plain tuple
+        self.state, out = motor_step(self.model_args, tuple(self.state),
+                                     (v_a, v_b, v_c, command_theta), self.dt_s)
         self._publish(k, out)
 
     def _publish(self, k: int, out: MotorOutput) -> None:

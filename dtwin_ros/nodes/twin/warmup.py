@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dtwin_ros.models import battery, controller, motor, recording, vehicle
+from dtwin_ros.models import battery, controller, motor, node_kernels, recording, vehicle
 from dtwin_ros.models.battery_alone import BatteryAlone, run_battery_alone
 
 if TYPE_CHECKING:
@@ -31,6 +31,8 @@ def kernels() -> dict[str, Any]:
         'battery.step': battery.step, 'battery.terminal_voltage': battery.terminal_voltage,
         'controller.reference': controller.reference, 'controller.step': controller.step,
         'motor.step': motor.step, 'motor.output': motor.output, 'motor.with_load': motor.with_load,
+        **{f'node_kernels.{name}': getattr(node_kernels, name) for name in (
+            'battery_step', 'controller_step', 'motor_step')},
         'vehicle.step': vehicle.step, 'vehicle.distance_m': vehicle.distance_m,
         'vehicle.road_load': vehicle.road_load,  # recorder: the slope force
         **{f'recording.{name}': getattr(recording, name) for name in (
@@ -53,14 +55,18 @@ def compile_kernels(models: TwinModels | None = None) -> float:
     bs = battery.initial_state(m.battery, 0.8)  # battery node
     battery.terminal_voltage(m.battery, bs.soc, bs.v_p_v, 0.0)
     battery.step(m.battery, bs, 1.0, dt_s)
+    node_kernels.battery_step(tuple(m.battery), tuple(bs), 1.0, dt_s)
     cs = controller.initial_state(m.controller)  # controller node
     cs = controller.reference(m.controller, cs, 0.5, 0.0, 10.0, 0.8)
     controller.step(m.controller, cs, controller.ControllerInputs(
+        72.0, 1.0, 0.8, 0.0, 0.0, 0.0, 0.0, 10.0, 0, True), dt_s)
+    node_kernels.controller_step(tuple(m.controller), tuple(cs), (
         72.0, 1.0, 0.8, 0.0, 0.0, 0.0, 0.0, 10.0, 0, True), dt_s)
     ms = motor.initial_state(m.motor, 10.0)  # motor node
     motor.output(m.motor, ms)
     ms = motor.with_load(ms, 1.0)
     motor.step(m.motor, ms, motor.MotorInputs(1.0, -0.5, -0.5, 0.0), dt_s)
+    node_kernels.motor_step(tuple(m.motor), tuple(ms), (1.0, -0.5, -0.5, 0.0), dt_s)
     vs = vehicle.initial_state(m.vehicle)  # vehicle node
     vehicle.step(m.vehicle, vs, vehicle.VehicleInputs(10.0, 0.0, 0.0), 1.0)
     vehicle.distance_m(m.vehicle, 1.0)
