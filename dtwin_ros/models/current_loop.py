@@ -23,7 +23,7 @@ from dtwin_ros.models.recording import add_drive_energy
 from dtwin_ros.models.vehicle import VehicleParams
 
 
-@njit
+@njit(inline=True)
 def current_loop_step(
     cp: ControllerParams, mp: MotorParams, vp: VehicleParams, cs: ControllerState,
     ms: MotorState, mo: MotorOutput, bus_voltage_v: float, bus_current_a: float, soc: float,
@@ -32,16 +32,29 @@ def current_loop_step(
     """One fast step of the current loop and the motor (see the module docstring)."""
     n = cp.current_loop_steps
     h = dt_s / n
-    i_bus_sum = 0.0
-    for j in range(n):
-        cs, co = controller.step(cp, cs, ControllerInputs(
-            bus_voltage_v, bus_current_a, soc, mo.i_a_a, mo.i_b_a, mo.i_c_a, ms.theta_m_rad,
-            ms.omega_m_rad_s, 0, True), h)
-        before = ms
-        ms, mo = motor.step(mp, ms, MotorInputs(co.v_a_v, co.v_b_v, co.v_c_v, before.theta_m_rad),
-                            h)
-        add_drive_energy(energy, mp, vp, h, co.dc_power_w, co.ac_power_w, before.i_d_a,
-                         before.i_q_a, before.omega_m_rad_s, ms.omega_m_rad_s,
-                         ms.load_torque_nm, slope_force_n)
-        i_bus_sum = co.bus_current_a if j == 0 else i_bus_sum + co.bus_current_a
+    cs, co, ms, mo = _sub_step(cp, mp, vp, cs, ms, mo, bus_voltage_v, bus_current_a, soc,
+                               slope_force_n, h, energy)
+    i_bus_sum = co.bus_current_a
+    for _ in range(1, n):  # straight-line code for n = 1 (the paper's loop)
+        cs, co, ms, mo = _sub_step(cp, mp, vp, cs, ms, mo, bus_voltage_v, bus_current_a, soc,
+                                   slope_force_n, h, energy)
+        i_bus_sum += co.bus_current_a
     return cs, co, ms, mo, i_bus_sum / n
+
+
+@njit(inline=True)
+def _sub_step(
+    cp: ControllerParams, mp: MotorParams, vp: VehicleParams, cs: ControllerState,
+    ms: MotorState, mo: MotorOutput, bus_voltage_v: float, bus_current_a: float, soc: float,
+    slope_force_n: float, h: float, energy,
+) -> tuple:
+    """controller.step, then motor.step with its voltages, over h; their drive energy added."""
+    cs, co = controller.step(cp, cs, ControllerInputs(
+        bus_voltage_v, bus_current_a, soc, mo.i_a_a, mo.i_b_a, mo.i_c_a, ms.theta_m_rad,
+        ms.omega_m_rad_s, 0, True), h)
+    before = ms
+    ms, mo = motor.step(mp, ms, MotorInputs(co.v_a_v, co.v_b_v, co.v_c_v, before.theta_m_rad), h)
+    add_drive_energy(energy, mp, vp, h, co.dc_power_w, co.ac_power_w, before.i_d_a,
+                     before.i_q_a, before.omega_m_rad_s, ms.omega_m_rad_s, ms.load_torque_nm,
+                     slope_force_n)
+    return cs, co, ms, mo

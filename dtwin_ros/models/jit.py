@@ -49,17 +49,20 @@ if JIT_ENABLED and not os.environ.get('NUMBA_CACHE_DIR'):
     numba.config.CACHE_DIR = str(_cache_dir())
 
 
-def njit(fn: F | None = None, *, nrt: bool = False, parallel: bool = False) -> F:
+def njit(fn: F | None = None, *, nrt: bool = False, parallel: bool = False,
+         inline: bool = False) -> F:
     """Compile `fn` with numba (cached on disk) when numba is available.
 
     Without numba's runtime (nrt=False, the default) the kernel may not allocate arrays, and
     then carries no reference counting: with it, every array taken from a parameter tuple and
     passed on costs an incref/decref pair of calls, which was most of a fused step
     (docs/PERFORMANCE.md). A function that allocates says @njit(nrt=True). parallel=True:
-    `prange` loops run on numba's threads.
+    `prange` loops run on numba's threads. inline=True: inlined into its callers by numba itself
+    (numba IR), where LLVM would keep a call that passes NamedTuples through memory.
     """
     if fn is None:
-        return lambda f: njit(f, nrt=nrt, parallel=parallel)
+        return lambda f: njit(f, nrt=nrt, parallel=parallel, inline=inline)
     if _numba_njit is None:
         return fn
-    return _numba_njit(cache=True, _nrt=nrt, parallel=parallel)(fn)
+    return _numba_njit(cache=True, _nrt=nrt, parallel=parallel,
+                       inline='always' if inline else 'never')(fn)
