@@ -16,7 +16,7 @@ distance. With a measured load_force_n column (a dynamometer, a coast-down: m dv
 scored the same way (N).
 
 motor: a dynamometer log (speed imposed, voltages in) drives the motor's dq model; the
-currents and the shaft torque are scored (A, N m) when logged (cli/component_motor.py).
+currents and the shaft torque are scored (A, N m) when logged (docs/MOTOR.md).
 
 Code: reading in io/measured.py, the fused loop in engines/battery_only.py, the node graph in
 engines/component.py, outputs in cli/component_output.py.

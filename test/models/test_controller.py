@@ -18,6 +18,7 @@ from dtwin_ros.models.controller import (
     step,
     torque_reference,
 )
+from dtwin_ros.models.current_loop import current_loop_step
 from dtwin_ros.models.transforms import abc_to_dq, dq_to_abc
 
 
@@ -48,22 +49,28 @@ def test_pi_gains_eq_15_to_17_by_hand():
     assert k_i == pytest.approx(0.04901, rel=1e-3)
 
 
-@pytest.mark.parametrize('omega_m_rad_s', [0.0, 150.0, 320.0])
-def test_closed_current_loop_is_first_order_lag_with_ti(roam_air, omega_m_rad_s):
-    cp, mp = roam_air.controller, roam_air.motor._replace(inertia_kgm2=1e15)  # hold the speed
+@pytest.mark.parametrize(('omega_m_rad_s', 'sub_steps', 'tolerance'), [
+    (0.0, 1, 0.003), (150.0, 1, 0.003), (320.0, 1, 0.015),
+    (0.0, 20, 0.003), (150.0, 20, 0.003), (320.0, 20, 0.003)])
+def test_closed_current_loop_is_first_order_lag_with_ti(roam_air, omega_m_rad_s, sub_steps,
+                                                         tolerance):
+    """Around the exact plant the loop is eq. 18's lag; at the paper's 1 kHz within 0.3 % up to
+    omega_e dt = 0.75 and 1.5 % at top speed (1.6 rad a step: the decoupling is a step late),
+    at a 20 kHz current loop within 0.3 % at every speed (docs/MOTOR.md)."""
+    cp = roam_air.controller._replace(current_loop_steps=sub_steps)
+    mp = roam_air.motor._replace(inertia_kgm2=1e15)  # hold the speed
     dt_s, state = 1e-3, with_reference(roam_air.controller, 30.0)
     ms = motor.initial_state(mp, omega_m_rad_s)
     mo = motor.output(mp, ms)
-    i_q_ref = None
+    energy = np.zeros(10)
     for k in range(1, 1501):
-        i_abc = (mo.i_a_a, mo.i_b_a, mo.i_c_a)
-        state, out = step(cp, state, feedback(i_abc, ms.theta_m_rad, omega_m_rad_s), dt_s)
+        state, out, ms, mo, _ = current_loop_step(cp, mp, roam_air.vehicle, state, ms, mo, 80.0,
+                                                  0.0, 0.5, 0.0, dt_s, energy)
+        ms = ms._replace(omega_m_rad_s=omega_m_rad_s)
         i_q_ref = out.i_q_ref_a
-        ms, mo = motor.step(mp, ms, motor.MotorInputs(out.v_a_v, out.v_b_v, out.v_c_v,
-                                                      ms.theta_m_rad), dt_s)
         if k % 250 == 0:
             expected = i_q_ref * (1.0 - math.exp(-k * dt_s / 0.5))  # eq. 18, K_i = 1, T_i = 0.5
-            assert ms.i_q_a == pytest.approx(expected, abs=0.003 * i_q_ref)
+            assert ms.i_q_a == pytest.approx(expected, abs=tolerance * i_q_ref)
 
 
 def test_reference_sets_algorithm_1_torque_and_nothing_else(roam_air):
