@@ -14,7 +14,7 @@ from dtwin_ros.errors import DtwinError
 from dtwin_ros.rosenv import apply_ros_env_defaults
 
 # Sub-command modules, in the order `dtwin --help` lists them.
-SUBCOMMAND_MODULES = ('replay', 'validate', 'cycle', 'component', 'route', 'import_csv',
+SUBCOMMAND_MODULES = ('vehicle', 'replay', 'validate', 'cycle', 'component', 'route', 'import_csv',
                       'sweep', 'compare', 'sensitivity',
                       'characterise', 'dashboard', 'bridge')
 
@@ -27,13 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     sub.required = True
     for name in SUBCOMMAND_MODULES:
-        try:
-            module = importlib.import_module(f'dtwin_ros.cli.{name}')
-        except ModuleNotFoundError as exc:  # a sub-command not written yet
-            if exc.name == f'dtwin_ros.cli.{name}':
-                continue
-            raise
-        module.register(sub)
+        importlib.import_module(f'dtwin_ros.cli.{name}').register(sub)
     return parser
 
 

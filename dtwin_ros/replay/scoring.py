@@ -40,10 +40,9 @@ from dtwin_ros.models.battery_alone import BatteryAlone
 from dtwin_ros.models.breakdown import energy_breakdown
 from dtwin_ros.models.run import RunResult
 from dtwin_ros.nodes.validation.scorer import Scorer
-from dtwin_ros.params import TwinConfig, battery_params
 from dtwin_ros.replay.prepare import RPM_PER_RAD_S, PreparedTrip
 
-__all__ = ['BatteryOnly', 'SHORT_SPAN_S', 'battery_only_voltage',
+__all__ = ['BatteryOnly', 'SHORT_SPAN_S', 'battery_only_voltage', 'pack_voltage_warning',
            'compared_stop_s', 'empty_report', 'measured_soc_change', 'score_run', 'span_info']
 
 SCORE_KEYS = ('mae', 'rmse', 'range', 'nrmse', 'r')
@@ -62,13 +61,13 @@ class BatteryOnly(NamedTuple):
     soc: np.ndarray
 
 
-def battery_only_voltage(prepared: PreparedTrip, config: TwinConfig | None = None) -> BatteryOnly:
+def battery_only_voltage(prepared: PreparedTrip) -> BatteryOnly:
     """Section 5.2: the battery model initialised with the measured terminal voltage at the first
     stamp (soc_matching_voltage, V_p at its steady state for the first current) and driven by
     the measured battery current."""
     m = prepared.measured
     time_s = np.ascontiguousarray(m.battery_time_s, dtype=np.float64)
-    voltage_v, soc = BatteryAlone(battery_params(config or prepared.config)).step(
+    voltage_v, soc = BatteryAlone(prepared.models.battery).step(
         time_s, m.battery_current_a, m.terminal_voltage_v)
     return BatteryOnly(time_s, voltage_v, soc)
 
@@ -140,7 +139,7 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
     if battery_only is None:
         battery_only = battery_only_voltage(prepared)
     keep_b = _window(m.battery_time_s, 0.0, stop_s)
-    scorer = Scorer(battery_params(prepared.config))
+    scorer = Scorer(prepared.models.battery)
     scorer.predicted_battery(pred_t, result['battery_power_w'], result['battery_voltage_v'])
     scorer.predicted_motor(pred_t, result['motor_speed_rad_s'] * RPM_PER_RAD_S)
     scorer.measured_battery(m.battery_time_s[keep_b], m.terminal_voltage_v[keep_b],
@@ -169,7 +168,8 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
         'predicted_wh_per_km_twin_distance': _wh_per_km(energy['predicted_wh'], predicted_m),
     }
     report['distance'] = {'predicted_m': predicted_m, 'measured_m': gps_m,
-                          'measured_source': 'gps', 'measured_motor_m': motor_m}
+                          'measured_source': 'wheel' if prepared.ride_mode else 'gps',
+                          'measured_motor_m': motor_m}
     measured_change, source = measured_soc_change(prepared, stop_s)
     soc_b = battery_only.soc[keep_b]
     report['soc'] = {
@@ -186,10 +186,44 @@ def score_run(prepared: PreparedTrip, result: RunResult, complete: bool | None =
     report['span'] = span_info(stop_s, prepared.duration_s, prepared.rider_period_s)
     report['complete'] = bool(complete)
     # where the twin's energy went over the whole run (models/breakdown.py)
-    report['breakdown'] = {**energy_breakdown(result.energy_j, battery_params(prepared.config),
+    report['breakdown'] = {**energy_breakdown(result.energy_j, prepared.models.battery,
                                               float(result['soc'][0]), float(result['soc'][-1])),
                            'covers_s': float(result['time_s'][-1])}
     return report
+
+
+def pack_voltage_warning(prepared: PreparedTrip) -> str | None:
+    """One line when the measured pack voltage cannot come from the configured pack (another
+    vehicle's log replayed on this config), else None. The measured voltage with the series
+    drop added back, V + I R_s (~ the OCV), is compared with (a) the pack's OCV window
+    [OCV(lowest SoC), OCV(1)] widened by 5 % of the full voltage, on the median sample, and
+    (b) where the initial SoC comes from the log or the metadata, the OCV at that SoC at the
+    start: more than 10 % of the full voltage apart."""
+    m = prepared.measured
+    if m.battery_time_s.size == 0:
+        return None
+    b = prepared.models.battery
+    r_s = float(np.median(b.r_s_discharge_ohm))
+    ocv_est = m.terminal_voltage_v + m.battery_current_a * r_s
+    low_v, high_v = float(b.ocv_v[0]), float(b.ocv_v[-1])
+    margin_v = 0.05 * high_v
+    median_v = float(np.median(ocv_est))
+    window = f'{low_v:.1f}-{high_v:.1f} V'
+    config = prepared.config.path.name
+    if not low_v - margin_v <= median_v <= high_v + margin_v:
+        return (f'{prepared.source}: measured pack voltage (median {median_v:.1f} V at rest '
+                f'equivalent) is outside the configured pack\'s window {window} ({config}): '
+                'the log is of another vehicle? give its parameter file with --config')
+    if prepared.initial_soc_source in ('logged', 'metadata'):
+        soc0 = float(prepared.drive.initial_soc)
+        expected_v = float(np.interp(soc0, b.soc_axis, b.ocv_v))
+        if abs(float(ocv_est[0]) - expected_v) > 0.1 * high_v:
+            return (f'{prepared.source}: measured pack voltage {float(ocv_est[0]):.1f} V at the '
+                    f'start, but the configured pack ({config}, window {window}) has '
+                    f'{expected_v:.1f} V at the {prepared.initial_soc_source} SoC '
+                    f'{100 * soc0:.0f} %: the log is of another vehicle? give its parameter '
+                    'file with --config')
+    return None
 
 
 def empty_report(prepared: PreparedTrip, engine: str) -> dict[str, Any]:

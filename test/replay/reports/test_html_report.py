@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from dtwin_ros.params import load_config
 from dtwin_ros.replay.prepare import prepare_trip
 from dtwin_ros.replay.reports import svg
 from dtwin_ros.replay.reports.html_report import (
@@ -116,6 +117,7 @@ def test_the_energy_breakdown_table() -> None:
     assert '<td>197.5</td><td>100.0</td>' in table  # the pack's energy is the 100 %
 
 
+@pytest.mark.slow
 def test_renders_in_headless_chromium(tmp_path: Path) -> None:
     browser = load_browser()
     page = write_html_report(tmp_path, sample_report(), sample_series(), sample_track())
@@ -141,7 +143,7 @@ def test_renders_in_headless_chromium(tmp_path: Path) -> None:
 def test_series_and_track_from_a_bundled_trip() -> None:
     bags = sorted((REPO / 'bags').glob('*.mcap'))
     assert bags, 'the bundled trips are part of the repository'
-    prepared = prepare_trip(bags[0])
+    prepared = prepare_trip(bags[0], load_config())
     series = series_from_replay(prepared, None)
     t, v = series['terminal_voltage']['measured']
     assert t.size == v.size > 100 and 60.0 < float(np.median(v)) < 90.0

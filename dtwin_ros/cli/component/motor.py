@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from dtwin_ros.cli.component_output import fmt_r, pyplot, report, thin, write_outputs
+from dtwin_ros.cli.common import fmt_r, pyplot, thin
+from dtwin_ros.cli.component.output import report, write_outputs
 from dtwin_ros.engines.motor_only import run_motor_only
 from dtwin_ros.errors import DtwinError
 from dtwin_ros.io.measured import read_measured, score
@@ -25,7 +26,7 @@ from dtwin_ros.models.transforms import abc_to_dq
 from dtwin_ros.params import TwinConfig, motor_params
 
 
-def motor(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]) -> int:
+def run(args: argparse.Namespace, config: TwinConfig, column_map: dict[str, str]) -> int:
     if args.engine != 'fused':
         raise DtwinError('component motor: runs the motor model alone (--engine fused); the '
                          'motor node integrates its own speed, a dynamometer imposes it')
