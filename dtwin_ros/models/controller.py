@@ -82,6 +82,8 @@ class ControllerParams(NamedTuple):
     inverter_limit_c: float = 100.0
     pack_derate_start_c: float = 55.0
     pack_limit_c: float = 65.0
+    # Current-loop sub-steps per fast step (models/current_loop.py); 1 = the paper's loop.
+    current_loop_steps: int = 1
 
 
 class ControllerState(NamedTuple):
