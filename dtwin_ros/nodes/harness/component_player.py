@@ -5,7 +5,8 @@ Roles it plays:
 - 'battery': /controller/dc_bus stamped k carries the measured pack current I[k] (paper sign in,
   ROS sign on the wire); it collects /battery/state (V_t, SoC) for k = 0..n.
 - 'vehicle': at every rider step j, /motor/joint_state stamped j spr (theta, omega_m measured),
-  /road/grade and /environment/wind stamped t_j; it collects /vehicle/load stamped j spr + 1.
+  /road/grade, /environment/wind and /rider/input (no throttle, no brake: the road load alone)
+  stamped t_j; it collects /vehicle/load stamped j spr + 1.
 
 Lockstep: inputs go out at most `window` node steps ahead of the last output received, so
 memory stays flat; the node steps only when its inputs for the step are in (nodes/twin/base.py).
@@ -21,14 +22,16 @@ from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.task import Future
-from sensor_msgs.msg import BatteryState, JointState
+from sensor_msgs.msg import BatteryState, JointState, Joy
 
 from dtwin_ros.nodes.contract import (
     STREAM_QOS,
     Topic,
     dc_bus_bytes,
+    fill_joy,
     fill_vector,
     joint_state_bytes,
+    new_joy,
     parse_battery_state,
     parse_battery_temperature_c,
     raw_stamp_ns,
@@ -60,6 +63,8 @@ class ComponentPlayer(Node):
         self._since_s = time.monotonic()
         self._grade = Vector3Stamped()
         self._wind = Vector3Stamped()
+        self._rider = new_joy()
+        fill_joy(self._rider, 0.0, 0.0)
         sub = self.create_subscription
         if role == 'battery':
             self._pubs = [self.create_publisher(BatteryState, Topic.DC_BUS, STREAM_QOS)]
@@ -68,7 +73,8 @@ class ComponentPlayer(Node):
         elif role == 'vehicle':
             self._pubs = [self.create_publisher(JointState, Topic.JOINT, STREAM_QOS),
                           self.create_publisher(Vector3Stamped, Topic.GRADE, STREAM_QOS),
-                          self.create_publisher(Vector3Stamped, Topic.WIND, STREAM_QOS)]
+                          self.create_publisher(Vector3Stamped, Topic.WIND, STREAM_QOS),
+                          self.create_publisher(Joy, Topic.RIDER, STREAM_QOS)]
             self._publish = self._publish_vehicle_input
             sub(WrenchStamped, Topic.LOAD, self._on_load, STREAM_QOS)
         else:
@@ -119,7 +125,7 @@ class ComponentPlayer(Node):
 
     def _publish_vehicle_input(self, j: int) -> None:
         t_ns = j * self.spr * self.dt_ns
-        joint, grade, wind = self._pubs
+        joint, grade, wind, rider = self._pubs
         joint.publish(joint_state_bytes(t_ns, self.inputs['motor_position_rad'][j],
                                         self.inputs['motor_speed_rad_s'][j], 0.0))
         for pub, msg, key in ((grade, self._grade, 'grade_rad'),
@@ -127,6 +133,8 @@ class ComponentPlayer(Node):
             fill_vector(msg, self.inputs[key][j], 0.0, 0.0)
             set_stamp(msg.header.stamp, t_ns)
             pub.publish(msg)
+        set_stamp(self._rider.header.stamp, t_ns)
+        rider.publish(self._rider)
 
     def _on_load(self, msg: WrenchStamped) -> None:
         k = stamp_ns(msg.header.stamp) // self.dt_ns
