@@ -67,7 +67,8 @@ def test_copper_loss_is_the_motors_own(mismatch_runs) -> None:
     assert fused.energy_j['copper'] == pytest.approx(motor_j, rel=1e-9)
     controller_j = motor_j * models.controller.r_s_ohm / models.motor.r_s_ohm
     assert abs(fused.energy_j['copper'] - controller_j) > 0.3 * motor_j
-    # and the books still close: terminal energy = losses + road work + kinetic energy
+    # and the books still close: terminal energy = losses + brake heat + road work + kinetic
     e = fused.energy_j
-    accounted = (e['dc_bus'] - e['ac']) + e['copper'] + e['friction'] + e['road'] + e['kinetic']
+    accounted = ((e['dc_bus'] - e['ac']) + e['copper'] + e['friction'] + e['brake'] + e['road']
+                 + e['kinetic'])
     assert accounted == pytest.approx(e['battery'], rel=0.01)
