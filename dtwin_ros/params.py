@@ -93,6 +93,9 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         **MOTOR_ELECTRICAL,
         'current_lag_s': _p('PI current-loop lag T_i, s'),
         'current_feedback_gain': _p('feedback current gain K_i'),
+        'current_loop_hz': Spec(float, 'nonneg', 'current-loop (and motor plant) rate, Hz: a '
+                                'whole multiple of fast_rate_hz, sub-stepped inside each fast '
+                                'step; 0 = the fast rate', 0.0),
         'inverter_gain': _p('inverter gain K_r'),
         'stator_current_max_a': _p('maximum stator current i_s,max (peak), A'),
         'base_speed_rpm': _p('motor base speed, rpm'),
@@ -444,6 +447,7 @@ def controller_params(config: TwinConfig) -> ControllerParams:
         c['voltage_limit_kp_nm_per_v'], c['voltage_limit_ki_nm_per_vs'],
         *mtpa, eff_torque, eff_speed, eff,
         ambient_c=c.get('ambient_temperature_c', 25.0), **{k: thermal[k] for k in thermal},
+        current_loop_steps=current_loop_steps(config),
     )
 
 
@@ -451,6 +455,19 @@ CONTROLLER_THERMAL = ('winding_heat_capacity_j_per_k', 'winding_heat_transfer_w_
                       'inverter_heat_capacity_j_per_k', 'inverter_heat_transfer_w_per_k',
                       'winding_derate_start_c', 'winding_limit_c', 'inverter_derate_start_c',
                       'inverter_limit_c', 'pack_derate_start_c', 'pack_limit_c')
+
+
+def current_loop_steps(config: TwinConfig) -> int:
+    """Current-loop sub-steps per fast step: current_loop_hz / fast_rate_hz (1 at 0)."""
+    c = config.node('controller')
+    loop_hz, fast_hz = c['current_loop_hz'], c['fast_rate_hz']
+    if loop_hz == 0.0:
+        return 1
+    ratio = loop_hz / fast_hz
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise DtwinError(f'{config.path}: controller.current_loop_hz ({loop_hz:g}) must be 0 or '
+                         f'a whole multiple of fast_rate_hz ({fast_hz:g})')
+    return int(round(ratio))
 
 
 def vehicle_params(config: TwinConfig) -> VehicleParams:

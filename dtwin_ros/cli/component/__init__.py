@@ -1,4 +1,5 @@
-"""`dtwin component {battery,vehicle} CSV`: one twin component alone on measured data (Table 11).
+"""`dtwin component {battery,vehicle,motor} CSV`: one twin component alone on measured data
+(Table 11).
 
 battery: the measured current drives the battery (zero-order hold of each logged sample onto the
 fast step, 1 ms by default, uneven sampling and repeated stamps handled); the
@@ -16,6 +17,9 @@ it predicts the load force at the wheel and the torque at the motor, the road-lo
 distance. With a measured load_force_n column (a dynamometer, a coast-down: m dv/dt) the force is
 scored the same way (N).
 
+motor: a dynamometer log (speed imposed, voltages in) drives the motor's dq model; the
+currents and the shaft torque are scored (A, N m) when logged (docs/MOTOR.md).
+
 Code: reading in io/measured.py, the battery loop in models/battery_alone.py, both engines in
 engines/component.py; one module per component here (ROLES), what they print and
 write in output.py.
@@ -27,18 +31,19 @@ import argparse
 from pathlib import Path
 
 from dtwin_ros.cli.common import add_config_argument, load, pairs
-from dtwin_ros.cli.component import battery, vehicle
+from dtwin_ros.cli.component import battery, motor, vehicle
 from dtwin_ros.engines.component import ENGINES
 from dtwin_ros.io.battery_columns import SIGNS
 from dtwin_ros.models.battery_alone import HOLD_BACKWARD, HOLDS
 
-ROLES = {'battery': battery, 'vehicle': vehicle}  # role -> module with run(args, config, map)
+# role -> module with run(args, config, map)
+ROLES = {'battery': battery, 'vehicle': vehicle, 'motor': motor}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        'component', help='run one component (battery, vehicle) alone on measured data and '
-        'score it (paper Table 11)', description=__doc__.split('\n\n')[0] if __doc__ else None)
+        'component', help='run one component (battery, vehicle, motor) alone on measured data '
+        'and score it (paper Table 11)', description=__doc__.split('\n\n')[0] if __doc__ else None)
     sub = parser.add_subparsers(dest='role', metavar='COMPONENT')
     sub.required = True
 
@@ -90,6 +95,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('--coastdown', action='store_true',
                    help='the log is a coast-down (no drive, no brake): score the road load '
                    'against the measured one, -m_eff dv/dt - tau_f N / r_wheel')
+
+    p = sub.add_parser(
+        'motor', help='dynamometer log in (speed, voltages), currents and torque scored',
+        description='Drive the motor dq model with logged voltages at an imposed shaft speed. '
+        'CSV columns: time_s (s), speed_rpm (shaft), v_d_v and v_q_v (V) or v_a_v, v_b_v, '
+        'v_c_v with theta_e_rad (or theta_m_rad); optional i_d_a, i_q_a (or i_a_a, i_b_a, '
+        'i_c_a) and torque_nm (shaft, N m) to score.',
+        epilog=__doc__.split('\n\n')[3] if __doc__ else None)
+    common(p)
 
 
 def run(args: argparse.Namespace) -> int:
