@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from dtwin_ros.errors import DtwinError
-from dtwin_ros.params import DEFAULT_CONFIG, read_csv_map
+from dtwin_ros.params import DEFAULT_CONFIG, SCHEMA, SHARED, read_csv_map
 from dtwin_ros.vehicles.cells import Cell, load_cell
 
 SQRT3 = math.sqrt(3.0)
@@ -260,10 +260,20 @@ def design(spec: VehicleSpec) -> Design:
     w_b = w_top + fraction * band
     governor = (max(w_b - band, 1.1 * w_corner), w_b)
     maps = _maps(cell, s, p, t_peak, power, governor, w_top, w_corner)
+    _schema_defaults(nodes)
     summary = {'pack_ocv_mid_v': v_mid, 'pack_r_s_ohm': r_pack, 'peak_torque_nm': t_peak,
                'peak_battery_current_a': i_peak, 'road_load_at_top_speed_w': road_w,
                'pole_pairs': float(pp), 'lambda_pm_wb': lam, 'pack_parallel': float(p)}
     return Design(nodes, maps, summary, warnings)
+
+
+def _schema_defaults(nodes: dict[str, dict[str, Entry]]) -> None:
+    """Every key a sheet does not size takes its schema default (the thermal models off, the
+    current loop at the fast rate), written out so the file is complete."""
+    for node, specs in (('/**', SHARED), *SCHEMA.items()):
+        for key, spec in specs.items():
+            if key not in nodes[node] and spec.default is not None:
+                nodes[node][key] = (spec.default, f'default: {spec.doc}')
 
 
 def _maps(cell: Cell, s: int, p: int, t_peak: float, power: float,
