@@ -38,7 +38,7 @@ def _phase_currents(mp, i_d, i_q, theta, out):
 
 @njit
 def _battery(bp, current, dt_s):
-    bs = battery.BatteryState(0.8, 0.0)
+    bs = battery.BatteryState(0.8, 0.0, 25.0)
     acc = 0.0
     for k in range(current.size):
         bs, v_t = battery.step(bp, bs, current[k], dt_s)
@@ -48,14 +48,14 @@ def _battery(bp, current, dt_s):
 
 @njit
 def _controller(cp, v, i, soc, i_abc, theta, omega, tref, dt_s, v_out):
-    cs = ControllerState(0.0, 0.0, 0.0, 0.0, 0.0)
+    cs = ControllerState(0.0, 0.0, 0.0, 0.0, 0.0, 25.0, 25.0)
     acc = 0.0
     for k in range(v.size):
         cs = ControllerState(cs.integ_d_as, cs.integ_q_as, cs.integ_ilim_nm, cs.integ_vlim_nm,
-                             tref[k])
+                             tref[k], cs.winding_temperature_c, cs.inverter_temperature_c)
         cs, co = controller.step(cp, cs, ControllerInputs(
             v[k], i[k], soc[k], i_abc[0, k], i_abc[1, k], i_abc[2, k], theta[k], omega[k], 0,
-            True), dt_s)
+            True, 25.0), dt_s)
         v_out[0, k], v_out[1, k], v_out[2, k] = co.v_a_v, co.v_b_v, co.v_c_v
         acc += co.bus_current_a
     return acc
@@ -112,11 +112,12 @@ def _motor(mp, v_abc, load, dt_s):
 
 @njit
 def _recording(vp, ch, out):
+    cs = ControllerState(0.0, 0.0, 0.0, 0.0, 0.0, 25.0, 25.0)
     for k in range(ch.shape[1]):
         ms = MotorState(ch[7, k], ch[8, k], ch[5, k], ch[10, k], 0.0, 0.0)
         mo = motor.MotorOutput(ch[6, k], 0.0, 0.0, 0.0)
         _record(out, k, ch[0, k], ch[1, k], ch[2, k], ch[4, k], vp, ms, mo, ch[11, k],
-                ch[12, k], NO_LOAD, ch[14, k], ch[15, k])
+                ch[12, k], NO_LOAD, ch[14, k], ch[15, k], 25.0, cs, 1.0)
 
 
 @njit
