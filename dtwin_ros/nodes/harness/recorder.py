@@ -334,11 +334,13 @@ class Recorder(Node):
                 idx = np.where(valid, np.arange(row.size), 0)
                 np.maximum.accumulate(idx, out=idx)
                 row[:] = np.where(valid[idx], row[idx], 0.0)
+        gaps = np.isnan(out)
+        if 'battery_temperature_c' in CH:  # NaN = not measured (an external pack's BMS); a
+            gaps[CH['battery_temperature_c']] = False  # missing message shows in its voltage
         if partial:
-            filled = ~np.isnan(out).any(axis=0)
+            filled = ~gaps.any(axis=0)
             n = int(np.argmin(filled)) if not filled.all() else out.shape[1]
             return out[:, :n]
-        gaps = np.isnan(out)
         if gaps.any():
             row, col = np.argwhere(gaps)[0]
             raise DtwinError(f'recorder: no value of {CHANNELS[row]} for step '

@@ -125,7 +125,7 @@ def test_watchdog_stops_the_lockstep_graph_naming_the_frame_and_signals() -> Non
                            'BMS_PackCurrent, BMS_SoC, BMS_PackTemperature) not received for ')
     assert text.endswith('limit 0.2 s')  # period 10 ms x factor 20
     age_s = float(text.split('not received for ')[1].split(' s')[0])
-    assert age_s > 0.2
+    assert age_s >= 0.2  # printed to the ms: a frame just past the limit reads 0.200
     partial = info.value.partial
     assert 200 <= partial.steps < 3000  # stopped on the frame, not at the end
 
