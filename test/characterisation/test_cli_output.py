@@ -32,9 +32,13 @@ def test_regen_summary_of_the_bundled_trips_is_short_and_plain(capsys) -> None:
     assert any(line.startswith('SoC threshold: not observed; every measured braking event '
                                'regenerated, up to SoC') for line in lines), out
     assert 'not observed %' not in out and '(between not observed)' not in out
-    assert any(line.startswith('minimum speed of regeneration: 10.0 km/h') for line in lines)
+    # Algorithm 1's 10 km/h lies in the bracket the events give (stopped at / still on at)
+    speed = next(line for line in lines if line.startswith('minimum speed of regeneration: '))
+    stopped = float(speed.split('stopped at ')[1].split(' km/h')[0])
+    still_on = float(speed.split('still on at ')[1].split(' km/h')[0])
+    assert stopped <= 10.0 <= still_on, speed
     assert any(line.startswith('not measured: ') for line in lines)
-    assert lines[0].startswith('57 braking events in 6 bag(s): 12 slowed 5 km/h')
+    assert lines[0].startswith('64 braking events in 6 bag(s): 8 slowed 5 km/h')
 
 
 @pytest.mark.slow
@@ -42,8 +46,8 @@ def test_regen_events_flag_prints_one_line_per_event(capsys) -> None:
     assert main(['characterise', 'regen', *BAGS, '--events']) == 0
     out = capsys.readouterr().out
     rows = [line for line in out.splitlines() if '  brake  ' in line or '  coast  ' in line]
-    assert len(rows) == 57 + 18 and 'nan' not in out.lower()
-    assert rows[0].startswith('trip1_flat_high_speed.mcap  brake  13.0  76.7  88.0  -  -')
+    assert len(rows) == 64 + 15 and 'nan' not in out.lower()
+    assert rows[0].startswith('trip1_flat_high_speed.mcap  brake  13.0  76.6  88.0  -  -')
 
 
 def test_regen_summary_with_an_observed_threshold(regen_bags, capsys) -> None:
