@@ -223,7 +223,8 @@ def test_bad_frames_and_out_of_range_values_are_flagged_not_passed_on(ros_contex
         sim.shutdown()
     assert ('BMS_Pack.BMS_PackVoltage -> voltage_v = 90 outside the limits [50|84]'
             in node.warnings)
-    assert 'voltage_v' not in node.hold.take()  # never passed on (no step is answered without)
+    held = node.hold.take()  # None while the frame's other signals are still on their way
+    assert held is None or 'voltage_v' not in held  # never passed on
     assert node.error is None  # flagged, the bridge goes on
 
 
