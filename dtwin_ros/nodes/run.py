@@ -91,6 +91,10 @@ def _run(cls: Any, argv: list[str] | None, raise_errors: bool,
             node.spin_until_done(executor)
         except (KeyboardInterrupt, ExternalShutdownException):
             interrupted = True
+        except RuntimeError:  # rcl's "context is not valid": SIGINT shut it under the spin
+            if rclpy.ok():
+                raise
+            interrupted = True
         code, message = node.finish(interrupted)
         executor.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
